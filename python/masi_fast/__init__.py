@@ -1,0 +1,47 @@
+"""masi_fast: Rust-accelerated qualitative spatial interactions (QTC) for crowded scenes.
+
+The public API: QTC encoding and dictionaries (:mod:`masi_fast.qtc`), scenes, loaders and frame
+transforms, radial clusters and training samples. ``masi_fast.reference`` holds a plain
+Python/numpy implementation of every kernel, used as the oracle of the tests.
+"""
+
+from __future__ import annotations
+
+# --- qtc -----------------------------------------------------------------------------------
+from .qtc import (
+    DEFINITIONS,
+    IMPOSSIBLE,
+    VARIANTS,
+    DistanceStats,
+    conceptual_distance,
+    dictionary,
+    dictionary_size,
+    distance_stats,
+    encode_qtc,
+    encode_qtc_indices,
+    impossible_index,
+    qtc_index,
+    qtc_symbols,
+)
+
+# --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
+
+# --- clusters and samples (issue: clusters) ------------------------------------------------
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DEFINITIONS",
+    "IMPOSSIBLE",
+    "VARIANTS",
+    "DistanceStats",
+    "conceptual_distance",
+    "dictionary",
+    "dictionary_size",
+    "distance_stats",
+    "encode_qtc",
+    "encode_qtc_indices",
+    "impossible_index",
+    "qtc_index",
+    "qtc_symbols",
+]

@@ -1,0 +1,52 @@
+"""Argument checks shared by the public wrappers: clear errors before any Rust call."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def as_tracks(value: Any, name: str = "tracks") -> np.ndarray:
+    """Return ``value`` as a float64 (T, N, 2) array (zero-copy when it already is one)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(
+            f"{name} must be a real float array of shape (T, N, 2), got dtype {arr.dtype}"
+        )
+    if arr.ndim != 3 or arr.shape[2] != 2:
+        raise ValueError(f"{name} must have shape (T, N, 2) (steps, agents, xy), got {arr.shape}")
+    arr = np.asarray(arr, dtype=np.float64)
+    if np.isinf(arr).any():
+        raise ValueError(f"{name} must hold finite coordinates or NaN (absent), found inf")
+    return arr
+
+
+def as_int_array(value: Any, name: str) -> np.ndarray:
+    """Return ``value`` as an int64 array, refusing floats with a fractional part."""
+    arr = np.asarray(value)
+    if arr.dtype.kind in "iu":
+        return arr.astype(np.int64, copy=False)
+    if arr.dtype.kind == "b" or arr.dtype.kind not in "f":
+        raise TypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
+    if arr.size and not np.all(np.isfinite(arr) & (arr == np.round(arr))):
+        raise TypeError(f"{name} must hold whole numbers, got non-integer floats")
+    return arr.astype(np.int64)
+
+
+def non_negative(value: float, name: str) -> float:
+    """Check a threshold-like scalar."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+    if not np.isfinite(v) or v < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return v
+
+
+def choice(value: Any, name: str, options: tuple[str, ...]) -> str:
+    """Check a string option."""
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, options))}; got {value!r}")
+    return value

@@ -1,0 +1,183 @@
+"""QTC encoding, dictionaries and the conceptual distance (Rust kernels behind numpy wrappers).
+
+A QTC state of an ordered pair (k, l) at step t describes the motion from t-1 to t with m symbols
+in {-1, 0, +1}: m = 2 for QTC_B ("b"), 4 for QTC_C1 ("c1"), 6 for QTC_C2 ("c2"). The state is
+*impossible* (every symbol ``IMPOSSIBLE`` = 10) at t = 0, on the diagonal k == l and wherever one
+of the four points is missing (NaN). See the README for the exact definitions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _masi_fast as _rs
+from ._validate import as_int_array, as_tracks, choice, non_negative
+
+IMPOSSIBLE: int = 10
+VARIANTS = ("b", "c1", "c2")
+DEFINITIONS = ("paper", "qsrlib")
+SYMBOLS = {"b": 2, "c1": 4, "c2": 6}
+
+
+def dictionary_size(variant: str) -> int:
+    """Entries of the dictionary: 3**m real states plus the impossible one (10, 82, 730)."""
+    return 3 ** SYMBOLS[choice(variant, "variant", VARIANTS)] + 1
+
+
+def impossible_index(variant: str) -> int:
+    """Index of the impossible state: the last entry, 3**m."""
+    return dictionary_size(variant) - 1
+
+
+def dictionary(variant: str) -> np.ndarray:
+    """All states of a dictionary in index order, int8 of shape (3**m + 1, m)."""
+    return qtc_symbols(np.arange(dictionary_size(variant)), variant)
+
+
+def _pairs(pairs: Any, n_agents: int) -> np.ndarray:
+    arr = as_int_array(pairs, "pairs")
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"pairs must have shape (P, 2) of agent columns (k, l), got {arr.shape}")
+    bad = (arr < 0) | (arr >= n_agents)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(
+            f"pairs[{i}, {j}] = {arr[i, j]} is not an agent column: tracks has N = {n_agents}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def _options(variant: str, definition: str, threshold: float, angle_threshold: float) -> tuple:
+    return (
+        choice(variant, "variant", VARIANTS),
+        choice(definition, "definition", DEFINITIONS),
+        non_negative(threshold, "threshold"),
+        non_negative(angle_threshold, "angle_threshold"),
+    )
+
+
+def encode_qtc(
+    tracks: Any,
+    variant: str = "c1",
+    *,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+    pairs: Any = None,
+) -> np.ndarray:
+    """QTC symbols of every ordered pair of agents at every step.
+
+    Args:
+        tracks: (T, N, 2) positions in metres, NaN where an agent is absent; float32/float64
+            (or integers), any strides.
+        variant: "b" (2 symbols), "c1" (4) or "c2" (6).
+        definition: "paper" (q1/q2 from distances to the other's new position) or "qsrlib"
+            (STRANDS QSRlib ``qtccs``: projection on the line drawn at t-1).
+        threshold: metres within which a displacement or speed difference counts as 0.
+        angle_threshold: radians within which the q6 angle difference counts as 0.
+        pairs: optional (P, 2) integer array of ordered pairs (k, l) to encode.
+
+    Returns:
+        int8 array (T, N, N, m), or (T, P, m) with ``pairs``; entry [t, k, l] is the state of
+        the motion of k relative to l from t-1 to t.
+    """
+    arr = as_tracks(tracks)
+    opts = _options(variant, definition, threshold, angle_threshold)
+    if pairs is None:
+        return _rs.encode_all(arr, *opts)
+    return _rs.encode_pairs(arr, _pairs(pairs, arr.shape[1]), *opts)
+
+
+def encode_qtc_indices(
+    tracks: Any,
+    variant: str = "c1",
+    *,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+    pairs: Any = None,
+) -> np.ndarray:
+    """Dictionary indices (uint16) of :func:`encode_qtc`'s states: (T, N, N) or (T, P)."""
+    arr = as_tracks(tracks)
+    opts = _options(variant, definition, threshold, angle_threshold)
+    if pairs is None:
+        return _rs.encode_all_indices(arr, *opts)
+    return qtc_index(_rs.encode_pairs(arr, _pairs(pairs, arr.shape[1]), *opts))
+
+
+def qtc_index(symbols: Any) -> np.ndarray:
+    """Dictionary index (uint16) of states given as symbols on the last axis (m = 2, 4 or 6).
+
+    The index is the position in lexicographic order over (-1, 0, +1):
+    sum_i (q_i + 1) * 3**(m - i); the all-``IMPOSSIBLE`` state maps to 3**m.
+    """
+    arr = np.asarray(symbols)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"symbols must be an integer array, got dtype {arr.dtype}")
+    if arr.ndim == 0 or arr.shape[-1] not in (2, 4, 6):
+        raise ValueError(
+            f"symbols must have a last axis of 2, 4 or 6 symbols (b, c1, c2), got shape {arr.shape}"
+        )
+    ok = np.isin(arr, (-1, 0, 1, IMPOSSIBLE))
+    if not ok.all():
+        raise ValueError(
+            f"symbols must be -1, 0, +1 or {IMPOSSIBLE} (impossible), found {arr[~ok].flat[0]}"
+        )
+    return _rs.qtc_index(arr.astype(np.int8, copy=False))
+
+
+def qtc_symbols(indices: Any, variant: str) -> np.ndarray:
+    """Symbols (int8, shape indices.shape + (m,)) of dictionary indices; inverse of qtc_index."""
+    choice(variant, "variant", VARIANTS)
+    return _rs.qtc_symbols(as_int_array(indices, "indices"), variant)
+
+
+def _index_pair(a: Any, b: Any, variant: str) -> tuple[np.ndarray, np.ndarray]:
+    choice(variant, "variant", VARIANTS)
+    a_arr, b_arr = as_int_array(a, "a"), as_int_array(b, "b")
+    if a_arr.shape != b_arr.shape:
+        raise ValueError(f"a and b must have the same shape, got {a_arr.shape} and {b_arr.shape}")
+    top = impossible_index(variant)
+    for name, arr in (("a", a_arr), ("b", b_arr)):
+        if arr.size and (arr.min() < 0 or arr.max() > top):
+            raise ValueError(f"{name} holds indices outside 0..{top} of the {variant} dictionary")
+    return a_arr.astype(np.uint16), b_arr.astype(np.uint16)
+
+
+def conceptual_distance(a: Any, b: Any, variant: str, *, masked: bool = False) -> np.ndarray:
+    """Conceptual QTC distance d_QTC between true (``a``) and predicted (``b``) indices.
+
+    Sum over symbols of |q_a - q_b| (0 vs +/- is 1, + vs - is 2), with impossible symbols taken
+    literally as 10, as in the paper (so impossible vs a real C1 state is 36 to 44). With
+    ``masked``, positions whose true state is impossible give 0 (see :func:`distance_stats` to
+    leave them out of means). Returns int64 of the common shape.
+    """
+    a_arr, b_arr = _index_pair(a, b, variant)
+    return _rs.conceptual_distance(a_arr, b_arr, variant, bool(masked)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class DistanceStats:
+    """The paper's normalised d_QTC: mean and std over labels, horizon steps and samples."""
+
+    mean: float
+    std: float
+    count: int
+
+
+def distance_stats(a: Any, b: Any, variant: str, *, masked: bool = False) -> DistanceStats:
+    """Mean and (population) std of d_QTC over every position of ``a``/``b``.
+
+    With ``masked``, positions whose true state is impossible are left out; if none is left,
+    mean and std are NaN and count is 0.
+    """
+    a_arr, b_arr = _index_pair(a, b, variant)
+    d = _rs.conceptual_distance(a_arr, b_arr, variant, False).astype(np.float64)
+    if masked:
+        d = d[a_arr != impossible_index(variant)]
+    if d.size == 0:
+        return DistanceStats(float("nan"), float("nan"), 0)
+    return DistanceStats(float(d.mean()), float(d.std()), int(d.size))

@@ -1,0 +1,240 @@
+//! Bindings of the QTC kernels. The Python wrapper (`masi_fast/qtc.py`) converts dtypes and
+//! checks shapes first; these functions still refuse what would make a kernel misbehave.
+
+use ndarray::Array2;
+use numpy::{
+    IntoPyArray, PyArray3, PyArray4, PyArrayDyn, PyReadonlyArray2, PyReadonlyArray3,
+    PyReadonlyArrayDyn,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::qtc::{self, Definition, QtcParams, Variant};
+
+pub fn parse_variant(name: &str) -> PyResult<Variant> {
+    match name {
+        "b" => Ok(Variant::B),
+        "c1" => Ok(Variant::C1),
+        "c2" => Ok(Variant::C2),
+        other => Err(PyValueError::new_err(format!(
+            "variant must be one of 'b', 'c1', 'c2', got {other:?}"
+        ))),
+    }
+}
+
+fn parse_definition(name: &str) -> PyResult<Definition> {
+    match name {
+        "paper" => Ok(Definition::Paper),
+        "qsrlib" => Ok(Definition::Qsrlib),
+        other => Err(PyValueError::new_err(format!(
+            "definition must be 'paper' or 'qsrlib', got {other:?}"
+        ))),
+    }
+}
+
+pub fn params(
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<QtcParams> {
+    if !(threshold >= 0.0 && threshold.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "threshold must be a finite number >= 0, got {threshold}"
+        )));
+    }
+    if !(angle_threshold >= 0.0 && angle_threshold.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "angle_threshold must be a finite number >= 0 (radians), got {angle_threshold}"
+        )));
+    }
+    Ok(QtcParams {
+        variant: parse_variant(variant)?,
+        definition: parse_definition(definition)?,
+        threshold,
+        angle_threshold,
+    })
+}
+
+fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
+    if tracks.dim().2 != 2 {
+        return Err(PyValueError::new_err(format!(
+            "tracks must have shape (T, N, 2), got last axis {}",
+            tracks.dim().2
+        )));
+    }
+    if tracks.iter().any(|v| v.is_infinite()) {
+        return Err(PyValueError::new_err(
+            "tracks must hold finite coordinates or NaN, found inf",
+        ));
+    }
+    Ok(())
+}
+
+/// All ordered pairs: int8 symbols (T, N, N, m).
+#[pyfunction]
+#[pyo3(signature = (tracks, variant, definition, threshold, angle_threshold))]
+fn encode_all<'py>(
+    py: Python<'py>,
+    tracks: PyReadonlyArray3<'py, f64>,
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<Bound<'py, PyArray4<i8>>> {
+    let p = params(variant, definition, threshold, angle_threshold)?;
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    let out = py.detach(|| qtc::encode_all(view, &p));
+    Ok(out.into_pyarray(py))
+}
+
+/// All ordered pairs: dictionary indices (T, N, N) as uint16.
+#[pyfunction]
+#[pyo3(signature = (tracks, variant, definition, threshold, angle_threshold))]
+fn encode_all_indices<'py>(
+    py: Python<'py>,
+    tracks: PyReadonlyArray3<'py, f64>,
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<Bound<'py, PyArray3<u16>>> {
+    let p = params(variant, definition, threshold, angle_threshold)?;
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    let out = py.detach(|| qtc::encode_all_indices(view, &p));
+    Ok(out.into_pyarray(py))
+}
+
+/// Listed pairs (P, 2) of agent columns: int8 symbols (T, P, m).
+#[pyfunction]
+#[pyo3(signature = (tracks, pairs, variant, definition, threshold, angle_threshold))]
+fn encode_pairs<'py>(
+    py: Python<'py>,
+    tracks: PyReadonlyArray3<'py, f64>,
+    pairs: PyReadonlyArray2<'py, i64>,
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<Bound<'py, PyArray3<i8>>> {
+    let p = params(variant, definition, threshold, angle_threshold)?;
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    let pairs = pairs.as_array();
+    if pairs.dim().1 != 2 {
+        return Err(PyValueError::new_err(format!(
+            "pairs must have shape (P, 2), got {:?}",
+            pairs.shape()
+        )));
+    }
+    let n = view.dim().1 as i64;
+    let mut checked = Array2::<usize>::zeros(pairs.dim());
+    for ((i, j), &v) in pairs.indexed_iter() {
+        if !(0..n).contains(&v) {
+            return Err(PyValueError::new_err(format!(
+                "pairs[{i}, {j}] = {v} is not an agent column (tracks has N = {n})"
+            )));
+        }
+        checked[[i, j]] = v as usize;
+    }
+    let out = py.detach(|| qtc::encode_pairs(view, checked.view(), &p));
+    Ok(out.into_pyarray(py))
+}
+
+/// Dictionary indices of symbols whose last axis holds the m symbols.
+#[pyfunction]
+fn qtc_index<'py>(
+    py: Python<'py>,
+    symbols: PyReadonlyArrayDyn<'py, i8>,
+) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
+    let view = symbols.as_array();
+    if view.ndim() == 0 || Variant::from_symbols(*view.shape().last().unwrap_or(&0)).is_none() {
+        return Err(PyValueError::new_err(format!(
+            "symbols must have a last axis of 2, 4 or 6 (b, c1, c2), got shape {:?}",
+            view.shape()
+        )));
+    }
+    match py.detach(|| qtc::indices_of(view)) {
+        Ok(out) => Ok(out.into_pyarray(py)),
+        Err(pos) => Err(PyValueError::new_err(format!(
+            "symbols hold an invalid state at flat position {pos}: each symbol must be -1, 0 or +1, \
+             or all symbols {} (impossible)",
+            qtc::IMPOSSIBLE
+        ))),
+    }
+}
+
+/// Symbols (..., m) of dictionary indices.
+#[pyfunction]
+fn qtc_symbols<'py>(
+    py: Python<'py>,
+    indices: PyReadonlyArrayDyn<'py, i64>,
+    variant: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
+    let variant = parse_variant(variant)?;
+    let view = indices.as_array();
+    let m = variant.symbols();
+    let mut shape = view.shape().to_vec();
+    shape.push(m);
+    let mut out = ndarray::ArrayD::<i8>::zeros(shape);
+    let last = out.ndim() - 1;
+    for (pos, (&idx, mut lane)) in view
+        .iter()
+        .zip(out.lanes_mut(ndarray::Axis(last)))
+        .enumerate()
+    {
+        let lane = lane.as_slice_mut().expect("fresh array is contiguous");
+        if qtc::index_to_symbols(idx, variant, lane).is_none() {
+            return Err(PyValueError::new_err(format!(
+                "indices hold {idx} at flat position {pos}, outside 0..={} for variant {m}-symbol dictionary",
+                variant.real_states()
+            )));
+        }
+    }
+    Ok(out.into_pyarray(py))
+}
+
+/// Element-wise conceptual distance of two uint16 index arrays of the same shape.
+#[pyfunction]
+#[pyo3(signature = (a, b, variant, masked))]
+fn conceptual_distance<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArrayDyn<'py, u16>,
+    b: PyReadonlyArrayDyn<'py, u16>,
+    variant: &str,
+    masked: bool,
+) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
+    let variant = parse_variant(variant)?;
+    let (a, b) = (a.as_array(), b.as_array());
+    if a.shape() != b.shape() {
+        return Err(PyValueError::new_err(format!(
+            "a and b must have the same shape, got {:?} and {:?}",
+            a.shape(),
+            b.shape()
+        )));
+    }
+    let limit = variant.real_states();
+    for (name, arr) in [("a", &a), ("b", &b)] {
+        if let Some(bad) = arr.iter().find(|&&v| v > limit) {
+            return Err(PyValueError::new_err(format!(
+                "{name} holds index {bad}, outside the {} dictionary 0..={limit}",
+                variant.dictionary_size()
+            )));
+        }
+    }
+    let out = py.detach(|| qtc::conceptual_distance(a, b, variant, masked));
+    Ok(out.into_pyarray(py))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(encode_all, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_all_indices, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_pairs, m)?)?;
+    m.add_function(wrap_pyfunction!(qtc_index, m)?)?;
+    m.add_function(wrap_pyfunction!(qtc_symbols, m)?)?;
+    m.add_function(wrap_pyfunction!(conceptual_distance, m)?)?;
+    m.add("IMPOSSIBLE", qtc::IMPOSSIBLE)?;
+    Ok(())
+}

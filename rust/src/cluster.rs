@@ -1,0 +1,1 @@
+//! Radial clusters and training samples (issue: clusters).
