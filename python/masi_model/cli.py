@@ -1,0 +1,151 @@
+"""The ``masi`` command: the paper's experiments end to end, and small tools around them.
+
+``masi demo`` runs everything on the built-in simulated café; ``masi preprocess/train/evaluate/
+report`` run the same steps one by one from a TOML config; ``masi encode`` and ``masi simulate``
+only need the base install (no torch).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EPILOG_CONFIG = (
+    "Configs for the paper's experiments ship in the repository's configs/ folder "
+    "(cafe_table1.toml, poster_domain_shift.toml, ethucy_*.toml); every key has a default "
+    "(see masi_model/config.py)."
+)
+
+
+def _add_run_args(p: argparse.ArgumentParser, *, config_required: bool) -> None:
+    p.add_argument(
+        "--config",
+        "-c",
+        required=config_required,
+        help="TOML config file (the resolved config is saved as <out>/config.toml)",
+    )
+    p.add_argument("--out", "-o", required=True, help="run directory (created if missing)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``masi`` (exposed for tests and docs)."""
+    parser = argparse.ArgumentParser(
+        prog="masi",
+        description="Qualitative prediction of multi-agent spatial interactions (QTC).",
+        epilog="Run 'masi CMD --help' for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="CMD")
+
+    demo = sub.add_parser(
+        "demo",
+        help="simulate a café, train the three frameworks, evaluate, write the report",
+        description=(
+            "The whole pipeline on the built-in simulated café: F^QTC-4, F^QTC-6 and F^ts with "
+            "small budgets plus the baselines, the paper's Table I layout and a report. About "
+            "10 minutes on 2 CPU cores; --quick takes seconds. Scale up with --config (see "
+            "configs/cafe_demo_full.toml) or by raising epochs and the scene size."
+        ),
+    )
+    demo.add_argument("--out", "-o", default="runs/demo", help="run directory (default: runs/demo)")
+    demo.add_argument("--quick", action="store_true", help="a budget of seconds (smoke test)")
+    demo.add_argument("--seed", type=int, default=0, help="seed of the scene and the training")
+    demo.add_argument("--config", "-c", help="TOML overrides of the demo's settings")
+
+    for name, text in (
+        ("preprocess", "load the scene(s) and build the radial-cluster samples"),
+        ("train", "train the configured frameworks (resumes an interrupted run)"),
+        ("evaluate", "score the trained models and the baselines on the test split"),
+        ("report", "write report.md, metrics.csv and the plots from metrics.json"),
+    ):
+        p = sub.add_parser(name, help=text, description=text + ". " + EPILOG_CONFIG)
+        _add_run_args(p, config_required=name == "preprocess")
+
+    run = sub.add_parser(
+        "run", help="preprocess, train, evaluate and report in one go", description=EPILOG_CONFIG
+    )
+    _add_run_args(run, config_required=True)
+
+    enc = sub.add_parser(
+        "encode",
+        help="QTC of a scene to a file (npz or CSV)",
+        description=(
+            "Encode every ordered pair of a scene. SCENE is a masi .npz, a CSV "
+            "(frame,agent_id,x,y), a TrajNet++ .ndjson or an ETH/UCY .txt. The output suffix "
+            "chooses the format: .npz (indices (T, N, N), ids, fps) or .csv (one row per pair "
+            "and step where the state is not impossible)."
+        ),
+    )
+    enc.add_argument("scene", help="scene file")
+    enc.add_argument("output", help="output .npz or .csv")
+    enc.add_argument("--variant", default="c1", choices=("b", "c1", "c2"))
+    enc.add_argument("--definition", default="paper", choices=("paper", "qsrlib"))
+    enc.add_argument("--threshold", type=float, default=0.0, help="metres counted as 0")
+
+    sim = sub.add_parser(
+        "simulate",
+        help="simulate the café scene to a .npz file (needs the 'sim' extra)",
+        description="Simulate the built-in café with JuPedSim and save it as a masi scene (.npz).",
+    )
+    sim.add_argument("output", help="output .npz")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--duration", type=float, default=180.0, help="seconds (default 180)")
+    sim.add_argument("--people", type=int, default=40, help="people arriving (default 40)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``masi`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return _dispatch(args)
+    except KeyboardInterrupt:
+        print("\ninterrupted: rerun the same command to resume where it stopped", file=sys.stderr)
+        return 130
+    except (ValueError, FileNotFoundError, ImportError, OSError) as exc:
+        if os.environ.get("MASI_DEBUG"):
+            raise
+        print(f"masi {args.command}: error: {exc}", file=sys.stderr)
+        print("(set MASI_DEBUG=1 for the full traceback)", file=sys.stderr)
+        return 1
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "encode":
+        from .tools import encode_scene
+
+        encode_scene(args.scene, args.output, args.variant, args.definition, args.threshold)
+        return 0
+    if args.command == "simulate":
+        from .tools import simulate_scene
+
+        simulate_scene(args.output, seed=args.seed, duration_s=args.duration, people=args.people)
+        return 0
+
+    from . import config as cfgmod
+    from . import pipeline
+
+    if args.command == "demo":
+        cfg = pipeline.demo_config(quick=args.quick, seed=args.seed, overrides=args.config)
+        pipeline.run_all(cfg, Path(args.out))
+        return 0
+    out = Path(args.out)
+    cfg = cfgmod.load(args.config) if args.config else pipeline.saved_config(out)
+    steps = {
+        "preprocess": pipeline.preprocess,
+        "train": pipeline.train,
+        "evaluate": pipeline.evaluate,
+        "report": pipeline.report,
+        "run": pipeline.run_all,
+    }
+    steps[args.command](cfg, out)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

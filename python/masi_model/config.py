@@ -1,0 +1,187 @@
+"""Run configuration: TOML files with a default for every option, checked key by key.
+
+A config has the sections below; every key is optional. Unknown sections or keys are an error
+that names the key and lists the valid ones, so a typo never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+FRAMEWORKS = ("QTC-4", "QTC-6", "ts")
+SOURCES = ("simulate", "jrdb", "ethucy", "trajnet", "csv", "npz")
+SPLITS = ("chronological", "random", "folders")
+
+_SCENE = {
+    "source": "simulate",  # one of SOURCES
+    "path": None,  # file or folder (jrdb: dataset root)
+    "sequence": None,  # jrdb sequence name
+    "objects": None,  # TOML/JSON file of static key objects to add
+    "fps": None,  # resample to this rate (None: keep the scene's own)
+    "max_distance": None,  # jrdb: drop boxes farther than this from the robot (m)
+    "include_robot": False,  # jrdb: add the robot as an agent
+    "duration_s": 180.0,  # simulate: length of the café scene
+    "people": 40,  # simulate: people arriving
+    "seed": 0,  # simulate: seed
+}
+
+DEFAULTS: dict[str, Any] = {
+    "name": "masi-run",
+    "seed": 0,
+    "scene": dict(_SCENE),
+    # Domain shift: train on `scene`, test on 100% of `test_scene` (empty table = off).
+    "test_scene": {},
+    "samples": {
+        "radii": [1.2, 3.7],  # cluster radius R (m), the paper's R1 and R2
+        "horizons_s": [3.2, 4.8],  # T_f in seconds, converted with the scene's fps
+        "history_qtc": 10,  # T_h (steps) of F^QTC-4 / F^QTC-6 (paper: 10)
+        "history_ts": 5,  # T_h (steps) of F^ts (paper: 5)
+        "stride": 1,  # window starts every `stride` steps
+        "max_members": 16,  # n*; 0 = the largest cluster seen
+        "membership": "history",  # "history" or "window" (see masi_fast.build_samples)
+    },
+    "split": {
+        "how": "chronological",  # chronological | random | folders (path/train, path/val, path/test)
+        "fractions": [0.8, 0.1, 0.1],
+    },
+    "train": {
+        "frameworks": list(FRAMEWORKS),
+        "epochs": 0,  # 0 = the paper's (120 QTC, 80 ts)
+        "batch_size": 0,  # 0 = the paper's (10 QTC, 5 ts)
+        "hidden": 256,
+        "embedding_dim": 32,
+        "lr": 1e-3,
+        "max_batches_per_epoch": 0,  # 0 = no limit (a budget for quick runs)
+        "max_val_batches": 0,  # 0 = no limit
+        "patience": 0,  # early stopping on validation loss; 0 = off
+        "mask_fake": False,  # leave fake series out of the loss (off = the paper)
+        "teacher_forcing": 0.0,
+        "device": "auto",
+    },
+    "report": {
+        # Put the paper's published numbers beside ours: "table1" (café), "table2" (domain
+        # shift) or "" (not a paper experiment).
+        "paper_table": "",
+    },
+    "evaluate": {
+        "baselines": True,  # constant velocity and QTC persistence beside the models
+        "batch_size": 64,
+        "max_samples": 0,  # 0 = the whole test split
+    },
+}
+
+
+class ConfigError(ValueError):
+    """A config file or option that cannot be used; the message says which and why."""
+
+
+def _merge(base: dict[str, Any], update: dict[str, Any], where: str) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        if key not in base:
+            valid = ", ".join(sorted(base))
+            raise ConfigError(f"unknown config key {where}{key!r}; valid keys here: {valid}")
+        default = base[key]
+        if isinstance(default, dict):
+            if not isinstance(value, dict):
+                raise ConfigError(f"config key {where}{key!r} must be a table")
+            sub = _SCENE if key == "test_scene" else default
+            out[key] = _merge(sub, value, f"{where}{key}.") if value else {}
+        elif default is not None and not _same_kind(default, value):
+            raise ConfigError(
+                f"config key {where}{key!r} must be {type(default).__name__}, got {value!r}"
+            )
+        else:
+            out[key] = value
+    return out
+
+
+def _same_kind(default: Any, value: Any) -> bool:
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, type(default))
+
+
+def _check(cfg: dict[str, Any]) -> None:
+    for section in ("scene", "test_scene"):
+        src = cfg[section].get("source")
+        if cfg[section] and src not in SOURCES:
+            raise ConfigError(f"{section}.source must be one of {', '.join(SOURCES)}; got {src!r}")
+    for fw in cfg["train"]["frameworks"]:
+        if fw not in FRAMEWORKS:
+            raise ConfigError(
+                f"train.frameworks holds {fw!r}; valid frameworks: {', '.join(FRAMEWORKS)}"
+            )
+    if cfg["report"]["paper_table"] not in ("", "table1", "table2"):
+        raise ConfigError("report.paper_table must be '', 'table1' or 'table2'")
+    if cfg["split"]["how"] not in SPLITS:
+        raise ConfigError(f"split.how must be one of {', '.join(SPLITS)}")
+    fr = cfg["split"]["fractions"]
+    if len(fr) != 3 or any(f < 0 for f in fr) or abs(sum(fr) - 1.0) > 1e-6:
+        raise ConfigError(f"split.fractions must be three non-negative numbers summing to 1: {fr}")
+    s = cfg["samples"]
+    if not s["radii"] or any(r <= 0 for r in s["radii"]):
+        raise ConfigError(f"samples.radii must be positive metres, got {s['radii']}")
+    if not s["horizons_s"] or any(h <= 0 for h in s["horizons_s"]):
+        raise ConfigError(f"samples.horizons_s must be positive seconds, got {s['horizons_s']}")
+    for key in ("history_qtc", "history_ts", "stride"):
+        if s[key] < 1:
+            raise ConfigError(f"samples.{key} must be >= 1, got {s[key]}")
+    if s["membership"] not in ("history", "window"):
+        raise ConfigError("samples.membership must be 'history' or 'window'")
+
+
+def resolve(overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The defaults updated with ``overrides`` (a nested dict), validated."""
+    cfg = _merge(DEFAULTS, overrides or {}, "")
+    _check(cfg)
+    return cfg
+
+
+def load(path: str | Path | None) -> dict[str, Any]:
+    """Read a TOML config (None: the defaults) and validate it."""
+    if path is None:
+        return resolve()
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {p} does not exist (see configs/ for examples)")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {p} is not valid TOML: {exc}") from None
+    cfg = resolve(data)
+    # Relative data paths are relative to the config file.
+    for section in ("scene", "test_scene"):
+        for key in ("path", "objects"):
+            value = cfg[section].get(key)
+            if value and not Path(value).is_absolute():
+                cfg[section][key] = str((p.parent / value).resolve())
+    return cfg
+
+
+def dumps_toml(cfg: dict[str, Any]) -> str:
+    """A TOML rendering of a resolved config (None values are left out)."""
+    lines: list[str] = []
+    tables = [(k, v) for k, v in cfg.items() if isinstance(v, dict)]
+    for key, value in cfg.items():
+        if not isinstance(value, dict) and value is not None:
+            lines.append(f"{key} = {json.dumps(value)}")
+    for name, table in tables:
+        lines.append(f"\n[{name}]")
+        for key, value in table.items():
+            if value is not None:
+                lines.append(f"{key} = {json.dumps(value)}")
+    return "\n".join(lines) + "\n"

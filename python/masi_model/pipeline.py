@@ -1,0 +1,696 @@
+"""The experiment pipeline behind ``masi``: preprocess -> train -> evaluate -> report.
+
+A run directory holds everything a step needs from the one before it, so each step can be rerun
+alone and an interrupted run resumes:
+
+    config.toml               the resolved config (every option, defaults included)
+    scenes/<role>_<i>.npz     the scenes used (simulated or loaded), losslessly
+    preprocess.json           sample counts per experiment
+    train/<experiment>/       checkpoints, per-epoch metrics, config of each trained model
+    metrics.json, metrics.csv the results (written by evaluate)
+    report.md, plots/*.png    the report (written by report)
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import masi_fast
+
+from . import config as cfgmod
+from .io import write_json, write_text
+
+FRAMEWORK_KEYS = {"QTC-4": "qtc4", "QTC-6": "qtc6", "ts": "ts"}
+PAPER_EPOCHS = {"QTC-4": 120, "QTC-6": 120, "ts": 80}
+PAPER_BATCH = {"QTC-4": 10, "QTC-6": 10, "ts": 5}
+
+
+# --- config ---------------------------------------------------------------------------------
+def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = None) -> dict:
+    """The settings of ``masi demo`` (small budgets; ``quick``: seconds), plus TOML overrides."""
+    demo: dict[str, Any] = {
+        "name": "masi demo: simulated café",
+        "seed": seed,
+        "scene": {"source": "simulate", "duration_s": 180.0, "people": 40, "seed": seed},
+        "samples": {
+            "radii": [1.2, 3.7],
+            "horizons_s": [3.2, 4.8],
+            "max_members": 8,
+            "stride": 5,
+        },
+        "train": {
+            "epochs": 3,
+            "batch_size": 64,
+            "hidden": 64,
+            "embedding_dim": 16,
+            "max_batches_per_epoch": 40,
+            "max_val_batches": 10,
+        },
+        "evaluate": {"batch_size": 128, "max_samples": 2000},
+        "report": {"paper_table": "table1"},
+    }
+    if quick:
+        demo["scene"].update(duration_s=30.0, people=10)
+        demo["samples"].update(radii=[1.2, 3.7], horizons_s=[3.2], max_members=4, stride=10)
+        demo["train"].update(
+            epochs=1,
+            batch_size=16,
+            hidden=16,
+            embedding_dim=8,
+            max_batches_per_epoch=3,
+            max_val_batches=2,
+        )
+        demo["evaluate"].update(batch_size=64, max_samples=128)
+    cfg = cfgmod.resolve(demo)
+    if overrides:
+        user = cfgmod.tomllib.loads(Path(overrides).read_text(encoding="utf-8"))
+        cfg = cfgmod.resolve(_deep_update(cfg, user))
+    return cfg
+
+
+def _deep_update(base: dict, update: dict) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict) and out[key]:
+            out[key] = _deep_update(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def saved_config(out: Path) -> dict:
+    """The config saved in a run directory by an earlier step."""
+    path = Path(out) / "config.toml"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{out} has no config.toml: start with 'masi preprocess --config FILE --out {out}' "
+            "or pass --config"
+        )
+    return cfgmod.load(path)
+
+
+def _save_config(cfg: dict, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "config.toml", cfgmod.dumps_toml(cfg))
+
+
+# --- scenes ---------------------------------------------------------------------------------
+def _load_scenes(spec: dict) -> list[Any]:
+    src = spec["source"]
+    path = spec.get("path")
+    if src == "simulate":
+        scenes = [
+            masi_fast.simulate_cafe(
+                seed=int(spec["seed"]),
+                duration_s=float(spec["duration_s"]),
+                people=int(spec["people"]),
+            )
+        ]
+    else:
+        if not path:
+            raise ValueError(f"scene.path is required for source {src!r}")
+        p = Path(path)
+        if not p.exists():
+            hint = " (download JRDB first: see README.md)" if src == "jrdb" else ""
+            raise FileNotFoundError(f"scene path {p} does not exist{hint}")
+        if src == "jrdb":
+            if not spec.get("sequence"):
+                raise ValueError("scene.sequence is required for source 'jrdb'")
+            scenes = [
+                masi_fast.load_jrdb(
+                    p,
+                    spec["sequence"],
+                    max_distance=spec.get("max_distance"),
+                    include_robot=bool(spec.get("include_robot")),
+                )
+            ]
+        elif src == "ethucy":
+            loaded = masi_fast.load_ethucy(p)
+            scenes = (
+                list(loaded.values())
+                if isinstance(loaded, dict)
+                else (list(loaded) if isinstance(loaded, (list, tuple)) else [loaded])
+            )
+        elif src == "npz":
+            scenes = [masi_fast.Scene.load(p)]
+        elif src == "csv":
+            scenes = [masi_fast.load_csv(p)]
+        else:
+            scenes = [masi_fast.load_trajnet(p)]
+    if spec.get("objects"):
+        objects = masi_fast.load_objects(spec["objects"])
+        scenes = [s.with_objects(objects) for s in scenes]
+    if spec.get("fps"):
+        scenes = [s.resample(float(spec["fps"])) for s in scenes]
+    return scenes
+
+
+def _scene_roles(cfg: dict) -> dict[str, list[Any]]:
+    """Scenes by role: "all" (split by time or at random) or "train"/"val"/"test" (folders),
+    plus "shift" for a domain-shift test scene."""
+    spec = cfg["scene"]
+    roles: dict[str, list[Any]] = {}
+    if cfg["split"]["how"] == "folders":
+        base = Path(spec["path"] or "")
+        for role in ("train", "val", "test"):
+            sub = dict(spec, path=str(base / role))
+            if not Path(sub["path"]).is_dir():
+                raise FileNotFoundError(
+                    f"split.how = 'folders' needs {sub['path']}/ (train/, val/ and test/ under "
+                    "scene.path)"
+                )
+            roles[role] = _load_scenes(sub)
+    else:
+        roles["all"] = _load_scenes(spec)
+    if cfg["test_scene"]:
+        roles["shift"] = _load_scenes(cfg["test_scene"])
+    return roles
+
+
+def _scenes_dir(out: Path) -> Path:
+    return out / "scenes"
+
+
+def _cached_roles(cfg: dict, out: Path) -> dict[str, list[Any]]:
+    """The scenes preprocess saved (so every step sees the same data)."""
+    folder = _scenes_dir(out)
+    if not (out / "preprocess.json").is_file():
+        raise FileNotFoundError(
+            f"{out} has not been preprocessed: run 'masi preprocess --config FILE --out {out}'"
+        )
+    roles: dict[str, list[Any]] = {}
+    for path in sorted(folder.glob("*.npz")):
+        role, _, idx = path.stem.rpartition("_")
+        roles.setdefault(role, []).append((int(idx), masi_fast.Scene.load(path)))
+    return {r: [s for _, s in sorted(v, key=lambda x: x[0])] for r, v in roles.items()}
+
+
+# --- experiments ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Experiment:
+    """One trained model: a framework at a radius and horizon."""
+
+    framework: str
+    radius: float
+    horizon_s: float
+
+    @property
+    def key(self) -> str:
+        return f"{FRAMEWORK_KEYS[self.framework]}_R{self.radius:g}_T{self.horizon_s:g}"
+
+
+def experiments(cfg: dict) -> list[Experiment]:
+    """Every (framework, radius, horizon) the config asks for."""
+    return [
+        Experiment(fw, float(r), float(h))
+        for r in cfg["samples"]["radii"]
+        for h in cfg["samples"]["horizons_s"]
+        for fw in cfg["train"]["frameworks"]
+    ]
+
+
+def _history(cfg: dict, framework: str) -> int:
+    s = cfg["samples"]
+    return int(s["history_ts"] if framework == "ts" else s["history_qtc"])
+
+
+def _steps(seconds: float, fps: float) -> int:
+    return max(1, int(round(seconds * fps)))
+
+
+def _n_members(
+    cfg: dict, roles: dict[str, list[Any]], radius: float, history: int, future: int
+) -> int:
+    fixed = int(cfg["samples"]["max_members"])
+    if fixed > 0:
+        return fixed
+    largest = 1
+    for scenes in roles.values():
+        for sc in scenes:
+            smp = _samples(cfg, sc, radius, history, future, None)
+            if smp is not None:
+                largest = max(largest, smp.n_members)
+    return largest
+
+
+def _samples(
+    cfg: dict, scene: Any, radius: float, history: int, future: int, n_members: int | None
+) -> Any:
+    if scene.tracks.shape[0] < history + future:
+        warnings.warn(
+            f"scene {scene.name!r} ({scene.tracks.shape[0]} steps) is shorter than a window of "
+            f"{history + future} steps: skipped",
+            stacklevel=2,
+        )
+        return None
+    return masi_fast.build_samples(
+        scene.tracks,
+        radius,
+        history,
+        future,
+        stride=int(cfg["samples"]["stride"]),
+        max_members=n_members,
+        membership=cfg["samples"]["membership"],
+        static=np.asarray(scene.static, dtype=bool),
+    )
+
+
+def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, Any]:
+    """Train/val/test (and shift) datasets of one experiment."""
+    from torch.utils.data import ConcatDataset
+
+    from .data import ClusterDataset, split_rows
+
+    fps = float(_first_scene(roles).fps)
+    history, future = _history(cfg, exp.framework), _steps(exp.horizon_s, fps)
+    n_members = _n_members(cfg, roles, exp.radius, history, future)
+    kind = FRAMEWORK_KEYS[exp.framework]
+    parts: dict[str, list[Any]] = {"train": [], "val": [], "test": [], "shift": []}
+    for role, scenes in roles.items():
+        for sc in scenes:
+            if abs(float(sc.fps) - fps) > 1e-9:
+                raise ValueError(
+                    f"scene {sc.name!r} runs at {sc.fps} fps, the first at {fps}: set scene.fps "
+                    "to resample them to one rate"
+                )
+            smp = _samples(cfg, sc, exp.radius, history, future, n_members)
+            if smp is None or len(smp) == 0:
+                continue
+            if role == "all":
+                rows = split_rows(
+                    smp,
+                    cfg["split"]["how"],
+                    tuple(cfg["split"]["fractions"]),
+                    seed=int(cfg["seed"]),
+                    n_steps=sc.tracks.shape[0],
+                )
+                for name, r in zip(("train", "val", "test"), rows):
+                    if len(r):
+                        parts[name].append(ClusterDataset(sc.tracks, smp, kind, rows=r))
+            else:
+                parts[role].append(ClusterDataset(sc.tracks, smp, kind))
+    out: dict[str, Any] = {}
+    for name, dss in parts.items():
+        if not dss:
+            continue
+        ds = dss[0] if len(dss) == 1 else ConcatDataset(dss)
+        for attr in (
+            "n_members",
+            "history",
+            "future",
+            "framework",
+            "n_series",
+            "n_classes",
+            "radius",
+        ):
+            if not hasattr(ds, attr):
+                setattr(ds, attr, getattr(dss[0], attr))
+        out[name] = ds
+    for name in ("train", "test"):
+        if name not in out:
+            raise ValueError(
+                f"experiment {exp.key}: no {name} samples (scene too short or too sparse for "
+                f"T_h = {history}, T_f = {future} steps at {fps} fps and R = {exp.radius} m)"
+            )
+    return out
+
+
+def _first_scene(roles: dict[str, list[Any]]) -> Any:
+    for scenes in roles.values():
+        if scenes:
+            return scenes[0]
+    raise ValueError("no scene was loaded")
+
+
+# --- steps ----------------------------------------------------------------------------------
+def preprocess(cfg: dict, out: Path) -> dict:
+    """Load or simulate the scenes, save them, count samples per experiment."""
+    out = Path(out)
+    _save_config(cfg, out)
+    t0 = time.perf_counter()
+    roles = _scene_roles(cfg)
+    folder = _scenes_dir(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob("*.npz"):
+        old.unlink()
+    for role, scenes in roles.items():
+        for i, sc in enumerate(scenes):
+            sc.save(folder / f"{role}_{i}.npz")
+    fps = float(_first_scene(roles).fps)
+    counts = []
+    for exp in experiments(cfg):
+        history, future = _history(cfg, exp.framework), _steps(exp.horizon_s, fps)
+        n_members = _n_members(cfg, roles, exp.radius, history, future)
+        total = 0
+        for scenes in roles.values():
+            for sc in scenes:
+                smp = _samples(cfg, sc, exp.radius, history, future, n_members)
+                total += 0 if smp is None else len(smp)
+        counts.append(
+            {
+                "experiment": exp.key,
+                "framework": exp.framework,
+                "radius_m": exp.radius,
+                "horizon_s": exp.horizon_s,
+                "history": history,
+                "future": future,
+                "n_members": n_members,
+                "samples": total,
+            }
+        )
+    summary = {
+        "scenes": {r: [_scene_summary(s) for s in v] for r, v in roles.items()},
+        "fps": fps,
+        "experiments": counts,
+        "seconds": time.perf_counter() - t0,
+    }
+    write_json(out / "preprocess.json", summary)
+    for c in counts:
+        print(
+            f"  {c['experiment']:>18}: {c['samples']:7d} samples (T_h {c['history']}, "
+            f"T_f {c['future']}, n* {c['n_members']})"
+        )
+    return summary
+
+
+def _scene_summary(scene: Any) -> dict:
+    return {
+        "name": scene.name,
+        "frames": int(scene.tracks.shape[0]),
+        "agents": int(scene.tracks.shape[1]),
+        "fps": float(scene.fps),
+        "objects": int(np.sum(np.asarray(scene.static, dtype=bool))),
+    }
+
+
+def _train_config(cfg: dict, exp: Experiment, ds: dict[str, Any]) -> Any:
+    from .train import TrainConfig
+
+    t = cfg["train"]
+    base = TrainConfig.paper(FRAMEWORK_KEYS[exp.framework])
+    changes: dict[str, Any] = {
+        "history": ds["train"].history,
+        "future": ds["train"].future,
+        "hidden": int(t["hidden"]),
+        "lr": float(t["lr"]),
+        "seed": int(cfg["seed"]),
+        "device": t["device"],
+        "mask_fake": bool(t["mask_fake"]),
+        "teacher_forcing": float(t["teacher_forcing"]),
+    }
+    if int(t["epochs"]) > 0:
+        changes["epochs"] = int(t["epochs"])
+    if int(t["batch_size"]) > 0:
+        changes["batch_size"] = int(t["batch_size"])
+    if int(t["patience"]) > 0:
+        changes["patience"] = int(t["patience"])
+    if int(t["max_batches_per_epoch"]) > 0:
+        changes["max_batches_per_epoch"] = int(t["max_batches_per_epoch"])
+    if int(t["max_val_batches"]) > 0:
+        changes["max_val_batches"] = int(t["max_val_batches"])
+    if hasattr(base, "embedding_dim"):
+        changes["embedding_dim"] = int(t["embedding_dim"])
+    import dataclasses
+
+    valid = {f.name for f in dataclasses.fields(base)}
+    return dataclasses.replace(base, **{k: v for k, v in changes.items() if k in valid})
+
+
+def train(cfg: dict, out: Path) -> dict[str, Any]:
+    """Train every experiment; a finished one is skipped, an interrupted one resumes."""
+    from .train import fit
+
+    out = Path(out)
+    _save_config(cfg, out)
+    roles = _cached_roles(cfg, out)
+    results = {}
+    exps = experiments(cfg)
+    for i, exp in enumerate(exps, 1):
+        print(
+            f"[{i}/{len(exps)}] training {exp.framework} (R = {exp.radius:g} m, T_f = {exp.horizon_s:g} s)"
+        )
+        ds = datasets(cfg, roles, exp)
+        tcfg = _train_config(cfg, exp, ds)
+        results[exp.key] = fit(
+            tcfg, ds["train"], ds.get("val"), out / "train" / exp.key, resume=True
+        )
+    return results
+
+
+def _load_model(out: Path, exp: Experiment) -> Any:
+    from .train import load_model
+
+    folder = out / "train" / exp.key
+    if not folder.is_dir():
+        raise FileNotFoundError(
+            f"no trained model for {exp.key} in {folder}: run 'masi train --out {out}' first"
+        )
+    return load_model(folder)
+
+
+def evaluate(cfg: dict, out: Path) -> list[dict]:
+    """Score the trained models and the baselines; write metrics.json and metrics.csv."""
+    from . import evaluate as ev
+    from .report import write_metrics
+
+    out = Path(out)
+    roles = _cached_roles(cfg, out)
+    e = cfg["evaluate"]
+    results: list[dict] = []
+    baseline_done: set[tuple] = set()
+    for exp in experiments(cfg):
+        ds = datasets(cfg, roles, exp)
+        model = _load_model(out, exp)
+        train_time = _train_time(out, exp)
+        for test_on in ("split", "shift"):
+            test = ds.get("test" if test_on == "split" else "shift")
+            if test is None:
+                continue
+            test = _limit(test, int(e["max_samples"]), int(cfg["seed"]))
+            entries = list(ev.evaluate(model, test, batch_size=int(e["batch_size"])))
+            if e["baselines"]:
+                which = "cv" if exp.framework == "ts" else "persist"
+                tag = (which, exp.framework, exp.radius, exp.horizon_s, test_on)
+                if tag not in baseline_done:
+                    baseline_done.add(tag)
+                    b_entries = ev.evaluate(which, test, batch_size=int(e["batch_size"]))
+                    # Persistence runs on each categorical framework's data: keep its own variant.
+                    keep = {"QTC-4": "persist,1", "QTC-6": "persist,2"}.get(exp.framework)
+                    entries += [b for b in b_entries if keep is None or b["framework"] == keep]
+            for entry in entries:
+                entry.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on=test_on)
+                if not entry["framework"].startswith(("cv", "persist")):
+                    entry["train_time_s"] = train_time
+            results.extend(entries)
+    write_metrics(out, results, config_name=cfg["name"], fps=float(_first_scene(roles).fps))
+    return results
+
+
+def _limit(ds: Any, max_samples: int, seed: int) -> Any:
+    if max_samples <= 0 or len(ds) <= max_samples:
+        return ds
+    from torch.utils.data import Subset
+
+    rng = np.random.default_rng(seed)
+    idx = np.sort(rng.choice(len(ds), size=max_samples, replace=False))
+    sub = Subset(ds, idx.tolist())
+    for attr in ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius"):
+        if hasattr(ds, attr):
+            setattr(sub, attr, getattr(ds, attr))
+    return sub
+
+
+def _train_time(out: Path, exp: Experiment) -> float | None:
+    import json
+
+    path = out / "train" / exp.key / "metrics.json"
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text())
+    return data.get("train_time_s") if isinstance(data, dict) else None
+
+
+def report(cfg: dict, out: Path) -> Path:
+    """Write report.md and the plots from metrics.json (and the training logs)."""
+    import json
+
+    from .report import write_report
+
+    out = Path(out)
+    path = out / "metrics.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{out} has no metrics.json: run 'masi evaluate --out {out}' first")
+    metrics = json.loads(path.read_text())
+    results = metrics["results"]
+    plots = _plots(cfg, out, results, float(metrics.get("fps") or 15.0))
+    notes = _notes(cfg, out, results)
+    return write_report(
+        out,
+        results,
+        title=cfg["name"],
+        paper_table=cfg["report"]["paper_table"],
+        notes=notes,
+        plots=[str(p.relative_to(out)) for p in plots],
+    )
+
+
+def _notes(cfg: dict, out: Path, results: list[dict]) -> list[str]:
+    notes = []
+    for fw, base in (
+        ("ts,1", "cv,1"),
+        ("ts,2", "cv,2"),
+        ("QTC-4", "persist,1"),
+        ("QTC-6", "persist,2"),
+    ):
+        for e in results:
+            if e["framework"] != fw:
+                continue
+            match = [
+                b
+                for b in results
+                if b["framework"] == base
+                and b["radius_m"] == e["radius_m"]
+                and b["horizon_s"] == e["horizon_s"]
+                and b.get("test_on") == e.get("test_on")
+            ]
+            if match and _finite(e["d_qtc_mean"]) and _finite(match[0]["d_qtc_mean"]):
+                b = match[0]
+                verdict = "beats" if e["d_qtc_mean"] < b["d_qtc_mean"] else "does NOT beat"
+                notes.append(
+                    f"{fw} {verdict} the {base} baseline at R = {e['radius_m']:g} m, "
+                    f"T_f = {e['horizon_s']:g} s ({e.get('test_on')}): μ {e['d_qtc_mean']:.3f} vs "
+                    f"{b['d_qtc_mean']:.3f}"
+                )
+    t = cfg["train"]
+    notes.append(
+        f"Budget: epochs {t['epochs'] or 'paper'}, batch {t['batch_size'] or 'paper'}, hidden "
+        f"{t['hidden']}, max batches/epoch {t['max_batches_per_epoch'] or 'all'}; scale up with "
+        "the config (configs/cafe_demo_full.toml)."
+    )
+    return notes
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def _plots(cfg: dict, out: Path, results: list[dict], fps: float) -> list[Path]:
+    import json
+
+    from . import plots
+
+    folder = out / "plots"
+    made: list[Path] = []
+    histories = {}
+    for exp in experiments(cfg):
+        path = out / "train" / exp.key / "metrics.json"
+        if path.is_file():
+            data = json.loads(path.read_text())
+            hist = data.get("history") if isinstance(data, dict) else data
+            if hist:
+                histories[exp.key] = hist
+    if histories:
+        made.append(plots.training_curves(histories, folder / "training_curves.png"))
+    made.append(plots.dqtc_per_step(results, fps, folder / "dqtc_per_step.png"))
+    roles = _cached_roles(cfg, out)
+    made.append(_snapshot(cfg, roles, folder / "scene_snapshot.png"))
+    ts = [e for e in experiments(cfg) if e.framework == "ts"]
+    if ts:
+        made.append(_track_plot(cfg, out, roles, ts[0], folder / "tracks_ts_vs_cv.png"))
+    return made
+
+
+def _snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
+    from . import plots
+
+    scene = _first_scene(roles)
+    tracks = scene.tracks
+    present = (~np.isnan(tracks[..., 0])).sum(axis=1)
+    step = int(np.argmax(present))
+    step = max(step, 1)
+    radius = float(cfg["samples"]["radii"][0])
+    movers = [
+        j
+        for j in range(tracks.shape[1])
+        if not np.asarray(scene.static)[j] and not np.isnan(tracks[step, j, 0])
+    ]
+    sym = masi_fast.encode_qtc(tracks[step - 1 : step + 1], "c1")[1]
+    labels: dict[tuple[int, int], np.ndarray] = {}
+    egos = []
+    for ego in movers:
+        d = np.linalg.norm(tracks[step] - tracks[step, ego], axis=1)
+        near = [j for j in np.flatnonzero(d <= radius) if j != ego]
+        if near:
+            egos.append(ego)
+            for j in near:
+                labels[(ego, int(j))] = sym[ego, j]
+        if len(egos) >= 4:
+            break
+    return plots.scene_snapshot(
+        tracks,
+        scene.kinds,
+        step,
+        radius,
+        egos,
+        labels,
+        path,
+        title=f"{scene.name}: step {step}, R = {radius:g} m, QTC_C1",
+    )
+
+
+def _track_plot(
+    cfg: dict, out: Path, roles: dict[str, list[Any]], exp: Experiment, path: Path
+) -> Path:
+    from . import evaluate as ev
+    from . import plots
+
+    ds = datasets(cfg, roles, exp)["test"]
+    model = _load_model(out, exp)
+    n = min(3, len(ds))
+    items = [ds[i * max(1, len(ds) // n)] for i in range(n)]
+    pred = ev.predict_coords(model, items)
+    cv = ev.predict_coords("cv", items)
+    hist = np.stack([_nan_masked(it["x"], it["x_mask"]) for it in items])
+    truth = np.stack([_nan_masked(it["y"], it["y_mask"]) for it in items])
+    return plots.predicted_tracks(
+        hist,
+        truth,
+        {"ts": pred, "cv": cv},
+        path,
+        title=f"R = {exp.radius:g} m, T_f = {exp.horizon_s:g} s",
+    )
+
+
+def _nan_masked(values: Any, mask: Any) -> np.ndarray:
+    arr = np.asarray(values, dtype=float).copy()
+    arr[~np.asarray(mask, dtype=bool)] = np.nan
+    return arr
+
+
+def run_all(cfg: dict, out: Path) -> Path:
+    """preprocess, train, evaluate, report; prints the table at the end."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    print(f"masi: {cfg['name']} -> {out}")
+    print("[1/4] preprocess")
+    preprocess(cfg, out)
+    print("[2/4] train")
+    train(cfg, out)
+    print("[3/4] evaluate")
+    results = evaluate(cfg, out)
+    print("[4/4] report")
+    path = report(cfg, out)
+    from .report import markdown_table
+
+    print()
+    print(markdown_table(results, paper_table=cfg["report"]["paper_table"]))
+    print(f"report: {path}  ({time.perf_counter() - t0:.0f} s)")
+    return path

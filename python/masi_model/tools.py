@@ -1,0 +1,89 @@
+"""``masi encode`` and ``masi simulate``: base-install tools (numpy and masi_fast only)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import masi_fast
+
+from .io import atomic_write, write_text
+
+
+def load_scene_file(path: str | Path) -> Any:
+    """A Scene from a file, the loader chosen by suffix (.npz, .csv, .ndjson, .txt)."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"scene file {p} does not exist")
+    suffix = p.suffix.lower()
+    if suffix == ".npz":
+        return masi_fast.Scene.load(p)
+    if suffix == ".csv":
+        return masi_fast.load_csv(p)
+    if suffix in (".ndjson", ".jsonl"):
+        return masi_fast.load_trajnet(p)
+    if suffix == ".txt":
+        return masi_fast.load_ethucy(p)
+    raise ValueError(
+        f"cannot tell the format of {p}: use .npz (masi scene), .csv (frame,agent_id,x,y), "
+        ".ndjson (TrajNet++) or .txt (ETH/UCY)"
+    )
+
+
+def encode_scene(
+    scene_path: str | Path, output: str | Path, variant: str, definition: str, threshold: float
+) -> Path:
+    """Encode every ordered pair of a scene and write indices (.npz) or states (.csv)."""
+    scene = load_scene_file(scene_path)
+    out = Path(output)
+    suffix = out.suffix.lower()
+    if suffix not in (".npz", ".csv"):
+        raise ValueError(f"output {out} must end in .npz or .csv")
+    if suffix == ".npz":
+        idx = masi_fast.encode_qtc_indices(
+            scene.tracks, variant, definition=definition, threshold=threshold
+        )
+
+        def write(f: Any) -> None:
+            np.savez_compressed(
+                f,
+                indices=idx,
+                ids=np.asarray(scene.ids).astype(str),
+                kinds=np.asarray(scene.kinds).astype(str),
+                fps=np.float64(scene.fps),
+                variant=np.str_(variant),
+                definition=np.str_(definition),
+                threshold=np.float64(threshold),
+            )
+
+        atomic_write(out, write, binary=True)
+    else:
+        sym = masi_fast.encode_qtc(
+            scene.tracks, variant, definition=definition, threshold=threshold
+        )
+        m = sym.shape[-1]
+        t, k, l = np.nonzero(sym[..., 0] != masi_fast.IMPOSSIBLE)
+        ids = np.asarray(scene.ids).astype(str)
+        buf = io.StringIO()
+        buf.write("frame,time_s,k,l," + ",".join(f"q{i + 1}" for i in range(m)) + "\n")
+        times = np.asarray(scene.timestamps, dtype=float)
+        rows = sym[t, k, l]
+        for ti, ki, li, row in zip(t, k, l, rows):
+            buf.write(f"{ti},{times[ti]:.6f},{ids[ki]},{ids[li]}," + ",".join(map(str, row)) + "\n")
+        write_text(out, buf.getvalue())
+    print(f"encoded {scene.tracks.shape[1]} agents x {scene.tracks.shape[0]} steps -> {out}")
+    return out
+
+
+def simulate_scene(output: str | Path, *, seed: int, duration_s: float, people: int) -> Path:
+    """Simulate the café and save it as a .npz scene."""
+    out = Path(output)
+    if out.suffix.lower() != ".npz":
+        raise ValueError(f"output {out} must end in .npz")
+    scene = masi_fast.simulate_cafe(seed=seed, duration_s=duration_s, people=people)
+    scene.save(out)
+    print(f"simulated {scene!r} -> {out}")
+    return out
