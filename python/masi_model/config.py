@@ -50,7 +50,8 @@ DEFAULTS: dict[str, Any] = {
         "membership": "history",  # "history" or "window" (see masi_fast.build_samples)
     },
     "split": {
-        "how": "chronological",  # chronological | random | folders (path/train, path/val, path/test)
+        # chronological | random | folders (scene.path/train, /val, /test)
+        "how": "chronological",
         "fractions": [0.8, 0.1, 0.1],
     },
     "train": {

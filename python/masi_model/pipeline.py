@@ -435,7 +435,8 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
     exps = experiments(cfg)
     for i, exp in enumerate(exps, 1):
         print(
-            f"[{i}/{len(exps)}] training {exp.framework} (R = {exp.radius:g} m, T_f = {exp.horizon_s:g} s)"
+            f"[{i}/{len(exps)}] training {exp.framework} "
+            f"(R = {exp.radius:g} m, T_f = {exp.horizon_s:g} s)"
         )
         ds = datasets(cfg, roles, exp)
         tcfg = _train_config(cfg, exp, ds)

@@ -206,9 +206,8 @@ def write_report(
         "the paper). Lower is better; the best of each column and horizon is in bold."
     )
     if paper_table:
-        parts.append(
-            f"Numbers in brackets are the paper's published values ({paper_table.replace('table', 'Table ')})."
-        )
+        which = paper_table.replace("table", "Table ")
+        parts.append(f"Numbers in brackets are the paper's published values ({which}).")
     parts.append("\n" + markdown_table(results, paper_table=paper_table))
     parts.append("## Details\n\n" + detail_table(results))
     if notes:
