@@ -1,0 +1,81 @@
+"""Config files: defaults, validation that names the bad key, TOML round trip."""
+
+from __future__ import annotations
+
+import pytest
+
+from masi_model import config
+
+
+def test_defaults_are_the_papers():
+    cfg = config.resolve()
+    assert cfg["samples"]["radii"] == [1.2, 3.7]
+    assert cfg["samples"]["horizons_s"] == [3.2, 4.8]
+    assert cfg["samples"]["history_qtc"] == 10 and cfg["samples"]["history_ts"] == 5
+    assert cfg["train"]["hidden"] == 256 and cfg["train"]["lr"] == 1e-3
+    assert cfg["split"]["how"] == "chronological"
+
+
+def test_unknown_key_names_key_and_valid_ones(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[train]\nepochz = 3\n")
+    with pytest.raises(config.ConfigError) as err:
+        config.load(path)
+    msg = str(err.value)
+    assert "train.'epochz'" in msg or "'epochz'" in msg
+    assert "epochs" in msg and "hidden" in msg
+
+
+def test_unknown_section(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[trian]\nepochs = 3\n")
+    with pytest.raises(config.ConfigError, match="'trian'.*valid keys.*train"):
+        config.load(path)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[train]\nepochs = 'many'\n", "train.'epochs' must be int"),
+        ("[train]\nframeworks = ['QTC-5']\n", "QTC-5"),
+        ("[samples]\nradii = [-1.0]\n", "radii"),
+        ("[split]\nfractions = [0.5, 0.1]\n", "fractions"),
+        ("[scene]\nsource = 'kinect'\n", "scene.source"),
+        ("[report]\npaper_table = 'table3'\n", "paper_table"),
+        ("not toml = = 1", "not valid TOML"),
+    ],
+)
+def test_bad_values(tmp_path, text, match):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(config.ConfigError, match=match):
+        config.load(path)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(config.ConfigError, match="does not exist"):
+        config.load(tmp_path / "nope.toml")
+
+
+def test_round_trip_and_relative_paths(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(
+        "name = 'x'\n[scene]\nsource = 'csv'\npath = 'data/scene.csv'\n[train]\nepochs = 4\n"
+    )
+    cfg = config.load(path)
+    assert cfg["scene"]["path"] == str((tmp_path / "data/scene.csv").resolve())
+    assert cfg["train"]["epochs"] == 4 and cfg["train"]["hidden"] == 256
+    again = tmp_path / "again.toml"
+    again.write_text(config.dumps_toml(cfg))
+    assert config.load(again) == cfg
+
+
+@pytest.mark.parametrize(
+    "name", ["cafe_table1", "poster_domain_shift", "ethucy_eth", "cafe_demo_full"]
+)
+def test_shipped_configs_load(name):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "configs" / f"{name}.toml"
+    cfg = config.load(path)
+    assert cfg["name"]

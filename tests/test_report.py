@@ -1,0 +1,44 @@
+"""report.md and metrics files from a list of results."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+from masi_model.report import markdown_table, write_metrics, write_report
+
+
+def _entry(fw, mu, sd, radius=1.2, horizon=3.2):
+    return {
+        "framework": fw,
+        "horizon_s": horizon,
+        "radius_m": radius,
+        "d_qtc_mean": mu,
+        "d_qtc_std": sd,
+        "d_qtc_masked_mean": mu / 2,
+        "samples": 10,
+    }
+
+
+def test_best_is_bold_and_paper_numbers_beside():
+    res = [_entry("QTC-4", 7.0, 4.0), _entry("ts,1", 0.5, 0.3), _entry("cv,1", 0.6, 0.2)]
+    table = markdown_table(res, paper_table="table1")
+    rows = {line.split("|")[1].strip(): line for line in table.splitlines()[2:]}
+    assert "**0.500** [0.464]" in rows["F^ts,1 (3.2 s)"]
+    assert "**0.200**" in rows["const. velocity, C1 (3.2 s)"]
+    assert "7.000 [7.545]" in rows["F^QTC-4 (3.2 s)"]
+    assert "**" not in rows["F^QTC-4 (3.2 s)"]
+
+
+def test_metrics_files_agree(tmp_path):
+    res = [_entry("ts,2", 0.7, 0.1, radius=3.7), _entry("ts,1", 0.5, 0.3)]
+    write_metrics(tmp_path, res, config_name="t")
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert [e["framework"] for e in data["results"]] == ["ts,1", "ts,2"]
+    with open(tmp_path / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["d_qtc_mean"]) for r in rows] == [0.5, 0.7]
+    path = write_report(tmp_path, data["results"], title="T", notes=["n1"], plots=["plots/a.png"])
+    text = path.read_text()
+    assert "# T" in text and "- n1" in text and "![a](plots/a.png)" in text
+    assert "R = 3.7 m" in text
