@@ -25,8 +25,8 @@ from .qtc import (
 )
 
 # --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
-
 # --- clusters and samples (issue: clusters) ------------------------------------------------
+from .samples import Samples, build_samples, coord_windows, qtc_from_coords, qtc_windows
 
 __version__ = "0.1.0"
 
@@ -44,4 +44,10 @@ __all__ = [
     "impossible_index",
     "qtc_index",
     "qtc_symbols",
+    # --- clusters
+    "Samples",
+    "build_samples",
+    "coord_windows",
+    "qtc_from_coords",
+    "qtc_windows",
 ]

@@ -36,3 +36,44 @@ def conceptual_distance(
 # --- transform (issue: scenes) -------------------------------------------------------------
 
 # --- cluster (issue: clusters) -------------------------------------------------------------
+def build_samples(
+    tracks: npt.NDArray[np.float64],
+    is_static: npt.NDArray[np.bool_],
+    radius: float,
+    history: int,
+    future: int,
+    stride: int,
+    max_members: int | None,
+    membership: str,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
+def coord_windows(
+    tracks: npt.NDArray[np.float64],
+    ego: npt.NDArray[np.int64],
+    start: npt.NDArray[np.int64],
+    members: npt.NDArray[np.int64],
+    history: int,
+    future: int,
+    rows: npt.NDArray[np.int64],
+) -> npt.NDArray[np.float64]: ...
+def qtc_windows(
+    tracks: npt.NDArray[np.float64],
+    ego: npt.NDArray[np.int64],
+    start: npt.NDArray[np.int64],
+    members: npt.NDArray[np.int64],
+    history: int,
+    future: int,
+    rows: npt.NDArray[np.int64],
+    radius: float,
+    variant: str,
+    definition: str,
+    threshold: float,
+    angle_threshold: float,
+) -> npt.NDArray[np.uint16]: ...
+def qtc_from_coords(
+    coords: npt.NDArray[np.float64],
+    radius: float,
+    variant: str,
+    definition: str,
+    threshold: float,
+    angle_threshold: float,
+) -> npt.NDArray[np.uint16]: ...

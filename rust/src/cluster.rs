@@ -1,1 +1,573 @@
-//! Radial clusters and training samples (issue: clusters).
+//! Radial clusters and training samples (Sec. III-C of the paper).
+//!
+//! A *sample* is (ego r, window start s): r is present for the whole window of
+//! `history + future` steps starting at s; its *members* are the other agents within the
+//! radius R of r (distance <= R, both present) at any step of the membership span (the history,
+//! or the whole window), ordered by distance to r at the last history step (absent ones after
+//! the present ones, ties and absentees by column index), capped and padded to n* with fake
+//! members (-1).
+//!
+//! The neighbour search uses a uniform grid with cell = R (sorted cell keys, 3 x 3 cells per
+//! agent), parallel over time steps; samples are built in parallel over window starts. The
+//! window kernels gather positions relative to the ego's last history position and turn them
+//! into QTC indices through one function ([`labels_into`]), which also scores predicted
+//! coordinates, so true and predicted labels follow the identical rules.
+//!
+//! Distances are `sqrt(dx * dx + dy * dy)` so that the pure-Python reference agrees bit for bit.
+
+use ndarray::{Array2, Array3, Array4, ArrayView1, ArrayView2, ArrayView3, ArrayViewMut2, Axis};
+use rayon::prelude::*;
+
+use crate::qtc::{self, QtcParams};
+
+/// Which steps make an agent a member of a cluster.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Membership {
+    /// Within R of the ego at any history step (no look-ahead).
+    History,
+    /// Within R at any step of the window (history and future; leaks who will enter).
+    Window,
+}
+
+/// Parameters of [`build_samples`]. The caller validates them: radius > 0 and finite,
+/// history >= 1, future >= 1, stride >= 1, max_members >= 1, history + future <= T.
+#[derive(Clone, Copy, Debug)]
+pub struct SampleSpec {
+    pub radius: f64,
+    pub history: usize,
+    pub future: usize,
+    pub stride: usize,
+    pub max_members: Option<usize>,
+    pub membership: Membership,
+}
+
+/// The samples: ego and start (S,), members (S, n*) with -1 for fake members.
+#[derive(Debug)]
+pub struct SampleSet {
+    pub ego: Vec<i64>,
+    pub start: Vec<i64>,
+    pub members: Array2<i64>,
+}
+
+#[inline]
+fn point(tracks: &ArrayView3<f64>, t: usize, a: usize) -> [f64; 2] {
+    [tracks[[t, a, 0]], tracks[[t, a, 1]]]
+}
+
+#[inline]
+fn is_present(p: [f64; 2]) -> bool {
+    !(p[0].is_nan() || p[1].is_nan())
+}
+
+#[inline]
+fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    (dx * dx + dy * dy).sqrt()
+}
+
+/// Neighbours within R of every agent at one step, in compressed rows.
+#[derive(Debug, Default)]
+struct StepNeighbours {
+    offsets: Vec<u32>,
+    list: Vec<u32>,
+}
+
+impl StepNeighbours {
+    #[inline]
+    fn of(&self, a: usize) -> &[u32] {
+        if self.offsets.is_empty() {
+            return &[];
+        }
+        &self.list[self.offsets[a] as usize..self.offsets[a + 1] as usize]
+    }
+}
+
+#[inline]
+fn cell(v: f64, radius: f64) -> i64 {
+    // Saturating float -> int cast: huge coordinates share an edge cell, and the exact
+    // distance test below still decides.
+    (v / radius).floor() as i64
+}
+
+/// Pairs within `radius` at one step via a uniform grid (cell = radius).
+fn neighbours_at(row: ArrayView2<f64>, radius: f64) -> StepNeighbours {
+    let n = row.dim().0;
+    let mut cells: Vec<(i64, i64, u32)> = (0..n)
+        .filter(|&a| !(row[[a, 0]].is_nan() || row[[a, 1]].is_nan()))
+        .map(|a| {
+            (
+                cell(row[[a, 0]], radius),
+                cell(row[[a, 1]], radius),
+                a as u32,
+            )
+        })
+        .collect();
+    cells.sort_unstable();
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for &(cx, cy, a) in &cells {
+        let pa = [row[[a as usize, 0]], row[[a as usize, 1]]];
+        for dx in -1i64..=1 {
+            let Some(x) = cx.checked_add(dx) else {
+                continue;
+            };
+            for dy in -1i64..=1 {
+                let Some(y) = cy.checked_add(dy) else {
+                    continue;
+                };
+                let lo = cells.partition_point(|&(qx, qy, _)| (qx, qy) < (x, y));
+                let hi = lo + cells[lo..].partition_point(|&(qx, qy, _)| (qx, qy) == (x, y));
+                for &(_, _, b) in &cells[lo..hi] {
+                    if b == a {
+                        continue;
+                    }
+                    let pb = [row[[b as usize, 0]], row[[b as usize, 1]]];
+                    if distance(pa, pb) <= radius {
+                        pairs.push((a, b));
+                    }
+                }
+            }
+        }
+    }
+    let mut offsets = vec![0u32; n + 1];
+    for &(a, _) in &pairs {
+        offsets[a as usize + 1] += 1;
+    }
+    for i in 0..n {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut fill = offsets.clone();
+    let mut list = vec![0u32; pairs.len()];
+    for &(a, b) in &pairs {
+        list[fill[a as usize] as usize] = b;
+        fill[a as usize] += 1;
+    }
+    StepNeighbours { offsets, list }
+}
+
+/// Samples of one window start: egos and their (uncapped) member lists, flattened.
+#[derive(Default)]
+struct StartSamples {
+    egos: Vec<u32>,
+    offsets: Vec<usize>,
+    members: Vec<u32>,
+}
+
+/// Enumerate every sample of a scene (see the module docs). `is_static` has length N.
+pub fn build_samples(
+    tracks: ArrayView3<f64>,
+    is_static: ArrayView1<bool>,
+    spec: &SampleSpec,
+) -> SampleSet {
+    let (t_len, n, _) = tracks.dim();
+    let w = spec.history + spec.future;
+    let span = match spec.membership {
+        Membership::History => spec.history,
+        Membership::Window => w,
+    };
+    let starts: Vec<usize> = if w == 0 || w > t_len {
+        Vec::new()
+    } else {
+        (0..=t_len - w).step_by(spec.stride.max(1)).collect()
+    };
+
+    // Presence prefix counts per agent: present for the whole window iff count == w.
+    let mut count = vec![0u32; (t_len + 1) * n];
+    for t in 0..t_len {
+        for a in 0..n {
+            let here = is_present(point(&tracks, t, a)) as u32;
+            count[(t + 1) * n + a] = count[t * n + a] + here;
+        }
+    }
+
+    // Neighbour lists of the steps some membership span covers.
+    let mut needed = vec![false; t_len];
+    for &s0 in &starts {
+        needed[s0..s0 + span].iter_mut().for_each(|x| *x = true);
+    }
+    let neighbours: Vec<StepNeighbours> = (0..t_len)
+        .into_par_iter()
+        .map(|t| {
+            if needed[t] {
+                neighbours_at(tracks.index_axis(Axis(0), t), spec.radius)
+            } else {
+                StepNeighbours::default()
+            }
+        })
+        .collect();
+
+    let per_start: Vec<StartSamples> = starts
+        .par_iter()
+        .map_init(
+            || (vec![false; n], Vec::<(bool, f64, u32)>::new()),
+            |(seen, cand), &s0| {
+                let last = s0 + spec.history - 1;
+                let mut out = StartSamples {
+                    offsets: vec![0],
+                    ..Default::default()
+                };
+                for r in 0..n {
+                    if is_static[r] || count[(s0 + w) * n + r] - count[s0 * n + r] != w as u32 {
+                        continue;
+                    }
+                    cand.clear();
+                    let pr = point(&tracks, last, r);
+                    for nb in &neighbours[s0..s0 + span] {
+                        for &h in nb.of(r) {
+                            if !seen[h as usize] {
+                                seen[h as usize] = true;
+                                let ph = point(&tracks, last, h as usize);
+                                let absent = !is_present(ph);
+                                let d = if absent { 0.0 } else { distance(pr, ph) };
+                                cand.push((absent, d, h));
+                            }
+                        }
+                    }
+                    cand.sort_unstable_by(|a, b| {
+                        a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2))
+                    });
+                    for &(_, _, h) in cand.iter() {
+                        seen[h as usize] = false;
+                        out.members.push(h);
+                    }
+                    out.egos.push(r as u32);
+                    out.offsets.push(out.members.len());
+                }
+                out
+            },
+        )
+        .collect();
+
+    let largest = per_start
+        .iter()
+        .flat_map(|p| p.offsets.windows(2).map(|o| o[1] - o[0]))
+        .max()
+        .unwrap_or(0);
+    let n_star = spec.max_members.unwrap_or(largest.max(1));
+    let total: usize = per_start.iter().map(|p| p.egos.len()).sum();
+    let mut ego = Vec::with_capacity(total);
+    let mut start = Vec::with_capacity(total);
+    let mut members = Array2::<i64>::from_elem((total, n_star), -1);
+    let mut row = 0;
+    for (p, &s0) in per_start.iter().zip(&starts) {
+        for (i, &r) in p.egos.iter().enumerate() {
+            ego.push(r as i64);
+            start.push(s0 as i64);
+            let list = &p.members[p.offsets[i]..p.offsets[i + 1]];
+            for (j, &h) in list.iter().take(n_star).enumerate() {
+                members[[row, j]] = h as i64;
+            }
+            row += 1;
+        }
+    }
+    SampleSet {
+        ego,
+        start,
+        members,
+    }
+}
+
+/// One validated sample: ego column, window start, member columns (-1 = fake).
+#[derive(Clone, Copy)]
+pub struct SampleRef<'a> {
+    pub ego: usize,
+    pub start: usize,
+    pub members: ArrayView1<'a, i64>,
+}
+
+/// Positions of steps `first .. first + out.len()` (steps < 0 are NaN) of the ego (slot 0)
+/// and the members (slot 1 + j) minus the ego's position at `anchor`. NaN where absent/fake.
+fn fill_relative(
+    tracks: &ArrayView3<f64>,
+    sample: SampleRef,
+    first: isize,
+    anchor: usize,
+    out: &mut ndarray::ArrayViewMut3<f64>,
+) {
+    let a = point(tracks, anchor, sample.ego);
+    let len = out.dim().0;
+    for i in 0..len {
+        let t = first + i as isize;
+        for slot in 0..out.dim().1 {
+            let agent = if slot == 0 {
+                sample.ego as i64
+            } else {
+                sample.members[slot - 1]
+            };
+            let p = if t < 0 || agent < 0 {
+                [f64::NAN, f64::NAN]
+            } else {
+                point(tracks, t as usize, agent as usize)
+            };
+            out[[i, slot, 0]] = p[0] - a[0];
+            out[[i, slot, 1]] = p[1] - a[1];
+        }
+    }
+}
+
+/// Relative coordinates of the listed samples: (B, W, 1 + n*, 2), anchor = the ego at the
+/// last history step. Samples must be validated (columns in range, window inside the scene).
+pub fn coord_windows(
+    tracks: ArrayView3<f64>,
+    samples: &[SampleRef],
+    history: usize,
+    future: usize,
+    n_star: usize,
+) -> Array4<f64> {
+    let w = history + future;
+    let mut out = Array4::<f64>::zeros((samples.len(), w, 1 + n_star, 2));
+    out.axis_iter_mut(Axis(0))
+        .into_par_iter()
+        .zip(samples.par_iter())
+        .for_each(|(mut o, &smp)| {
+            fill_relative(
+                &tracks,
+                smp,
+                smp.start as isize,
+                smp.start + history - 1,
+                &mut o,
+            );
+        });
+    out
+}
+
+/// QTC indices (T-1, n*) of one coordinate window (T, 1 + n*, 2): entry [τ-1, j] is the state
+/// of (slot 0, slot 1 + j) for the motion τ-1 -> τ; impossible where a point is NaN or the
+/// distance at τ exceeds `radius`.
+pub fn labels_into(
+    coords: ArrayView3<f64>,
+    radius: f64,
+    p: &QtcParams,
+    out: &mut ArrayViewMut2<u16>,
+) {
+    let (t_len, slots, _) = coords.dim();
+    let m = p.variant.symbols();
+    let impossible = p.variant.real_states();
+    let at = |t: usize, s: usize| [coords[[t, s, 0]], coords[[t, s, 1]]];
+    let mut buf = [0i8; 6];
+    for tau in 1..t_len {
+        let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
+        for j in 0..slots.saturating_sub(1) {
+            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
+            let all = is_present(k0) && is_present(k1) && is_present(l0) && is_present(l1);
+            out[[tau - 1, j]] = if !all || distance(k1, l1) > radius {
+                impossible
+            } else {
+                qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
+                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible)
+            };
+        }
+    }
+}
+
+/// [`labels_into`] over a batch of windows (B, T, 1 + n*, 2) -> (B, T-1, n*). T >= 1.
+pub fn qtc_from_coords(
+    coords: ndarray::ArrayView4<f64>,
+    radius: f64,
+    p: &QtcParams,
+) -> Array3<u16> {
+    let (b, t_len, slots, _) = coords.dim();
+    let mut out = Array3::<u16>::zeros((b, t_len.saturating_sub(1), slots.saturating_sub(1)));
+    out.axis_iter_mut(Axis(0))
+        .into_par_iter()
+        .zip(coords.axis_iter(Axis(0)).into_par_iter())
+        .for_each(|(mut o, c)| labels_into(c, radius, p, &mut o));
+    out
+}
+
+/// QTC indices of the listed samples: (B, W, n*). Entry [b, τ, j] is the state of
+/// (ego, member j) for the motion start+τ-1 -> start+τ, computed from the same relative
+/// coordinates as [`coord_windows`] through [`labels_into`].
+pub fn qtc_windows(
+    tracks: ArrayView3<f64>,
+    samples: &[SampleRef],
+    history: usize,
+    future: usize,
+    n_star: usize,
+    radius: f64,
+    p: &QtcParams,
+) -> Array3<u16> {
+    let w = history + future;
+    let mut out = Array3::<u16>::zeros((samples.len(), w, n_star));
+    out.axis_iter_mut(Axis(0))
+        .into_par_iter()
+        .zip(samples.par_iter())
+        .for_each_init(
+            || Array3::<f64>::zeros((w + 1, 1 + n_star, 2)),
+            |buf, (mut o, &smp)| {
+                let mut view = buf.view_mut();
+                fill_relative(
+                    &tracks,
+                    smp,
+                    smp.start as isize - 1,
+                    smp.start + history - 1,
+                    &mut view,
+                );
+                labels_into(buf.view(), radius, p, &mut o);
+            },
+        );
+    out
+}
+
+/// Check sample arrays against a scene; on error, a message naming the offending entry.
+#[allow(clippy::too_many_arguments)]
+pub fn check_samples<'a>(
+    ego: ArrayView1<'a, i64>,
+    start: ArrayView1<'a, i64>,
+    members: ArrayView2<'a, i64>,
+    rows: &[usize],
+    t_len: usize,
+    n: usize,
+    history: usize,
+    future: usize,
+) -> Result<Vec<SampleRef<'a>>, String> {
+    let count = ego.len();
+    if start.len() != count || members.dim().0 != count {
+        return Err(format!(
+            "samples are inconsistent: ego has {count} rows, start {}, members {}",
+            start.len(),
+            members.dim().0
+        ));
+    }
+    let w = (history + future) as i64;
+    let mut out = Vec::with_capacity(rows.len());
+    for &i in rows {
+        if i >= count {
+            return Err(format!(
+                "rows holds {i}, not a sample index (there are {count} samples)"
+            ));
+        }
+        let (e, s0) = (ego[i], start[i]);
+        if !(0..n as i64).contains(&e) {
+            return Err(format!(
+                "samples.ego[{i}] = {e} is not an agent column (tracks has N = {n})"
+            ));
+        }
+        if s0 < 0 || s0 + w > t_len as i64 {
+            return Err(format!(
+                "samples.start[{i}] = {s0}: the window of {w} steps does not fit in tracks of T = {t_len}"
+            ));
+        }
+        let row = members.index_axis_move(Axis(0), i);
+        if let Some(&bad) = row.iter().find(|&&v| !(-1..n as i64).contains(&v)) {
+            return Err(format!(
+                "samples.members[{i}] holds {bad}: members must be agent columns 0..{n} or -1 (fake)"
+            ));
+        }
+        out.push(SampleRef {
+            ego: e as usize,
+            start: s0 as usize,
+            members: row,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qtc::{Definition, Variant};
+    use ndarray::{s, Array3};
+
+    fn spec(radius: f64, history: usize, future: usize) -> SampleSpec {
+        SampleSpec {
+            radius,
+            history,
+            future,
+            stride: 1,
+            max_members: None,
+            membership: Membership::History,
+        }
+    }
+
+    /// Three agents on a line at x = 0, 1, 3 for 4 steps; agent 2 absent at step 3.
+    fn scene() -> Array3<f64> {
+        let mut t = Array3::<f64>::zeros((4, 3, 2));
+        for step in 0..4 {
+            t[[step, 1, 0]] = 1.0;
+            t[[step, 2, 0]] = 3.0;
+        }
+        t[[3, 2, 0]] = f64::NAN;
+        t[[3, 2, 1]] = f64::NAN;
+        t
+    }
+
+    #[test]
+    fn counts_and_members() {
+        let tracks = scene();
+        let stat = ndarray::Array1::from_elem(3, false);
+        let out = build_samples(tracks.view(), stat.view(), &spec(2.0, 2, 1));
+        // Windows of 3 steps: starts 0, 1. Agent 2 is absent at step 3 -> only start 0.
+        assert_eq!(out.start, vec![0, 0, 0, 1, 1]);
+        assert_eq!(out.ego, vec![0, 1, 2, 0, 1]);
+        assert_eq!(out.members.dim(), (5, 2));
+        assert_eq!(out.members.row(0).to_vec(), vec![1, -1]);
+        // Agent 1 sees 0 (d = 1) and 2 (d = 2) -> ordered by distance.
+        assert_eq!(out.members.row(1).to_vec(), vec![0, 2]);
+        assert_eq!(out.members.row(2).to_vec(), vec![1, -1]);
+    }
+
+    #[test]
+    fn grid_matches_all_pairs() {
+        let mut tracks = Array3::<f64>::zeros((1, 40, 2));
+        for a in 0..40 {
+            tracks[[0, a, 0]] = ((a * 37) % 11) as f64 * 0.7 - 3.0;
+            tracks[[0, a, 1]] = ((a * 17) % 13) as f64 * 0.45 - 2.0;
+        }
+        let row = tracks.index_axis(Axis(0), 0);
+        let nb = neighbours_at(row, 1.3);
+        for a in 0..40 {
+            let mut got: Vec<u32> = nb.of(a).to_vec();
+            got.sort_unstable();
+            let want: Vec<u32> = (0..40u32)
+                .filter(|&b| {
+                    b as usize != a
+                        && distance(
+                            point(&tracks.view(), 0, a),
+                            point(&tracks.view(), 0, b as usize),
+                        ) <= 1.3
+                })
+                .collect();
+            assert_eq!(got, want);
+        }
+    }
+
+    #[test]
+    fn window_labels_match_coords() {
+        let mut tracks = scene();
+        tracks[[1, 1, 0]] = 1.5;
+        tracks[[2, 1, 1]] = 0.5;
+        let stat = ndarray::Array1::from_elem(3, false);
+        let out = build_samples(tracks.view(), stat.view(), &spec(2.0, 2, 1));
+        let rows: Vec<usize> = (0..out.ego.len()).collect();
+        let ego = ndarray::Array1::from(out.ego.clone());
+        let start = ndarray::Array1::from(out.start.clone());
+        let smp = check_samples(
+            ego.view(),
+            start.view(),
+            out.members.view(),
+            &rows,
+            4,
+            3,
+            2,
+            1,
+        )
+        .unwrap();
+        let p = QtcParams {
+            variant: Variant::C1,
+            definition: Definition::Paper,
+            threshold: 0.0,
+            angle_threshold: 0.0,
+        };
+        let n_star = out.members.dim().1;
+        let q = qtc_windows(tracks.view(), &smp, 2, 1, n_star, 2.0, &p);
+        let c = coord_windows(tracks.view(), &smp, 2, 1, n_star);
+        let f = qtc_from_coords(c.slice(s![.., 1.., .., ..]), 2.0, &p);
+        assert_eq!(q.slice(s![.., 2.., ..]), f);
+        // Step 0 is impossible; fake members are impossible throughout.
+        assert!(q.slice(s![0, 0, ..]).iter().all(|&v| v == 81));
+        assert!(q.slice(s![0, .., 1]).iter().all(|&v| v == 81));
+        // Relative frame: the ego sits at the origin at the last history step.
+        assert_eq!(c[[0, 1, 0, 0]], 0.0);
+        assert_eq!(c[[0, 1, 1, 0]], 1.5);
+    }
+}

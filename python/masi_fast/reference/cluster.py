@@ -1,0 +1,199 @@
+"""Reference radial clusters and samples: plain loops over every pair at every step, O(T N^2).
+
+Written straight from the definitions in :mod:`masi_fast.samples`; the oracle of the Rust
+kernels. The QTC state of one pair uses :func:`masi_fast.encode_qtc_indices` with an explicit
+pair list (the QTC kernels have their own reference and tests); everything else here (cluster
+search, ordering, padding, relative frame, radius rule, impossible convention) is independent.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..qtc import encode_qtc_indices, impossible_index
+from ..samples import Samples
+
+
+def _present(p: np.ndarray) -> bool:
+    return not (math.isnan(p[0]) or math.isnan(p[1]))
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    dx, dy = float(b[0] - a[0]), float(b[1] - a[1])
+    return math.sqrt(dx * dx + dy * dy)
+
+
+def neighbours(tracks: np.ndarray, t: int, radius: float) -> list[set[int]]:
+    """Agents within ``radius`` of each agent at step t (both present), all pairs compared."""
+    n = tracks.shape[1]
+    out: list[set[int]] = [set() for _ in range(n)]
+    for a in range(n):
+        if not _present(tracks[t, a]):
+            continue
+        for b in range(n):
+            if b == a or not _present(tracks[t, b]):
+                continue
+            if _distance(tracks[t, a], tracks[t, b]) <= radius:
+                out[a].add(b)
+    return out
+
+
+def build_samples(
+    tracks: Any,
+    radius: float,
+    history: int,
+    future: int,
+    *,
+    stride: int = 1,
+    max_members: int | None = None,
+    membership: str = "history",
+    static: Any = None,
+) -> Samples:
+    """Reference of :func:`masi_fast.build_samples` (no argument checks)."""
+    tracks = np.asarray(tracks, dtype=np.float64)
+    n_steps, n = tracks.shape[:2]
+    is_static = np.zeros(n, bool) if static is None else np.asarray(static, bool)
+    window = history + future
+    span = history if membership == "history" else window
+    near = [neighbours(tracks, t, radius) for t in range(n_steps)]
+    egos, starts, lists = [], [], []
+    for s in range(0, n_steps - window + 1, stride):
+        last = s + history - 1
+        for r in range(n):
+            if is_static[r]:
+                continue
+            if not all(_present(tracks[t, r]) for t in range(s, s + window)):
+                continue
+            found: set[int] = set()
+            for t in range(s, s + span):
+                found |= near[t][r]
+
+            def key(h: int, r: int = r, last: int = last) -> tuple:
+                if _present(tracks[last, h]):
+                    return (0, _distance(tracks[last, r], tracks[last, h]), h)
+                return (1, 0.0, h)
+
+            egos.append(r)
+            starts.append(s)
+            lists.append(sorted(found, key=key))
+    n_star = max_members if max_members is not None else max([1] + [len(m) for m in lists])
+    members = np.full((len(lists), n_star), -1, dtype=np.int64)
+    for i, m in enumerate(lists):
+        kept = m[:n_star]
+        members[i, : len(kept)] = kept
+    return Samples(
+        np.array(egos, dtype=np.int64),
+        np.array(starts, dtype=np.int64),
+        members,
+        float(radius),
+        history,
+        future,
+        stride,
+        membership,
+        n_steps,
+    )
+
+
+def _relative(tracks: np.ndarray, ego: int, members: np.ndarray, steps: range, anchor: int):
+    slots = [ego, *members.tolist()]
+    out = np.full((len(steps), len(slots), 2), np.nan)
+    a = tracks[anchor, ego]
+    for i, t in enumerate(steps):
+        for j, agent in enumerate(slots):
+            if t >= 0 and agent >= 0:
+                out[i, j, 0] = tracks[t, agent, 0] - a[0]
+                out[i, j, 1] = tracks[t, agent, 1] - a[1]
+    return out
+
+
+def coord_windows(tracks: Any, samples: Samples, *, rows: Any = None) -> np.ndarray:
+    """Reference of :func:`masi_fast.coord_windows`."""
+    tracks = np.asarray(tracks, dtype=np.float64)
+    idx = range(len(samples)) if rows is None else np.asarray(rows).tolist()
+    out = np.full((len(idx), samples.window, 1 + samples.n_members, 2), np.nan)
+    for b, i in enumerate(idx):
+        s = int(samples.start[i])
+        out[b] = _relative(
+            tracks,
+            int(samples.ego[i]),
+            samples.members[i],
+            range(s, s + samples.window),
+            s + samples.history - 1,
+        )
+    return out
+
+
+def qtc_from_coords(
+    coords: Any,
+    variant: str,
+    radius: float,
+    *,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+) -> np.ndarray:
+    """Reference of :func:`masi_fast.qtc_from_coords`."""
+    coords = np.asarray(coords, dtype=np.float64)
+    n_b, n_t, slots, _ = coords.shape
+    imp = impossible_index(variant)
+    out = np.full((n_b, n_t - 1, slots - 1), imp, dtype=np.uint16)
+    if n_t < 2 or slots < 2:
+        return out
+    pairs = np.array([(0, 1 + j) for j in range(slots - 1)])
+    for b in range(n_b):
+        # Step τ of this window is "step τ" of a tiny scene of 1 + n* agents.
+        idx = encode_qtc_indices(
+            coords[b],
+            variant,
+            definition=definition,
+            threshold=threshold,
+            angle_threshold=angle_threshold,
+            pairs=pairs,
+        )
+        for tau in range(1, n_t):
+            for j in range(slots - 1):
+                k1, l1 = coords[b, tau, 0], coords[b, tau, 1 + j]
+                if _present(k1) and _present(l1) and _distance(k1, l1) <= radius:
+                    out[b, tau - 1, j] = idx[tau, j]
+    return out
+
+
+def qtc_windows(
+    tracks: Any,
+    samples: Samples,
+    variant: str = "c1",
+    *,
+    rows: Any = None,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+) -> np.ndarray:
+    """Reference of :func:`masi_fast.qtc_windows`: labels of the window extended by step s-1."""
+    tracks = np.asarray(tracks, dtype=np.float64)
+    idx = range(len(samples)) if rows is None else np.asarray(rows).tolist()
+    windows = []
+    for i in idx:
+        s = int(samples.start[i])
+        windows.append(
+            _relative(
+                tracks,
+                int(samples.ego[i]),
+                samples.members[i],
+                range(s - 1, s + samples.window),
+                s + samples.history - 1,
+            )
+        )
+    if not windows:
+        return np.zeros((0, samples.window, samples.n_members), dtype=np.uint16)
+    coords = np.array(windows)
+    return qtc_from_coords(
+        coords,
+        variant,
+        samples.radius,
+        definition=definition,
+        threshold=threshold,
+        angle_threshold=angle_threshold,
+    )

@@ -1,0 +1,294 @@
+"""Radial clusters and training samples (Sec. III-C of the paper), Rust kernels behind numpy.
+
+A *sample* is a pair (ego r, window start s) such that r is present at every step of the window
+``s .. s + history + future - 1``. Its *members* are the other agents (people, robot, static
+objects) within ``radius`` of r (Euclidean distance <= R, both present) at some step of the
+membership span:
+
+* ``membership="history"`` (default): the history steps ``s .. s + history - 1``. Nothing about
+  the future leaks into the inputs: an agent that will enter the cluster later is not a member.
+* ``membership="window"``: every step of the window, history and future. Closer to the paper's
+  wording ("the maximum number of agents entering the cluster in a time interval T"), but the
+  inputs then reveal which agents are going to come close.
+
+Members are ordered by their distance to r at the last history step ``s + history - 1``; members
+absent at that step come after the present ones; ties and absentees are ordered by column index.
+The list is capped at n* = ``max_members`` (the first n* are kept; default: the largest cluster
+seen, at least 1) and padded with fake members (column -1). Samples are ordered by start, then
+ego. Static objects (``static``) are members but never egos.
+
+From the samples, :func:`coord_windows` gathers the coordinates every framework trains on,
+expressed relative to the ego's position at the last history step (the *anchor*), and
+:func:`qtc_windows` the QTC indices of the pairs (ego, member). :func:`qtc_from_coords` turns any
+coordinate window (true or predicted) into QTC indices with exactly the same rules, so that
+``qtc_windows(...)[:, history:] == qtc_from_coords(coord_windows(...)[:, history - 1:])``.
+"""
+
+from __future__ import annotations
+
+import operator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _masi_fast as _rs
+from ._validate import as_int_array, as_tracks, choice, non_negative
+
+MEMBERSHIPS = ("history", "window")
+VARIANTS = ("b", "c1", "c2")
+DEFINITIONS = ("paper", "qsrlib")
+
+
+@dataclass(frozen=True)
+class Samples:
+    """The samples of a scene, as returned by :func:`build_samples`.
+
+    Attributes:
+        ego: (S,) int64 agent column of the ego r of each sample.
+        start: (S,) int64 first step of each window (window = start .. start + window - 1).
+        members: (S, n*) int64 agent columns of the members, -1 for a fake member.
+        radius: the cluster radius R in metres.
+        history: T_h, steps of the window that are network inputs.
+        future: T_f, steps of the window that are labels.
+        stride: window starts are multiples of this.
+        membership: "history" or "window" (see the module docs).
+        n_steps: number of steps T of the scene the samples were built from (None if unknown).
+    """
+
+    ego: np.ndarray
+    start: np.ndarray
+    members: np.ndarray
+    radius: float
+    history: int
+    future: int
+    stride: int
+    membership: str
+    n_steps: int | None = None
+
+    @property
+    def n_members(self) -> int:
+        """n*, the fixed number of member series per sample."""
+        return int(self.members.shape[1])
+
+    @property
+    def window(self) -> int:
+        """history + future."""
+        return self.history + self.future
+
+    def __len__(self) -> int:
+        return int(self.ego.shape[0])
+
+
+def _count(value: Any, name: str, minimum: int = 1) -> int:
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be an integer, got bool")
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
+    if v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {v}")
+    return int(v)
+
+
+def _radius(value: Any) -> float:
+    r = non_negative(value, "radius")
+    if r <= 0:
+        raise ValueError(f"radius must be > 0 (metres), got {value!r}")
+    return r
+
+
+def _static(value: Any, n_agents: int) -> np.ndarray:
+    if value is None:
+        return np.zeros(n_agents, dtype=bool)
+    arr = np.asarray(value)
+    if arr.dtype.kind == "b":
+        pass
+    elif arr.dtype.kind in "iu" and np.isin(arr, (0, 1)).all():
+        arr = arr.astype(bool)
+    else:
+        raise TypeError(f"static must be a bool array of shape (N,), got dtype {arr.dtype}")
+    if arr.shape != (n_agents,):
+        raise ValueError(
+            f"static must have shape (N,) = ({n_agents},), one flag per agent column, "
+            f"got {arr.shape}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def build_samples(
+    tracks: Any,
+    radius: float,
+    history: int,
+    future: int,
+    *,
+    stride: int = 1,
+    max_members: int | None = None,
+    membership: str = "history",
+    static: Any = None,
+) -> Samples:
+    """Enumerate the samples (ego, window start, members) of a scene.
+
+    Args:
+        tracks: (T, N, 2) positions in metres, NaN where an agent is absent.
+        radius: cluster radius R in metres (> 0; the paper uses 1.2 and 3.7).
+        history: T_h >= 1 steps of inputs.
+        future: T_f >= 1 steps of labels; history + future must not exceed T.
+        stride: window starts are 0, stride, 2 * stride, ...
+        max_members: n* >= 1; default: the largest cluster seen (at least 1).
+        membership: "history" (members found over the history) or "window" (over history and
+            future; leaks which agents will enter). See the module docs.
+        static: optional bool (N,): static objects, members but never egos.
+
+    Returns:
+        :class:`Samples`, ordered by start then ego.
+    """
+    arr = as_tracks(tracks)
+    r = _radius(radius)
+    t_h = _count(history, "history")
+    t_f = _count(future, "future")
+    step = _count(stride, "stride")
+    n_star = None if max_members is None else _count(max_members, "max_members")
+    choice(membership, "membership", MEMBERSHIPS)
+    if t_h + t_f > arr.shape[0]:
+        raise ValueError(
+            f"the window history + future = {t_h + t_f} steps is longer than the scene "
+            f"(tracks has T = {arr.shape[0]} steps)"
+        )
+    flags = _static(static, arr.shape[1])
+    ego, start, members = _rs.build_samples(arr, flags, r, t_h, t_f, step, n_star, membership)
+    return Samples(ego, start, members, r, t_h, t_f, step, membership, int(arr.shape[0]))
+
+
+def _check_samples(samples: Any) -> Samples:
+    if not isinstance(samples, Samples):
+        raise TypeError(
+            f"samples must be a masi_fast.Samples (from build_samples), got {type(samples)}"
+        )
+    return samples
+
+
+def _rows(rows: Any, count: int) -> np.ndarray:
+    if rows is None:
+        return np.arange(count, dtype=np.int64)
+    arr = as_int_array(rows, "rows")
+    if arr.ndim != 1:
+        raise ValueError(f"rows must be a 1-D array of sample indices, got shape {arr.shape}")
+    if arr.size and (arr.min() < 0 or arr.max() >= count):
+        bad = arr[(arr < 0) | (arr >= count)][0]
+        raise ValueError(f"rows holds {bad}, not a sample index (there are {count} samples)")
+    return np.ascontiguousarray(arr)
+
+
+def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ego = as_int_array(samples.ego, "samples.ego")
+    start = as_int_array(samples.start, "samples.start")
+    members = as_int_array(samples.members, "samples.members")
+    if ego.ndim != 1 or start.shape != ego.shape or members.ndim != 2 or len(members) != len(ego):
+        raise ValueError(
+            "samples must hold ego (S,), start (S,) and members (S, n*), got "
+            f"{ego.shape}, {start.shape}, {members.shape}"
+        )
+    return ego, start, members
+
+
+def coord_windows(tracks: Any, samples: Samples, *, rows: Any = None) -> np.ndarray:
+    """Coordinates of the samples' windows relative to the ego's last history position.
+
+    Args:
+        tracks: the (T, N, 2) scene the samples were built from.
+        samples: from :func:`build_samples`.
+        rows: sample indices to gather (1-D); None = all.
+
+    Returns:
+        float64 (B, history + future, 1 + n*, 2), B = len(rows): slot 0 is the ego, slot 1 + j
+        member j; positions minus the ego's position at step start + history - 1 (so the ego
+        is at the origin there); NaN where an agent is absent or the member is fake.
+    """
+    s = _check_samples(samples)
+    arr = as_tracks(tracks)
+    ego, start, members = _arrays(s)
+    idx = _rows(rows, len(ego))
+    return _rs.coord_windows(arr, ego, start, members, s.history, s.future, idx)
+
+
+def _qtc_options(
+    variant: str, definition: str, threshold: float, angle_threshold: float
+) -> tuple[str, str, float, float]:
+    return (
+        choice(variant, "variant", VARIANTS),
+        choice(definition, "definition", DEFINITIONS),
+        non_negative(threshold, "threshold"),
+        non_negative(angle_threshold, "angle_threshold"),
+    )
+
+
+def qtc_windows(
+    tracks: Any,
+    samples: Samples,
+    variant: str = "c1",
+    *,
+    rows: Any = None,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+) -> np.ndarray:
+    """QTC dictionary indices of (ego, member) over the samples' windows.
+
+    Entry [b, τ, j] is the index of the QTC state of the pair (ego, member j) for the motion
+    from step t - 1 to t, t = start + τ, computed from the relative coordinates of
+    :func:`coord_windows` (extended by step start - 1). It is the impossible index (3**m) when
+    member j is fake, either agent is absent at t - 1 or t, t == 0, or the distance between ego
+    and member at t exceeds the samples' radius. The first ``history`` steps are the network
+    inputs, the last ``future`` the labels.
+
+    Returns:
+        uint16 (B, history + future, n*), B = len(rows) (None = all samples).
+    """
+    s = _check_samples(samples)
+    arr = as_tracks(tracks)
+    ego, start, members = _arrays(s)
+    idx = _rows(rows, len(ego))
+    opts = _qtc_options(variant, definition, threshold, angle_threshold)
+    return _rs.qtc_windows(arr, ego, start, members, s.history, s.future, idx, s.radius, *opts)
+
+
+def qtc_from_coords(
+    coords: Any,
+    variant: str,
+    radius: float,
+    *,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+) -> np.ndarray:
+    """QTC indices of coordinate windows: how predicted coordinates become QTC labels.
+
+    Args:
+        coords: (B, T, 1 + n*, 2) positions in any common frame (e.g. relative to the anchor),
+            slot 0 the ego; NaN = absent / fake.
+        variant: "b", "c1" or "c2".
+        radius: R; a pair farther apart than R at step τ is impossible there.
+
+    Returns:
+        uint16 (B, T - 1, n*): entry [b, τ - 1, j] for the motion τ - 1 -> τ of the pair
+        (slot 0, slot 1 + j), τ = 1 .. T - 1, impossible where a point is NaN or the distance
+        at τ exceeds ``radius``. To score a prediction exactly like the truth::
+
+            true = qtc_from_coords(window_coords[:, history - 1:], ...)
+            pred = qtc_from_coords(concat(window_coords[:, history - 1 : history], predicted))
+    """
+    arr = np.asarray(coords)
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(f"coords must be a real float array (B, T, 1 + n*, 2), got {arr.dtype}")
+    if arr.ndim != 4 or arr.shape[3] != 2 or arr.shape[1] < 1 or arr.shape[2] < 1:
+        raise ValueError(
+            f"coords must have shape (B, T, 1 + n*, 2) with T >= 1 and at least the ego slot, "
+            f"got {arr.shape}"
+        )
+    arr = np.asarray(arr, dtype=np.float64)
+    if np.isinf(arr).any():
+        raise ValueError("coords must hold finite coordinates or NaN (absent), found inf")
+    opts = _qtc_options(variant, definition, threshold, angle_threshold)
+    return _rs.qtc_from_coords(arr, _radius(radius), *opts)
