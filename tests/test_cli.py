@@ -1,0 +1,125 @@
+"""The masi command: help texts, the quick demo end to end, encode/simulate, clear failures."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from masi_model.cli import build_parser, main
+
+COMMANDS = ("demo", "preprocess", "train", "evaluate", "report", "run", "encode", "simulate")
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as ex:
+        build_parser().parse_args(["--help"])
+    assert ex.value.code == 0
+    out = capsys.readouterr().out
+    for cmd in COMMANDS:
+        assert cmd in out
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+def test_command_help(cmd, capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([cmd, "--help"])
+    assert "usage: masi " + cmd in capsys.readouterr().out
+
+
+def test_console_script_runs():
+    res = subprocess.run(
+        [sys.executable, "-m", "masi_model.cli", "--help"], capture_output=True, text=True
+    )
+    assert res.returncode == 0 and "demo" in res.stdout
+
+
+def test_bad_config_key_is_reported(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[train]\nepochz = 1\n")
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert "epochz" in err and "epochs" in err
+
+
+def test_steps_out_of_order_say_what_to_do(tmp_path, capsys):
+    assert main(["evaluate", "--out", str(tmp_path / "nothing")]) == 1
+    assert "masi preprocess" in capsys.readouterr().err
+
+
+def test_missing_data_path(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scene]\nsource = 'csv'\npath = 'missing.csv'\n")
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    assert "missing.csv" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def quick_demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "run"
+    assert main(["demo", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_demo_quick_writes_the_report(quick_demo):
+    out = quick_demo
+    for name in ("config.toml", "metrics.json", "metrics.csv", "report.md", "preprocess.json"):
+        assert (out / name).is_file(), name
+    for plot in ("training_curves", "dqtc_per_step", "scene_snapshot", "tracks_ts_vs_cv"):
+        assert (out / "plots" / f"{plot}.png").stat().st_size > 1000, plot
+
+
+def test_demo_numbers_are_finite_and_consistent(quick_demo):
+    out = quick_demo
+    results = json.loads((out / "metrics.json").read_text())["results"]
+    names = {e["framework"] for e in results}
+    assert {"QTC-4", "QTC-6", "ts,1", "ts,2", "cv,1", "cv,2", "persist,1", "persist,2"} <= names
+    for e in results:
+        for key in ("framework", "horizon_s", "radius_m", "d_qtc_mean", "d_qtc_std", "samples"):
+            assert key in e
+        assert math.isfinite(e["d_qtc_mean"]) and math.isfinite(e["d_qtc_std"])
+        assert e["samples"] > 0
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(results)
+    for row, e in zip(rows, results):
+        assert row["framework"] == e["framework"]
+        assert float(row["d_qtc_mean"]) == pytest.approx(e["d_qtc_mean"])
+    # Every mean in the report table is one of metrics.json, to 3 decimals.
+    table = (out / "report.md").read_text()
+    means = {f"{e['d_qtc_mean']:.3f}" for e in results}
+    cells = re.findall(r"\|\s*\**([0-9]+\.[0-9]{3})\**", table)
+    assert cells and set(cells) <= means | {f"{e['d_qtc_std']:.3f}" for e in results} | {
+        f"{e.get('d_qtc_masked_mean') or 0:.3f}" for e in results
+    } | {f"{e.get(k) or 0:.3f}" for e in results for k in ("accuracy", "ade", "fde")}
+
+
+def test_rerun_resumes_without_retraining(quick_demo, capsys):
+    before = {p: p.stat().st_mtime_ns for p in (quick_demo / "train").rglob("best.pt")}
+    assert before
+    assert main(["train", "--out", str(quick_demo)]) == 0
+    after = {p: p.stat().st_mtime_ns for p in (quick_demo / "train").rglob("best.pt")}
+    assert before == after
+
+
+def test_encode_npz_and_csv(quick_demo, tmp_path):
+    scene = next((quick_demo / "scenes").glob("*.npz"))
+    out_npz = tmp_path / "q.npz"
+    assert main(["encode", str(scene), str(out_npz), "--variant", "c2"]) == 0
+    import masi_fast
+
+    sc = masi_fast.Scene.load(scene)
+    data = np.load(out_npz)
+    np.testing.assert_array_equal(data["indices"], masi_fast.encode_qtc_indices(sc.tracks, "c2"))
+    out_csv = tmp_path / "q.csv"
+    assert main(["encode", str(scene), str(out_csv)]) == 0
+    with open(out_csv) as f:
+        rows = list(csv.DictReader(f))
+    idx = masi_fast.encode_qtc_indices(sc.tracks, "c1")
+    assert len(rows) == int((idx != masi_fast.impossible_index("c1")).sum())
