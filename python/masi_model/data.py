@@ -1,0 +1,237 @@
+"""Torch datasets of radial-cluster samples and train/validation/test splits.
+
+:class:`ClusterDataset` keeps only the scene (tracks) and the sample index arrays of
+:func:`masi_fast.build_samples`; every item or batch is gathered on demand by the Rust window
+kernels (:func:`masi_fast.qtc_windows`, :func:`masi_fast.coord_windows`), so memory stays
+proportional to the scene, not to samples x window. ``DataLoader`` uses the batched fast path
+(``__getitems__``: one kernel call per batch) automatically.
+
+Conventions of the ``ts`` framework: coordinates are relative to the ego's position at the last
+history step (the *anchor*, so the ego is at the origin there); slot 0 is the ego, slot 1 + j
+member j. Missing points (agent absent, fake member) are replaced by ``fill`` and flagged False
+in the masks. ``y_qtc1`` / ``y_qtc2`` are the true labels computed by
+:func:`masi_fast.qtc_from_coords` from the true coordinates at steps history - 1 .. end, the very
+function that must score the predicted coordinates::
+
+    pred_coords = torch.cat([anchor_coords[:, None], predicted_future], dim=1)  # NaN = missing
+    pred_labels = masi_fast.qtc_from_coords(pred_coords.numpy(), "c1", dataset.radius)
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from masi_fast import coord_windows, qtc_from_coords, qtc_windows
+from masi_fast._validate import as_tracks, choice, non_negative
+from masi_fast.samples import DEFINITIONS, Samples
+
+from . import require_torch
+
+torch = require_torch()
+
+FRAMEWORKS = ("qtc4", "qtc6", "ts")
+SPLITS = ("chronological", "random")
+_VARIANT = {"qtc4": "c1", "qtc6": "c2"}
+_CLASSES = {"qtc4": 82, "qtc6": 730, "ts": None}
+
+
+class ClusterDataset(torch.utils.data.Dataset):
+    """Samples of one scene for one framework, materialised lazily.
+
+    Args:
+        tracks: the (T, N, 2) scene the samples were built from (kept by reference when it is
+            already float64; do not modify it while the dataset is in use).
+        samples: from :func:`masi_fast.build_samples`.
+        framework: "qtc4" (F^QTC-4, QTC_C1 indices), "qtc6" (F^QTC-6, QTC_C2) or "ts" (F^ts,
+            coordinates).
+        rows: sample indices this dataset covers (e.g. one part of :func:`split_rows`);
+            None = all samples.
+        fill: value replacing missing coordinates in the ``ts`` tensors.
+        definition, threshold, angle_threshold: QTC options (see :func:`masi_fast.encode_qtc`).
+
+    Items are dicts of tensors. qtc4 / qtc6: ``x`` int64 (history, n*), ``y`` int64
+    (future, n*). ts: ``x`` float32 (history, 1 + n*, 2), ``x_mask`` bool (history, 1 + n*),
+    ``y`` float32 (future, 1 + n*, 2), ``y_mask`` bool (future, 1 + n*), ``anchor`` float32
+    (1 + n*, 2) (coordinates at the last history step), ``anchor_mask`` bool (1 + n*,),
+    ``y_qtc1`` / ``y_qtc2`` int64 (future, n*) true QTC_C1 / QTC_C2 labels.
+    """
+
+    def __init__(
+        self,
+        tracks: Any,
+        samples: Samples,
+        framework: str,
+        *,
+        rows: Any = None,
+        fill: float = 0.0,
+        definition: str = "paper",
+        threshold: float = 0.0,
+        angle_threshold: float = 0.0,
+    ) -> None:
+        if not isinstance(samples, Samples):
+            raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
+        self.framework = choice(framework, "framework", FRAMEWORKS)
+        self.tracks = as_tracks(tracks)
+        if samples.n_steps is not None and samples.n_steps != self.tracks.shape[0]:
+            raise ValueError(
+                f"tracks has T = {self.tracks.shape[0]} steps but the samples were built from "
+                f"a scene of {samples.n_steps}"
+            )
+        self.samples = samples
+        self.rows = _check_rows(rows, len(samples))
+        try:
+            self.fill = float(fill)
+        except (TypeError, ValueError):
+            raise TypeError(f"fill must be a number, got {type(fill).__name__}") from None
+        self.definition = choice(definition, "definition", DEFINITIONS)
+        self.threshold = non_negative(threshold, "threshold")
+        self.angle_threshold = non_negative(angle_threshold, "angle_threshold")
+        self.history = samples.history
+        self.future = samples.future
+        self.radius = samples.radius
+        self.n_members = samples.n_members
+        self.n_series = self.n_members + (1 if framework == "ts" else 0)
+        self.n_classes = _CLASSES[framework]
+
+    def __len__(self) -> int:
+        return int(self.rows.shape[0])
+
+    def _sample_rows(self, idxs: Sequence[int] | np.ndarray) -> np.ndarray:
+        arr = np.asarray(idxs)
+        if arr.dtype.kind not in "iu" and arr.size:
+            raise TypeError(f"dataset indices must be integers, got dtype {arr.dtype}")
+        arr = arr.astype(np.int64).reshape(-1)
+        n = len(self)
+        if arr.size and (arr.min() < -n or arr.max() >= n):
+            raise IndexError(f"dataset index out of range for a dataset of {n} samples")
+        return self.rows[arr]
+
+    def _qtc_options(self) -> dict[str, Any]:
+        return {
+            "definition": self.definition,
+            "threshold": self.threshold,
+            "angle_threshold": self.angle_threshold,
+        }
+
+    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
+        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
+        sel = self._sample_rows(idxs)
+        h = self.history
+        if self.framework in _VARIANT:
+            q = qtc_windows(
+                self.tracks, self.samples, _VARIANT[self.framework], rows=sel, **self._qtc_options()
+            ).astype(np.int64)
+            return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
+        coords = coord_windows(self.tracks, self.samples, rows=sel)
+        mask = ~np.isnan(coords).any(axis=-1)
+        tail = coords[:, h - 1 :]
+        labels = {
+            name: torch.from_numpy(
+                qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(np.int64)
+            )
+            for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
+        }
+        filled = np.where(mask[..., None], coords, self.fill).astype(np.float32)
+        return {
+            "x": torch.from_numpy(filled[:, :h].copy()),
+            "x_mask": torch.from_numpy(mask[:, :h].copy()),
+            "y": torch.from_numpy(filled[:, h:].copy()),
+            "y_mask": torch.from_numpy(mask[:, h:].copy()),
+            "anchor": torch.from_numpy(filled[:, h - 1].copy()),
+            "anchor_mask": torch.from_numpy(mask[:, h - 1].copy()),
+            **labels,
+        }
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        try:
+            pos = operator.index(i)
+        except TypeError:
+            raise TypeError(f"dataset index must be an integer, got {type(i).__name__}") from None
+        return {k: v[0] for k, v in self.get_batch([pos]).items()}
+
+    def __getitems__(self, idxs: Sequence[int]) -> list[dict[str, torch.Tensor]]:
+        """Batched fast path used by ``DataLoader``: one kernel call for the whole batch."""
+        batch = self.get_batch(list(idxs))
+        return [{k: v[b] for k, v in batch.items()} for b in range(len(idxs))]
+
+
+def _check_rows(rows: Any, count: int) -> np.ndarray:
+    if rows is None:
+        return np.arange(count, dtype=np.int64)
+    arr = np.asarray(rows)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"rows must be an integer array of sample indices, got dtype {arr.dtype}")
+    if arr.ndim != 1:
+        raise ValueError(f"rows must be 1-D, got shape {arr.shape}")
+    if arr.min() < 0 or arr.max() >= count:
+        raise ValueError(f"rows must be sample indices in 0..{count - 1}")
+    return arr.astype(np.int64)
+
+
+def _fractions(fractions: Any) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(f) for f in fractions)
+    except (TypeError, ValueError):
+        raise TypeError("fractions must be three numbers (train, val, test)") from None
+    if len(vals) != 3 or any(not np.isfinite(v) or v < 0 for v in vals):
+        raise ValueError(f"fractions must be three finite numbers >= 0, got {fractions!r}")
+    if abs(sum(vals) - 1.0) > 1e-9:
+        raise ValueError(f"fractions must sum to 1, got {fractions!r} (sum {sum(vals)})")
+    return vals  # type: ignore[return-value]
+
+
+def split_rows(
+    samples: Samples,
+    how: str = "chronological",
+    fractions: Sequence[float] = (0.8, 0.1, 0.1),
+    *,
+    seed: int = 0,
+    n_steps: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Train / validation / test sample indices (each sorted int64).
+
+    Args:
+        samples: from :func:`masi_fast.build_samples`.
+        how: "chronological" (default): the scene's steps are cut at floor(f_train * T) and
+            floor((f_train + f_val) * T); a sample belongs to a part when its whole window lies
+            inside it, and windows crossing a cut are dropped, so no step is seen by two
+            parts. "random": the paper's plain shuffle of the samples, split by counts
+            floor(f_train * S), floor(f_val * S) and the rest. Overlapping windows (stride <
+            window) then share steps between parts: test windows overlap training windows,
+            which leaks and flatters the test scores.
+        fractions: (train, val, test), non-negative, summing to 1.
+        seed: seed of the "random" shuffle.
+        n_steps: T of the scene; default: ``samples.n_steps`` (or the end of the last window).
+    """
+    if not isinstance(samples, Samples):
+        raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
+    choice(how, "how", SPLITS)
+    f_train, f_val, _ = _fractions(fractions)
+    count = len(samples)
+    if how == "random":
+        order = np.random.default_rng(seed).permutation(count)
+        n_train = int(np.floor(round(f_train * count, 9)))
+        n_val = int(np.floor(round(f_val * count, 9)))
+        parts = (order[:n_train], order[n_train : n_train + n_val], order[n_train + n_val :])
+        return tuple(np.sort(p).astype(np.int64) for p in parts)  # type: ignore[return-value]
+    start = np.asarray(samples.start, dtype=np.int64)
+    end = start + samples.window
+    if n_steps is None:
+        n_steps = samples.n_steps
+    if n_steps is None:
+        n_steps = int(end.max()) if count else 0
+    total = operator.index(n_steps)
+    if count and end.max() > total:
+        raise ValueError(f"n_steps = {total} is shorter than the samples' last window end")
+    cut1 = int(np.floor(round(f_train * total, 9)))
+    cut2 = int(np.floor(round((f_train + f_val) * total, 9)))
+    bounds = ((0, cut1), (cut1, cut2), (cut2, total))
+    return tuple(  # type: ignore[return-value]
+        np.flatnonzero((start >= lo) & (end <= hi)).astype(np.int64) for lo, hi in bounds
+    )

@@ -1,0 +1,164 @@
+"""ClusterDataset (lazy torch samples) and split_rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from masi_fast import build_samples, coord_windows, qtc_windows  # noqa: E402
+from masi_model.data import ClusterDataset, split_rows  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def scene():
+    rng = np.random.default_rng(11)
+    tracks = np.cumsum(rng.normal(0, 0.2, (60, 10, 2)), axis=0) + rng.uniform(0, 3, (10, 2))
+    tracks[rng.random((60, 10)) < 0.05] = np.nan
+    tracks[:, 9] = (1.5, 1.5)  # a static object
+    static = np.zeros(10, bool)
+    static[9] = True
+    samples = build_samples(tracks, 1.5, 4, 3, static=static)
+    assert len(samples) > 50
+    return tracks, samples
+
+
+@pytest.mark.parametrize(
+    ("framework", "variant", "classes"), [("qtc4", "c1", 82), ("qtc6", "c2", 730)]
+)
+def test_qtc_items(scene, framework, variant, classes):
+    tracks, s = scene
+    ds = ClusterDataset(tracks, s, framework)
+    assert len(ds) == len(s)
+    assert (ds.n_classes, ds.n_series, ds.n_members) == (classes, s.n_members, s.n_members)
+    assert (ds.history, ds.future, ds.radius, ds.framework) == (4, 3, 1.5, framework)
+    q = qtc_windows(tracks, s, variant).astype(np.int64)
+    item = ds[5]
+    assert set(item) == {"x", "y"}
+    assert item["x"].dtype == torch.int64 and item["x"].shape == (4, s.n_members)
+    assert item["y"].shape == (3, s.n_members)
+    np.testing.assert_array_equal(item["x"].numpy(), q[5, :4])
+    np.testing.assert_array_equal(item["y"].numpy(), q[5, 4:])
+    assert int(item["y"].max()) <= classes - 1
+    np.testing.assert_array_equal(ds[-1]["y"].numpy(), q[-1, 4:])
+
+
+def test_ts_items(scene):
+    tracks, s = scene
+    ds = ClusterDataset(tracks, s, "ts", fill=-7.0)
+    assert ds.n_series == 1 + s.n_members and ds.n_classes is None
+    c = coord_windows(tracks, s)
+    fake_rows = np.flatnonzero((s.members == -1).any(axis=1))
+    i = int(fake_rows[0])
+    item = ds[i]
+    n = 1 + s.n_members
+    shapes = {
+        "x": (4, n, 2),
+        "x_mask": (4, n),
+        "y": (3, n, 2),
+        "y_mask": (3, n),
+        "anchor": (n, 2),
+        "anchor_mask": (n,),
+        "y_qtc1": (3, s.n_members),
+        "y_qtc2": (3, s.n_members),
+    }
+    assert {k: tuple(v.shape) for k, v in item.items()} == shapes
+    assert item["x"].dtype == torch.float32 and item["x_mask"].dtype == torch.bool
+    assert item["y_qtc1"].dtype == torch.int64
+    mask = ~np.isnan(c[i]).any(axis=-1)
+    np.testing.assert_array_equal(item["x_mask"].numpy(), mask[:4])
+    np.testing.assert_array_equal(item["y_mask"].numpy(), mask[4:])
+    want = np.where(mask[..., None], c[i], -7.0).astype(np.float32)
+    np.testing.assert_array_equal(item["x"].numpy(), want[:4])
+    np.testing.assert_array_equal(item["y"].numpy(), want[4:])
+    np.testing.assert_array_equal(item["anchor"].numpy(), want[3])
+    # The ego is the origin of its anchor; a fake member is masked out everywhere.
+    np.testing.assert_array_equal(item["anchor"][0].numpy(), [0.0, 0.0])
+    j = 1 + int(np.flatnonzero(s.members[i] == -1)[0])
+    assert not item["x_mask"][:, j].any() and (item["x"][:, j] == -7.0).all()
+    # True labels are exactly the future QTC windows.
+    np.testing.assert_array_equal(item["y_qtc1"].numpy(), qtc_windows(tracks, s, "c1")[i, 4:])
+    np.testing.assert_array_equal(item["y_qtc2"].numpy(), qtc_windows(tracks, s, "c2")[i, 4:])
+
+
+@pytest.mark.parametrize("framework", ["qtc4", "ts"])
+def test_dataloader_batches_match_items(scene, framework):
+    tracks, s = scene
+    rows = np.arange(3, len(s), 4)
+    ds = ClusterDataset(tracks, s, framework, rows=rows)
+    assert len(ds) == len(rows)
+    order = np.random.default_rng(0).permutation(len(ds))[:8].tolist()
+    loader = torch.utils.data.DataLoader(ds, batch_size=8, sampler=order)
+    batch = next(iter(loader))
+    for key, value in batch.items():
+        assert value.shape[0] == 8
+        for b, pos in enumerate(order):
+            torch.testing.assert_close(value[b], ds[pos][key], rtol=0, atol=0)
+    direct = ds.get_batch([0, 1])
+    want = qtc_windows(tracks, s, "c1", rows=rows[:2])[:, 4:] if framework == "qtc4" else None
+    if want is not None:
+        np.testing.assert_array_equal(direct["y"].numpy(), want)
+
+
+def test_dataset_bad_input(scene):
+    tracks, s = scene
+    with pytest.raises(ValueError, match="framework"):
+        ClusterDataset(tracks, s, "qtc5")
+    with pytest.raises(TypeError, match="Samples"):
+        ClusterDataset(tracks, s.members, "ts")
+    with pytest.raises(ValueError, match="steps"):
+        ClusterDataset(tracks[:-1], s, "ts")
+    with pytest.raises(ValueError, match="rows"):
+        ClusterDataset(tracks, s, "ts", rows=[len(s)])
+    ds = ClusterDataset(tracks, s, "qtc4", rows=[0, 1])
+    with pytest.raises(IndexError):
+        ds[2]
+    with pytest.raises(TypeError):
+        ds[0.5]
+
+
+def test_chronological_split(scene):
+    tracks, s = scene
+    train, val, test = split_rows(s)
+    # T = 60: cuts at 48 and 54; windows of 7 steps must fit inside a part.
+    end = s.start + s.window
+    assert (end[train] <= 48).all()
+    assert ((s.start[val] >= 48) & (end[val] <= 54)).all()
+    assert ((s.start[test] >= 54) & (end[test] <= 60)).all()
+    everything = np.flatnonzero(end <= 48)
+    np.testing.assert_array_equal(train, everything)
+    # 48..54 and 54..60 hold 6 steps, less than a window: no validation or test samples.
+    assert len(val) == len(test) == 0
+    assert set(train).isdisjoint(val) and set(val).isdisjoint(test)
+    # Cuts at 36 and 48: validation starts 36..41, test starts 48..53 (by hand).
+    t2, v2, te2 = split_rows(s, fractions=(0.6, 0.2, 0.2))
+    np.testing.assert_array_equal(t2, np.flatnonzero(s.start <= 29))
+    np.testing.assert_array_equal(v2, np.flatnonzero((s.start >= 36) & (s.start <= 41)))
+    np.testing.assert_array_equal(te2, np.flatnonzero((s.start >= 48) & (s.start <= 53)))
+    assert len(v2) > 0 and len(te2) > 0
+
+
+def test_random_split(scene):
+    _, s = scene
+    train, val, test = split_rows(s, "random", seed=3)
+    n = len(s)
+    assert (len(train), len(val)) == (int(0.8 * n), int(0.1 * n))
+    np.testing.assert_array_equal(np.sort(np.concatenate([train, val, test])), np.arange(n))
+    again = split_rows(s, "random", seed=3)
+    for a, b in zip((train, val, test), again, strict=True):
+        np.testing.assert_array_equal(a, b)
+    other = split_rows(s, "random", seed=4)
+    assert not np.array_equal(train, other[0])
+
+
+def test_split_bad_input(scene):
+    _, s = scene
+    with pytest.raises(ValueError, match="how"):
+        split_rows(s, "temporal")
+    with pytest.raises(ValueError, match="sum to 1"):
+        split_rows(s, fractions=(0.8, 0.1, 0.2))
+    with pytest.raises(ValueError, match="fractions"):
+        split_rows(s, fractions=(0.8, 0.2))
+    with pytest.raises(ValueError, match="n_steps"):
+        split_rows(s, n_steps=10)
