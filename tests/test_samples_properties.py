@@ -1,0 +1,102 @@
+"""Property tests: the Rust sample/window kernels against the O(N^2) reference on random scenes
+with gaps, static objects, stationary agents, coincident points, ties, one agent and none."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from masi_fast import build_samples, coord_windows, qtc_from_coords, qtc_windows
+from masi_fast.reference import cluster as ref
+
+SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@st.composite
+def scenes(draw):
+    """Tracks on a 0.5 m lattice (ties and points at exactly R), random gaps, some agents
+    frozen in place, optional static objects, and window parameters that fit the scene."""
+    n_steps = draw(st.integers(2, 12))
+    n = draw(st.integers(0, 8))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    lattice = draw(st.booleans())
+    if lattice:
+        tracks = rng.integers(-6, 7, (n_steps, n, 2)) * 0.5
+    else:
+        tracks = np.cumsum(rng.normal(0, 0.4, (n_steps, n, 2)), axis=0) + rng.uniform(-2, 2, (n, 2))
+    frozen = rng.random(n) < 0.25
+    tracks[:, frozen] = tracks[:1, frozen]
+    gaps = rng.random((n_steps, n)) < draw(st.sampled_from([0.0, 0.1, 0.3]))
+    tracks[gaps] = np.nan
+    static = rng.random(n) < 0.2
+    history = draw(st.integers(1, max(1, n_steps - 1)))
+    future = draw(st.integers(1, n_steps - history))
+    kwargs = {
+        "stride": draw(st.integers(1, 3)),
+        "max_members": draw(st.one_of(st.none(), st.integers(1, 4))),
+        "membership": draw(st.sampled_from(["history", "window"])),
+        "static": static,
+    }
+    radius = draw(st.sampled_from([0.5, 1.0, 1.5, 2.3]))
+    return tracks, radius, history, future, kwargs
+
+
+@SETTINGS
+@given(scenes())
+def test_samples_match_reference(scene):
+    tracks, radius, history, future, kwargs = scene
+    got = build_samples(tracks, radius, history, future, **kwargs)
+    want = ref.build_samples(tracks, radius, history, future, **kwargs)
+    np.testing.assert_array_equal(got.ego, want.ego)
+    np.testing.assert_array_equal(got.start, want.start)
+    np.testing.assert_array_equal(got.members, want.members)
+    assert got.n_members == want.n_members >= 1
+    # Invariants of the definition, checked directly.
+    assert not kwargs["static"][got.ego].any()
+    assert (got.start % kwargs["stride"] == 0).all()
+    order = np.lexsort((got.ego, got.start))
+    np.testing.assert_array_equal(order, np.arange(len(got)))
+    for row, e in zip(got.members, got.ego, strict=True):
+        real = row[row >= 0]
+        assert e not in real and len(set(real.tolist())) == len(real)
+        assert (row[len(real) :] == -1).all()  # padding only at the end
+
+
+@SETTINGS
+@given(scenes(), st.sampled_from(["b", "c1", "c2"]), st.sampled_from(["paper", "qsrlib"]))
+def test_windows_match_reference(scene, variant, definition):
+    tracks, radius, history, future, kwargs = scene
+    s = build_samples(tracks, radius, history, future, **kwargs)
+    c = coord_windows(tracks, s)
+    np.testing.assert_array_equal(c, ref.coord_windows(tracks, s))
+    q = qtc_windows(tracks, s, variant, definition=definition)
+    np.testing.assert_array_equal(q, ref.qtc_windows(tracks, s, variant, definition=definition))
+    # The contract: future labels are exactly qtc_from_coords of the relative coordinates.
+    f = qtc_from_coords(c[:, history - 1 :], variant, radius, definition=definition)
+    np.testing.assert_array_equal(q[:, history:], f)
+    if len(s):
+        rows = np.random.default_rng(0).integers(0, len(s), 5)
+        np.testing.assert_array_equal(
+            qtc_windows(tracks, s, variant, rows=rows, definition=definition), q[rows]
+        )
+
+
+@SETTINGS
+@given(
+    st.integers(0, 4),
+    st.integers(1, 6),
+    st.integers(1, 5),
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["c1", "c2"]),
+    st.floats(0.0, 0.3),
+)
+def test_qtc_from_coords_matches_reference(b, t, slots, seed, variant, threshold):
+    rng = np.random.default_rng(seed)
+    coords = rng.integers(-3, 4, (b, t, slots, 2)) * 0.5
+    coords[rng.random((b, t, slots)) < 0.15] = np.nan
+    got = qtc_from_coords(coords, variant, 1.5, threshold=threshold)
+    want = ref.qtc_from_coords(coords, variant, 1.5, threshold=threshold)
+    assert got.shape == (b, t - 1, slots - 1) and got.dtype == np.uint16
+    np.testing.assert_array_equal(got, want)
