@@ -15,7 +15,7 @@
 //!
 //! Distances are `sqrt(dx * dx + dy * dy)` so that the pure-Python reference agrees bit for bit.
 
-use ndarray::{Array2, Array3, Array4, ArrayView1, ArrayView2, ArrayView3, ArrayViewMut2, Axis};
+use ndarray::{Array2, Array3, Array4, ArrayView1, ArrayView2, ArrayView3, Axis};
 use rayon::prelude::*;
 
 use crate::qtc::{self, QtcParams};
@@ -274,32 +274,97 @@ pub struct SampleRef<'a> {
     pub members: ArrayView1<'a, i64>,
 }
 
-/// Positions of steps `first .. first + out.len()` (steps < 0 are NaN) of the ego (slot 0)
-/// and the members (slot 1 + j) minus the ego's position at `anchor`. NaN where absent/fake.
+/// A scene as one contiguous (T, N, 2) buffer.
+struct Scene<'a> {
+    data: &'a [f64],
+    n: usize,
+}
+
+impl Scene<'_> {
+    #[inline]
+    fn at(&self, t: usize, a: usize) -> [f64; 2] {
+        let i = (t * self.n + a) * 2;
+        [self.data[i], self.data[i + 1]]
+    }
+}
+
+/// Positions of steps `first .. first + len` (steps < 0 are NaN) of the ego (slot 0) and the
+/// members (slot 1 + j) minus the ego's position at `anchor`, NaN where absent or fake,
+/// written into `out` laid out as (len, 1 + n*, 2). With `skip_fake`, the slots of fake
+/// members are left untouched (for callers that never read them).
 fn fill_relative(
-    tracks: &ArrayView3<f64>,
+    scene: &Scene,
     sample: SampleRef,
     first: isize,
     anchor: usize,
-    out: &mut ndarray::ArrayViewMut3<f64>,
+    skip_fake: bool,
+    out: &mut [f64],
 ) {
-    let a = point(tracks, anchor, sample.ego);
-    let len = out.dim().0;
-    for i in 0..len {
-        let t = first + i as isize;
-        for slot in 0..out.dim().1 {
-            let agent = if slot == 0 {
-                sample.ego as i64
-            } else {
-                sample.members[slot - 1]
-            };
+    let a = scene.at(anchor, sample.ego);
+    let slots = 1 + sample.members.len();
+    let len = out.len() / (2 * slots);
+    for slot in 0..slots {
+        let agent = if slot == 0 {
+            sample.ego as i64
+        } else {
+            sample.members[slot - 1]
+        };
+        if skip_fake && agent < 0 {
+            continue;
+        }
+        for i in 0..len {
+            let t = first + i as isize;
             let p = if t < 0 || agent < 0 {
                 [f64::NAN, f64::NAN]
             } else {
-                point(tracks, t as usize, agent as usize)
+                scene.at(t as usize, agent as usize)
             };
-            out[[i, slot, 0]] = p[0] - a[0];
-            out[[i, slot, 1]] = p[1] - a[1];
+            let o = (i * slots + slot) * 2;
+            out[o] = p[0] - a[0];
+            out[o + 1] = p[1] - a[1];
+        }
+    }
+}
+
+/// QTC indices of one coordinate window `coords` laid out as (T, slots, 2), written into
+/// `out` as (T-1, slots-1): entry [τ-1, j] is the state of (slot 0, slot 1 + j) for the
+/// motion τ-1 -> τ; impossible where a point is NaN or the distance at τ exceeds `radius`.
+///
+/// `active[j] == false` declares member j fake: its column is impossible without reading its
+/// coordinates (which would be NaN, giving the same answer).
+fn labels_into(
+    coords: &[f64],
+    slots: usize,
+    active: Option<&ArrayView1<i64>>,
+    radius: f64,
+    p: &QtcParams,
+    out: &mut [u16],
+) {
+    let t_len = coords.len() / (2 * slots);
+    let m = p.variant.symbols();
+    let impossible = p.variant.real_states();
+    let at = |t: usize, s: usize| {
+        let i = (t * slots + s) * 2;
+        [coords[i], coords[i + 1]]
+    };
+    let mut buf = [0i8; 6];
+    let members = slots - 1;
+    for tau in 1..t_len {
+        let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
+        let ego_ok = is_present(k0) && is_present(k1);
+        for j in 0..members {
+            if active.is_some_and(|a| a[j] < 0) {
+                out[(tau - 1) * members + j] = impossible;
+                continue;
+            }
+            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
+            let all = ego_ok && is_present(l0) && is_present(l1);
+            out[(tau - 1) * members + j] = if !all || distance(k1, l1) > radius {
+                impossible
+            } else {
+                qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
+                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible)
+            };
         }
     }
 }
@@ -314,69 +379,56 @@ pub fn coord_windows(
     n_star: usize,
 ) -> Array4<f64> {
     let w = history + future;
-    let mut out = Array4::<f64>::zeros((samples.len(), w, 1 + n_star, 2));
-    out.axis_iter_mut(Axis(0))
-        .into_par_iter()
-        .zip(samples.par_iter())
-        .for_each(|(mut o, &smp)| {
-            fill_relative(
-                &tracks,
-                smp,
-                smp.start as isize,
-                smp.start + history - 1,
-                &mut o,
-            );
-        });
-    out
-}
-
-/// QTC indices (T-1, n*) of one coordinate window (T, 1 + n*, 2): entry [τ-1, j] is the state
-/// of (slot 0, slot 1 + j) for the motion τ-1 -> τ; impossible where a point is NaN or the
-/// distance at τ exceeds `radius`.
-pub fn labels_into(
-    coords: ArrayView3<f64>,
-    radius: f64,
-    p: &QtcParams,
-    out: &mut ArrayViewMut2<u16>,
-) {
-    let (t_len, slots, _) = coords.dim();
-    let m = p.variant.symbols();
-    let impossible = p.variant.real_states();
-    let at = |t: usize, s: usize| [coords[[t, s, 0]], coords[[t, s, 1]]];
-    let mut buf = [0i8; 6];
-    for tau in 1..t_len {
-        let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
-        for j in 0..slots.saturating_sub(1) {
-            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
-            let all = is_present(k0) && is_present(k1) && is_present(l0) && is_present(l1);
-            out[[tau - 1, j]] = if !all || distance(k1, l1) > radius {
-                impossible
-            } else {
-                qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
-                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible)
-            };
-        }
+    let tracks = tracks.as_standard_layout();
+    let scene = Scene {
+        data: tracks.as_slice().unwrap_or(&[]),
+        n: tracks.dim().1,
+    };
+    let per = w * (1 + n_star) * 2;
+    let mut data = vec![0.0f64; samples.len() * per];
+    if per > 0 {
+        data.par_chunks_mut(per)
+            .zip(samples.par_iter())
+            .for_each(|(o, &smp)| {
+                fill_relative(
+                    &scene,
+                    smp,
+                    smp.start as isize,
+                    smp.start + history - 1,
+                    false,
+                    o,
+                )
+            });
     }
+    Array4::from_shape_vec((samples.len(), w, 1 + n_star, 2), data)
+        .expect("buffer length matches the shape")
 }
 
-/// [`labels_into`] over a batch of windows (B, T, 1 + n*, 2) -> (B, T-1, n*). T >= 1.
+/// QTC indices of a batch of coordinate windows (B, T, 1 + n*, 2) -> (B, T-1, n*), the rules
+/// of [`labels_into`]. T >= 1 and 1 + n* >= 1.
 pub fn qtc_from_coords(
     coords: ndarray::ArrayView4<f64>,
     radius: f64,
     p: &QtcParams,
 ) -> Array3<u16> {
     let (b, t_len, slots, _) = coords.dim();
-    let mut out = Array3::<u16>::zeros((b, t_len.saturating_sub(1), slots.saturating_sub(1)));
-    out.axis_iter_mut(Axis(0))
-        .into_par_iter()
-        .zip(coords.axis_iter(Axis(0)).into_par_iter())
-        .for_each(|(mut o, c)| labels_into(c, radius, p, &mut o));
-    out
+    let coords = coords.as_standard_layout();
+    let flat = coords.as_slice().unwrap_or(&[]);
+    let (t_out, members) = (t_len.saturating_sub(1), slots.saturating_sub(1));
+    let per_in = t_len * slots * 2;
+    let per_out = t_out * members;
+    let mut data = vec![0u16; b * per_out];
+    if per_out > 0 {
+        data.par_chunks_mut(per_out)
+            .zip(flat.par_chunks(per_in))
+            .for_each(|(o, c)| labels_into(c, slots, None, radius, p, o));
+    }
+    Array3::from_shape_vec((b, t_out, members), data).expect("buffer length matches the shape")
 }
 
 /// QTC indices of the listed samples: (B, W, n*). Entry [b, τ, j] is the state of
 /// (ego, member j) for the motion start+τ-1 -> start+τ, computed from the same relative
-/// coordinates as [`coord_windows`] through [`labels_into`].
+/// coordinates as [`coord_windows`] (extended by step start - 1) through [`labels_into`].
 pub fn qtc_windows(
     tracks: ArrayView3<f64>,
     samples: &[SampleRef],
@@ -387,25 +439,27 @@ pub fn qtc_windows(
     p: &QtcParams,
 ) -> Array3<u16> {
     let w = history + future;
-    let mut out = Array3::<u16>::zeros((samples.len(), w, n_star));
-    out.axis_iter_mut(Axis(0))
-        .into_par_iter()
-        .zip(samples.par_iter())
-        .for_each_init(
-            || Array3::<f64>::zeros((w + 1, 1 + n_star, 2)),
-            |buf, (mut o, &smp)| {
-                let mut view = buf.view_mut();
-                fill_relative(
-                    &tracks,
-                    smp,
-                    smp.start as isize - 1,
-                    smp.start + history - 1,
-                    &mut view,
-                );
-                labels_into(buf.view(), radius, p, &mut o);
-            },
-        );
-    out
+    let tracks = tracks.as_standard_layout();
+    let scene = Scene {
+        data: tracks.as_slice().unwrap_or(&[]),
+        n: tracks.dim().1,
+    };
+    let per = w * n_star;
+    let mut data = vec![0u16; samples.len() * per];
+    if per > 0 {
+        data.par_chunks_mut(per)
+            .zip(samples.par_iter())
+            .for_each_init(
+                || vec![0.0f64; (w + 1) * (1 + n_star) * 2],
+                |buf, (o, &smp)| {
+                    let (first, anchor) = (smp.start as isize - 1, smp.start + history - 1);
+                    fill_relative(&scene, smp, first, anchor, true, buf);
+                    labels_into(buf, 1 + n_star, Some(&smp.members), radius, p, o);
+                },
+            );
+    }
+    Array3::from_shape_vec((samples.len(), w, n_star), data)
+        .expect("buffer length matches the shape")
 }
 
 /// Check sample arrays against a scene; on error, a message naming the offending entry.
