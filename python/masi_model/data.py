@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from masi_fast import coord_windows, qtc_from_coords, qtc_windows
+from masi_fast import _masi_fast as _rs
 from masi_fast._validate import as_tracks, choice, non_negative
-from masi_fast.samples import DEFINITIONS, Samples
+from masi_fast.samples import DEFINITIONS, Samples, _arrays
 
 from . import require_torch
 
@@ -82,6 +82,8 @@ class ClusterDataset(torch.utils.data.Dataset):
                 f"a scene of {samples.n_steps}"
             )
         self.samples = samples
+        # Validated once: batches call the Rust kernels directly (no per-batch scene scans).
+        self._ego, self._start, self._members = (np.ascontiguousarray(a) for a in _arrays(samples))
         self.rows = _check_rows(rows, len(samples))
         try:
             self.fill = float(fill)
@@ -110,28 +112,30 @@ class ClusterDataset(torch.utils.data.Dataset):
             raise IndexError(f"dataset index out of range for a dataset of {n} samples")
         return self.rows[arr]
 
-    def _qtc_options(self) -> dict[str, Any]:
-        return {
-            "definition": self.definition,
-            "threshold": self.threshold,
-            "angle_threshold": self.angle_threshold,
-        }
+    def _qtc_options(self) -> tuple[str, float, float]:
+        return (self.definition, self.threshold, self.angle_threshold)
+
+    def _window_args(self, sel: np.ndarray) -> tuple:
+        return (self.tracks, self._ego, self._start, self._members, self.history, self.future, sel)
 
     def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
         """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
         sel = self._sample_rows(idxs)
         h = self.history
         if self.framework in _VARIANT:
-            q = qtc_windows(
-                self.tracks, self.samples, _VARIANT[self.framework], rows=sel, **self._qtc_options()
-            ).astype(np.int64)
+            variant = _VARIANT[self.framework]
+            q = _rs.qtc_windows(*self._window_args(sel), self.radius, variant, *self._qtc_options())
+            q = q.astype(np.int64)
             return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
-        coords = coord_windows(self.tracks, self.samples, rows=sel)
+        # Same kernels as masi_fast.coord_windows / qtc_from_coords, without re-validation.
+        coords = _rs.coord_windows(*self._window_args(sel))
         mask = ~np.isnan(coords).any(axis=-1)
-        tail = coords[:, h - 1 :]
+        tail = np.ascontiguousarray(coords[:, h - 1 :])
         labels = {
             name: torch.from_numpy(
-                qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(np.int64)
+                _rs.qtc_from_coords(tail, self.radius, variant, *self._qtc_options()).astype(
+                    np.int64
+                )
             )
             for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
         }
