@@ -30,6 +30,8 @@ def scenes(draw):
     tracks[:, frozen] = tracks[:1, frozen]
     gaps = rng.random((n_steps, n)) < draw(st.sampled_from([0.0, 0.1, 0.3]))
     tracks[gaps] = np.nan
+    half = rng.random((n_steps, n)) < 0.05  # half-missing points count as absent
+    tracks[half, 1] = np.nan
     static = rng.random(n) < 0.2
     history = draw(st.integers(1, max(1, n_steps - 1)))
     future = draw(st.integers(1, n_steps - history))

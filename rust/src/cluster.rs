@@ -319,6 +319,12 @@ fn fill_relative(
             } else {
                 scene.at(t as usize, agent as usize)
             };
+            // A point with one NaN coordinate is absent as a whole.
+            let p = if is_present(p) {
+                p
+            } else {
+                [f64::NAN, f64::NAN]
+            };
             let o = (i * slots + slot) * 2;
             out[o] = p[0] - a[0];
             out[o + 1] = p[1] - a[1];

@@ -103,7 +103,7 @@ def _relative(tracks: np.ndarray, ego: int, members: np.ndarray, steps: range, a
     a = tracks[anchor, ego]
     for i, t in enumerate(steps):
         for j, agent in enumerate(slots):
-            if t >= 0 and agent >= 0:
+            if t >= 0 and agent >= 0 and _present(tracks[t, agent]):
                 out[i, j, 0] = tracks[t, agent, 0] - a[0]
                 out[i, j, 1] = tracks[t, agent, 1] - a[1]
     return out
