@@ -10,11 +10,13 @@ Cases (each runs in a fresh subprocess so that its peak resident memory is its o
 
 * ``cafe``: a JRDB-cafe-size synthetic scene (1,700 steps at 15 Hz, 60 people, T_h = 10,
   T_f = 72, R = 1.2 m and 3.7 m): time of build_samples, of the QTC_C1 and QTC_C2 labels of
-  every sample, and the speed-up over the O(N^2) pure-Python reference measured in the same run
-  on the first ``--ref-steps`` steps (the reference is too slow for the whole scene).
+  every sample, and the speed-up over the O(N^2) pure-Python reference measured in the same run:
+  build_samples on the whole scene, build + QTC_C1 on the first ``--ref-steps`` steps (the
+  reference's QTC loops are too slow for the whole scene).
 * ``scaling``: build_samples + QTC_C1 labels vs N (50, 100, 200, 500) at constant density.
 * ``crowd``: a 10,000 x 500 crowd: build_samples, then the QTC_C1 labels of every sample in
-  chunks of 20,000 (as a DataLoader would), with peak memory.
+  chunks of 20,000 (as a DataLoader would), with peak memory; speed-up over the reference on the
+  first ``--crowd-ref-steps`` steps.
 * ``dataset``: iterate a ClusterDataset ("ts" and "qtc4") over the whole cafe scene with
   batch 256 and report peak resident memory (target: < 1 GB).
 
@@ -90,17 +92,19 @@ def case_cafe(args) -> dict:
         t_q2, _ = timed(lambda s=s: mf.qtc_windows(tracks, s, "c2"), args.repeat)
         sub = tracks[: args.ref_steps]
 
-        def rust_sub(r=radius):
+        def rust_sub(r=radius, sub=sub):
             ss = mf.build_samples(sub, r, 10, 72)
             return mf.qtc_windows(sub, ss, "c1")
 
-        def ref_sub(r=radius):
+        def ref_sub(r=radius, sub=sub):
             ss = ref.build_samples(sub, r, 10, 72)
             return ref.qtc_windows(sub, ss, "c1")
 
         t_rs, q_rs = timed(rust_sub, args.repeat)
         t_ref, q_ref = timed(ref_sub, 1)
         assert np.array_equal(q_rs, q_ref), "Rust and reference disagree"
+        t_ref_build, s_ref = timed(lambda r=radius: ref.build_samples(tracks, r, 10, 72), 1)
+        assert np.array_equal(s_ref.members, s.members), "Rust and reference disagree"
         out[f"R={radius}"] = {
             "samples": len(s),
             "n_star": s.n_members,
@@ -108,6 +112,8 @@ def case_cafe(args) -> dict:
             "qtc_c1_s": t_q1,
             "qtc_c2_s": t_q2,
             "build_plus_c1_s": t_build + t_q1,
+            "ref_build_whole_scene_s": t_ref_build,
+            "build_speedup_vs_reference": t_ref_build / t_build,
             f"ref_build+c1_first{args.ref_steps}_s": t_ref,
             f"rust_build+c1_first{args.ref_steps}_s": t_rs,
             "speedup_vs_reference": t_ref / t_rs,
@@ -137,18 +143,33 @@ def case_scaling(args) -> dict:
 
 def case_crowd(args) -> dict:
     import masi_fast as mf
+    from masi_fast.reference import cluster as ref
 
     tracks = crowd(args.crowd_steps, args.crowd_n, seed=3)
     t0 = time.perf_counter()
     s = mf.build_samples(tracks, 1.2, 10, 72, stride=args.crowd_stride)
     t_build = time.perf_counter() - t0
-    t0 = time.perf_counter()
     chunk = 20_000
-    counts = np.zeros(82, dtype=np.int64)
+    t_q, impossible, labels = 0.0, 0, 0
     for lo in tqdm(range(0, len(s), chunk), desc="qtc chunks"):
-        q = mf.qtc_windows(tracks, s, "c1", rows=np.arange(lo, min(lo + chunk, len(s))))
-        counts += np.bincount(q.ravel(), minlength=82)
-    t_q = time.perf_counter() - t0
+        rows = np.arange(lo, min(lo + chunk, len(s)))
+        t0 = time.perf_counter()
+        q = mf.qtc_windows(tracks, s, "c1", rows=rows)
+        t_q += time.perf_counter() - t0
+        if lo % (10 * chunk) == 0:  # impossible share on every 10th chunk
+            impossible += int((q == 81).sum())
+            labels += q.size
+    # Speed-up over the reference on the first ref steps (the reference is O(T N^2) Python).
+    sub = tracks[: args.crowd_ref_steps]
+    t0 = time.perf_counter()
+    s_sub = mf.build_samples(sub, 1.2, 10, 72, stride=args.crowd_stride)
+    q_sub = mf.qtc_windows(sub, s_sub, "c1")
+    t_rs = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    s_ref = ref.build_samples(sub, 1.2, 10, 72, stride=args.crowd_stride)
+    q_ref = ref.qtc_windows(sub, s_ref, "c1")
+    t_ref = time.perf_counter() - t0
+    assert np.array_equal(q_sub, q_ref), "Rust and reference disagree"
     return {
         "steps": args.crowd_steps,
         "agents": args.crowd_n,
@@ -157,8 +178,12 @@ def case_crowd(args) -> dict:
         "n_star": s.n_members,
         "build_s": t_build,
         "qtc_c1_all_samples_s": t_q,
-        "labels": int(counts.sum()),
-        "impossible_fraction": float(counts[81] / max(1, counts.sum())),
+        "ns_per_label": 1e9 * t_q / max(1, len(s) * s.window * s.n_members),
+        "impossible_fraction": impossible / max(1, labels),
+        f"ref_build+c1_first{args.crowd_ref_steps}_s": t_ref,
+        f"rust_build+c1_first{args.crowd_ref_steps}_s": t_rs,
+        "ref_samples": len(s_ref),
+        "speedup_vs_reference": t_ref / t_rs,
         "peak_rss_mb": peak_mb(),
     }
 
@@ -201,6 +226,7 @@ def main() -> None:
     p.add_argument("--crowd-steps", type=int, default=10_000)
     p.add_argument("--crowd-n", type=int, default=500)
     p.add_argument("--crowd-stride", type=int, default=1)
+    p.add_argument("--crowd-ref-steps", type=int, default=90)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.quick:

@@ -40,7 +40,7 @@ VARIANTS = ("b", "c1", "c2")
 DEFINITIONS = ("paper", "qsrlib")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Samples:
     """The samples of a scene, as returned by :func:`build_samples`.
 
@@ -54,6 +54,8 @@ class Samples:
         stride: window starts are multiples of this.
         membership: "history" or "window" (see the module docs).
         n_steps: number of steps T of the scene the samples were built from (None if unknown).
+
+    Equality is identity (the fields are arrays); compare the arrays to compare contents.
     """
 
     ego: np.ndarray

@@ -27,18 +27,17 @@ def _distance(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def neighbours(tracks: np.ndarray, t: int, radius: float) -> list[set[int]]:
-    """Agents within ``radius`` of each agent at step t (both present), all pairs compared."""
-    n = tracks.shape[1]
-    out: list[set[int]] = [set() for _ in range(n)]
-    for a in range(n):
-        if not _present(tracks[t, a]):
-            continue
-        for b in range(n):
-            if b == a or not _present(tracks[t, b]):
-                continue
-            if _distance(tracks[t, a], tracks[t, b]) <= radius:
-                out[a].add(b)
-    return out
+    """Agents within ``radius`` of each agent at step t (both present): the full N x N distance
+    matrix, every pair compared (same IEEE operations as the kernel: sqrt(dx*dx + dy*dy))."""
+    row = tracks[t]
+    present = ~np.isnan(row).any(axis=1)
+    dx = row[None, :, 0] - row[:, None, 0]
+    dy = row[None, :, 1] - row[:, None, 1]
+    with np.errstate(invalid="ignore"):
+        near = np.sqrt(dx * dx + dy * dy) <= radius
+    near &= present[:, None] & present[None, :]
+    np.fill_diagonal(near, False)
+    return [set(np.flatnonzero(near[a]).tolist()) for a in range(row.shape[0])]
 
 
 def build_samples(
