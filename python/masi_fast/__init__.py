@@ -25,6 +25,11 @@ from .qtc import (
 )
 
 # --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
+from .loaders import load_csv, load_ethucy, load_jrdb, load_trajnet
+from .objects import load_objects
+from .scene import Scene
+from .sim import simulate_cafe
+from .transform import to_local, to_world, yaw_from_quaternion
 
 # --- clusters and samples (issue: clusters) ------------------------------------------------
 
@@ -44,4 +49,15 @@ __all__ = [
     "impossible_index",
     "qtc_index",
     "qtc_symbols",
+    # --- scenes
+    "Scene",
+    "load_csv",
+    "load_ethucy",
+    "load_jrdb",
+    "load_objects",
+    "load_trajnet",
+    "simulate_cafe",
+    "to_local",
+    "to_world",
+    "yaw_from_quaternion",
 ]
