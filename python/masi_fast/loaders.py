@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import re
 import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -41,6 +42,17 @@ def _id_str(value: Any) -> str:
     if math.isfinite(f) and f.is_integer() and text.lstrip("+-").replace(".", "", 1).isdigit():
         return str(int(f))
     return text
+
+
+def _natural_key(text: str) -> tuple:
+    """Sort key that orders "pedestrian:9" before "pedestrian:10" and "2" before "10"."""
+    parts = re.split(r"(\d+)", text)
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in parts if p)
+
+
+def _sorted_columns(first_seen: Iterable[str]) -> dict[str, int]:
+    """Column index of each id: ids in natural order (numeric parts compared as numbers)."""
+    return {k: j for j, k in enumerate(sorted(first_seen, key=_natural_key))}
 
 
 def _frame_step(frames: np.ndarray, given: int | None, source: str, lines: np.ndarray) -> int:
@@ -75,7 +87,7 @@ def _assemble(
     meta: dict[str, Any] | None = None,
     what: str = "line",
 ) -> Scene:
-    """Records (frame, id, x, y) -> Scene on the full frame grid; columns in first-seen order."""
+    """Records (frame, id, x, y) -> Scene on the full frame grid; columns in natural id order."""
     if frames.size == 0:
         raise ValueError(f"{source}: no track records found (empty file?)")
     bad = ~np.isfinite(xy)
@@ -88,10 +100,7 @@ def _assemble(
     step = _frame_step(frames, frame_step, source, lines)
     f0 = int(frames.min())
     rows = (frames - f0) // step
-    order: dict[str, int] = {}
-    for i in ids:
-        if i not in order:
-            order[i] = len(order)
+    order = _sorted_columns(dict.fromkeys(ids))
     cols = np.fromiter((order[i] for i in ids), dtype=np.int64, count=len(ids))
     t = int(rows.max()) + 1
     n = len(order)
@@ -198,6 +207,7 @@ def load_ethucy(
         path: a sequence file -> one Scene; a folder of ``.txt`` files -> ``{stem: Scene}``
             (sorted); a leave-one-out split folder holding ``train/``, ``val/``, ``test/`` ->
             ``{"train": {stem: Scene}, "val": {...}, "test": {...}}`` (the parts present).
+            Columns are in natural id order ("2" before "10").
         fps: frames per second of the annotation (2.5 for ETH/UCY).
         frame_step: frame-number increment between annotated frames (10 for ETH/UCY; None
             infers it as the gcd of the frame differences). Frames off the grid raise.
@@ -547,7 +557,8 @@ def load_jrdb(
     odometry entry cannot be placed in the world: they are skipped (counted in
     ``meta["skipped_frames_without_odometry"]`` / ``meta["skipped_boxes_without_odometry"]``,
     with a warning) and such rows are NaN. Boxes of other categories and those beyond
-    ``max_distance`` are counted in ``meta`` too. Ids are the full ``label_id`` strings.
+    ``max_distance`` are counted in ``meta`` too. Ids are the full ``label_id`` strings, columns in natural
+    id order ("pedestrian:9" before "pedestrian:10").
     """
     root_p = Path(root)
     rate = _check_fps(fps)
@@ -627,13 +638,16 @@ def load_jrdb(
             cols.append(order[lid])
             local.append((cx, cy))
     n = len(order)
+    final = _sorted_columns(order)
+    remap = np.array([final[k] for k in order], dtype=np.int64)
+    order = final
     pose_arr = np.full((t, 3), np.nan)
     for i, f in enumerate(frames.tolist()):
         if f in poses:
             pose_arr[i] = poses[f]
     pts = np.full((t, n, 2), np.nan)
     if rows:
-        pts[np.array(rows), np.array(cols)] = np.array(local)
+        pts[np.array(rows), remap[np.array(cols)]] = np.array(local)
     world = to_world(pts, pose_arr)
     ids = list(order)
     kinds = ["person"] * n
