@@ -32,9 +32,11 @@ def _str_array(values: Any, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be one-dimensional (one entry per column), got {arr.shape}")
     if arr.dtype.kind == "U":
         return arr
+    if arr.size == 0:
+        return np.array([], dtype=str)
     if arr.dtype.kind == "f":
         raise TypeError(f"{name} must hold str or int ids, got float dtype {arr.dtype}")
-    return np.array([str(v) for v in arr.tolist()], dtype=str) if arr.size else arr.astype(str)
+    return np.array([str(v) for v in arr.tolist()], dtype=str)
 
 
 def _objects_dict(objects: Any) -> dict[str, tuple[float, float]]:
