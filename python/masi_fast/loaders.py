@@ -94,7 +94,7 @@ def _assemble(
     if bad.any():
         r, c = np.argwhere(bad)[0]
         raise ValueError(
-            f"{source}:{what} {lines[r]}: field {'xy'[c]!r} is {xy[r, c]!r}; coordinates "
+            f"{source}:{lines[r]}: field {'xy'[c]!r} is {float(xy[r, c])}; coordinates "
             "must be finite numbers (metres)"
         )
     step = _frame_step(frames, frame_step, source, lines)
@@ -124,6 +124,14 @@ def _assemble(
     ) if n else np.array([], dtype=str)
     m = dict(meta or {})
     m.update({"first_frame": f0, "frame_step": step})
+    objects: dict[str, tuple[float, float]] = {}
+    for j in np.flatnonzero(kind_arr == "object"):
+        col_xy = tracks[:, j]
+        if np.isnan(col_xy).any() or not (col_xy == col_xy[0]).all():
+            raise ValueError(
+                f"{source}: object {str(id_arr[j])!r} must be present at every frame at one position"
+            )
+        objects[str(id_arr[j])] = (float(col_xy[0, 0]), float(col_xy[0, 1]))
     return Scene(
         tracks=tracks,
         ids=id_arr,
@@ -132,6 +140,7 @@ def _assemble(
         timestamps=timestamps,
         name=name,
         source=source,
+        objects=objects,
         meta=m,
     )
 
@@ -425,7 +434,7 @@ def load_csv(
     if unknown:
         meta["ignored_columns"] = unknown
         warnings.warn(f"{p}: ignored unknown columns {unknown}", stacklevel=2)
-    scene = _assemble(
+    return _assemble(
         frames=np.array(frames, dtype=np.int64),
         ids=ids,
         xy=np.array(xy, dtype=np.float64).reshape(-1, 2),
@@ -437,22 +446,6 @@ def load_csv(
         name=p.stem,
         meta=meta,
     )
-    obj = scene.static
-    if obj.any():
-        objects: dict[str, tuple[float, float]] = {}
-        for j in np.flatnonzero(obj):
-            col_xy = scene.tracks[:, j]
-            if np.isnan(col_xy).any() or not (col_xy == col_xy[0]).all():
-                raise ValueError(
-                    f"{p}: object {scene.ids[j]!r} must be present at every frame at one position"
-                )
-            objects[str(scene.ids[j])] = (float(col_xy[0, 0]), float(col_xy[0, 1]))
-        scene = Scene(
-            tracks=scene.tracks, ids=scene.ids, kinds=scene.kinds, fps=scene.fps,
-            timestamps=scene.timestamps, name=scene.name, source=scene.source,
-            objects=objects, meta=scene.meta,
-        )
-    return scene
 
 
 # --- JRDB ---------------------------------------------------------------------------------------

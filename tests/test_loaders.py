@@ -1,0 +1,437 @@
+"""Loaders: the JRDB sample against its truth, ETH/UCY counts against the files, TrajNet++,
+CSV and object files, and bad input of every kind."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import masi_fast
+from masi_fast import Scene
+
+SEQ = "zara02-robot-walk"
+
+
+# --- JRDB ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def jrdb_root(shared_data) -> Path:
+    return shared_data / "jrdb_format_sample"
+
+
+@pytest.fixture
+def jrdb_copy(jrdb_root, tmp_path) -> Path:
+    """A writable copy of the sample (in tmp, never in the repo) to break in tests."""
+    root = tmp_path / "jrdb"
+    shutil.copytree(jrdb_root, root)
+    for p in root.rglob("*"):
+        p.chmod(0o755 if p.is_dir() else 0o644)
+    return root
+
+
+def _labels(root: Path) -> Path:
+    return root / "labels" / "labels_3d" / f"{SEQ}.json"
+
+
+def _edit(path: Path, fn) -> None:
+    data = json.loads(path.read_text())
+    fn(data)
+    path.write_text(json.dumps(data))
+
+
+def test_jrdb_sample_reproduces_truth(jrdb_root):
+    truth = np.load(jrdb_root / f"{SEQ}_world_truth.npz")
+    s = masi_fast.load_jrdb(jrdb_root, SEQ)
+    assert isinstance(s, Scene)
+    assert s.fps == float(truth["fps"])
+    # Columns: the file's label ids; match them to the truth's numeric ids.
+    assert all(i.startswith("pedestrian:") for i in s.ids)
+    assert [int(i.split(":")[1]) for i in s.ids] == truth["ids"].tolist()
+    assert s.tracks.shape == truth["xy"].shape
+    assert np.array_equal(np.isnan(s.tracks), np.isnan(truth["xy"]))
+    np.testing.assert_allclose(s.tracks, truth["xy"], rtol=0, atol=1e-9)
+    assert (s.kinds == "person").all()
+    assert s.meta["skipped_frames_without_odometry"] == 0
+
+
+def test_jrdb_timestamps_and_odometry_argument(jrdb_root):
+    ts = json.loads((jrdb_root / "timestamps" / SEQ / "frames_pc.json").read_text())["data"]
+    s = masi_fast.load_jrdb(jrdb_root, SEQ, odometry=jrdb_root / "odometry" / f"{SEQ}.json")
+    np.testing.assert_array_equal(s.timestamps, [d["pointclouds"][0]["timestamp"] for d in ts])
+    odo = json.loads((jrdb_root / "odometry" / f"{SEQ}.json").read_text())
+    s2 = masi_fast.load_jrdb(jrdb_root, SEQ, odometry=odo)
+    np.testing.assert_array_equal(s2.tracks, s.tracks)
+
+
+def test_jrdb_max_distance_and_robot(jrdb_root):
+    labels = json.loads(_labels(jrdb_root).read_text())["labels"]
+    boxes = [b for v in labels.values() for b in v]
+    far = sum(b["attributes"]["distance"] > 6.0 for b in boxes)
+    full = masi_fast.load_jrdb(jrdb_root, SEQ)
+    s = masi_fast.load_jrdb(jrdb_root, SEQ, max_distance=6.0, include_robot=True)
+    assert s.meta["filtered_max_distance"] == far
+    people = s.select(s.kinds == "person")
+    assert int(people.present.sum()) == len(boxes) - far
+    # Kept points are the same as without the filter.
+    col = {k: j for j, k in enumerate(full.ids)}
+    sel = full.tracks[:, [col[i] for i in people.ids]]
+    keep = people.present
+    np.testing.assert_array_equal(people.tracks[keep], sel[keep])
+    # The robot column is the odometry position.
+    odo = json.loads((jrdb_root / "odometry" / f"{SEQ}.json").read_text())["odometry"]
+    robot = s.tracks[:, list(s.ids).index("robot")]
+    assert s.kinds[list(s.ids).index("robot")] == "robot"
+    first = odo["000000.pcd"]["position"]
+    np.testing.assert_array_equal(robot[0], [first["x"], first["y"]])
+
+
+def test_jrdb_anchor_first(jrdb_root):
+    odo = json.loads((jrdb_root / "odometry" / f"{SEQ}.json").read_text())["odometry"]
+    p0, q0 = odo["000000.pcd"]["position"], odo["000000.pcd"]["orientation"]
+    yaw0 = math.atan2(2 * (q0["w"] * q0["z"] + q0["x"] * q0["y"]), 1 - 2 * (q0["y"] ** 2 + q0["z"] ** 2))
+    base = masi_fast.load_jrdb(jrdb_root, SEQ, include_robot=True)
+    s = masi_fast.load_jrdb(jrdb_root, SEQ, include_robot=True, anchor="first")
+    np.testing.assert_allclose(s.tracks[0, -1], [0.0, 0.0], atol=1e-12)
+    c, si = math.cos(yaw0), math.sin(yaw0)
+    d = base.tracks - [p0["x"], p0["y"]]
+    want = np.stack([c * d[..., 0] + si * d[..., 1], -si * d[..., 0] + c * d[..., 1]], axis=-1)
+    np.testing.assert_allclose(s.tracks, want, atol=1e-9)
+    with pytest.raises(ValueError, match="anchor must be"):
+        masi_fast.load_jrdb(jrdb_root, SEQ, anchor="last")
+
+
+def test_jrdb_frames_without_odometry_are_counted(jrdb_copy):
+    odo_path = jrdb_copy / "odometry" / f"{SEQ}.json"
+    labels = json.loads(_labels(jrdb_copy).read_text())["labels"]
+    drop = ["000010.pcd", "000011.pcd", "000500.pcd"]
+    _edit(odo_path, lambda d: [d["odometry"].pop(k) for k in drop])
+    with pytest.warns(UserWarning, match=r"skipped \d+ boxes in 3 frames"):
+        s = masi_fast.load_jrdb(jrdb_copy, SEQ)
+    assert s.meta["skipped_frames_without_odometry"] == 3
+    assert s.meta["skipped_boxes_without_odometry"] == sum(len(labels[k]) for k in drop)
+    assert np.isnan(s.tracks[[10, 11, 500]]).all()
+    assert s.n_frames == 900
+
+
+def test_jrdb_tolerates_extra_fields_and_other_categories(jrdb_copy):
+    def change(d):
+        first = d["labels"]["000000.pcd"]
+        first[0]["extra_field"] = {"anything": 1}
+        first.append(dict(first[0], label_id="car:1"))
+        d["extra_top"] = 3
+
+    _edit(_labels(jrdb_copy), change)
+    s = masi_fast.load_jrdb(jrdb_copy, SEQ)
+    assert s.meta["filtered_other_categories"] == 1
+    assert "car:1" not in s.ids
+    s2 = masi_fast.load_jrdb(jrdb_copy, SEQ, categories=("pedestrian", "car"))
+    assert "car:1" in s2.ids
+
+
+@pytest.mark.parametrize(
+    ("breaker", "match"),
+    [
+        (lambda p: p.write_text('{"labels": {"000000.pcd": [}'), r"malformed JSON \(labels\)"),
+        (lambda p: p.write_text(""), "malformed JSON"),
+        (lambda p: p.write_text('{"nolabels": {}}'), "expected"),
+        (lambda p: p.write_text('{"labels": {}}'), "no labelled frames"),
+        (
+            lambda p: _edit(p, lambda d: d["labels"]["000003.pcd"].append(d["labels"]["000003.pcd"][0])),
+            r"frame '000003.pcd' box #\d+: label_id 'pedestrian:\d+' appears twice",
+        ),
+        (
+            lambda p: _edit(p, lambda d: d["labels"]["000004.pcd"][1]["box"].update(cx=float("nan"))),
+            r"frame '000004.pcd' box #1 \(pedestrian:\d+\) box: field 'cx' must be a finite",
+        ),
+        (
+            lambda p: _edit(p, lambda d: d["labels"]["000005.pcd"][0]["box"].pop("cy")),
+            r"frame '000005.pcd' box #0 .*missing field 'cy'",
+        ),
+        (
+            lambda p: _edit(p, lambda d: d["labels"].update({"frame_x.pcd": []})),
+            "frame key 'frame_x.pcd'",
+        ),
+    ],
+)
+def test_jrdb_bad_labels(jrdb_copy, breaker, match):
+    breaker(_labels(jrdb_copy))
+    with pytest.raises(ValueError, match=match) as err:
+        masi_fast.load_jrdb(jrdb_copy, SEQ)
+    assert SEQ in str(err.value)
+
+
+def test_jrdb_bad_odometry_and_paths(jrdb_copy, tmp_path):
+    odo = jrdb_copy / "odometry" / f"{SEQ}.json"
+    _edit(odo, lambda d: d["odometry"]["000007.pcd"]["orientation"].update(w="x"))
+    with pytest.raises(ValueError, match=r"frame '000007.pcd' orientation: field 'w'"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ)
+    with pytest.raises(ValueError, match="odometry file not found"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ, odometry=tmp_path / "none.json")
+    with pytest.raises(ValueError, match="labels file not found"):
+        masi_fast.load_jrdb(jrdb_copy, "no-such-seq")
+    with pytest.raises(ValueError, match="max_distance must be"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ, max_distance=-1)
+    with pytest.raises(ValueError, match="fps must be"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ, fps=0)
+
+
+def test_jrdb_without_timestamps_file(jrdb_copy):
+    shutil.rmtree(jrdb_copy / "timestamps")
+    s = masi_fast.load_jrdb(jrdb_copy, SEQ)
+    np.testing.assert_allclose(s.timestamps, np.arange(900) / 15.0)
+    assert s.meta["timestamps_from_file"] is False
+
+
+# --- ETH / UCY --------------------------------------------------------------------------------
+def _file_counts(path: Path):
+    """Independent reading of a `frame id x y` file: agents, frames, grid length."""
+    frames, ids = set(), set()
+    for line in path.read_text().splitlines():
+        if line.strip():
+            f, i, _x, _y = line.split()
+            frames.add(int(float(f)))
+            ids.add(float(i))
+    grid = (max(frames) - min(frames)) // 10 + 1
+    return len(ids), len(frames), grid
+
+
+def test_ethucy_counts_match_files(shared_data):
+    files = sorted((shared_data / "ethucy" / "all_data").glob("*.txt"))
+    assert len(files) == 8
+    for f in files:
+        s = masi_fast.load_ethucy(f)
+        agents, frames, grid = _file_counts(f)
+        assert s.n_agents == agents, f.name
+        assert s.n_frames == grid, f.name
+        assert int(s.present.any(axis=1).sum()) == frames, f.name
+        assert s.fps == 2.5 and s.meta["frame_step"] == 10
+        assert np.allclose(np.diff(s.timestamps), 0.4)
+
+
+def test_ethucy_values_match_file(shared_data):
+    f = shared_data / "ethucy" / "all_data" / "biwi_eth.txt"
+    s = masi_fast.load_ethucy(f)
+    col = {k: j for j, k in enumerate(s.ids)}
+    f0 = s.meta["first_frame"]
+    lines = f.read_text().splitlines()
+    for line in lines[:: max(1, len(lines) // 300)]:
+        fr, pid, x, y = (float(v) for v in line.split())
+        np.testing.assert_array_equal(s.tracks[(int(fr) - f0) // 10, col[str(int(pid))]], [x, y])
+    assert int(s.present.sum()) == len([ln for ln in lines if ln.strip()])
+
+
+def test_ethucy_split_folder(shared_data):
+    root = shared_data / "ethucy" / "univ"
+    split = masi_fast.load_ethucy(root)
+    assert set(split) == {"train", "val", "test"}
+    for part, scenes in split.items():
+        stems = sorted(p.stem for p in (root / part).glob("*.txt"))
+        assert sorted(scenes) == stems
+        for stem, s in scenes.items():
+            assert s.n_agents == _file_counts(root / part / f"{stem}.txt")[0]
+    flat = masi_fast.load_ethucy(root / "test")
+    assert sorted(flat) == ["students001", "students003"]
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("", "no track records"),
+        ("0\t1\t1.0\n", r":1: expected 4 fields"),
+        ("0\t1\t1.0\t2.0\n10\t1\tnan\t2.0\n", r":2: field 'x' is nan"),
+        ("0\t1\t1.0\t2.0\n10\t1\t1.0\tinf\n", r":2: field 'y' is inf"),
+        ("0\t1\t1.0\t2.0\n0\t1\t1.5\t2.0\n", r"agent id '1' appears twice in frame 0 \(lines 1 and 2\)"),
+        ("0\t1\tabc\t2.0\n", r":1: field 'x' is not a number"),
+        ("0.5\t1\t1.0\t2.0\n", r":1: field 'frame' must be a whole number"),
+        ("0\t1\t1.0\t2.0\n15\t1\t1.0\t2.0\n", r":2: frame 15 is not on the grid of frame_step 10"),
+    ],
+)
+def test_ethucy_bad_input(tmp_path, text, match):
+    p = tmp_path / "seq.txt"
+    p.write_text(text)
+    with pytest.raises(ValueError, match=match) as err:
+        masi_fast.load_ethucy(p)
+    assert "seq.txt" in str(err.value)
+
+
+def test_ethucy_options(tmp_path):
+    p = tmp_path / "seq.txt"
+    p.write_text("0 1.0 1.0 2.0\n6 1.0 2.0 2.0\n12 2.0 0.0 0.0\n")
+    s = masi_fast.load_ethucy(p, frame_step=None, fps=5.0)
+    assert s.meta["frame_step"] == 6 and s.n_frames == 3 and s.ids.tolist() == ["1", "2"]
+    with pytest.raises(ValueError, match="fps must be"):
+        masi_fast.load_ethucy(p, fps=-2.5)
+    with pytest.raises(ValueError, match="no such ETH/UCY"):
+        masi_fast.load_ethucy(tmp_path / "missing.txt")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="holds no .txt"):
+        masi_fast.load_ethucy(tmp_path / "empty")
+
+
+# --- TrajNet++ ----------------------------------------------------------------------------------
+def _trajnet_lines():
+    yield {"scene": {"id": 0, "p": 1, "s": 0, "e": 8, "fps": 2.5, "tag": [1, []]}}
+    for f in range(0, 12, 2):
+        yield {"track": {"f": f, "p": 1, "x": 0.1 * f, "y": 1.0}}
+        if f >= 4:
+            yield {"track": {"f": f, "p": 7, "x": -1.0, "y": 0.2 * f, "prediction_number": 0}}
+
+
+def test_trajnet(tmp_path):
+    p = tmp_path / "a.ndjson"
+    p.write_text("\n".join(json.dumps(r) for r in _trajnet_lines()) + "\n")
+    s = masi_fast.load_trajnet(p)
+    assert s.ids.tolist() == ["1", "7"] and s.fps == 2.5 and s.n_frames == 6
+    np.testing.assert_allclose(s.tracks[:, 0, 0], 0.1 * np.arange(0, 12, 2))
+    assert np.isnan(s.tracks[:2, 1]).all() and not np.isnan(s.tracks[2:, 1]).any()
+    assert s.meta["trajnet_scenes"] == [{"id": 0, "p": 1, "s": 0, "e": 8}]
+    with pytest.raises(ValueError, match="fps=5.0 given but the file's scenes say fps=2.5"):
+        masi_fast.load_trajnet(p, fps=5)
+    with p.open("a") as fh:
+        fh.write(json.dumps({"comment": "hi"}) + "\n")
+    with pytest.warns(UserWarning, match="skipped 1 lines"):
+        s2 = masi_fast.load_trajnet(p)
+    assert s2.meta["skipped_records"] == 1
+
+
+@pytest.mark.parametrize(
+    ("lines", "match"),
+    [
+        (['{"track": {"f": 0, "p": 1, "x": 0.0}}'], r":1: track lacks the field 'y'"),
+        (['{"track": {"f": 0, "p": 1, "x": 0.0, "y": 0.0}}', "{not json"], r":2: malformed JSON"),
+        (['{"track": {"f": 0, "p": 1, "x": "a", "y": 0.0}}'], r":1: track field 'x' must be"),
+        (['{"track": {"f": 0, "p": 1, "x": NaN, "y": 0.0}}'], r":1: field 'x' is nan"),
+        (['{"scene": {"id": 0, "p": 1}}'], r":1: scene lacks the fields \['s', 'e'\]"),
+        (['{"scene": {"id": 0, "p": 1, "s": 0, "e": 1}}'], "no track records"),
+        (["[1, 2]"], r":1: expected a JSON object"),
+    ],
+)
+def test_trajnet_bad_input(tmp_path, lines, match):
+    p = tmp_path / "b.ndjson"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=match):
+        masi_fast.load_trajnet(p)
+
+
+# --- CSV ----------------------------------------------------------------------------------------
+def test_csv_with_kinds_and_fps_comment(tmp_path):
+    p = tmp_path / "c.csv"
+    p.write_text(
+        "# fps = 10\n"
+        "frame,agent_id,x,y,kind\n"
+        "0,alice,0.0,0.0,person\n0,r1,1.0,1.0,robot\n0,till,5.0,5.0,object\n"
+        "1,alice,0.1,0.0,person\n1,till,5.0,5.0,object\n"
+        "2,alice,0.2,0.0,person\n2,r1,1.2,1.0,robot\n2,till,5.0,5.0,object\n"
+    )
+    s = masi_fast.load_csv(p)
+    assert s.fps == 10.0 and s.n_frames == 3
+    assert dict(zip(s.ids, s.kinds)) == {"alice": "person", "r1": "robot", "till": "object"}
+    assert s.objects == {"till": (5.0, 5.0)} and s.static.tolist() == [s.ids[j] == "till" for j in range(3)]
+    r1 = list(s.ids).index("r1")
+    assert np.isnan(s.tracks[1, r1]).all()
+    np.testing.assert_allclose(s.timestamps, [0.0, 0.1, 0.2])
+
+
+def test_csv_units_unknown_columns_and_default_fps(tmp_path):
+    p = tmp_path / "c.csv"
+    p.write_text("agent_id,frame,x,y,speed\n1,0,100,250,3\n1,1,200,250,3\n")
+    with pytest.warns(UserWarning) as rec:
+        s = masi_fast.load_csv(p, units="cm")
+    msgs = " ".join(str(w.message) for w in rec)
+    assert "ignored unknown columns ['speed']" in msgs and "assuming 15 fps" in msgs
+    np.testing.assert_allclose(s.tracks[:, 0], [[1.0, 2.5], [2.0, 2.5]])
+    assert s.meta["ignored_columns"] == ["speed"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        p.write_text("frame,agent_id,x,y\n0,1,1,2\n")
+        assert masi_fast.load_csv(p, fps=2.5).fps == 2.5
+    with pytest.raises(ValueError, match="units must be one of"):
+        masi_fast.load_csv(p, units="feet")
+    with pytest.raises(ValueError, match="fps must be"):
+        masi_fast.load_csv(p, fps=float("nan"))
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("", "empty CSV"),
+        ("frame,id,x,y\n0,1,0,0\n", r":1: header lacks the columns \['agent_id'\]"),
+        ("frame,agent_id,x,y\n0,1,0\n", r":2: expected 4 fields, got 3"),
+        ("frame,agent_id,x,y\n0,1,0,0\n0,1,1,1\n", r"agent id '1' appears twice in frame 0 \(lines 2 and 3\)"),
+        ("frame,agent_id,x,y\n0,1,nan,0\n", r":2: field 'x' is nan"),
+        ("frame,agent_id,x,y\n0,1,0,inf\n", r":2: field 'y' is inf"),
+        ("frame,agent_id,x,y,kind\n0,1,0,0,cat\n", r":2: field 'kind' must be one of"),
+        ("frame,agent_id,x,y,kind\n0,1,0,0,person\n1,1,0,0,robot\n", r":3: agent '1' has kind"),
+        ("frame,agent_id,x,y,kind\n0,o,0,0,object\n1,o,1,0,object\n", "object 'o' must be present"),
+        ("# fps = 10\nframe,agent_id,x,y\n0,1,0,0\n", None),
+        ("frame,agent_id,x,y,x\n0,1,0,0,0\n", "duplicate column names"),
+    ],
+)
+def test_csv_bad_input(tmp_path, text, match):
+    p = tmp_path / "bad.csv"
+    p.write_text(text)
+    if match is None:  # the fps comment disagrees with the argument
+        with pytest.raises(ValueError, match=r"fps=2.5 given but the file says"):
+            masi_fast.load_csv(p, fps=2.5)
+        return
+    with pytest.raises(ValueError, match=match) as err:
+        masi_fast.load_csv(p, fps=1.0)
+    assert "bad.csv" in str(err.value)
+
+
+def test_csv_round_trip_of_a_scene(tmp_path):
+    rng = np.random.default_rng(5)
+    tracks = rng.normal(size=(6, 3, 2))
+    tracks[1:3, 2] = np.nan
+    rows = ["frame,agent_id,x,y"]
+    for f in range(6):
+        for j in range(3):
+            if not np.isnan(tracks[f, j, 0]):
+                rows.append(f"{f},a{j},{float(tracks[f, j, 0])!r},{float(tracks[f, j, 1])!r}")
+    p = tmp_path / "s.csv"
+    p.write_text("\n".join(rows) + "\n")
+    s = masi_fast.load_csv(p, fps=4.0)
+    assert s.ids.tolist() == ["a0", "a1", "a2"]
+    np.testing.assert_array_equal(s.tracks, tracks)
+
+
+# --- objects ------------------------------------------------------------------------------------
+def test_load_objects_toml_and_json(tmp_path):
+    t = tmp_path / "o.toml"
+    t.write_text('[[object]]\nname = "order_point"\nx = 1.5\ny = -2\n\n[[object]]\nname = "door"\nx = 0\ny = 0\n')
+    objs = masi_fast.load_objects(t)
+    assert objs == {"order_point": (1.5, -2.0), "door": (0.0, 0.0)}
+    assert list(objs) == ["order_point", "door"]
+    j = tmp_path / "o.json"
+    j.write_text(json.dumps({"objects": [{"name": "till", "x": 3, "y": 4, "note": "by the wall"}]}))
+    with pytest.warns(UserWarning, match=r"ignored object fields \['note'\]"):
+        assert masi_fast.load_objects(j) == {"till": (3.0, 4.0)}
+    packaged = Path(masi_fast.__file__).parent / "data" / "cafe_objects.toml"
+    cafe = masi_fast.load_objects(packaged)
+    assert {"entrance_door", "order_point", "checkout", "water_station"} <= set(cafe)
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "match"),
+    [
+        ("a.toml", "[[object]]\nname = 'a'\nx = 1\n", r"object #0 lacks the field 'y'"),
+        ("a.toml", "[[object]\n", "malformed TOML"),
+        ("a.json", "{", "malformed JSON"),
+        ("a.json", '[{"name": "a", "x": 1, "y": "2"}]', r"object #0 \('a'\): field 'y' must be a finite"),
+        ("a.json", '[{"name": "a", "x": 1, "y": 2}, {"name": "a", "x": 0, "y": 0}]', "duplicate object name 'a'"),
+        ("a.json", '{"things": []}', "expected one top-level"),
+        ("a.json", '[{"name": "", "x": 1, "y": 2}]', "'name' must be a non-empty"),
+        ("a.yaml", "x: 1", r"must end in .toml or .json"),
+    ],
+)
+def test_load_objects_bad(tmp_path, name, text, match):
+    p = tmp_path / name
+    p.write_text(text)
+    with pytest.raises(ValueError, match=match) as err:
+        masi_fast.load_objects(p)
+    assert name in str(err.value)
