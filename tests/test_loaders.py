@@ -93,7 +93,9 @@ def test_jrdb_max_distance_and_robot(jrdb_root):
 def test_jrdb_anchor_first(jrdb_root):
     odo = json.loads((jrdb_root / "odometry" / f"{SEQ}.json").read_text())["odometry"]
     p0, q0 = odo["000000.pcd"]["position"], odo["000000.pcd"]["orientation"]
-    yaw0 = math.atan2(2 * (q0["w"] * q0["z"] + q0["x"] * q0["y"]), 1 - 2 * (q0["y"] ** 2 + q0["z"] ** 2))
+    yaw0 = math.atan2(
+        2 * (q0["w"] * q0["z"] + q0["x"] * q0["y"]), 1 - 2 * (q0["y"] ** 2 + q0["z"] ** 2)
+    )
     base = masi_fast.load_jrdb(jrdb_root, SEQ, include_robot=True)
     s = masi_fast.load_jrdb(jrdb_root, SEQ, include_robot=True, anchor="first")
     np.testing.assert_allclose(s.tracks[0, -1], [0.0, 0.0], atol=1e-12)
@@ -141,11 +143,15 @@ def test_jrdb_tolerates_extra_fields_and_other_categories(jrdb_copy):
         (lambda p: p.write_text('{"nolabels": {}}'), "expected"),
         (lambda p: p.write_text('{"labels": {}}'), "no labelled frames"),
         (
-            lambda p: _edit(p, lambda d: d["labels"]["000003.pcd"].append(d["labels"]["000003.pcd"][0])),
+            lambda p: _edit(
+                p, lambda d: d["labels"]["000003.pcd"].append(d["labels"]["000003.pcd"][0])
+            ),
             r"frame '000003.pcd' box #\d+: label_id 'pedestrian:\d+' appears twice",
         ),
         (
-            lambda p: _edit(p, lambda d: d["labels"]["000004.pcd"][1]["box"].update(cx=float("nan"))),
+            lambda p: _edit(
+                p, lambda d: d["labels"]["000004.pcd"][1]["box"].update(cx=float("nan"))
+            ),
             r"frame '000004.pcd' box #1 \(pedestrian:\d+\) box: field 'cx' must be a finite",
         ),
         (
@@ -245,7 +251,10 @@ def test_ethucy_split_folder(shared_data):
         ("0\t1\t1.0\n", r":1: expected 4 fields"),
         ("0\t1\t1.0\t2.0\n10\t1\tnan\t2.0\n", r":2: field 'x' is nan"),
         ("0\t1\t1.0\t2.0\n10\t1\t1.0\tinf\n", r":2: field 'y' is inf"),
-        ("0\t1\t1.0\t2.0\n0\t1\t1.5\t2.0\n", r"agent id '1' appears twice in frame 0 \(lines 1 and 2\)"),
+        (
+            "0\t1\t1.0\t2.0\n0\t1\t1.5\t2.0\n",
+            r"agent id '1' appears twice in frame 0 \(lines 1 and 2\)",
+        ),
         ("0\t1\tabc\t2.0\n", r":1: field 'x' is not a number"),
         ("0.5\t1\t1.0\t2.0\n", r":1: field 'frame' must be a whole number"),
         ("0\t1\t1.0\t2.0\n15\t1\t1.0\t2.0\n", r":2: frame 15 is not on the grid of frame_step 10"),
@@ -330,8 +339,14 @@ def test_csv_with_kinds_and_fps_comment(tmp_path):
     )
     s = masi_fast.load_csv(p)
     assert s.fps == 10.0 and s.n_frames == 3
-    assert dict(zip(s.ids, s.kinds)) == {"alice": "person", "r1": "robot", "till": "object"}
-    assert s.objects == {"till": (5.0, 5.0)} and s.static.tolist() == [s.ids[j] == "till" for j in range(3)]
+    assert dict(zip(s.ids, s.kinds, strict=True)) == {
+        "alice": "person",
+        "r1": "robot",
+        "till": "object",
+    }
+    assert s.objects == {"till": (5.0, 5.0)} and s.static.tolist() == [
+        s.ids[j] == "till" for j in range(3)
+    ]
     r1 = list(s.ids).index("r1")
     assert np.isnan(s.tracks[1, r1]).all()
     np.testing.assert_allclose(s.timestamps, [0.0, 0.1, 0.2])
@@ -362,7 +377,10 @@ def test_csv_units_unknown_columns_and_default_fps(tmp_path):
         ("", "empty CSV"),
         ("frame,id,x,y\n0,1,0,0\n", r":1: header lacks the columns \['agent_id'\]"),
         ("frame,agent_id,x,y\n0,1,0\n", r":2: expected 4 fields, got 3"),
-        ("frame,agent_id,x,y\n0,1,0,0\n0,1,1,1\n", r"agent id '1' appears twice in frame 0 \(lines 2 and 3\)"),
+        (
+            "frame,agent_id,x,y\n0,1,0,0\n0,1,1,1\n",
+            r"agent id '1' appears twice in frame 0 \(lines 2 and 3\)",
+        ),
         ("frame,agent_id,x,y\n0,1,nan,0\n", r":2: field 'x' is nan"),
         ("frame,agent_id,x,y\n0,1,0,inf\n", r":2: field 'y' is inf"),
         ("frame,agent_id,x,y,kind\n0,1,0,0,cat\n", r":2: field 'kind' must be one of"),
@@ -403,7 +421,10 @@ def test_csv_round_trip_of_a_scene(tmp_path):
 # --- objects ------------------------------------------------------------------------------------
 def test_load_objects_toml_and_json(tmp_path):
     t = tmp_path / "o.toml"
-    t.write_text('[[object]]\nname = "order_point"\nx = 1.5\ny = -2\n\n[[object]]\nname = "door"\nx = 0\ny = 0\n')
+    t.write_text(
+        '[[object]]\nname = "order_point"\nx = 1.5\ny = -2\n\n'
+        '[[object]]\nname = "door"\nx = 0\ny = 0\n'
+    )
     objs = masi_fast.load_objects(t)
     assert objs == {"order_point": (1.5, -2.0), "door": (0.0, 0.0)}
     assert list(objs) == ["order_point", "door"]
@@ -422,8 +443,16 @@ def test_load_objects_toml_and_json(tmp_path):
         ("a.toml", "[[object]]\nname = 'a'\nx = 1\n", r"object #0 lacks the field 'y'"),
         ("a.toml", "[[object]\n", "malformed TOML"),
         ("a.json", "{", "malformed JSON"),
-        ("a.json", '[{"name": "a", "x": 1, "y": "2"}]', r"object #0 \('a'\): field 'y' must be a finite"),
-        ("a.json", '[{"name": "a", "x": 1, "y": 2}, {"name": "a", "x": 0, "y": 0}]', "duplicate object name 'a'"),
+        (
+            "a.json",
+            '[{"name": "a", "x": 1, "y": "2"}]',
+            r"object #0 \('a'\): field 'y' must be a finite",
+        ),
+        (
+            "a.json",
+            '[{"name": "a", "x": 1, "y": 2}, {"name": "a", "x": 0, "y": 0}]',
+            "duplicate object name 'a'",
+        ),
         ("a.json", '{"things": []}', "expected one top-level"),
         ("a.json", '[{"name": "", "x": 1, "y": 2}]', "'name' must be a non-empty"),
         ("a.yaml", "x: 1", r"must end in .toml or .json"),

@@ -198,7 +198,7 @@ def _resample_reference(scene: Scene, fps: float, gap: float) -> np.ndarray:
         samples = [(ts[i], scene.tracks[i, j]) for i in range(len(ts))]
         samples = [(t, p) for t, p in samples if not np.isnan(p).any()]
         for k, tau in enumerate(new):
-            for (t0, p0), (t1, p1) in zip(samples, samples[1:] + [(None, None)]):
+            for (t0, p0), (t1, p1) in zip(samples, samples[1:] + [(None, None)], strict=True):
                 if t0 == tau:
                     out[k, j] = p0
                     break
@@ -252,6 +252,16 @@ def test_empty_scene():
 
 
 def test_public_names():
-    for name in ("Scene", "to_world", "to_local", "yaw_from_quaternion", "load_jrdb",
-                 "load_ethucy", "load_trajnet", "load_csv", "load_objects", "simulate_cafe"):
+    for name in (
+        "Scene",
+        "to_world",
+        "to_local",
+        "yaw_from_quaternion",
+        "load_jrdb",
+        "load_ethucy",
+        "load_trajnet",
+        "load_csv",
+        "load_objects",
+        "simulate_cafe",
+    ):
         assert name in masi_fast.__all__ and hasattr(masi_fast, name)

@@ -25,6 +25,7 @@ from .qtc import (
 )
 
 # --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
+# isort: split
 from .loaders import load_csv, load_ethucy, load_jrdb, load_trajnet
 from .objects import load_objects
 from .scene import Scene

@@ -119,9 +119,11 @@ def _assemble(
     grid = f0 + step * np.arange(t)
     timestamps = grid / (step * frame_rate)
     id_arr = np.array(list(order), dtype=str)
-    kind_arr = np.array(
-        [(kinds or {}).get(i, "person") for i in order], dtype=str
-    ) if n else np.array([], dtype=str)
+    kind_arr = (
+        np.array([(kinds or {}).get(i, "person") for i in order], dtype=str)
+        if n
+        else np.array([], dtype=str)
+    )
     m = dict(meta or {})
     m.update({"first_frame": f0, "frame_step": step})
     objects: dict[str, tuple[float, float]] = {}
@@ -129,7 +131,8 @@ def _assemble(
         col_xy = tracks[:, j]
         if np.isnan(col_xy).any() or not (col_xy == col_xy[0]).all():
             raise ValueError(
-                f"{source}: object {str(id_arr[j])!r} must be present at every frame at one position"
+                f"{source}: object {str(id_arr[j])!r} must be present at every frame at one "
+                "position"
             )
         objects[str(id_arr[j])] = (float(col_xy[0, 0]), float(col_xy[0, 1]))
     return Scene(
@@ -275,7 +278,11 @@ def load_trajnet(path: PathLike, *, fps: float | None = None) -> Scene:
                 if f not in tr:
                     raise ValueError(f"{p}:{ln}: track lacks the field {f!r}")
             fr = tr["f"]
-            if isinstance(fr, bool) or not isinstance(fr, (int, float)) or not float(fr).is_integer():
+            if (
+                isinstance(fr, bool)
+                or not isinstance(fr, (int, float))
+                or not float(fr).is_integer()
+            ):
                 raise ValueError(f"{p}:{ln}: track field 'f' must be a whole frame number")
             vals = []
             for f in ("x", "y"):
@@ -390,13 +397,15 @@ def load_csv(
     xy: list[tuple[float, float]] = []
     lines: list[int] = []
     kinds: dict[str, str] = {}
-    for (ln, _), row in zip(body[1:], reader):
+    for (ln, _), row in zip(body[1:], reader, strict=True):
         if len(row) != len(header):
             raise ValueError(f"{p}:{ln}: expected {len(header)} fields, got {len(row)}")
         try:
             fr = float(row[col["frame"]])
         except ValueError:
-            raise ValueError(f"{p}:{ln}: field 'frame' is not a number: {row[col['frame']]!r}") from None
+            raise ValueError(
+                f"{p}:{ln}: field 'frame' is not a number: {row[col['frame']]!r}"
+            ) from None
         if not (math.isfinite(fr) and fr.is_integer()):
             raise ValueError(f"{p}:{ln}: field 'frame' must be a whole number, got {fr!r}")
         vals = []
@@ -404,7 +413,9 @@ def load_csv(
             try:
                 vals.append(float(row[col[nm]]) * _UNITS[units])
             except ValueError:
-                raise ValueError(f"{p}:{ln}: field {nm!r} is not a number: {row[col[nm]]!r}") from None
+                raise ValueError(
+                    f"{p}:{ln}: field {nm!r} is not a number: {row[col[nm]]!r}"
+                ) from None
         aid = row[col["agent_id"]].strip()
         if not aid:
             raise ValueError(f"{p}:{ln}: field 'agent_id' is empty")
@@ -428,8 +439,9 @@ def load_csv(
         rate = file_fps
     else:
         rate = 15.0
-        warnings.warn(f"{p}: no fps given (argument or '# fps = ...' comment); assuming 15 fps",
-                      stacklevel=2)
+        warnings.warn(
+            f"{p}: no fps given (argument or '# fps = ...' comment); assuming 15 fps", stacklevel=2
+        )
     meta: dict[str, Any] = {"units": units}
     if unknown:
         meta["ignored_columns"] = unknown
@@ -483,8 +495,10 @@ def _odometry_poses(data: Any, source: Path) -> dict[int, tuple[float, float, fl
     keys, xyz, quat = [], [], []
     for name, pose in data["odometry"].items():
         where = f"{source}: frame {name!r}"
-        if not isinstance(pose, dict) or not isinstance(pose.get("position"), dict) or not (
-            isinstance(pose.get("orientation"), dict)
+        if (
+            not isinstance(pose, dict)
+            or not isinstance(pose.get("position"), dict)
+            or not (isinstance(pose.get("orientation"), dict))
         ):
             raise ValueError(f"{where}: pose needs 'position' and 'orientation' objects")
         pos, ori = pose["position"], pose["orientation"]
@@ -496,7 +510,7 @@ def _odometry_poses(data: Any, source: Path) -> dict[int, tuple[float, float, fl
             raise ValueError(f"{where}: orientation quaternion has zero norm")
         quat.append([v / norm for v in q])
     yaw = yaw_from_quaternion(np.array(quat, dtype=np.float64).reshape(-1, 4))
-    return {k: (x, y, float(a)) for k, (x, y), a in zip(keys, xyz, np.atleast_1d(yaw))}
+    return {k: (x, y, float(a)) for k, (x, y), a in zip(keys, xyz, np.atleast_1d(yaw), strict=True)}
 
 
 def _timestamps(path: Path, frames: np.ndarray, fps: float) -> tuple[np.ndarray, bool]:
@@ -550,8 +564,8 @@ def load_jrdb(
     odometry entry cannot be placed in the world: they are skipped (counted in
     ``meta["skipped_frames_without_odometry"]`` / ``meta["skipped_boxes_without_odometry"]``,
     with a warning) and such rows are NaN. Boxes of other categories and those beyond
-    ``max_distance`` are counted in ``meta`` too. Ids are the full ``label_id`` strings, columns in natural
-    id order ("pedestrian:9" before "pedestrian:10").
+    ``max_distance`` are counted in ``meta`` too. Ids are the full ``label_id`` strings,
+    columns in natural id order ("pedestrian:9" before "pedestrian:10").
     """
     root_p = Path(root)
     rate = _check_fps(fps)
@@ -560,7 +574,9 @@ def load_jrdb(
     if max_distance is not None:
         max_d = float(max_distance)
         if not (math.isfinite(max_d) and max_d > 0):
-            raise ValueError(f"max_distance must be a finite number > 0 (metres), got {max_distance!r}")
+            raise ValueError(
+                f"max_distance must be a finite number > 0 (metres), got {max_distance!r}"
+            )
     cats = {categories} if isinstance(categories, str) else set(categories)
     labels_path = root_p / "labels" / "labels_3d" / f"{sequence}.json"
     labels = _load_json(labels_path, "labels")
@@ -570,7 +586,9 @@ def load_jrdb(
         odo_src = Path("<odometry mapping>")
         odo_data: Any = odometry
     else:
-        odo_src = Path(odometry) if odometry is not None else root_p / "odometry" / f"{sequence}.json"
+        odo_src = (
+            Path(odometry) if odometry is not None else root_p / "odometry" / f"{sequence}.json"
+        )
         odo_data = _load_json(odo_src, "odometry")
     poses = _odometry_poses(odo_data, odo_src)
 
@@ -612,7 +630,10 @@ def load_jrdb(
             geom = box.get("box")
             if not isinstance(geom, dict):
                 raise ValueError(f"{bw} ({lid}): missing field 'box'")
-            cx, cy = _number(geom, "cx", f"{bw} ({lid}) box"), _number(geom, "cy", f"{bw} ({lid}) box")
+            cx, cy = (
+                _number(geom, "cx", f"{bw} ({lid}) box"),
+                _number(geom, "cy", f"{bw} ({lid}) box"),
+            )
             if max_distance is not None:
                 attrs = box.get("attributes")
                 if isinstance(attrs, dict) and "distance" in attrs:

@@ -43,7 +43,9 @@ def parse_objects(data: Any, source: str = "<objects>") -> dict[str, tuple[float
     else:
         records = data
     if not isinstance(records, list):
-        raise ValueError(f"{source}: objects must be a list of tables, got {type(records).__name__}")
+        raise ValueError(
+            f"{source}: objects must be a list of tables, got {type(records).__name__}"
+        )
     out: dict[str, tuple[float, float]] = {}
     extra: set[str] = set()
     for i, rec in enumerate(records):
@@ -60,7 +62,9 @@ def parse_objects(data: Any, source: str = "<objects>") -> dict[str, tuple[float
         for f in ("x", "y"):
             v = rec[f]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"{where} ({name!r}): field {f!r} must be a finite number, got {v!r}")
+                raise ValueError(
+                    f"{where} ({name!r}): field {f!r} must be a finite number, got {v!r}"
+                )
             xy.append(float(v))
         if name in out:
             raise ValueError(f"{where}: duplicate object name {name!r}")

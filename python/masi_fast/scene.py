@@ -43,9 +43,7 @@ def _objects_dict(objects: Any) -> dict[str, tuple[float, float]]:
     if objects is None:
         return {}
     if not isinstance(objects, Mapping):
-        raise TypeError(
-            f"objects must be a mapping name -> (x, y), got {type(objects).__name__}"
-        )
+        raise TypeError(f"objects must be a mapping name -> (x, y), got {type(objects).__name__}")
     out: dict[str, tuple[float, float]] = {}
     for name, pos in objects.items():
         if not isinstance(name, str) or not name:
@@ -141,12 +139,10 @@ class Scene:
             if j is None or kinds[j] != "object":
                 raise ValueError(f"object {oname!r} has no column of kind 'object' in the scene")
             if t and not (np.all(tracks[:, j, 0] == ox) and np.all(tracks[:, j, 1] == oy)):
-                raise ValueError(
-                    f"object column {oname!r} must sit at ({ox}, {oy}) at every frame"
-                )
+                raise ValueError(f"object column {oname!r} must sit at ({ox}, {oy}) at every frame")
         n_obj_cols = int((kinds == "object").sum())
         if n_obj_cols != len(objects):
-            extra = [i for i, k in zip(ids.tolist(), kinds.tolist()) if k == "object"]
+            extra = [i for i, k in zip(ids.tolist(), kinds.tolist(), strict=True) if k == "object"]
             extra = [i for i in extra if i not in objects]
             raise ValueError(f"columns of kind 'object' missing from objects: {extra}")
         try:
@@ -335,7 +331,10 @@ class Scene:
             ok = exact | bracket
             out[ok, j] = np.where(exact[ok, None], xy[k0[ok]], val[ok])
         return self._replace(
-            tracks=out, timestamps=new_ts, fps=new_fps, meta={**self.meta, "resampled_from": self.fps}
+            tracks=out,
+            timestamps=new_ts,
+            fps=new_fps,
+            meta={**self.meta, "resampled_from": self.fps},
         )
 
     # -- persistence ------------------------------------------------------------------------
@@ -385,7 +384,7 @@ class Scene:
             raise ValueError(f"{path}: not a masi scene file (format {_FORMAT!r} expected)")
         objects = {
             str(k): (float(x), float(y))
-            for k, (x, y) in zip(data["object_names"].tolist(), data["object_xy"])
+            for k, (x, y) in zip(data["object_names"].tolist(), data["object_xy"], strict=True)
         }
         return cls(
             tracks=data["tracks"],

@@ -97,7 +97,11 @@ def simulate_cafe(
     rng = np.random.default_rng(int(seed))
     objects = _objects()
     tables = [objects[k] for k in objects if k.startswith("table")]
-    order_pt, checkout, water = objects["order_point"], objects["checkout"], objects["water_station"]
+    order_pt, checkout, water = (
+        objects["order_point"],
+        objects["checkout"],
+        objects["water_station"],
+    )
 
     room = shapely.Polygon(_OUTLINE)
     for tx, ty in tables:
@@ -136,7 +140,7 @@ def simulate_cafe(
     for g, members in enumerate(groups):
         takeaway = bool(rng.random() < (0.15 if len(members) > 1 else 0.3))
         sit_s = float(rng.uniform(0.25, 0.5) * dur)
-        for k, v in enumerate(members):
+        for k, _member in enumerate(members):
             visitors.append(
                 {
                     "group": g,
@@ -213,7 +217,7 @@ def simulate_cafe(
             queue.pop(1)
             serving = None
         removed = set(sim.removed_agents())
-        for i, v in enumerate(visitors):
+        for v in visitors:
             aid = v["agent"]
             if aid is None or v["state"] in ("gone", "waiting"):
                 continue
@@ -222,8 +226,10 @@ def simulate_cafe(
                 continue
             pos = sim.agent(aid).position
             state = v["state"]
-            if state == "ordering" and sim.agent(aid).stage_id == checkout_id and near(
-                pos, checkout, 0.45
+            if (
+                state == "ordering"
+                and sim.agent(aid).stage_id == checkout_id
+                and near(pos, checkout, 0.45)
             ):
                 v["state"], v["until"] = "pickup", now + v["pickup_s"]
             elif state == "pickup" and now >= v["until"]:

@@ -1,0 +1,79 @@
+"""simulate_cafe: a short café (20 s, 8 people) — determinism, structure and plausibility."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+import masi_fast
+
+pytest.importorskip("jupedsim")
+
+
+@pytest.fixture(scope="module")
+def cafe():
+    return masi_fast.simulate_cafe(seed=3, duration_s=20.0, people=8)
+
+
+def test_structure(cafe):
+    assert cafe.fps == 15.0 and cafe.n_frames == 301
+    np.testing.assert_allclose(cafe.timestamps, np.arange(301) / 15.0)
+    people = cafe.kinds == "person"
+    assert people.sum() == 8
+    objects = masi_fast.load_objects(
+        masi_fast.__file__.replace("__init__.py", "data/cafe_objects.toml")
+    )
+    assert cafe.objects == objects
+    assert {"entrance_door", "order_point", "checkout", "water_station"} <= set(cafe.objects)
+    # Static objects: present at every step, never moving, flagged static.
+    st = cafe.static
+    assert st.sum() == len(objects) and (cafe.kinds[st] == "object").all()
+    assert not np.isnan(cafe.tracks[:, st]).any()
+    assert (cafe.tracks[:, st] == cafe.tracks[0, st]).all()
+    assert sum(len(g) for g in cafe.meta["groups"]) == 8
+
+
+def test_people_move_plausibly(cafe):
+    p = cafe.tracks[:, cafe.kinds == "person"]
+    assert (~np.isnan(p[..., 0])).any(axis=0).all()  # everyone arrived within 20 s
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=-1) * cafe.fps
+    assert np.nanmax(speed) < 2.5  # m/s: walking, no teleports
+    assert np.nanmean(speed) > 0.1  # and they do walk
+    # Inside the café (with its entrance vestibule, x from -1.5 m).
+    assert np.nanmin(p[..., 0]) > -1.5 and np.nanmax(p[..., 0]) < 16.0
+    assert np.nanmin(p[..., 1]) > 0.0 and np.nanmax(p[..., 1]) < 10.0
+    # No two people overlap (radius 0.2 m each; allow the model's small overshoots).
+    for f in range(0, cafe.n_frames, 5):
+        q = p[f][~np.isnan(p[f, :, 0])]
+        if len(q) > 1:
+            d = np.linalg.norm(q[:, None] - q[None], axis=-1)
+            assert d[np.triu_indices(len(q), 1)].min() > 0.25
+    # Someone queues near the order point.
+    order = np.array(cafe.objects["order_point"])
+    assert np.nanmin(np.linalg.norm(p - order, axis=-1)) < 0.5
+
+
+def test_deterministic_for_a_seed(cafe):
+    again = masi_fast.simulate_cafe(seed=3, duration_s=20.0, people=8)
+    assert again.tracks.tobytes() == cafe.tracks.tobytes()
+    other = masi_fast.simulate_cafe(seed=4, duration_s=20.0, people=8)
+    assert other.tracks.tobytes() != cafe.tracks.tobytes()
+
+
+def test_arguments():
+    empty = masi_fast.simulate_cafe(duration_s=1.0, people=0)
+    assert empty.n_frames == 16 and (empty.kinds == "object").all()
+    with pytest.raises(ValueError, match="duration_s must be"):
+        masi_fast.simulate_cafe(duration_s=0)
+    with pytest.raises(ValueError, match="people must be an int >= 0"):
+        masi_fast.simulate_cafe(people=-1)
+    with pytest.raises(TypeError, match="seed must be an int"):
+        masi_fast.simulate_cafe(seed=1.5)
+
+
+def test_missing_extra_names_the_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "jupedsim", None)
+    with pytest.raises(ImportError, match=r"pip install 'masi\[sim\]'"):
+        masi_fast.simulate_cafe(duration_s=1.0, people=1)
