@@ -198,7 +198,7 @@ def _resample_reference(scene: Scene, fps: float, gap: float) -> np.ndarray:
         samples = [(ts[i], scene.tracks[i, j]) for i in range(len(ts))]
         samples = [(t, p) for t, p in samples if not np.isnan(p).any()]
         for k, tau in enumerate(new):
-            for (t0, p0), (t1, p1) in zip(samples, samples[1:] + [(None, None)], strict=True):
+            for (t0, p0), (t1, p1) in zip(samples, samples[1:] + [(None, None)], strict=False):
                 if t0 == tau:
                     out[k, j] = p0
                     break
