@@ -77,3 +77,23 @@ def test_missing_extra_names_the_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "jupedsim", None)
     with pytest.raises(ImportError, match=r"pip install 'masi\[sim\]'"):
         masi_fast.simulate_cafe(duration_s=1.0, people=1)
+
+
+def test_visitors_go_through_the_cafe():
+    s = masi_fast.simulate_cafe(seed=0, duration_s=60.0, people=10)
+    states = s.meta["final_states"]
+    assert "gone" in states  # someone left through the door (removed at the exit)
+    assert any(st in ("seated", "gone", "leaving") for st in states)
+    p = s.tracks[:, s.kinds == "person"]
+    for key in ("checkout", "order_point"):
+        d = np.linalg.norm(p - np.array(s.objects[key]), axis=-1)
+        assert np.nanmin(d) < 0.6, key
+    # People who left are absent afterwards (NaN), not frozen in place.
+    gone = [i for i, st in enumerate(states) if st == "gone"]
+    assert all(np.isnan(p[-1, i]).all() for i in gone)
+    # Seated people sit still next to a table.
+    tables = np.array([xy for k, xy in s.objects.items() if k.startswith("table")])
+    for i, st in enumerate(states):
+        if st == "seated":
+            last = p[-1, i]
+            assert np.min(np.linalg.norm(tables - last, axis=1)) < 1.2
