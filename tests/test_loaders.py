@@ -464,3 +464,18 @@ def test_load_objects_bad(tmp_path, name, text, match):
     with pytest.raises(ValueError, match=match) as err:
         masi_fast.load_objects(p)
     assert name in str(err.value)
+
+
+def test_ethucy_fast_and_checked_parsers_agree(shared_data, monkeypatch):
+    import masi_fast.loaders as loaders
+
+    for name in ("biwi_eth.txt", "uni_examples.txt"):
+        f = shared_data / "ethucy" / "all_data" / name
+        fast = masi_fast.load_ethucy(f)
+        assert loaders._fast_ethucy(f, f.read_text(), 2.5, 10) is not None
+        with monkeypatch.context() as m:
+            m.setattr(loaders, "_fast_ethucy", lambda *a: None)
+            slow = masi_fast.load_ethucy(f)
+        assert fast.tracks.tobytes() == slow.tracks.tobytes()
+        assert fast.ids.tolist() == slow.ids.tolist()
+        assert fast.timestamps.tobytes() == slow.timestamps.tobytes()

@@ -9,6 +9,7 @@ leaves out (e.g. labels of frames without odometry) is counted in ``scene.meta``
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -168,8 +169,41 @@ def _read_text(path: Path) -> str:
 
 
 # --- ETH / UCY -------------------------------------------------------------------------------
+def _fast_ethucy(path: Path, text: str, fps: float, frame_step: int | None) -> Scene | None:
+    """Vectorised parse of a well-formed file; None (use the checked line-by-line parse, which
+    names the bad line) whenever anything is unusual."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            arr = np.loadtxt(io.StringIO(text), ndmin=2, comments="#", dtype=np.float64)
+    except (ValueError, UserWarning):
+        return None
+    if arr.shape[0] == 0 or arr.shape[1] != 4 or not np.isfinite(arr).all():
+        return None
+    if not ((arr[:, 0] == np.round(arr[:, 0])).all() and (arr[:, 1] == np.round(arr[:, 1])).all()):
+        return None
+    if np.abs(arr[:, :2]).max() > 2**52:
+        return None
+    try:
+        return _assemble(
+            frames=arr[:, 0].astype(np.int64),
+            ids=[str(v) for v in arr[:, 1].astype(np.int64).tolist()],
+            xy=arr[:, 2:],
+            lines=np.arange(1, arr.shape[0] + 1),
+            source=str(path),
+            fps=fps,
+            frame_step=frame_step,
+            name=path.stem,
+        )
+    except ValueError:  # e.g. a duplicate: re-parse line by line for the exact line numbers
+        return None
+
+
 def _load_ethucy_file(path: Path, fps: float, frame_step: int | None) -> Scene:
     text = _read_text(path)
+    fast = _fast_ethucy(path, text, fps, frame_step)
+    if fast is not None:
+        return fast
     frames: list[int] = []
     ids: list[str] = []
     xy: list[tuple[float, float]] = []
