@@ -11,6 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 import masi_fast
 from masi_fast import Scene
@@ -479,3 +482,57 @@ def test_ethucy_fast_and_checked_parsers_agree(shared_data, monkeypatch):
         assert fast.tracks.tobytes() == slow.tracks.tobytes()
         assert fast.ids.tolist() == slow.ids.tolist()
         assert fast.timestamps.tobytes() == slow.timestamps.tobytes()
+
+
+@st.composite
+def sparse_tracks(draw):
+    t = draw(st.integers(1, 6))
+    n = draw(st.integers(1, 4))
+    xy = draw(
+        hnp.arrays(np.float64, (t, n, 2), elements=st.floats(-1e4, 1e4, allow_subnormal=False))
+    )
+    present = draw(hnp.arrays(np.bool_, (t, n)))
+    present[0, 0] = present[-1, 0] = True  # the grid spans every frame
+    present[:, 0] |= draw(st.booleans())  # sometimes one stationary-or-not full track
+    xy[~present] = np.nan
+    return xy
+
+
+@settings(max_examples=40, deadline=None)
+@given(sparse_tracks(), st.sampled_from([1, 10]), st.integers(0, 500))
+def test_text_loaders_round_trip(tmp_path_factory, tracks, step, first):
+    """Random scenes written as ETH/UCY, CSV and TrajNet++ load back exactly."""
+    tmp = tmp_path_factory.mktemp("rt")
+    t, n, _ = tracks.shape
+    recs = [
+        (first + step * f, j, float(tracks[f, j, 0]), float(tracks[f, j, 1]))
+        for f in range(t)
+        for j in range(n)
+        if not np.isnan(tracks[f, j, 0])
+    ]
+    (tmp / "e.txt").write_text("".join(f"{f}\t{j}.0\t{x!r}\t{y!r}\n" for f, j, x, y in recs))
+    (tmp / "c.csv").write_text(
+        "frame,agent_id,x,y\n" + "".join(f"{f},{j},{x!r},{y!r}\n" for f, j, x, y in recs)
+    )
+    (tmp / "t.ndjson").write_text(
+        "".join(
+            json.dumps({"track": {"f": f, "p": j, "x": x, "y": y}}) + "\n" for f, j, x, y in recs
+        )
+    )
+    seen = sorted({j for _, j, _, _ in recs})
+    want = tracks[:, seen]
+    scenes = [
+        masi_fast.load_ethucy(tmp / "e.txt", frame_step=step),
+        masi_fast.load_csv(tmp / "c.csv", fps=2.5, frame_step=step),
+        masi_fast.load_trajnet(tmp / "t.ndjson"),
+    ]
+    for s in scenes:
+        assert s.ids.tolist() == [str(j) for j in seen]
+        # TrajNet infers the step (the gcd of the frame differences): a multiple of ours.
+        k = 1
+        if t > 1:
+            assert s.meta["frame_step"] % step == 0
+            k = s.meta["frame_step"] // step
+        np.testing.assert_array_equal(s.tracks, want[::k])
+        assert np.isnan(np.delete(want, np.s_[::k], axis=0)).all()
+        assert s.meta["first_frame"] == first

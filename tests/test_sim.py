@@ -91,6 +91,11 @@ def test_visitors_go_through_the_cafe():
     # People who left are absent afterwards (NaN), not frozen in place.
     gone = [i for i, st in enumerate(states) if st == "gone"]
     assert all(np.isnan(p[-1, i]).all() for i in gone)
+    # Groups share a table.
+    for g in s.meta["groups"]:
+        used = {s.meta["tables"][i] for i in g} - {None}
+        assert len(used) <= 1
+    assert any(t is not None for t in s.meta["tables"])
     # Seated people sit still next to a table.
     tables = np.array([xy for k, xy in s.objects.items() if k.startswith("table")])
     for i, st in enumerate(states):

@@ -79,7 +79,10 @@ def simulate_cafe(
     Returns:
         Scene with one "person" column per visitor (ids "p000", ...; NaN before arrival and
         after leaving), then the café's key objects as static "object" columns.
-        ``meta`` holds the seed, the groups and per-visitor choices.
+        ``meta`` holds the seed, the groups (lists of visitor indices), per-visitor choices
+        (``takeaway``, ``water``), the table each visitor sat at (``tables``, None if none)
+        and each visitor's state at the end (``final_states``: "waiting" to enter,
+        "ordering", "pickup", "water", "to_seat", "seated", "leaving" or "gone").
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise TypeError(f"seed must be an int, got {type(seed).__name__}")
@@ -96,7 +99,8 @@ def simulate_cafe(
 
     rng = np.random.default_rng(int(seed))
     objects = _objects()
-    tables = [objects[k] for k in objects if k.startswith("table")]
+    table_names = [k for k in objects if k.startswith("table")]
+    tables = [objects[k] for k in table_names]
     order_pt, checkout, water = (
         objects["order_point"],
         objects["checkout"],
@@ -262,6 +266,7 @@ def simulate_cafe(
         "takeaway": [v["takeaway"] for v in visitors],
         "water": [v["water"] for v in visitors],
         "final_states": [v["state"] for v in visitors],
+        "tables": [None if v["seat"] is None else table_names[seats[v["seat"]][0]] for v in visitors],
     }
     scene = Scene(
         tracks=tracks,
