@@ -189,6 +189,16 @@ def test_jrdb_bad_odometry_and_paths(jrdb_copy, tmp_path):
         masi_fast.load_jrdb(jrdb_copy, SEQ, fps=0)
 
 
+def test_jrdb_bad_timestamps(jrdb_copy):
+    ts = jrdb_copy / "timestamps" / SEQ / "frames_pc.json"
+    _edit(ts, lambda d: d["data"][5]["pointclouds"][0].update(timestamp=0.0))
+    with pytest.raises(ValueError, match="frames_pc.json: timestamps must increase: frame 5"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ)
+    _edit(ts, lambda d: d["data"].pop())
+    with pytest.raises(ValueError, match="no timestamp for frame 899"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ)
+
+
 def test_jrdb_without_timestamps_file(jrdb_copy):
     shutil.rmtree(jrdb_copy / "timestamps")
     s = masi_fast.load_jrdb(jrdb_copy, SEQ)

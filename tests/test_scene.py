@@ -142,6 +142,7 @@ def test_slice_by_time_and_frame():
     b = s.slice(start_frame=3, stop_frame=-2)
     np.testing.assert_array_equal(b.tracks, s.tracks[3:8])
     assert s.slice(9.0, 10.0).n_frames == 0
+    assert s.slice(np.float32(1.0), np.int64(3)).n_frames == 4
     with pytest.raises(ValueError, match="not both"):
         s.slice(1.0, start_frame=2)
     with pytest.raises(ValueError, match="start_s must be a finite"):

@@ -563,6 +563,13 @@ def _timestamps(path: Path, frames: np.ndarray, fps: float) -> tuple[np.ndarray,
         if not clouds or not isinstance(clouds[0], dict):
             raise ValueError(f"{path}: frame {f}: missing 'pointclouds' entry")
         out[i] = _number(clouds[0], "timestamp", f"{path}: frame {f} pointclouds[0]")
+    back = np.flatnonzero(np.diff(out) <= 0)
+    if back.size:
+        i = int(back[0])
+        raise ValueError(
+            f"{path}: timestamps must increase: frame {frames[i + 1]} ({out[i + 1]!r} s) does not "
+            f"follow frame {frames[i]} ({out[i]!r} s)"
+        )
     return out, True
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -224,7 +225,8 @@ class Scene:
             rel = self.timestamps - (self.timestamps[0] if self.n_frames else 0.0)
             keep = np.ones(self.n_frames, dtype=bool)
             for nm, v in (("start_s", start_s), ("stop_s", stop_s)):
-                if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+                ok = isinstance(v, numbers.Real) and not isinstance(v, bool)
+                if v is not None and not (ok and math.isfinite(v)):
                     raise ValueError(f"{nm} must be a finite number of seconds, got {v!r}")
             if start_s is not None:
                 keep &= rel >= start_s - 1e-9

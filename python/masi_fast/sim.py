@@ -266,7 +266,9 @@ def simulate_cafe(
         "takeaway": [v["takeaway"] for v in visitors],
         "water": [v["water"] for v in visitors],
         "final_states": [v["state"] for v in visitors],
-        "tables": [None if v["seat"] is None else table_names[seats[v["seat"]][0]] for v in visitors],
+        "tables": [
+            None if v["seat"] is None else table_names[seats[v["seat"]][0]] for v in visitors
+        ],
     }
     scene = Scene(
         tracks=tracks,
