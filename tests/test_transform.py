@@ -138,6 +138,15 @@ def test_yaw_of_rotation_about_z(a):
     assert math.isclose(math.sin(got), math.sin(a), abs_tol=1e-12)
 
 
+def test_yaw_from_components():
+    a = np.array([0.3, -2.0, 3.0])
+    got = masi_fast.yaw_from_quaternion(0.0, 0.0, np.sin(a / 2), np.cos(a / 2))
+    np.testing.assert_allclose(got, a, atol=1e-12)
+    assert masi_fast.yaw_from_quaternion(0.0, 0.0, 0.0, 1.0) == 0.0
+    with pytest.raises(TypeError, match="all of x, y, z, w"):
+        masi_fast.yaw_from_quaternion(0.0, 0.0, 0.0)
+
+
 def test_yaw_shapes_and_errors():
     qs = np.zeros((2, 3, 4))
     qs[..., 3] = 1.0

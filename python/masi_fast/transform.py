@@ -61,13 +61,26 @@ def to_local(points: Any, poses: Any) -> np.ndarray:
     return _rs.to_local(pts, _as_poses(poses, pts.shape[0]))
 
 
-def yaw_from_quaternion(quaternions: Any) -> np.ndarray | float:
+def yaw_from_quaternion(
+    quaternions: Any, y: Any = None, z: Any = None, w: Any = None
+) -> np.ndarray | float:
     """Yaw (rotation about z, radians in [-pi, pi]) of unit quaternions ``(x, y, z, w)``.
 
     ``yaw = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))``, the z angle of the ZYX (roll-pitch-yaw)
-    decomposition. Accepts one quaternion (shape (4,)) -> float, or (..., 4) -> array of shape
-    (...). Quaternions far from unit norm raise a ValueError (1e-6 tolerance); NaN rows give NaN.
+    decomposition. Call it with one quaternion (shape (4,)) -> float, an array (..., 4) ->
+    array of shape (...), or the four components ``yaw_from_quaternion(x, y, z, w)`` (scalars
+    or arrays that broadcast). Quaternions far from unit norm raise a ValueError (1e-6
+    tolerance); NaN rows give NaN.
     """
+    parts = (y, z, w)
+    if any(p is not None for p in parts):
+        if any(p is None for p in parts):
+            raise TypeError("yaw_from_quaternion takes one (..., 4) array or all of x, y, z, w")
+        comps = [np.asarray(c) for c in (quaternions, *parts)]
+        for name, c in zip("xyzw", comps, strict=True):
+            if c.dtype.kind not in "fiu":
+                raise TypeError(f"quaternion component {name} must be real, got dtype {c.dtype}")
+        quaternions = np.stack(np.broadcast_arrays(*comps), axis=-1)
     arr = np.asarray(quaternions)
     if arr.dtype.kind not in "fiu":
         raise TypeError(

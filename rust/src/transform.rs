@@ -67,9 +67,8 @@ pub fn transform(
 
 /// Yaw (rotation about z, radians in (-pi, pi]) of unit quaternions given as rows (x, y, z, w).
 ///
-/// yaw = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2)); a row holding a NaN gives NaN. Quaternions
-/// need not be normalised exactly: the formula divides out a common scale of (x, y, z, w)
-/// only approximately, so the caller should pass unit quaternions.
+/// yaw = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2)); a row holding a NaN gives NaN. The formula
+/// assumes unit quaternions (the Python wrapper checks the norm).
 pub fn yaw_from_quaternion(q: ArrayView2<f64>) -> Array1<f64> {
     let mut out = Array1::<f64>::zeros(q.nrows());
     Zip::from(&mut out).and(q.rows()).par_for_each(|o, r| {
