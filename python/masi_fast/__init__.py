@@ -25,7 +25,15 @@ from .qtc import (
 )
 
 # --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
+# isort: split
+from .loaders import load_csv, load_ethucy, load_jrdb, load_trajnet
+from .objects import load_objects
+from .scene import Scene
+from .sim import simulate_cafe
+from .transform import to_local, to_world, yaw_from_quaternion
+
 # --- clusters and samples (issue: clusters) ------------------------------------------------
+# isort: split
 from .samples import Samples, build_samples, coord_windows, qtc_from_coords, qtc_windows
 
 __version__ = "0.1.0"
@@ -50,4 +58,15 @@ __all__ = [
     "coord_windows",
     "qtc_from_coords",
     "qtc_windows",
+    # --- scenes
+    "Scene",
+    "load_csv",
+    "load_ethucy",
+    "load_jrdb",
+    "load_objects",
+    "load_trajnet",
+    "simulate_cafe",
+    "to_local",
+    "to_world",
+    "yaw_from_quaternion",
 ]
