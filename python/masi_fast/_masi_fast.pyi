@@ -34,6 +34,13 @@ def conceptual_distance(
 ) -> npt.NDArray[np.uint16]: ...
 
 # --- transform (issue: scenes) -------------------------------------------------------------
+def to_world(
+    points: npt.NDArray[np.float64], poses: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]: ...
+def to_local(
+    points: npt.NDArray[np.float64], poses: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]: ...
+def yaw_from_quaternion(quaternions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 
 # --- cluster (issue: clusters) -------------------------------------------------------------
 def build_samples(
