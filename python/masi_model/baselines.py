@@ -1,0 +1,77 @@
+"""Honest baselines scored exactly like the network (see :func:`masi_model.evaluate.evaluate`).
+
+- :class:`ConstantVelocity`: every series keeps its last observed velocity (the difference of
+  its last two observed history positions; 0 when one of them is missing); a series not seen
+  at the last history step keeps its last seen position; a series never seen is NaN. Its
+  coordinates become C1/C2 labels (``cv,1`` / ``cv,2``) with the rule of the true labels.
+  Needs coordinates (a ``ts`` dataset).
+- :class:`Persistence`: the last observed QTC state of every pair is repeated over the
+  horizon (``persist,1`` / ``persist,2``). On a QTC dataset it repeats ``x[:, -1]``; on a ``ts``
+  dataset it first labels the history coordinates (NaN where ``x_mask`` is False).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .labels import qtc_from_coords
+
+
+class ConstantVelocity:
+    """Constant-velocity extrapolation of every series from its history coordinates."""
+
+    name = "cv"
+    results = ("cv,1", "cv,2")
+
+    def predict_coords(self, x: torch.Tensor, x_mask: torch.Tensor, future: int) -> np.ndarray:
+        """(B, T_h, S, 2) history + mask -> (B, T_f, S, 2) float64 prediction (NaN: unseen)."""
+        xs = x.detach().cpu().numpy().astype(np.float64)
+        m = x_mask.detach().cpu().numpy().astype(bool)
+        xs = np.where(m[..., None], xs, np.nan)
+        th = xs.shape[1]
+        # last seen position of every series (NaN if never seen)
+        seen = m.any(axis=1)
+        last_idx = np.where(m, np.arange(th)[None, :, None], -1).max(axis=1)  # (B, S)
+        last = np.take_along_axis(xs, np.clip(last_idx, 0, None)[:, None, :, None], axis=1)[:, 0]
+        last[~seen] = np.nan
+        vel = np.zeros_like(last)
+        if th >= 2:
+            v = xs[:, -1] - xs[:, -2]
+            ok = m[:, -1] & m[:, -2]
+            vel[ok] = v[ok]
+        steps = np.arange(1, future + 1, dtype=np.float64)[None, :, None, None]
+        return last[:, None] + steps * vel[:, None]
+
+
+class Persistence:
+    """Repeat the last observed QTC state of every pair over the horizon."""
+
+    name = "persist"
+    results = ("persist,1", "persist,2")
+
+    @staticmethod
+    def from_indices(x: torch.Tensor, future: int) -> np.ndarray:
+        """(B, T_h, n*) history indices -> (B, T_f, n*) repeated last state."""
+        last = x[:, -1].detach().cpu().numpy()
+        return np.repeat(last[:, None, :], future, axis=1)
+
+    @staticmethod
+    def from_coords(
+        x: torch.Tensor, x_mask: torch.Tensor, future: int, variant: str, radius: float
+    ) -> np.ndarray:
+        """Label the history coordinates, repeat the last label: (B, T_f, n*)."""
+        xs = x.detach().cpu().numpy().astype(np.float64)
+        m = x_mask.detach().cpu().numpy().astype(bool)
+        xs = np.where(m[..., None], xs, np.nan)
+        lab = qtc_from_coords(xs, variant, radius)  # (B, T_h - 1, n*)
+        if lab.shape[1] == 0:
+            import masi_fast
+
+            last = np.full((xs.shape[0], xs.shape[2] - 1), masi_fast.impossible_index(variant))
+        else:
+            last = lab[:, -1]
+        return np.repeat(last[:, None, :], future, axis=1)
+
+
+__all__ = ["ConstantVelocity", "Persistence"]

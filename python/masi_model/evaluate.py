@@ -1,0 +1,234 @@
+"""Evaluation of a trained DA-RNN or a baseline on a cluster dataset, with one scoring for all.
+
+:func:`evaluate` returns one dict per result name (``QTC-4``, ``QTC-6``, ``ts,1``, ``ts,2``,
+``cv,1``, ``cv,2``, ``persist,1``, ``persist,2``) with the keys
+
+``framework, variant, d_qtc_mean, d_qtc_std, d_qtc_masked_mean, d_qtc_masked_std,
+d_qtc_masked_count, accuracy, accuracy_masked, accuracy_per_step, d_qtc_per_step,
+d_qtc_masked_per_step, ade_ego, fde_ego, ade_members, fde_members, samples, labels,
+history_steps, horizon_steps, radius_m, latency_ms_per_sample, latency_ms_per_batch,
+batch_size, device``
+
+(ADE/FDE are None for the label-only results). For F^ts and constant velocity the predicted
+coordinates become labels through ``qtc_from_coords(concat(anchor, prediction))``, with NaN
+where the anchor is missing and for fake series (``x_mask`` all False): the rule of the true
+labels ``y_qtc1`` / ``y_qtc2``. Latency is the wall time of the prediction itself (the network's
+forward pass or the baseline's extrapolation), per batch and per sample.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from .baselines import ConstantVelocity, Persistence
+from .darnn import DARNN
+from .frameworks import RESULT_VARIANT
+from .labels import qtc_from_coords
+from .metrics import displacement_errors, label_scores
+from .utils import resolve_device, sync
+
+_QTC_NAME = {"qtc4": ("QTC-4", "c1"), "qtc6": ("QTC-6", "c2")}
+
+
+def _ds_attr(ds: Dataset, name: str) -> Any:
+    base = getattr(ds, "dataset", ds)  # torch Subset
+    if not hasattr(base, name):
+        raise TypeError(f"test_ds must be a ClusterDataset-like dataset with .{name}")
+    return getattr(base, name)
+
+
+def coords_to_labels(
+    anchor: np.ndarray,
+    anchor_mask: np.ndarray,
+    pred: np.ndarray,
+    x_mask: np.ndarray,
+    variant: str,
+    radius: float,
+) -> np.ndarray:
+    """Labels (B, T_f, n*) of predicted coordinates (B, T_f, 1+n*, 2), the true labels' rule."""
+    a = np.where(anchor_mask[..., None], anchor.astype(np.float64), np.nan)
+    p = pred.astype(np.float64).copy()
+    fake = ~x_mask.any(axis=1)  # (B, 1+n*)
+    p[np.broadcast_to(fake[:, None, :], p.shape[:-1])] = np.nan
+    return qtc_from_coords(np.concatenate([a[:, None], p], axis=1), variant, radius)
+
+
+class _Collector:
+    def __init__(self) -> None:
+        self.labels: dict[str, tuple[list, list]] = {}
+        self.coords: tuple[list, list, list] = ([], [], [])
+        self.time_s = 0.0
+        self.batches = 0
+        self.samples = 0
+
+    def add_labels(self, name: str, true: Any, pred: Any) -> None:
+        t, p = self.labels.setdefault(name, ([], []))
+        t.append(np.asarray(true, dtype=np.int64))
+        p.append(np.asarray(pred, dtype=np.int64))
+
+
+def _run(
+    predictor: Any,
+    loader: DataLoader,
+    key: str,
+    radius: float,
+    future: int,
+    device: torch.device,
+    progress: bool,
+) -> _Collector:
+    col = _Collector()
+    it = loader
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+
+            it = tqdm(loader, desc="evaluate", leave=False)
+        except ImportError:  # pragma: no cover
+            pass
+    for batch in it:
+        b = batch["x"].shape[0]
+        col.batches += 1
+        col.samples += b
+        if isinstance(predictor, DARNN):
+            x = batch["x"].to(device)
+            sync(device)
+            t0 = time.perf_counter()
+            with torch.no_grad():
+                out = predictor(x)
+            sync(device)
+            col.time_s += time.perf_counter() - t0
+            out = out.float().cpu()
+            if key in _QTC_NAME:
+                name, _ = _QTC_NAME[key]
+                col.add_labels(name, batch["y"].numpy(), out.argmax(dim=-1).numpy())
+                continue
+            pred = out.numpy()
+        elif isinstance(predictor, ConstantVelocity):
+            t0 = time.perf_counter()
+            pred = predictor.predict_coords(batch["x"], batch["x_mask"], future)
+            col.time_s += time.perf_counter() - t0
+        else:  # Persistence
+            t0 = time.perf_counter()
+            if key in _QTC_NAME:
+                _, variant = _QTC_NAME[key]
+                pred_idx = Persistence.from_indices(batch["x"], future)
+                col.time_s += time.perf_counter() - t0
+                col.add_labels(f"persist,{variant[1]}", batch["y"].numpy(), pred_idx)
+            else:
+                for variant in ("c1", "c2"):
+                    pred_idx = Persistence.from_coords(
+                        batch["x"], batch["x_mask"], future, variant, radius
+                    )
+                    col.add_labels(
+                        f"persist,{variant[1]}", batch[f"y_qtc{variant[1]}"].numpy(), pred_idx
+                    )
+                col.time_s += time.perf_counter() - t0
+            continue
+        # coordinates (F^ts or constant velocity) -> labels with the true labels' rule
+        prefix = "ts" if isinstance(predictor, DARNN) else "cv"
+        xm = batch["x_mask"].numpy()
+        for variant in ("c1", "c2"):
+            lab = coords_to_labels(
+                batch["anchor"].numpy(), batch["anchor_mask"].numpy(), pred, xm, variant, radius
+            )
+            col.add_labels(f"{prefix},{variant[1]}", batch[f"y_qtc{variant[1]}"].numpy(), lab)
+        col.coords[0].append(np.asarray(pred, dtype=np.float64))
+        col.coords[1].append(batch["y"].numpy())
+        col.coords[2].append(batch["y_mask"].numpy())
+    return col
+
+
+def evaluate(
+    model_or_baseline: DARNN | ConstantVelocity | Persistence,
+    test_ds: Dataset,
+    *,
+    batch_size: int = 64,
+    device: str | torch.device = "auto",
+    num_workers: int = 0,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """Score a trained :class:`DARNN` or a baseline on ``test_ds``; one dict per result name.
+
+    Args:
+        model_or_baseline: a DARNN trained on ``test_ds``'s framework, or
+            :class:`ConstantVelocity` (needs a ``ts`` dataset) or :class:`Persistence`.
+        test_ds: a ``ClusterDataset`` (or a ``torch.utils.data.Subset`` of one).
+        batch_size: evaluation batch size (latency per batch is measured at this size).
+        device: "auto" (CUDA when present), "cpu", "cuda", ... (the network only).
+        num_workers: DataLoader workers.
+        progress: show a tqdm bar.
+    """
+    key = _ds_attr(test_ds, "framework")
+    future = int(_ds_attr(test_ds, "future"))
+    history = int(_ds_attr(test_ds, "history"))
+    radius = float(_ds_attr(test_ds, "radius"))
+    if not isinstance(batch_size, int) or batch_size < 1:
+        raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+    if len(test_ds) == 0:
+        raise ValueError("test_ds is empty: nothing to evaluate")
+    dev = torch.device("cpu")
+    if isinstance(model_or_baseline, DARNN):
+        m = model_or_baseline
+        n_classes = _ds_attr(test_ds, "n_classes")
+        if m.n_classes != n_classes or m.n_series != int(_ds_attr(test_ds, "n_series")):
+            raise ValueError(
+                f"the model (n_series={m.n_series}, n_classes={m.n_classes}) does not fit the "
+                f"{key!r} dataset (n_series={_ds_attr(test_ds, 'n_series')}, "
+                f"n_classes={n_classes})"
+            )
+        if m.future != future or m.history != history:
+            raise ValueError(
+                f"the model predicts T_f={m.future} from T_h={m.history} steps, the dataset has "
+                f"T_f={future}, T_h={history}"
+            )
+        dev = resolve_device(device)
+        was_training = m.training
+        m.to(dev).eval()
+    elif isinstance(model_or_baseline, ConstantVelocity):
+        if key != "ts":
+            raise ValueError("ConstantVelocity needs coordinates: evaluate it on a 'ts' dataset")
+    elif not isinstance(model_or_baseline, Persistence):
+        raise TypeError(
+            "model_or_baseline must be a DARNN, ConstantVelocity or Persistence, got "
+            f"{type(model_or_baseline).__name__}"
+        )
+    loader = DataLoader(test_ds, batch_size=batch_size, shuffle=False, num_workers=num_workers)
+    col = _run(model_or_baseline, loader, key, radius, future, dev, progress)
+    if isinstance(model_or_baseline, DARNN) and was_training:
+        model_or_baseline.train()
+    coord_scores: dict[str, Any] = {
+        "ade_ego": None,
+        "fde_ego": None,
+        "ade_members": None,
+        "fde_members": None,
+    }
+    if col.coords[0]:
+        coord_scores = displacement_errors(*(np.concatenate(c) for c in col.coords))
+    results = []
+    for name, (t, p) in col.labels.items():
+        variant = RESULT_VARIANT[name]
+        entry: dict[str, Any] = {"framework": name, "variant": variant}
+        entry.update(label_scores(np.concatenate(t), np.concatenate(p), variant))
+        entry.update(coord_scores)
+        entry.update(
+            {
+                "samples": col.samples,
+                "history_steps": history,
+                "horizon_steps": future,
+                "radius_m": radius,
+                "latency_ms_per_sample": 1e3 * col.time_s / max(col.samples, 1),
+                "latency_ms_per_batch": 1e3 * col.time_s / max(col.batches, 1),
+                "batch_size": batch_size,
+                "device": str(dev),
+            }
+        )
+        results.append(entry)
+    return results
+
+
+__all__ = ["coords_to_labels", "evaluate"]

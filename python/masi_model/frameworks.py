@@ -1,0 +1,89 @@
+"""The paper's three frameworks and the names of the results they (and the baselines) produce.
+
+One network (:class:`masi_model.darnn.DARNN`), three uses (Sec. III-B and IV of the paper):
+
+- ``QTC-4`` (F^QTC-4): QTC_C1 dictionary indices in and out (82 classes, impossible = 81),
+  cross-entropy loss.
+- ``QTC-6`` (F^QTC-6): the same with QTC_C2 (730 classes, impossible = 729).
+- ``ts`` (F^ts): coordinates in and out, RMSE loss; its predictions are turned into C1 labels
+  (result ``ts,1``) and C2 labels (``ts,2``) with the rule used for the true labels.
+
+Baselines: constant velocity (``cv,1`` / ``cv,2``) and QTC persistence (``persist,1`` /
+``persist,2``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+FRAMEWORKS: tuple[str, ...] = ("QTC-4", "QTC-6", "ts")
+RESULT_NAMES: tuple[str, ...] = (
+    "QTC-4",
+    "QTC-6",
+    "ts,1",
+    "ts,2",
+    "cv,1",
+    "cv,2",
+    "persist,1",
+    "persist,2",
+)
+#: QTC variant ("c1"/"c2") scored by each result name.
+RESULT_VARIANT: dict[str, str] = {
+    "QTC-4": "c1",
+    "QTC-6": "c2",
+    "ts,1": "c1",
+    "ts,2": "c2",
+    "cv,1": "c1",
+    "cv,2": "c2",
+    "persist,1": "c1",
+    "persist,2": "c2",
+}
+
+
+@dataclass(frozen=True)
+class Framework:
+    """A framework: its data key, QTC variant, loss and the paper's hyper-parameters."""
+
+    name: str  # "QTC-4", "QTC-6", "ts"
+    key: str  # ClusterDataset framework key: "qtc4", "qtc6", "ts"
+    variant: str | None  # "c1", "c2" or None (coordinates)
+    n_classes: int | None  # 82, 730 or None
+    loss: str  # "cross_entropy" or "rmse"
+    results: tuple[str, ...]  # result names it produces
+    history: int  # paper's T_h (steps)
+    batch_size: int  # paper's B
+    epochs: int  # paper's epochs
+
+    @property
+    def categorical(self) -> bool:
+        """True for the symbol-driven frameworks (QTC-4, QTC-6)."""
+        return self.n_classes is not None
+
+
+_SPECS = {
+    "QTC-4": Framework("QTC-4", "qtc4", "c1", 82, "cross_entropy", ("QTC-4",), 10, 10, 120),
+    "QTC-6": Framework("QTC-6", "qtc6", "c2", 730, "cross_entropy", ("QTC-6",), 10, 10, 120),
+    "ts": Framework("ts", "ts", None, None, "rmse", ("ts,1", "ts,2"), 5, 5, 80),
+}
+_ALIASES = {
+    "qtc4": "QTC-4",
+    "qtc-4": "QTC-4",
+    "f^qtc-4": "QTC-4",
+    "qtc6": "QTC-6",
+    "qtc-6": "QTC-6",
+    "f^qtc-6": "QTC-6",
+    "ts": "ts",
+    "f^ts": "ts",
+}
+
+
+def get_framework(name: str) -> Framework:
+    """The :class:`Framework` called ``name`` ("QTC-4"/"qtc4", "QTC-6"/"qtc6", "ts")."""
+    if not isinstance(name, str) or name.lower() not in _ALIASES:
+        raise ValueError(
+            f"framework must be one of 'QTC-4', 'QTC-6', 'ts' (or 'qtc4', 'qtc6'); got {name!r}"
+        )
+    return _SPECS[_ALIASES[name.lower()]]
+
+
+__all__ = ["FRAMEWORKS", "RESULT_NAMES", "RESULT_VARIANT", "Framework", "get_framework"]

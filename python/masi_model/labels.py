@@ -1,0 +1,71 @@
+"""Coordinates -> QTC labels of the pairs (ego, member), the rule shared by truth and predictions.
+
+:func:`qtc_from_coords` calls ``masi_fast.qtc_from_coords`` (the clusters issue) when the
+installed ``masi_fast`` has it, and otherwise computes the same contract with
+``masi_fast.encode_qtc_indices`` (the Rust QTC engine): for a window (B, T, 1 + n*, 2) the label
+of pair (slot 0, slot 1 + j) at step t = 1..T-1 describes the motion from t-1 to t; it is
+impossible where one of the four points is NaN, and where the ego-member distance at step t is
+larger than ``radius``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+import masi_fast
+
+
+def _fallback(
+    coords: np.ndarray, variant: str, radius: float, definition: str, threshold: float
+) -> np.ndarray:
+    b, t, s, _ = coords.shape
+    n = s - 1
+    out = np.full((b, max(t - 1, 0), n), masi_fast.impossible_index(variant), dtype=np.uint16)
+    if b == 0 or n == 0 or t < 2:
+        return out
+    tracks = coords.transpose(1, 0, 2, 3).reshape(t, b * s, 2)
+    base = np.arange(b)[:, None] * s
+    pairs = np.stack([np.broadcast_to(base, (b, n)), base + 1 + np.arange(n)[None, :]], axis=-1)
+    idx = masi_fast.encode_qtc_indices(
+        tracks, variant, definition=definition, threshold=threshold, pairs=pairs.reshape(-1, 2)
+    )  # (T, B*n)
+    idx = idx[1:].reshape(t - 1, b, n).transpose(1, 0, 2)
+    with np.errstate(invalid="ignore"):
+        dist = np.linalg.norm(coords[:, 1:, 1:, :] - coords[:, 1:, :1, :], axis=-1)
+    far = ~(dist <= radius)  # NaN counts as outside
+    out[:] = np.where(far, masi_fast.impossible_index(variant), idx)
+    return out
+
+
+def qtc_from_coords(
+    coords: Any,
+    variant: str,
+    radius: float,
+    *,
+    definition: str = "paper",
+    threshold: float = 0.0,
+) -> np.ndarray:
+    """QTC indices (uint16, (B, T-1, n*)) of the pairs (slot 0, slot 1+j) of a window.
+
+    Args:
+        coords: (B, T, 1 + n*, 2) float coordinates, ego in slot 0, NaN where absent/fake.
+        variant: "c1" or "c2".
+        radius: cluster radius R in metres; a member farther than R at step t is impossible.
+        definition, threshold: as :func:`masi_fast.encode_qtc`.
+    """
+    arr = np.asarray(coords, dtype=np.float64)
+    if arr.ndim != 4 or arr.shape[-1] != 2 or arr.shape[2] < 1:
+        raise ValueError(f"coords must have shape (B, T, 1 + n*, 2), got {arr.shape}")
+    if variant not in ("c1", "c2"):
+        raise ValueError(f"variant must be 'c1' or 'c2', got {variant!r}")
+    fast = getattr(masi_fast, "qtc_from_coords", None)
+    if fast is not None:
+        return np.asarray(
+            fast(arr, variant, float(radius), definition=definition, threshold=threshold)
+        )
+    return _fallback(arr, variant, float(radius), definition, float(threshold))
+
+
+__all__ = ["qtc_from_coords"]

@@ -1,0 +1,85 @@
+"""Scores: the paper's d_QTC statistics, categorical accuracy, per-step curves and ADE/FDE.
+
+d_QTC is ``masi_fast.conceptual_distance`` (impossible symbols taken literally as 10, as in the
+paper); its mean and std are normalised over labels (series), T_f and samples
+(``masi_fast.distance_stats``). The masked variant keeps only positions whose *true* state is
+not impossible (the true member is inside the cluster).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+import masi_fast
+
+
+def _finite(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def label_scores(true_idx: Any, pred_idx: Any, variant: str) -> dict[str, Any]:
+    """d_QTC statistics, accuracy and per-step curves for (S, T_f, n*) index arrays.
+
+    Returns a dict with d_qtc_mean, d_qtc_std, d_qtc_masked_mean, d_qtc_masked_std,
+    d_qtc_masked_count, accuracy, accuracy_masked, d_qtc_per_step, d_qtc_masked_per_step,
+    accuracy_per_step (lists of T_f floats; None where a step has no position) and labels
+    (number of scored positions).
+    """
+    t = np.asarray(true_idx)
+    p = np.asarray(pred_idx)
+    if t.shape != p.shape or t.ndim != 3:
+        raise ValueError(
+            f"true_idx and pred_idx must both be (S, T_f, n*), got {t.shape} and {p.shape}"
+        )
+    full = masi_fast.distance_stats(t, p, variant)
+    masked = masi_fast.distance_stats(t, p, variant, masked=True)
+    d = masi_fast.conceptual_distance(t, p, variant).astype(np.float64)
+    real = t != masi_fast.impossible_index(variant)
+    hit = t == p
+    steps = t.shape[1]
+    per_step, per_step_masked, acc_step = [], [], []
+    for k in range(steps):
+        dk, rk, hk = d[:, k], real[:, k], hit[:, k]
+        per_step.append(_finite(dk.mean()) if dk.size else None)
+        per_step_masked.append(_finite(dk[rk].mean()) if rk.any() else None)
+        acc_step.append(_finite(hk.mean()) if hk.size else None)
+    return {
+        "d_qtc_mean": _finite(full.mean),
+        "d_qtc_std": _finite(full.std),
+        "d_qtc_masked_mean": _finite(masked.mean),
+        "d_qtc_masked_std": _finite(masked.std),
+        "d_qtc_masked_count": masked.count,
+        "accuracy": _finite(hit.mean()) if hit.size else None,
+        "accuracy_masked": _finite(hit[real].mean()) if real.any() else None,
+        "d_qtc_per_step": per_step,
+        "d_qtc_masked_per_step": per_step_masked,
+        "accuracy_per_step": acc_step,
+        "labels": int(t.size),
+    }
+
+
+def displacement_errors(pred: Any, true: Any, mask: Any) -> dict[str, float | None]:
+    """ADE/FDE in metres for the ego (slot 0) and the members (slots 1..).
+
+    Args:
+        pred, true: (S, T_f, 1 + n*, 2) coordinates; mask: (S, T_f, 1 + n*) True where the
+            true position is real. ADE averages over every real position; FDE over real
+            positions at the last step.
+    """
+    p = np.asarray(pred, dtype=np.float64)
+    y = np.asarray(true, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    err = np.linalg.norm(p - y, axis=-1)
+    m = m & np.isfinite(err)
+    out: dict[str, float | None] = {}
+    for name, sl in (("ego", slice(0, 1)), ("members", slice(1, None))):
+        e, mk = err[:, :, sl], m[:, :, sl]
+        out[f"ade_{name}"] = _finite(e[mk].mean()) if mk.any() else None
+        out[f"fde_{name}"] = _finite(e[:, -1][mk[:, -1]].mean()) if mk[:, -1].any() else None
+    return out
+
+
+__all__ = ["displacement_errors", "label_scores"]
