@@ -23,7 +23,19 @@ _KEYS = {"qtc4": "c1", "qtc6": "c2", "ts": None}
 
 
 class SyntheticClusters(Dataset):
-    """Seeded synthetic radial clusters (see the module docstring for the item layout)."""
+    """Seeded synthetic radial clusters (see the module docstring for the item layout).
+
+    Args:
+        n_samples: number of samples.
+        framework: "qtc4", "qtc6" or "ts".
+        history, future: T_h and T_f in steps.
+        n_members: n* (each sample has 1..n* real members, the rest fake).
+        radius: cluster radius R (m) of the labels.
+        fill: value of missing coordinates in ``x``/``y`` (ts).
+        seed: the generator's seed (same seed = same windows for every framework).
+        step_m: typical displacement per step (m).
+        turn_std: std of the constant turn rate per step (rad); 0 = straight lines.
+    """
 
     def __init__(
         self,
@@ -37,6 +49,7 @@ class SyntheticClusters(Dataset):
         fill: float = 0.0,
         seed: int = 0,
         step_m: float = 0.15,
+        turn_std: float = 0.08,
     ) -> None:
         if framework not in _KEYS:
             raise ValueError(f"framework must be one of 'qtc4', 'qtc6', 'ts'; got {framework!r}")
@@ -51,7 +64,7 @@ class SyntheticClusters(Dataset):
         s = 1 + n_members
         heading = rng.uniform(-np.pi, np.pi, (n_samples, s))
         speed = step_m * rng.uniform(0.2, 1.5, (n_samples, s))
-        turn = rng.normal(0.0, 0.08, (n_samples, s))
+        turn = rng.normal(0.0, turn_std, (n_samples, s))
         start = np.zeros((n_samples, s, 2))
         start[:, 1:] = rng.uniform(-0.7, 0.7, (n_samples, n_members, 2)) * radius
         ang = heading[:, None, :] + turn[:, None, :] * np.arange(steps)[None, :, None]

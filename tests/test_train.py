@@ -1,0 +1,194 @@
+"""Training loop: over-fit, determinism, resume == uninterrupted, early stopping, files."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+import torch
+
+from masi_model.evaluate import evaluate
+from masi_model.synthetic import SyntheticClusters
+from masi_model.train import TrainConfig, fit, load_checkpoint, load_model
+
+SMALL = {"hidden": 16, "embedding_dim": 6, "progress": False, "device": "cpu"}
+
+
+class Interrupting(torch.utils.data.Dataset):
+    """Forwards to a dataset and raises after ``limit`` items (a crash mid-epoch)."""
+
+    def __init__(self, base, limit):
+        self.base, self.limit, self.calls = base, limit, 0
+
+    def __len__(self):
+        return len(self.base)
+
+    def __getitem__(self, i):
+        self.calls += 1
+        if self.calls > self.limit:
+            raise KeyboardInterrupt("simulated interruption")
+        return self.base[i]
+
+    def __getattr__(self, name):
+        if name in ("base", "limit", "calls"):
+            raise AttributeError(name)
+        return getattr(self.base, name)
+
+
+def test_paper_defaults():
+    q = TrainConfig.paper("QTC-4")
+    assert (q.history, q.batch_size, q.epochs, q.hidden, q.lr) == (10, 10, 120, 256, 1e-3)
+    t = TrainConfig.paper("ts")
+    assert (t.history, t.batch_size, t.epochs, t.hidden, t.lr) == (5, 5, 80, 256, 1e-3)
+    assert TrainConfig.paper("qtc6").framework == "QTC-6"
+    assert not q.mask_fake and q.teacher_forcing == 0.0
+    assert TrainConfig.paper("ts", epochs=2).epochs == 2
+    with pytest.raises(ValueError, match="unknown"):
+        TrainConfig.paper("ts", epoch=2)
+    assert TrainConfig.from_dict(q.to_dict()) == q
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"framework": "QTC-5"}, "framework"),
+        ({"lr": -1.0}, "lr"),
+        ({"batch_size": 0}, "batch_size"),
+        ({"teacher_forcing": 2.0}, "teacher_forcing"),
+        ({"patience": 0}, "patience"),
+        ({"history": 1}, "history"),
+        ({"max_batches_per_epoch": 0}, "max_batches_per_epoch"),
+    ],
+)
+def test_config_errors(kw, match):
+    with pytest.raises(ValueError, match=match):
+        TrainConfig(**kw)
+
+
+def test_dataset_mismatch(tmp_path):
+    ds = SyntheticClusters(4, "ts", history=3, future=2)
+    with pytest.raises(ValueError, match="'qtc4' dataset"):
+        fit(TrainConfig(framework="QTC-4", **SMALL), ds, None, tmp_path)
+    with pytest.raises(ValueError, match="history"):
+        fit(TrainConfig(framework="ts", history=5, **SMALL), ds, None, tmp_path)
+
+
+def test_overfit_drives_d_qtc_to_zero(tmp_path):
+    ds = SyntheticClusters(20, "qtc4", history=4, future=4, n_members=3, seed=3)
+    cfg = TrainConfig(
+        framework="QTC-4",
+        batch_size=10,
+        epochs=60,
+        lr=1e-2,
+        **dict(SMALL, hidden=32, embedding_dim=8),
+    )
+    res = fit(cfg, ds, None, tmp_path)
+    r = evaluate(res.model, ds)[0]
+    assert r["framework"] == "QTC-4"
+    assert r["d_qtc_mean"] < 0.1, r["d_qtc_mean"]
+    assert r["accuracy"] > 0.97
+    assert res.history[-1]["train_loss"] < 0.2 * res.history[0]["train_loss"]
+
+
+def test_overfit_ts_reduces_rmse(tmp_path):
+    ds = SyntheticClusters(20, "ts", history=4, future=4, n_members=2, seed=3)
+    cfg = TrainConfig(framework="ts", batch_size=10, epochs=25, lr=1e-2, **dict(SMALL, hidden=32))
+    res = fit(cfg, ds, ds, tmp_path)
+    assert res.history[-1]["val_loss"] < 0.5 * res.history[0]["val_loss"]
+    assert res.best_val_loss == min(h["val_loss"] for h in res.history)
+
+
+@pytest.mark.parametrize("framework", ["QTC-6", "ts"])
+def test_resume_equals_uninterrupted(tmp_path, framework):
+    key = "qtc6" if framework == "QTC-6" else "ts"
+    train = SyntheticClusters(14, key, history=3, future=3, n_members=2, seed=4)
+    val = SyntheticClusters(6, key, history=3, future=3, n_members=2, seed=5)
+    cfg = TrainConfig(framework=framework, batch_size=4, epochs=4, teacher_forcing=0.5, **SMALL)
+    full = fit(cfg, train, val, tmp_path / "full")
+    # crash in the middle of epoch 3 (epochs 1-2 checkpointed), then rerun the same command
+    broken = Interrupting(train, limit=2 * 14 + 5)
+    with pytest.raises(KeyboardInterrupt):
+        fit(cfg, broken, val, tmp_path / "cut")
+    ck = load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")
+    assert ck["epoch"] == 1  # 0-based: two finished epochs
+    again = fit(cfg, train, val, tmp_path / "cut")
+    assert [h["train_loss"] for h in again.history] == [h["train_loss"] for h in full.history]
+    assert [h["val_loss"] for h in again.history] == [h["val_loss"] for h in full.history]
+    a = load_checkpoint(full.last_checkpoint)["model"]
+    b = load_checkpoint(again.last_checkpoint)["model"]
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0)
+    # a finished run resumed again does nothing more
+    done = fit(cfg, train, val, tmp_path / "cut")
+    assert len(done.history) == 4
+
+
+def test_deterministic_for_a_seed(tmp_path):
+    ds = SyntheticClusters(10, "qtc4", history=3, future=2, n_members=2, seed=1)
+    cfg = TrainConfig(framework="QTC-4", batch_size=3, epochs=2, **SMALL)
+    a = fit(cfg, ds, ds, tmp_path / "a")
+    b = fit(cfg, ds, ds, tmp_path / "b")
+    assert [h["train_loss"] for h in a.history] == [h["train_loss"] for h in b.history]
+    c = fit(TrainConfig(**dict(cfg.to_dict(), seed=1)), ds, ds, tmp_path / "c")
+    assert [h["train_loss"] for h in c.history] != [h["train_loss"] for h in a.history]
+
+
+def test_resume_refuses_other_config(tmp_path):
+    ds = SyntheticClusters(6, "qtc4", history=3, future=2, n_members=2)
+    fit(TrainConfig(framework="QTC-4", batch_size=3, epochs=1, **SMALL), ds, None, tmp_path)
+    with pytest.raises(ValueError, match="lr"):
+        fit(
+            TrainConfig(framework="QTC-4", batch_size=3, epochs=1, lr=0.1, **SMALL),
+            ds,
+            None,
+            tmp_path,
+        )
+    # resume=False starts over
+    r = fit(
+        TrainConfig(framework="QTC-4", batch_size=3, epochs=1, lr=0.1, **SMALL),
+        ds,
+        None,
+        tmp_path,
+        resume=False,
+    )
+    assert len(r.history) == 1
+
+
+def test_files_and_early_stopping(tmp_path):
+    train = SyntheticClusters(12, "qtc4", history=3, future=2, n_members=2, seed=1)
+    val = SyntheticClusters(6, "qtc4", history=3, future=2, n_members=2, seed=2)
+    # lr so large that validation quickly stops improving
+    cfg = TrainConfig(framework="QTC-4", batch_size=4, epochs=30, lr=0.5, patience=2, **SMALL)
+    res = fit(cfg, train, val, tmp_path)
+    assert res.stopped_early and len(res.history) < 30
+    vals = [h["val_loss"] for h in res.history]
+    assert res.best_epoch == vals.index(min(vals)) + 1
+    assert all(v >= min(vals) for v in vals[res.best_epoch :])  # patience epochs without gain
+    assert len(vals) - res.best_epoch == 2
+    conf = json.loads((tmp_path / "config.json").read_text())
+    assert conf["train"]["framework"] == "QTC-4" and conf["model"]["n_classes"] == 82
+    rows = list(csv.DictReader((tmp_path / "train_metrics.csv").open()))
+    assert len(rows) == len(res.history)
+    assert float(rows[0]["train_loss"]) == pytest.approx(res.history[0]["train_loss"])
+    js = json.loads((tmp_path / "train_metrics.json").read_text())
+    assert js["summary"]["best_epoch"] == res.best_epoch and len(js["epochs"]) == len(rows)
+    assert not list(tmp_path.rglob("*.tmp"))  # atomic writes leave no temp files
+    best = load_model(res.best_checkpoint)
+    x = torch.stack([val[i]["x"] for i in range(3)])
+    torch.testing.assert_close(best(x), res.model.eval()(x))
+    ck = load_checkpoint(res.best_checkpoint)
+    assert ck["epoch"] + 1 == res.best_epoch
+
+
+def test_budget_and_mask_fake(tmp_path):
+    ds = SyntheticClusters(40, "ts", history=3, future=2, n_members=3, seed=1)
+    cfg = TrainConfig(
+        framework="ts", batch_size=4, epochs=2, max_batches_per_epoch=3, mask_fake=True, **SMALL
+    )
+    res = fit(cfg, ds, None, tmp_path)
+    assert [h["batches"] for h in res.history] == [3, 3]
+    assert [h["samples"] for h in res.history] == [12, 12]
+    # masking changes the loss (fake members are in the data)
+    res2 = fit(TrainConfig(**dict(cfg.to_dict(), mask_fake=False)), ds, None, tmp_path / "b")
+    assert res2.history[0]["train_loss"] != res.history[0]["train_loss"]
