@@ -33,14 +33,19 @@ def _data():
 def _worker(rank: int, world: int, port: int, out_dir: str) -> None:
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
     torch.set_num_threads(1)
-    dist.init_process_group("gloo", rank=rank, world_size=world)
-    try:
-        train, val = _data()
+    train, val = _data()
+    if rank == 0:  # a caller that set up the process group itself
+        dist.init_process_group("gloo", rank=rank, world_size=world)
+        try:
+            res = fit(TrainConfig(**CFG), train, val, out_dir)
+        finally:
+            dist.destroy_process_group()
+    else:  # the torchrun way: only environment variables; fit joins (and leaves) the group
+        os.environ.update(RANK=str(rank), WORLD_SIZE=str(world), LOCAL_RANK=str(rank))
         res = fit(TrainConfig(**CFG), train, val, out_dir)
-        with open(os.path.join(out_dir, f"rank{rank}.json"), "w") as fh:
-            json.dump(res.history, fh)
-    finally:
-        dist.destroy_process_group()
+        assert not dist.is_initialized()
+    with open(os.path.join(out_dir, f"rank{rank}.json"), "w") as fh:
+        json.dump(res.history, fh)
 
 
 def _free_port() -> int:

@@ -69,6 +69,17 @@ def test_masi_fast_qtc_from_coords_agrees_with_the_scoring_rule(coords, variant,
     )
 
 
+def test_non_finite_predictions_count_as_absent():
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=(2, 4, 3, 2))
+    bad = c.copy()
+    bad[0, 2, 1, 0] = np.inf
+    nan = c.copy()
+    nan[0, 2, 1, 0] = np.nan
+    np.testing.assert_array_equal(qtc_from_coords(bad, "c1", 2.0), qtc_from_coords(nan, "c1", 2.0))
+    assert bad[0, 2, 1, 0] == np.inf  # the input is not modified
+
+
 def test_qtc_from_coords_bad_input():
     with pytest.raises(ValueError, match="shape"):
         qtc_from_coords(np.zeros((2, 3, 2)), "c1", 1.0)

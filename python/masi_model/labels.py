@@ -53,11 +53,14 @@ def qtc_from_coords(
         coords: (B, T, 1 + n*, 2) float coordinates, ego in slot 0, NaN where absent/fake.
         variant: "c1" or "c2".
         radius: cluster radius R in metres; a member farther than R at step t is impossible.
+            Non-finite coordinates (a diverged prediction) count as absent.
         definition, threshold: as :func:`masi_fast.encode_qtc`.
     """
     arr = np.asarray(coords, dtype=np.float64)
     if arr.ndim != 4 or arr.shape[-1] != 2 or arr.shape[2] < 1:
         raise ValueError(f"coords must have shape (B, T, 1 + n*, 2), got {arr.shape}")
+    if not np.isfinite(arr[~np.isnan(arr)]).all():
+        arr = np.where(np.isfinite(arr), arr, np.nan)  # a diverged prediction: no position
     if variant not in ("c1", "c2"):
         raise ValueError(f"variant must be 'c1' or 'c2', got {variant!r}")
     fast = getattr(masi_fast, "qtc_from_coords", None)
