@@ -132,3 +132,22 @@ def test_init_args_rebuild_same_architecture():
     m2.load_state_dict(m.state_dict())
     x = torch.randint(0, 82, (2, 5, 4))
     torch.testing.assert_close(m(x), m2(x))
+
+
+def test_residual_zero_output_stands_still():
+    torch.manual_seed(0)
+    m = DARNN(3, 4, 5, hidden=8, residual=True)
+    with torch.no_grad():
+        m.v_y.weight.zero_()
+        m.v_y.bias.zero_()
+    x = torch.randn(2, 4, 3, 2)
+    out = m(x)
+    torch.testing.assert_close(out, x[:, -1:].expand(-1, 5, -1, -1))
+    # the displacement accumulates: a constant output bias moves every step by the same amount
+    with torch.no_grad():
+        m.v_y.bias.fill_(0.5)
+    steps = m(x) - x[:, -1:]
+    torch.testing.assert_close(steps[:, :, 0, 0], 0.5 * torch.arange(1, 6.0).expand(2, 5))
+    assert DARNN(**m.init_args).residual
+    with pytest.raises(ValueError, match="residual"):
+        DARNN(3, 4, 5, n_classes=82, residual=True)

@@ -89,6 +89,10 @@ class DARNN(nn.Module):
         coord_dim: features per series and step for coordinates (2).
         input_attn_dim: size of the input attention (default: T_h, as Qin et al.).
         temporal_attn_dim: size of the temporal attention (default: ``hidden``).
+        residual: coordinates only: the output layer predicts the displacement from the
+            previous position (the last observation, then the previous prediction) instead of
+            the position itself. Off by default (the paper); a zero output layer is then the
+            "stand still" forecast.
     """
 
     def __init__(
@@ -103,6 +107,7 @@ class DARNN(nn.Module):
         coord_dim: int = 2,
         input_attn_dim: int | None = None,
         temporal_attn_dim: int | None = None,
+        residual: bool = False,
     ) -> None:
         super().__init__()
         for name, value, low in (
@@ -123,6 +128,9 @@ class DARNN(nn.Module):
                 "(always 1.0), i.e. switched off",
                 stacklevel=2,
             )
+        if residual and n_classes is not None:
+            raise ValueError("residual=True is for coordinates (n_classes=None) only")
+        self.residual = bool(residual)
         self.n_series, self.history, self.future = n_series, history, future
         self.n_classes, self.hidden = n_classes, hidden
         self.categorical = n_classes is not None
@@ -153,6 +161,7 @@ class DARNN(nn.Module):
             "coord_dim": self.features if not self.categorical else 2,
             "input_attn_dim": self.input_attention.u_e.out_features,
             "temporal_attn_dim": self.temporal_attention.u_d.out_features,
+            "residual": self.residual,
         }
 
     def _features(self, x: torch.Tensor) -> torch.Tensor:
@@ -225,6 +234,8 @@ class DARNN(nn.Module):
             d, sd = self.decoder(self.dec_in(torch.cat([prev, context], dim=1)), (d, sd))
             out = self.v_y(self.w_y(torch.cat([d, context], dim=1)))
             out = out.view(b, self.n_series, self.out_per_series)
+            if self.residual:
+                out = out + prev.view(b, self.n_series, self.out_per_series)
             outputs.append(out)
             betas.append(beta)
             if t + 1 < self.future:

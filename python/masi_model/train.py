@@ -74,6 +74,8 @@ class TrainConfig:
         num_workers: DataLoader workers.
         grad_clip: clip the gradient norm to this value (None = off).
         eval_batch_size: batch size of the validation pass.
+        residual: F^ts only: predict per-step displacements added to the previous position
+            (see :class:`~masi_model.darnn.DARNN`); off = the paper's direct coordinates.
         deterministic: turn on torch's deterministic algorithms while training.
         progress: tqdm progress bars (rank 0).
     """
@@ -97,6 +99,7 @@ class TrainConfig:
     num_workers: int = 0
     grad_clip: float | None = None
     eval_batch_size: int = 64
+    residual: bool = False
     deterministic: bool = True
     progress: bool = True
 
@@ -246,6 +249,7 @@ def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
         n_classes=fw.n_classes,
         hidden=cfg.hidden,
         embedding_dim=cfg.embedding_dim,
+        residual=cfg.residual and not fw.categorical,
     )
 
 
