@@ -225,3 +225,20 @@ def test_evaluate_model_entries_and_errors():
         evaluate(object(), ds)
     with pytest.raises(ValueError, match="batch_size"):
         evaluate(m, ds, batch_size=0)
+
+
+def test_compare_to_baselines():
+    from masi_model.evaluate import compare_to_baselines
+
+    rows = [
+        {"framework": "ts,1", "variant": "c1", "d_qtc_mean": 2.0},
+        {"framework": "ts,2", "variant": "c2", "d_qtc_mean": 1.0},
+        {"framework": "cv,1", "variant": "c1", "d_qtc_mean": 1.5},
+        {"framework": "persist,1", "variant": "c1", "d_qtc_mean": 3.0},
+        {"framework": "cv,2", "variant": "c2", "d_qtc_mean": 1.25},
+    ]
+    c = compare_to_baselines(rows)
+    assert set(c) == {"ts,1", "ts,2"}
+    assert c["ts,1"]["margins"] == {"cv,1": 0.5, "persist,1": -1.0}
+    assert not c["ts,1"]["beats_all"]
+    assert c["ts,2"]["margins"] == {"cv,2": -0.25} and c["ts,2"]["beats_all"]

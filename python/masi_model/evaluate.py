@@ -155,7 +155,7 @@ def evaluate(
     """Score a trained :class:`DARNN` or a baseline on ``test_ds``; one dict per result name.
 
     Args:
-        model_or_baseline: a DARNN trained on ``test_ds``'s framework, or
+        model_or_baseline: a DARNN trained on ``test_ds``'s framework (moved to ``device``), or
             :class:`ConstantVelocity` (needs a ``ts`` dataset) or :class:`Persistence`.
         test_ds: a ``ClusterDataset`` (or a ``torch.utils.data.Subset`` of one).
         batch_size: evaluation batch size (latency per batch is measured at this size).
@@ -231,4 +231,32 @@ def evaluate(
     return results
 
 
-__all__ = ["coords_to_labels", "evaluate"]
+def compare_to_baselines(
+    results: list[dict[str, Any]], key: str = "d_qtc_mean"
+) -> dict[str, dict[str, Any]]:
+    """For every model result, its margin against each baseline of the same QTC variant.
+
+    Args:
+        results: entries of :func:`evaluate` (models and baselines together).
+        key: the score to compare (lower is better), e.g. "d_qtc_mean", "d_qtc_masked_mean".
+
+    Returns:
+        {model result name: {"margins": {baseline name: model - baseline}, "beats_all": bool}}
+        (a negative margin means the model is better); baselines missing from ``results`` are
+        left out; ``beats_all`` is False when no baseline is there to beat.
+    """
+    by_name = {r["framework"]: r for r in results}
+    out: dict[str, dict[str, Any]] = {}
+    for name, row in by_name.items():
+        if name.startswith(("cv,", "persist,")) or row.get(key) is None:
+            continue
+        margins = {
+            b: row[key] - by_name[b][key]
+            for b in (f"cv,{row['variant'][1]}", f"persist,{row['variant'][1]}")
+            if b in by_name and by_name[b].get(key) is not None
+        }
+        out[name] = {"margins": margins, "beats_all": bool(margins) and max(margins.values()) < 0}
+    return out
+
+
+__all__ = ["compare_to_baselines", "coords_to_labels", "evaluate"]
