@@ -72,6 +72,11 @@ def test_dataset_mismatch(tmp_path):
         fit(TrainConfig(framework="QTC-4", **SMALL), ds, None, tmp_path)
     with pytest.raises(ValueError, match="history"):
         fit(TrainConfig(framework="ts", history=5, **SMALL), ds, None, tmp_path)
+    other = SyntheticClusters(4, "ts", history=3, future=2, n_members=5)
+    with pytest.raises(ValueError, match="val_ds"):
+        fit(TrainConfig(framework="ts", **SMALL), ds, other, tmp_path)
+    with pytest.raises(ValueError, match="val_ds is 'qtc4'"):
+        fit(TrainConfig(framework="ts", **SMALL), ds, SyntheticClusters(4, "qtc4"), tmp_path)
 
 
 def test_overfit_drives_d_qtc_to_zero(tmp_path):

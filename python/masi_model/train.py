@@ -229,21 +229,33 @@ def _dist() -> tuple[int, int, bool]:
     return 0, 1, False
 
 
-def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
-    """A fresh DA-RNN for ``cfg`` shaped after ``ds`` (seeded with ``cfg.seed``)."""
+def _check_dataset(cfg: TrainConfig, ds: Dataset, name: str) -> tuple[int, int, int]:
+    """(n_series, history, future) of ``ds`` after checking it fits ``cfg``."""
     fw = cfg.spec
     key = _attr(ds, "framework")
     if key != fw.key:
         raise ValueError(
-            f"TrainConfig.framework {fw.name!r} needs a {fw.key!r} dataset, got {key!r}"
+            f"TrainConfig.framework {fw.name!r} needs a {fw.key!r} dataset, {name} is {key!r}"
         )
     history, future = int(_attr(ds, "history")), int(_attr(ds, "future"))
-    for name, want, got in (("history", cfg.history, history), ("future", cfg.future, future)):
+    for field_name, want, got in (
+        ("history", cfg.history, history),
+        ("future", cfg.future, future),
+    ):
         if want is not None and want != got:
-            raise ValueError(f"TrainConfig.{name} = {want} but the dataset has {name} = {got}")
+            raise ValueError(
+                f"TrainConfig.{field_name} = {want} but {name} has {field_name} = {got}"
+            )
+    return int(_attr(ds, "n_series")), history, future
+
+
+def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
+    """A fresh DA-RNN for ``cfg`` shaped after ``ds`` (seeded with ``cfg.seed``)."""
+    fw = cfg.spec
+    n_series, history, future = _check_dataset(cfg, ds, "the dataset")
     torch.manual_seed(cfg.seed)
     return DARNN(
-        int(_attr(ds, "n_series")),
+        n_series,
         history,
         future,
         n_classes=fw.n_classes,
@@ -414,10 +426,17 @@ def _fit(
 ) -> TrainResult:
     import torch.distributed as dist
 
-    model = build_model(cfg, train_ds).to(device)
     if val_ds is not None:
-        build_model(cfg, val_ds)  # same checks on the validation set (shape, framework)
-        torch.manual_seed(cfg.seed)
+        shapes = (_check_dataset(cfg, train_ds, "train_ds"), _check_dataset(cfg, val_ds, "val_ds"))
+        if shapes[0] != shapes[1]:
+            raise ValueError(
+                f"train_ds and val_ds differ in (n_series, history, future): {shapes[0]} vs "
+                f"{shapes[1]}"
+            )
+    model = build_model(cfg, train_ds).to(device)
+    if not resume and rank == 0:
+        for stale in (last_path, best_path):  # a fresh start never resumes an older run
+            stale.unlink(missing_ok=True)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     history: list[dict[str, Any]] = []
     start_epoch, best_val, best_epoch, bad_epochs = 0, math.inf, -1, 0
