@@ -70,10 +70,36 @@ class WindowDataset(torch.utils.data.Dataset):
         }
 
 
+def _dataset(path: Path, n_star: int):
+    try:
+        from masi_model.data import ClusterDataset
+    except ImportError:
+        return WindowDataset(load_txt(path), n_star)
+    tracks = masi_fast.load_ethucy(path).tracks
+    samples = masi_fast.build_samples(tracks, RADIUS, HISTORY, FUTURE, max_members=n_star)
+    return ClusterDataset(tracks, samples, "ts")
+
+
 def _datasets(root: Path, n_star: int = 4):
-    train = load_txt(root / "ethucy" / "all_train_parts" / "crowds_zara01_train.txt")
-    val = load_txt(root / "ethucy" / "all_val_parts" / "crowds_zara01_val.txt")
-    return WindowDataset(train, n_star), WindowDataset(val, n_star)
+    return (
+        _dataset(root / "ethucy" / "all_train_parts" / "crowds_zara01_train.txt", n_star),
+        _dataset(root / "ethucy" / "all_val_parts" / "crowds_zara01_val.txt", n_star),
+    )
+
+
+def test_contract_fallback_matches_cluster_dataset(shared_data):
+    """The test's own window dataset gives the items of the real ClusterDataset."""
+    pytest.importorskip("masi_model.data")
+    path = shared_data / "ethucy" / "all_val_parts" / "crowds_zara01_val.txt"
+    if not path.is_file():
+        pytest.skip("ETH/UCY not in the shared data")
+    ours, real = WindowDataset(load_txt(path), 4), _dataset(path, 4)
+    assert len(ours) == len(real)
+    for i in (0, len(ours) // 2, len(ours) - 1):
+        a, b = ours[i], real[i]
+        assert set(a) == set(b)
+        for k in a:
+            torch.testing.assert_close(a[k], b[k], msg=k)
 
 
 def run_comparison(root: Path, out: Path, **overrides) -> dict[str, dict]:
