@@ -15,6 +15,16 @@ from masi_model.train import TrainConfig, fit
 
 data = pytest.importorskip("masi_model.data")
 
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small models on a small shared CPU: one torch thread is faster and steadier."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 HISTORY, FUTURE, RADIUS = 4, 3, 2.0
 
 

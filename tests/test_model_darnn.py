@@ -8,6 +8,15 @@ import torch
 from masi_model.darnn import DARNN
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small models on a small shared CPU: one torch thread is faster and steadier."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def _cat(seed: int = 0, n: int = 4, th: int = 5, tf: int = 3, c: int = 82) -> DARNN:
     torch.manual_seed(seed)
     return DARNN(n, th, tf, n_classes=c, hidden=16, embedding_dim=6)

@@ -21,6 +21,16 @@ from masi_model.baselines import ConstantVelocity
 from masi_model.evaluate import evaluate
 from masi_model.train import TrainConfig, fit
 
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small models on a small shared CPU: one torch thread is faster and steadier."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 HISTORY, FUTURE, RADIUS = 5, 8, 3.7  # 2 s in, 3.2 s out at 2.5 fps
 
 

@@ -17,6 +17,16 @@ from masi_model.labels import _fallback, qtc_from_coords
 from masi_model.metrics import displacement_errors, label_scores
 from masi_model.synthetic import SyntheticClusters
 
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small models on a small shared CPU: one torch thread is faster and steadier."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 # --- references written from the definitions ------------------------------------------------
 
 

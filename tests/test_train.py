@@ -12,6 +12,16 @@ from masi_model.evaluate import evaluate
 from masi_model.synthetic import SyntheticClusters
 from masi_model.train import TrainConfig, fit, load_checkpoint, load_model
 
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small models on a small shared CPU: one torch thread is faster and steadier."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 SMALL = {"hidden": 16, "embedding_dim": 6, "progress": False, "device": "cpu"}
 
 
@@ -197,3 +207,17 @@ def test_budget_and_mask_fake(tmp_path):
     # masking changes the loss (fake members are in the data)
     res2 = fit(TrainConfig(**dict(cfg.to_dict(), mask_fake=False)), ds, None, tmp_path / "b")
     assert res2.history[0]["train_loss"] != res.history[0]["train_loss"]
+
+
+def test_num_threads_is_restored(tmp_path):
+    ds = SyntheticClusters(4, "qtc4", history=3, future=2, n_members=2)
+    torch.set_num_threads(1)
+    fit(
+        TrainConfig(framework="QTC-4", batch_size=2, epochs=1, num_threads=2, **SMALL),
+        ds,
+        None,
+        tmp_path,
+    )
+    assert torch.get_num_threads() == 1
+    with pytest.raises(ValueError, match="num_threads"):
+        TrainConfig(num_threads=0)

@@ -44,7 +44,15 @@ from .frameworks import Framework, get_framework
 from .utils import atomic_json, atomic_write, resolve_device
 
 # Fields that change nothing in the trajectory: a resume may differ in them.
-_RESUME_FREE = {"epochs", "device", "num_workers", "progress", "max_time_s", "eval_batch_size"}
+_RESUME_FREE = {
+    "epochs",
+    "device",
+    "num_workers",
+    "num_threads",
+    "progress",
+    "max_time_s",
+    "eval_batch_size",
+}
 
 
 @dataclass
@@ -74,6 +82,8 @@ class TrainConfig:
         num_workers: DataLoader workers.
         grad_clip: clip the gradient norm to this value (None = off).
         eval_batch_size: batch size of the validation pass.
+        num_threads: torch CPU threads while training (None = leave torch's setting). On a
+            small shared CPU, 1 is often much faster than oversubscribed cores.
         residual: F^ts only: predict per-step displacements added to the previous position
             (see :class:`~masi_model.darnn.DARNN`); off = the paper's direct coordinates.
         deterministic: turn on torch's deterministic algorithms while training.
@@ -99,6 +109,7 @@ class TrainConfig:
     num_workers: int = 0
     grad_clip: float | None = None
     eval_batch_size: int = 64
+    num_threads: int | None = None
     residual: bool = False
     deterministic: bool = True
     progress: bool = True
@@ -118,7 +129,7 @@ class TrainConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {v!r}")
-        for name, low in (("history", 2), ("future", 1), ("patience", 1)):
+        for name, low in (("history", 2), ("future", 1), ("patience", 1), ("num_threads", 1)):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < low):
                 raise ValueError(
@@ -395,6 +406,9 @@ def fit(
         device = torch.device("cuda", local)
         torch.cuda.set_device(device)
     prev_det = torch.are_deterministic_algorithms_enabled()
+    prev_threads = torch.get_num_threads()
+    if cfg.num_threads is not None:
+        torch.set_num_threads(cfg.num_threads)
     if cfg.deterministic:
         if device.type == "cuda":
             os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
@@ -405,6 +419,7 @@ def fit(
         )
     finally:
         torch.use_deterministic_algorithms(prev_det)
+        torch.set_num_threads(prev_threads)
         if own_group:
             import torch.distributed as dist
 
