@@ -15,7 +15,8 @@ dtypes and shapes (the network's cost does not depend on the values):
 - and, as the yardstick measured in the same run, the constant-velocity baseline's
   prediction time per sample at batch 64.
 
-Seeded; prints a table. Times are medians over ``--repeats`` runs after a warm-up.
+Seeded; prints a table. Times are medians over ``--repeats`` runs after a warm-up. On a small
+shared CPU pass ``--threads 1``: oversubscribed torch threads can be many times slower.
 """
 
 from __future__ import annotations
