@@ -252,3 +252,14 @@ def test_compare_to_baselines():
     assert c["ts,1"]["margins"] == {"cv,1": 0.5, "persist,1": -1.0}
     assert not c["ts,1"]["beats_all"]
     assert c["ts,2"]["margins"] == {"cv,2": -0.25} and c["ts,2"]["beats_all"]
+
+
+def test_evaluate_a_subset():
+    ds = SyntheticClusters(10, "qtc4", history=3, future=2, n_members=2, seed=3)
+    part = torch.utils.data.Subset(torch.utils.data.Subset(ds, range(8)), range(2, 6))
+    r = evaluate(Persistence(), part)[0]
+    assert r["samples"] == 4
+    items = [ds[i] for i in range(2, 6)]
+    t = np.stack([it["y"].numpy() for it in items])
+    p = np.stack([np.repeat(it["x"].numpy()[-1:], 2, axis=0) for it in items])
+    assert r["d_qtc_mean"] == pytest.approx(ref_distance(t, p, "c1").mean())

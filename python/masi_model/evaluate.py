@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Subset
 
 from .baselines import ConstantVelocity, Persistence
 from .darnn import DARNN
@@ -36,7 +36,9 @@ _QTC_NAME = {"qtc4": ("QTC-4", "c1"), "qtc6": ("QTC-6", "c2")}
 
 
 def _ds_attr(ds: Dataset, name: str) -> Any:
-    base = getattr(ds, "dataset", ds)  # torch Subset
+    base = ds
+    while isinstance(base, Subset):
+        base = base.dataset
     if not hasattr(base, name):
         raise TypeError(f"test_ds must be a ClusterDataset-like dataset with .{name}")
     return getattr(base, name)
