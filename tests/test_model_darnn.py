@@ -125,6 +125,12 @@ def test_bad_inputs():
         m(torch.zeros(2, 5, 4))
     with pytest.raises(ValueError, match="teacher_forcing"):
         m(torch.randint(0, 82, (2, 5, 4)), teacher_forcing=0.5)
+    with pytest.raises(ValueError, match="y must have shape"):
+        m(
+            torch.randint(0, 82, (2, 5, 4)),
+            y=torch.zeros(2, 2, 4, dtype=torch.long),
+            teacher_forcing=0.5,
+        )
     with pytest.raises(TypeError, match="float"):
         _ts()(torch.zeros(2, 5, 4, 2, dtype=torch.int64))
     with pytest.raises(ValueError, match="history"):

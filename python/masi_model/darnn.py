@@ -204,8 +204,12 @@ class DARNN(nn.Module):
             logits (B, T_f, n, n_classes) or coordinates (B, T_f, n, 2) [, attention].
         """
         self._check(x)
-        if teacher_forcing > 0 and y is None:
-            raise ValueError("teacher_forcing > 0 needs the true future y")
+        if teacher_forcing > 0:
+            if y is None:
+                raise ValueError("teacher_forcing > 0 needs the true future y")
+            want_y = (x.shape[0], self.future) + tuple(x.shape[2:])
+            if tuple(y.shape) != want_y:
+                raise ValueError(f"y must have shape {want_y}, got {tuple(y.shape)}")
         feats = self._features(x)  # (B, T_h, n, F)
         b = feats.shape[0]
         hidden = self.hidden
