@@ -239,7 +239,9 @@ def compare_to_baselines(
     """For every model result, its margin against each baseline of the same QTC variant.
 
     Args:
-        results: entries of :func:`evaluate` (models and baselines together).
+        results: entries of :func:`evaluate` (models and baselines together) on one test set;
+            pass each test set separately (the QTC and ts datasets of a scene can hold
+            different samples, and a later entry of the same name replaces an earlier one).
         key: the score to compare (lower is better), e.g. "d_qtc_mean", "d_qtc_masked_mean".
 
     Returns:
