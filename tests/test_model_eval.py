@@ -235,6 +235,11 @@ def test_evaluate_model_entries_and_errors():
         evaluate(object(), ds)
     with pytest.raises(ValueError, match="batch_size"):
         evaluate(m, ds, batch_size=0)
+    with pytest.raises(ValueError, match="fps"):
+        evaluate(m, ds, fps=0)
+    r = evaluate(Persistence(), ds, fps=2.5)[0]
+    assert r["horizon_s"] == pytest.approx(3 / 2.5) and r["history_s"] == pytest.approx(4 / 2.5)
+    assert res[0]["horizon_s"] is None
 
 
 def test_compare_to_baselines():

@@ -6,8 +6,8 @@
 ``framework, variant, d_qtc_mean, d_qtc_std, d_qtc_masked_mean, d_qtc_masked_std,
 d_qtc_masked_count, accuracy, accuracy_masked, accuracy_per_step, d_qtc_per_step,
 d_qtc_masked_per_step, ade_ego, fde_ego, ade_members, fde_members, samples, labels,
-history_steps, horizon_steps, radius_m, latency_ms_per_sample, latency_ms_per_batch,
-batch_size, device``
+history_steps, horizon_steps, history_s, horizon_s (with ``fps``), radius_m,
+latency_ms_per_sample, latency_ms_per_batch, batch_size, device``
 
 (ADE/FDE are None for the label-only results). For F^ts and constant velocity the predicted
 coordinates become labels through ``qtc_from_coords(concat(anchor, prediction))``, with NaN
@@ -153,6 +153,7 @@ def evaluate(
     device: str | torch.device = "auto",
     num_workers: int = 0,
     progress: bool = False,
+    fps: float | None = None,
 ) -> list[dict[str, Any]]:
     """Score a trained :class:`DARNN` or a baseline on ``test_ds``; one dict per result name.
 
@@ -164,6 +165,8 @@ def evaluate(
         device: "auto" (CUDA when present), "cpu", "cuda", ... (the network only).
         num_workers: DataLoader workers.
         progress: show a tqdm bar.
+        fps: frame rate of the scene; when given, entries also hold ``horizon_s`` and
+            ``history_s`` (steps / fps), otherwise those are None.
     """
     key = _ds_attr(test_ds, "framework")
     future = int(_ds_attr(test_ds, "future"))
@@ -173,6 +176,8 @@ def evaluate(
         raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     if len(test_ds) == 0:
         raise ValueError("test_ds is empty: nothing to evaluate")
+    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+        raise ValueError(f"fps must be None or a number > 0, got {fps!r}")
     dev = torch.device("cpu")
     if isinstance(model_or_baseline, DARNN):
         m = model_or_baseline
@@ -222,6 +227,8 @@ def evaluate(
                 "samples": col.samples,
                 "history_steps": history,
                 "horizon_steps": future,
+                "history_s": history / fps if fps else None,
+                "horizon_s": future / fps if fps else None,
                 "radius_m": radius,
                 "latency_ms_per_sample": 1e3 * col.time_s / max(col.samples, 1),
                 "latency_ms_per_batch": 1e3 * col.time_s / max(col.batches, 1),
