@@ -176,7 +176,7 @@ def test_files_and_early_stopping(tmp_path):
     # lr so large that validation quickly stops improving
     cfg = TrainConfig(framework="QTC-4", batch_size=4, epochs=30, lr=0.5, patience=2, **SMALL)
     res = fit(cfg, train, val, tmp_path)
-    assert res.stopped_early and len(res.history) < 30
+    assert res.stopped_early and res.stop_reason == "patience" and len(res.history) < 30
     vals = [h["val_loss"] for h in res.history]
     assert res.best_epoch == vals.index(min(vals)) + 1
     assert all(v >= min(vals) for v in vals[res.best_epoch :])  # patience epochs without gain
@@ -221,3 +221,15 @@ def test_num_threads_is_restored(tmp_path):
     assert torch.get_num_threads() == 1
     with pytest.raises(ValueError, match="num_threads"):
         TrainConfig(num_threads=0)
+
+
+def test_time_budget_stops_and_resume_continues(tmp_path):
+    ds = SyntheticClusters(12, "qtc4", history=3, future=2, n_members=2)
+    cfg = TrainConfig(framework="QTC-4", batch_size=2, epochs=3, max_time_s=1e-6, **SMALL)
+    res = fit(cfg, ds, None, tmp_path)
+    assert res.stop_reason == "time" and len(res.history) == 1
+    assert res.history[0]["batches"] == 1  # checked after every batch
+    again = fit(cfg, ds, None, tmp_path)  # the same budget: spent, nothing more is done
+    assert len(again.history) == 1
+    more = fit(TrainConfig(**dict(cfg.to_dict(), max_time_s=None)), ds, None, tmp_path)
+    assert more.stop_reason is None and len(more.history) == 3

@@ -78,7 +78,8 @@ class TrainConfig:
             larger than ``min_delta`` (None = off).
         max_batches_per_epoch: budget: stop each epoch after this many batches (None = all).
         max_time_s: budget: stop training after this many seconds (checked per batch in one
-            process, per epoch under DDP); a run cut by time is not bit-reproducible.
+            process, per epoch under DDP); a run cut by time is not bit-reproducible, and
+            resuming it (e.g. with a larger budget) continues training.
         num_workers: DataLoader workers.
         grad_clip: clip the gradient norm to this value (None = off).
         eval_batch_size: batch size of the validation pass.
@@ -208,7 +209,8 @@ class TrainResult:
     train_time_s: float  # training + validation wall time, summed over resumed runs
     best_epoch: int
     best_val_loss: float | None
-    stopped_early: bool = False
+    stopped_early: bool = False  # stopped before cfg.epochs (patience or time budget)
+    stop_reason: str | None = None  # "patience", "time" or None
     out_dir: Path = field(default_factory=Path)
 
 
@@ -455,7 +457,7 @@ def _fit(
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     history: list[dict[str, Any]] = []
     start_epoch, best_val, best_epoch, bad_epochs = 0, math.inf, -1, 0
-    train_time, stopped = 0.0, False
+    train_time, stopped, reason = 0.0, False, None
     if resume and last_path.is_file():
         ck = load_checkpoint(last_path, device)
         saved = {k: v for k, v in ck["config"].items() if k not in _RESUME_FREE}
@@ -473,6 +475,9 @@ def _fit(
         best_val = float(ck["best_val"])
         best_epoch, bad_epochs = int(ck["best_epoch"]), int(ck["bad_epochs"])
         train_time, stopped = float(ck["train_time_s"]), bool(ck["stopped"])
+        reason = ck.get("stop_reason") or None
+        if reason == "time" and (cfg.max_time_s is None or train_time < cfg.max_time_s):
+            stopped, reason = False, None  # a larger (or no) time budget: training goes on
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         atomic_json(
@@ -547,7 +552,7 @@ def _fit(
                 and cfg.max_time_s is not None
                 and train_time + time.perf_counter() - t0 > cfg.max_time_s
             ):
-                stopped = True
+                stopped, reason = True, "time"
                 break
         stats = torch.tensor([loss_sum, float(n_batches), float(n_samples)], dtype=torch.float64)
         if world > 1:
@@ -575,11 +580,12 @@ def _fit(
         }
         history.append(row)
         if cfg.patience is not None and bad_epochs >= cfg.patience:
-            stopped = True
+            stopped, reason = True, "patience"
         if world > 1 and cfg.max_time_s is not None:
             flag = torch.tensor([1.0 if train_time > cfg.max_time_s else 0.0])
             dist.broadcast(flag, 0)
-            stopped = stopped or bool(flag.item())
+            if flag.item() and not stopped:
+                stopped, reason = True, "time"
         if rank == 0:
             state = {
                 "model": model.state_dict(),
@@ -593,6 +599,7 @@ def _fit(
                 "bad_epochs": bad_epochs,
                 "train_time_s": train_time,
                 "stopped": stopped,
+                "stop_reason": reason or "",
             }
             save_checkpoint(last_path, state)
             if improved:
@@ -604,6 +611,7 @@ def _fit(
                 "best_val_loss": None if math.isinf(best_val) else best_val,
                 "train_time_s": train_time,
                 "stopped_early": stopped,
+                "stop_reason": reason,
             }
             _write_metrics(out, history, summary)
         if world > 1:
@@ -622,6 +630,7 @@ def _fit(
         best_epoch=best_epoch + 1,
         best_val_loss=None if math.isinf(best_val) else best_val,
         stopped_early=stopped,
+        stop_reason=reason,
         out_dir=out,
     )
 
