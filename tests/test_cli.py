@@ -91,13 +91,16 @@ def test_demo_numbers_are_finite_and_consistent(quick_demo):
     for row, e in zip(rows, results):
         assert row["framework"] == e["framework"]
         assert float(row["d_qtc_mean"]) == pytest.approx(e["d_qtc_mean"])
-    # Every mean in the report table is one of metrics.json, to 3 decimals.
+    # Every number in the report's tables is a value of metrics.json (to 3 decimals), and the
+    # main table's means are exactly the results' means.
     table = (out / "report.md").read_text()
-    means = {f"{e['d_qtc_mean']:.3f}" for e in results}
+    known = {f"{v:.3f}" for e in results for v in e.values() if isinstance(v, (int, float))}
     cells = re.findall(r"\|\s*\**([0-9]+\.[0-9]{3})\**", table)
-    assert cells and set(cells) <= means | {f"{e['d_qtc_std']:.3f}" for e in results} | {
-        f"{e.get('d_qtc_masked_mean') or 0:.3f}" for e in results
-    } | {f"{e.get(k) or 0:.3f}" for e in results for k in ("accuracy", "ade", "fde")}
+    assert cells and set(cells) <= known
+    main_rows = [line for line in table.splitlines() if line.startswith("| F^")]
+    for e in results:
+        if e["framework"] in ("QTC-4", "QTC-6", "ts,1", "ts,2"):
+            assert any(f"{e['d_qtc_mean']:.3f}" in row for row in main_rows)
 
 
 def test_rerun_resumes_without_retraining(quick_demo, capsys):

@@ -55,10 +55,9 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
             "max_val_batches": 10,
         },
         "evaluate": {"batch_size": 128, "max_samples": 2000},
-        "report": {"paper_table": "table1"},
     }
     if quick:
-        demo["scene"].update(duration_s=30.0, people=10)
+        demo["scene"].update(duration_s=60.0, people=12)
         demo["samples"].update(radii=[1.2, 3.7], horizons_s=[3.2], max_members=4, stride=10)
         demo["train"].update(
             epochs=1,
@@ -395,33 +394,26 @@ def _train_config(cfg: dict, exp: Experiment, ds: dict[str, Any]) -> Any:
     from .train import TrainConfig
 
     t = cfg["train"]
-    base = TrainConfig.paper(FRAMEWORK_KEYS[exp.framework])
     changes: dict[str, Any] = {
-        "history": ds["train"].history,
-        "future": ds["train"].future,
+        "history": int(ds["train"].history),
+        "future": int(ds["train"].future),
         "hidden": int(t["hidden"]),
+        "embedding_dim": int(t["embedding_dim"]),
         "lr": float(t["lr"]),
         "seed": int(cfg["seed"]),
         "device": t["device"],
         "mask_fake": bool(t["mask_fake"]),
         "teacher_forcing": float(t["teacher_forcing"]),
     }
-    if int(t["epochs"]) > 0:
-        changes["epochs"] = int(t["epochs"])
-    if int(t["batch_size"]) > 0:
-        changes["batch_size"] = int(t["batch_size"])
+    # 0 in the config means "the paper's value" (epochs, batch) or "off" (budgets, patience).
+    for key in ("epochs", "batch_size"):
+        if int(t[key]) > 0:
+            changes[key] = int(t[key])
     if int(t["patience"]) > 0:
         changes["patience"] = int(t["patience"])
     if int(t["max_batches_per_epoch"]) > 0:
         changes["max_batches_per_epoch"] = int(t["max_batches_per_epoch"])
-    if int(t["max_val_batches"]) > 0:
-        changes["max_val_batches"] = int(t["max_val_batches"])
-    if hasattr(base, "embedding_dim"):
-        changes["embedding_dim"] = int(t["embedding_dim"])
-    import dataclasses
-
-    valid = {f.name for f in dataclasses.fields(base)}
-    return dataclasses.replace(base, **{k: v for k, v in changes.items() if k in valid})
+    return TrainConfig.paper(exp.framework, **changes)
 
 
 def train(cfg: dict, out: Path) -> dict[str, Any]:
@@ -449,12 +441,12 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
 def _load_model(out: Path, exp: Experiment) -> Any:
     from .train import load_model
 
-    folder = out / "train" / exp.key
-    if not folder.is_dir():
+    path = out / "train" / exp.key / "checkpoints" / "best.pt"
+    if not path.is_file():
         raise FileNotFoundError(
-            f"no trained model for {exp.key} in {folder}: run 'masi train --out {out}' first"
+            f"no trained model for {exp.key} ({path}): run 'masi train --out {out}' first"
         )
-    return load_model(folder)
+    return load_model(path)
 
 
 def evaluate(cfg: dict, out: Path) -> list[dict]:
@@ -476,23 +468,33 @@ def evaluate(cfg: dict, out: Path) -> list[dict]:
             if test is None:
                 continue
             test = _limit(test, int(e["max_samples"]), int(cfg["seed"]))
-            entries = list(ev.evaluate(model, test, batch_size=int(e["batch_size"])))
+            entries = ev.evaluate(model, test, batch_size=int(e["batch_size"]), progress=True)
+            for entry in entries:
+                entry["train_time_s"] = train_time
             if e["baselines"]:
-                which = "cv" if exp.framework == "ts" else "persist"
-                tag = (which, exp.framework, exp.radius, exp.horizon_s, test_on)
-                if tag not in baseline_done:
-                    baseline_done.add(tag)
-                    b_entries = ev.evaluate(which, test, batch_size=int(e["batch_size"]))
-                    # Persistence runs on each categorical framework's data: keep its own variant.
-                    keep = {"QTC-4": "persist,1", "QTC-6": "persist,2"}.get(exp.framework)
-                    entries += [b for b in b_entries if keep is None or b["framework"] == keep]
+                entries += _baselines(exp, test, int(e["batch_size"]), baseline_done, test_on)
             for entry in entries:
                 entry.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on=test_on)
-                if not entry["framework"].startswith(("cv", "persist")):
-                    entry["train_time_s"] = train_time
             results.extend(entries)
     write_metrics(out, results, config_name=cfg["name"], fps=float(_first_scene(roles).fps))
     return results
+
+
+def _baselines(exp: Experiment, test: Any, batch_size: int, done: set, test_on: str) -> list[dict]:
+    """Constant velocity on the ts data; QTC persistence on each framework's own data."""
+    from . import evaluate as ev
+    from .baselines import ConstantVelocity, Persistence
+
+    keep = {"QTC-4": ("persist,1",), "QTC-6": ("persist,2",), "ts": ("cv,1", "cv,2")}[exp.framework]
+    todo = [n for n in keep if (n, exp.radius, exp.horizon_s, test_on) not in done]
+    if not todo:
+        return []
+    predictor = ConstantVelocity() if exp.framework == "ts" else Persistence()
+    entries = [
+        b for b in ev.evaluate(predictor, test, batch_size=batch_size) if b["framework"] in todo
+    ]
+    done.update((b["framework"], exp.radius, exp.horizon_s, test_on) for b in entries)
+    return entries
 
 
 def _limit(ds: Any, max_samples: int, seed: int) -> Any:
@@ -512,11 +514,10 @@ def _limit(ds: Any, max_samples: int, seed: int) -> Any:
 def _train_time(out: Path, exp: Experiment) -> float | None:
     import json
 
-    path = out / "train" / exp.key / "metrics.json"
+    path = out / "train" / exp.key / "train_metrics.json"
     if not path.is_file():
         return None
-    data = json.loads(path.read_text())
-    return data.get("train_time_s") if isinstance(data, dict) else None
+    return json.loads(path.read_text()).get("summary", {}).get("train_time_s")
 
 
 def report(cfg: dict, out: Path) -> Path:
@@ -592,10 +593,9 @@ def _plots(cfg: dict, out: Path, results: list[dict], fps: float) -> list[Path]:
     made: list[Path] = []
     histories = {}
     for exp in experiments(cfg):
-        path = out / "train" / exp.key / "metrics.json"
+        path = out / "train" / exp.key / "train_metrics.json"
         if path.is_file():
-            data = json.loads(path.read_text())
-            hist = data.get("history") if isinstance(data, dict) else data
+            hist = json.loads(path.read_text()).get("epochs")
             if hist:
                 histories[exp.key] = hist
     if histories:
@@ -650,17 +650,26 @@ def _snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
 def _track_plot(
     cfg: dict, out: Path, roles: dict[str, list[Any]], exp: Experiment, path: Path
 ) -> Path:
-    from . import evaluate as ev
+    import torch
+    from torch.utils.data import default_collate
+
     from . import plots
+    from .baselines import ConstantVelocity
 
     ds = datasets(cfg, roles, exp)["test"]
     model = _load_model(out, exp)
+    # Samples with the most real members are the interesting ones.
     n = min(3, len(ds))
-    items = [ds[i * max(1, len(ds) // n)] for i in range(n)]
-    pred = ev.predict_coords(model, items)
-    cv = ev.predict_coords("cv", items)
-    hist = np.stack([_nan_masked(it["x"], it["x_mask"]) for it in items])
-    truth = np.stack([_nan_masked(it["y"], it["y_mask"]) for it in items])
+    items = [ds[i] for i in np.linspace(0, len(ds) - 1, num=min(len(ds), 30)).astype(int)]
+    items = sorted(items, key=lambda it: -int(it["x_mask"][-1].sum()))[:n]
+    batch = default_collate(items)
+    with torch.no_grad():
+        pred = model(batch["x"]).numpy().astype(float)
+    cv = ConstantVelocity().predict_coords(batch["x"], batch["x_mask"], int(ds.future))
+    fake = ~batch["x_mask"].numpy().any(axis=1)  # (B, S)
+    pred[np.broadcast_to(fake[:, None, :], pred.shape[:-1])] = np.nan
+    hist = _nan_masked(batch["x"], batch["x_mask"])
+    truth = _nan_masked(batch["y"], batch["y_mask"])
     return plots.predicted_tracks(
         hist,
         truth,

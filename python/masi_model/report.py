@@ -61,8 +61,10 @@ CSV_COLUMNS = (
     "d_qtc_masked_mean",
     "d_qtc_masked_std",
     "accuracy",
-    "ade",
-    "fde",
+    "ade_ego",
+    "fde_ego",
+    "ade_members",
+    "fde_members",
     "samples",
     "latency_ms_per_sample",
     "latency_ms_per_batch",
@@ -174,17 +176,18 @@ def _finite(value: Any) -> bool:
 def detail_table(results: Sequence[dict[str, Any]]) -> str:
     """Masked d_QTC, accuracy, ADE/FDE, sample counts and latency for every entry."""
     head = (
-        "| result | T_f (s) | R (m) | test | masked μ | accuracy | ADE (m) | FDE (m) | samples "
-        "| ms/sample | ms/batch |"
+        "| result | T_f (s) | R (m) | test | masked μ | accuracy | ADE ego (m) | FDE ego (m) "
+        "| ADE members (m) | FDE members (m) | samples | ms/sample | ms/batch | train (s) |"
     )
-    lines = [head, "|" + "---|" * 11]
+    lines = [head, "|" + "---|" * 14]
     for e in sorted(results, key=_order):
         lines.append(
             f"| {e['framework']} | {e['horizon_s']:g} | {e['radius_m']:g} | "
             f"{e.get('test_on', 'split')} | {_num(e.get('d_qtc_masked_mean'))} | "
-            f"{_num(e.get('accuracy'))} | {_num(e.get('ade'))} | {_num(e.get('fde'))} | "
+            f"{_num(e.get('accuracy'))} | {_num(e.get('ade_ego'))} | {_num(e.get('fde_ego'))} | "
+            f"{_num(e.get('ade_members'))} | {_num(e.get('fde_members'))} | "
             f"{e.get('samples', '–')} | {_num(e.get('latency_ms_per_sample'), 2)} | "
-            f"{_num(e.get('latency_ms_per_batch'), 2)} |"
+            f"{_num(e.get('latency_ms_per_batch'), 2)} | {_num(e.get('train_time_s'), 1)} |"
         )
     return "\n".join(lines) + "\n"
 
