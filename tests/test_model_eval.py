@@ -54,7 +54,7 @@ def ref_distance(a: np.ndarray, b: np.ndarray, variant: str) -> np.ndarray:
 
 coords_st = arrays(
     np.float64,
-    st.tuples(st.integers(1, 3), st.integers(1, 5), st.integers(1, 4), st.just(2)),
+    st.tuples(st.integers(0, 3), st.integers(1, 5), st.integers(1, 4), st.just(2)),
     elements=st.one_of(st.floats(-3, 3, allow_nan=False), st.just(np.nan)),
 )
 

@@ -89,6 +89,16 @@ def test_dataset_mismatch(tmp_path):
         fit(TrainConfig(framework="ts", **SMALL), ds, SyntheticClusters(4, "qtc4"), tmp_path)
 
 
+def test_empty_training_set(tmp_path):
+    ds = SyntheticClusters(4, "qtc4", history=3, future=2)
+    with pytest.raises(ValueError, match="empty"):
+        fit(
+            TrainConfig(framework="QTC-4", **SMALL), torch.utils.data.Subset(ds, []), None, tmp_path
+        )
+    with pytest.raises(TypeError, match="TrainConfig"):
+        fit({"framework": "QTC-4"}, ds, None, tmp_path)
+
+
 def test_overfit_drives_d_qtc_to_zero(tmp_path):
     ds = SyntheticClusters(20, "qtc4", history=4, future=4, n_members=3, seed=3)
     cfg = TrainConfig(
