@@ -268,3 +268,25 @@ def test_evaluate_a_subset():
     t = np.stack([it["y"].numpy() for it in items])
     p = np.stack([np.repeat(it["x"].numpy()[-1:], 2, axis=0) for it in items])
     assert r["d_qtc_mean"] == pytest.approx(ref_distance(t, p, "c1").mean())
+
+
+def test_predict_matches_evaluate_and_the_baseline():
+    from masi_model.evaluate import predict
+
+    ds = SyntheticClusters(10, "ts", history=3, future=4, n_members=2, seed=8)
+    out = predict(ConstantVelocity(), ds, rows=[7, 2, 5])
+    items = [ds[i] for i in (7, 2, 5)]
+    x = torch.stack([it["x"] for it in items])
+    xm = torch.stack([it["x_mask"] for it in items])
+    np.testing.assert_allclose(out["pred_coords"], ConstantVelocity().predict_coords(x, xm, 4))
+    np.testing.assert_array_equal(out["true_coords"], np.stack([it["y"] for it in items]))
+    true1, pred1 = out["labels"]["cv,1"]
+    np.testing.assert_array_equal(true1, np.stack([it["y_qtc1"] for it in items]))
+    full = predict(ConstantVelocity(), ds)
+    r = {e["framework"]: e for e in evaluate(ConstantVelocity(), ds)}
+    t, p = full["labels"]["cv,2"]
+    assert r["cv,2"]["d_qtc_mean"] == pytest.approx(ref_distance(t, p, "c2").mean())
+    q = predict(Persistence(), SyntheticClusters(5, "qtc4", history=3, future=4), rows=[1])
+    assert q["pred_coords"] is None and q["labels"]["persist,1"][0].shape == (1, 4, 3)
+    with pytest.raises(ValueError, match="rows"):
+        predict(Persistence(), ds, rows=[10])

@@ -145,29 +145,15 @@ def _run(
     return col
 
 
-def evaluate(
-    model_or_baseline: DARNN | ConstantVelocity | Persistence,
+def _collect(
+    model_or_baseline: Any,
     test_ds: Dataset,
-    *,
-    batch_size: int = 64,
-    device: str | torch.device = "auto",
-    num_workers: int = 0,
-    progress: bool = False,
-    fps: float | None = None,
-) -> list[dict[str, Any]]:
-    """Score a trained :class:`DARNN` or a baseline on ``test_ds``; one dict per result name.
-
-    Args:
-        model_or_baseline: a DARNN trained on ``test_ds``'s framework (moved to ``device``), or
-            :class:`ConstantVelocity` (needs a ``ts`` dataset) or :class:`Persistence`.
-        test_ds: a ``ClusterDataset`` (or a ``torch.utils.data.Subset`` of one).
-        batch_size: evaluation batch size (latency per batch is measured at this size).
-        device: "auto" (CUDA when present), "cpu", "cuda", ... (the network only).
-        num_workers: DataLoader workers.
-        progress: show a tqdm bar.
-        fps: frame rate of the scene; when given, entries also hold ``horizon_s`` and
-            ``history_s`` (steps / fps), otherwise those are None.
-    """
+    batch_size: int,
+    device: str | torch.device,
+    num_workers: int,
+    progress: bool,
+) -> tuple[_Collector, str, int, int, float, torch.device]:
+    """Checks, then run the predictor over ``test_ds``; (collector, key, T_h, T_f, R, device)."""
     key = _ds_attr(test_ds, "framework")
     future = int(_ds_attr(test_ds, "future"))
     history = int(_ds_attr(test_ds, "history"))
@@ -176,8 +162,6 @@ def evaluate(
         raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     if len(test_ds) == 0:
         raise ValueError("test_ds is empty: nothing to evaluate")
-    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
-        raise ValueError(f"fps must be None or a number > 0, got {fps!r}")
     dev = torch.device("cpu")
     if isinstance(model_or_baseline, DARNN):
         m = model_or_baseline
@@ -208,6 +192,37 @@ def evaluate(
     col = _run(model_or_baseline, loader, key, radius, future, dev, progress)
     if isinstance(model_or_baseline, DARNN) and was_training:
         model_or_baseline.train()
+    return col, key, history, future, radius, dev
+
+
+def evaluate(
+    model_or_baseline: DARNN | ConstantVelocity | Persistence,
+    test_ds: Dataset,
+    *,
+    batch_size: int = 64,
+    device: str | torch.device = "auto",
+    num_workers: int = 0,
+    progress: bool = False,
+    fps: float | None = None,
+) -> list[dict[str, Any]]:
+    """Score a trained :class:`DARNN` or a baseline on ``test_ds``; one dict per result name.
+
+    Args:
+        model_or_baseline: a DARNN trained on ``test_ds``'s framework (moved to ``device``), or
+            :class:`ConstantVelocity` (needs a ``ts`` dataset) or :class:`Persistence`.
+        test_ds: a ``ClusterDataset`` (or a ``torch.utils.data.Subset`` of one).
+        batch_size: evaluation batch size (latency per batch is measured at this size).
+        device: "auto" (CUDA when present), "cpu", "cuda", ... (the network only).
+        num_workers: DataLoader workers.
+        progress: show a tqdm bar.
+        fps: frame rate of the scene; when given, entries also hold ``horizon_s`` and
+            ``history_s`` (steps / fps), otherwise those are None.
+    """
+    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+        raise ValueError(f"fps must be None or a number > 0, got {fps!r}")
+    col, key, history, future, radius, dev = _collect(
+        model_or_baseline, test_ds, batch_size, device, num_workers, progress
+    )
     coord_scores: dict[str, Any] = {
         "ade_ego": None,
         "fde_ego": None,
@@ -240,6 +255,40 @@ def evaluate(
     return results
 
 
+def predict(
+    model_or_baseline: DARNN | ConstantVelocity | Persistence,
+    ds: Dataset,
+    *,
+    rows: Any = None,
+    batch_size: int = 64,
+    device: str | torch.device = "auto",
+) -> dict[str, Any]:
+    """Predictions beside the truth, for plots (true vs predicted tracks, per-step labels).
+
+    Args:
+        model_or_baseline, ds, batch_size, device: as :func:`evaluate`.
+        rows: sample indices of ``ds`` to predict (None = all).
+
+    Returns:
+        {"labels": {result name: (true (S, T_f, n*), predicted (S, T_f, n*)) int64},
+        "pred_coords", "true_coords": (S, T_f, 1+n*, 2) float64 relative to the ego's last
+        observed position (only for F^ts and constant velocity, else None), "coord_mask":
+        (S, T_f, 1+n*) bool (True where the true position is real), "rows": the indices}.
+    """
+    idx = np.arange(len(ds)) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
+    if idx.size and (idx.min() < 0 or idx.max() >= len(ds)):
+        raise ValueError(f"rows must be sample indices in 0..{len(ds) - 1}")
+    col, *_ = _collect(model_or_baseline, Subset(ds, idx.tolist()), batch_size, device, 0, False)
+    coords = [np.concatenate(c) for c in col.coords] if col.coords[0] else [None] * 3
+    return {
+        "labels": {k: (np.concatenate(t), np.concatenate(p)) for k, (t, p) in col.labels.items()},
+        "pred_coords": coords[0],
+        "true_coords": None if coords[1] is None else coords[1].astype(np.float64),
+        "coord_mask": coords[2],
+        "rows": idx,
+    }
+
+
 def compare_to_baselines(
     results: list[dict[str, Any]], key: str = "d_qtc_mean"
 ) -> dict[str, dict[str, Any]]:
@@ -270,4 +319,4 @@ def compare_to_baselines(
     return out
 
 
-__all__ = ["compare_to_baselines", "coords_to_labels", "evaluate"]
+__all__ = ["compare_to_baselines", "coords_to_labels", "evaluate", "predict"]
