@@ -41,7 +41,8 @@ from torch.utils.data.distributed import DistributedSampler
 
 from .darnn import DARNN
 from .frameworks import Framework, get_framework
-from .utils import atomic_json, atomic_write, resolve_device
+from .io import atomic_write, write_json
+from .utils import resolve_device
 
 # Fields that change nothing in the trajectory: a resume may differ in them.
 _RESUME_FREE = {
@@ -332,7 +333,7 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
     """Atomically torch.save ``state`` to ``path``."""
     buf = io.BytesIO()
     torch.save(state, buf)
-    return atomic_write(path, lambda fh: fh.write(buf.getvalue()), mode="wb")
+    return atomic_write(path, lambda fh: fh.write(buf.getvalue()), binary=True)
 
 
 def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu") -> dict[str, Any]:
@@ -361,7 +362,7 @@ def _write_metrics(out: Path, history: list[dict[str, Any]], summary: dict[str, 
             w.writerow(row)
 
     atomic_write(out / "train_metrics.csv", write_csv)
-    atomic_json(out / "train_metrics.json", {"summary": summary, "epochs": history})
+    write_json(out / "train_metrics.json", {"summary": summary, "epochs": history})
 
 
 # --- the loop ------------------------------------------------------------------------------
@@ -480,7 +481,7 @@ def _fit(
             stopped, reason = False, None  # a larger (or no) time budget: training goes on
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-        atomic_json(
+        write_json(
             out / "config.json",
             {
                 "train": cfg.to_dict(),
