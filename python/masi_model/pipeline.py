@@ -643,6 +643,7 @@ def _snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
         egos,
         labels,
         path,
+        objects=dict(scene.objects),
         title=f"{scene.name}: step {step}, R = {radius:g} m, QTC_C1",
     )
 

@@ -85,6 +85,7 @@ def scene_snapshot(
     labels: dict[tuple[int, int], np.ndarray],
     path: Path,
     *,
+    objects: dict[str, tuple[float, float]] | None = None,
     title: str = "",
 ) -> Path:
     """Agents at one step, a circle of radius R around each ego, QTC_C1 labels on the links.
@@ -108,6 +109,15 @@ def scene_snapshot(
     for j in range(tracks.shape[1]):
         trail = tracks[lo : step + 1, j]
         ax.plot(trail[:, 0], trail[:, 1], "-", color="0.7", lw=0.8, zorder=1)
+    for name, (ox, oy) in (objects or {}).items():
+        ax.annotate(
+            name,
+            (ox, oy),
+            xytext=(3, -9),
+            textcoords="offset points",
+            fontsize=6,
+            color="tab:green",
+        )
     for ego in egos:
         ax.add_patch(plt.Circle(pos[ego], radius, fill=False, ls="--", color="tab:orange", lw=1.2))
     for (ego, member), sym in labels.items():
