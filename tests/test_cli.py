@@ -126,3 +126,56 @@ def test_encode_npz_and_csv(quick_demo, tmp_path):
         rows = list(csv.DictReader(f))
     idx = masi_fast.encode_qtc_indices(sc.tracks, "c1")
     assert len(rows) == int((idx != masi_fast.impossible_index("c1")).sum())
+
+
+def test_interrupted_run_resumes(tmp_path, monkeypatch, capsys):
+    """Ctrl-C during training: a clear message, nothing half-written, the rerun finishes and
+    does not retrain the experiment that was already done."""
+    import masi_model.train as train_mod
+
+    out = tmp_path / "run"
+    real_fit = train_mod.fit
+    calls = []
+
+    def flaky_fit(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_fit(*args, **kwargs)
+
+    monkeypatch.setattr(train_mod, "fit", flaky_fit)
+    assert main(["demo", "--quick", "--out", str(out)]) == 130
+    assert "rerun" in capsys.readouterr().err
+    assert not list(out.rglob("*.tmp")), "a temp file was left behind"
+    assert not (out / "metrics.json").exists()
+    done = sorted((out / "train").rglob("best.pt"))
+    assert len(done) == 1
+    first = done[0].stat().st_mtime_ns
+    monkeypatch.setattr(train_mod, "fit", real_fit)
+    assert main(["run", "--config", str(out / "config.toml"), "--out", str(out)]) == 0
+    assert done[0].stat().st_mtime_ns == first
+    assert len(list((out / "train").rglob("best.pt"))) == 6
+    assert (out / "report.md").is_file()
+
+
+def test_ethucy_config_runs_on_one_split(shared_data, tmp_path):
+    """The shipped ETH/UCY leave-one-out config, with a tiny budget, end to end."""
+    from pathlib import Path
+
+    from masi_model import config, pipeline
+
+    cfg = config.load(Path(__file__).resolve().parents[1] / "configs" / "ethucy_zara1.toml")
+    cfg["scene"]["path"] = str(shared_data / "ethucy" / "zara1")
+    cfg["samples"].update(radii=[3.7], stride=4)
+    cfg["train"].update(epochs=1, hidden=8, embedding_dim=4, max_batches_per_epoch=2)
+    cfg["evaluate"].update(max_samples=64)
+    out = tmp_path / "eth"
+    pipeline.run_all(cfg, out)
+    results = json.loads((out / "metrics.json").read_text())["results"]
+    names = {e["framework"] for e in results}
+    assert {"QTC-4", "QTC-6", "ts,1", "ts,2", "cv,1", "persist,2"} <= names
+    assert all(math.isfinite(e["d_qtc_mean"]) for e in results)
+    pre = json.loads((out / "preprocess.json").read_text())
+    # train/ and val/ hold the parts of the seven other sequences; test/ the held-out one.
+    assert len(pre["scenes"]["train"]) == 7 and len(pre["scenes"]["test"]) == 1
+    assert pre["fps"] == 2.5

@@ -330,9 +330,27 @@ def _first_scene(roles: dict[str, list[Any]]) -> Any:
 
 
 # --- steps ----------------------------------------------------------------------------------
+def _config_hash(cfg: dict) -> str:
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def preprocess(cfg: dict, out: Path) -> dict:
-    """Load or simulate the scenes, save them, count samples per experiment."""
+    """Load or simulate the scenes, save them, count samples per experiment.
+
+    Skipped when the run directory was already preprocessed with the same config.
+    """
+    import json
+
     out = Path(out)
+    done = out / "preprocess.json"
+    if done.is_file():
+        summary = json.loads(done.read_text())
+        if summary.get("config_hash") == _config_hash(cfg):
+            print(f"  preprocess: up to date ({done})")
+            return summary
     _save_config(cfg, out)
     t0 = time.perf_counter()
     roles = _scene_roles(cfg)
@@ -370,6 +388,7 @@ def preprocess(cfg: dict, out: Path) -> dict:
         "fps": fps,
         "experiments": counts,
         "seconds": time.perf_counter() - t0,
+        "config_hash": _config_hash(cfg),
     }
     write_json(out / "preprocess.json", summary)
     for c in counts:
