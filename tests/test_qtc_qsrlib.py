@@ -100,9 +100,13 @@ def test_reproduces_every_qsrlib_state(vectors: Path, name: str) -> None:
         f"want {want[mismatches[0]].tolist()} got {got[mismatches[0]].tolist()}"
     )
     np.testing.assert_array_equal(indices[t, k, l], masi_fast.qtc_index(want))
-    # Non-trivial data: every symbol takes both signs somewhere.
-    for q in range(4):
-        assert {-1, 1} <= set(np.unique(want[:, q]).tolist())
+    # Non-trivial data: without quantisation every symbol takes both signs somewhere; with it,
+    # some states are still non-zero.
+    if threshold == 0.0:
+        for q in range(4):
+            assert {-1, 1} <= set(np.unique(want[:, q]).tolist())
+    else:
+        assert (want != 0).any() and (want == 0).any()
 
 
 def test_original_qsrlib_json(vectors: Path) -> None:
