@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
@@ -35,11 +36,10 @@ def as_int_array(value: Any, name: str) -> np.ndarray:
 
 
 def non_negative(value: float, name: str) -> float:
-    """Check a threshold-like scalar."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+    """Check a threshold-like scalar: a real number (not a string or bool), finite and >= 0."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
     if not np.isfinite(v) or v < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     return v
@@ -47,6 +47,11 @@ def non_negative(value: float, name: str) -> float:
 
 def choice(value: Any, name: str, options: tuple[str, ...]) -> str:
     """Check a string option."""
-    if not isinstance(value, str) or value not in options:
+    if not isinstance(value, str):
+        raise TypeError(
+            f"{name} must be a string, one of {', '.join(map(repr, options))}; "
+            f"got {type(value).__name__}"
+        )
+    if value not in options:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, options))}; got {value!r}")
     return value
