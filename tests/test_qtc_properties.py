@@ -142,3 +142,16 @@ def test_index_symbol_round_trip(arrays):
     np.testing.assert_array_equal(sym, ref.qtc_symbols(a, variant))
     np.testing.assert_array_equal(masi_fast.qtc_index(sym), a)
     np.testing.assert_array_equal(masi_fast.qtc_index(sym.astype(np.int64)), ref.qtc_index(sym))
+
+
+@settings(max_examples=25, deadline=None)
+@given(scenes(max_t=30, max_n=7), VARIANTS, DEFINITIONS, thresholds)
+def test_long_scenes_match_reference(tracks, variant, definition, threshold):
+    # Longer scenes take the step-parallel path of the kernel (each unordered pair computed
+    # once and mirrored); short ones the row-parallel path. Both must equal the reference.
+    kw = {"definition": definition, "threshold": threshold}
+    want = ref.encode_qtc(tracks, variant, **kw)
+    np.testing.assert_array_equal(masi_fast.encode_qtc(tracks, variant, **kw), want)
+    np.testing.assert_array_equal(
+        masi_fast.encode_qtc_indices(tracks, variant, **kw), ref.qtc_index(want)
+    )

@@ -27,6 +27,14 @@ def encode_pairs(
     threshold: float,
     angle_threshold: float,
 ) -> npt.NDArray[np.int8]: ...
+def encode_pairs_indices(
+    tracks: npt.NDArray[np.float64],
+    pairs: npt.NDArray[np.int64],
+    variant: str,
+    definition: str,
+    threshold: float,
+    angle_threshold: float,
+) -> npt.NDArray[np.uint16]: ...
 def qtc_index(symbols: npt.NDArray[np.int8]) -> npt.NDArray[np.uint16]: ...
 def qtc_symbols(indices: npt.NDArray[np.int64], variant: str) -> npt.NDArray[np.int8]: ...
 def conceptual_distance(

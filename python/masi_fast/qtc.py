@@ -105,7 +105,7 @@ def encode_qtc_indices(
     opts = _options(variant, definition, threshold, angle_threshold)
     if pairs is None:
         return _rs.encode_all_indices(arr, *opts)
-    return qtc_index(_rs.encode_pairs(arr, _pairs(pairs, arr.shape[1]), *opts))
+    return _rs.encode_pairs_indices(arr, _pairs(pairs, arr.shape[1]), *opts)
 
 
 def qtc_index(symbols: Any) -> np.ndarray:

@@ -5,7 +5,9 @@
 //! `sqrt(x*x + y*y)` and angles `atan2` so that the pure-Python reference (which uses the
 //! same libm calls) agrees bit for bit.
 
-use ndarray::{Array3, Array4, ArrayD, ArrayView1, ArrayView2, ArrayView3, ArrayViewD, Axis, Zip};
+use ndarray::{
+    Array2, Array3, Array4, ArrayD, ArrayView1, ArrayView2, ArrayView3, ArrayViewD, Axis, Zip,
+};
 use rayon::prelude::*;
 
 /// Symbol value of the "impossible" state (the paper's choice: a value outside {-1, 0, +1}).
@@ -69,74 +71,176 @@ pub struct QtcParams {
     pub angle_threshold: f64,
 }
 
-#[inline]
+#[inline(always)]
 fn norm(x: f64, y: f64) -> f64 {
     (x * x + y * y).sqrt()
 }
 
 /// -1, 0 or +1 for `value`, 0 when |value| <= threshold (NaN gives 0).
-#[inline]
+#[inline(always)]
 fn sign_within(value: f64, threshold: f64) -> i8 {
-    if value > threshold {
-        1
-    } else if value < -threshold {
-        -1
-    } else {
-        0
+    (value > threshold) as i8 - (value < -threshold) as i8
+}
+
+/// The motion of one agent from t-1 to t.
+#[derive(Clone, Copy, Debug)]
+struct Motion {
+    x0: f64,
+    y0: f64,
+    x1: f64,
+    y1: f64,
+    vx: f64,
+    vy: f64,
+    speed: f64,
+}
+
+impl Motion {
+    #[inline(always)]
+    fn new(p0: [f64; 2], p1: [f64; 2]) -> Motion {
+        let (vx, vy) = (p1[0] - p0[0], p1[1] - p0[1]);
+        Motion {
+            x0: p0[0],
+            y0: p0[1],
+            x1: p1[0],
+            y1: p1[1],
+            vx,
+            vy,
+            speed: norm(vx, vy),
+        }
     }
+}
+
+/// Below this relative gap between the cosines of theta_k and theta_l, q6 is decided by the
+/// literal `atan2` comparison instead of the cosine shortcut (see [`symbols`]).
+const ANGLE_MARGIN: f64 = 1e-9;
+/// The cosine shortcut is only used while every factor is far from under/overflow.
+const SAFE_LO: f64 = 1e-90;
+const SAFE_HI: f64 = 1e90;
+
+#[inline(always)]
+fn safe(v: f64) -> bool {
+    (v > SAFE_LO) & (v < SAFE_HI)
+}
+
+/// q6 by its definition: sign of theta_k - theta_l, each the angle in [0, pi] between the
+/// agent's move and the line to the other agent's position at t-1.
+#[inline(never)]
+fn angle_symbol(k: &Motion, l: &Motion, angle_threshold: f64) -> i8 {
+    let (dx, dy) = (l.x0 - k.x0, l.y0 - k.y0);
+    let (ex, ey) = (k.x0 - l.x0, k.y0 - l.y0);
+    let theta_k = (k.vx * dy - k.vy * dx).abs().atan2(k.vx * dx + k.vy * dy);
+    let theta_l = (l.vx * ey - l.vy * ex).abs().atan2(l.vx * ex + l.vy * ey);
+    sign_within(theta_k - theta_l, angle_threshold)
+}
+
+/// Symbols q1..qM of k against l, both present. Returns the symbols and whether q6 (M = 6)
+/// still has to be settled by [`angle_symbol`] (then the returned q6 is 0).
+///
+/// Every expression mirrors the pure-Python reference operation by operation (same
+/// subtractions, `sqrt(x*x + y*y)`), so the two agree bit for bit; quantities the reference
+/// computes from the swapped pair (q2, q4) are exact negations or the same squares here.
+///
+/// q6 shortcut: theta is decreasing in cos(theta) on [0, pi], and cos(theta_k) - cos(theta_l)
+/// = f / (|v_k| |v_l| |d|) with f = (v_k . d)|v_l| - (v_l . -d)|v_k|. Its rounding error is a
+/// few ulps of |v_k||v_l||d|, and the `atan2` values of the reference are within a few ulps of
+/// the true angles, so when |f| exceeds ANGLE_MARGIN * |v_k||v_l||d| (and angle_threshold is
+/// 0) the sign of f decides q6 exactly as the `atan2` comparison does; otherwise (near-ties,
+/// extreme magnitudes, angle_threshold > 0) the caller evaluates `atan2` as the reference does.
+#[inline(always)]
+fn symbols<const M: usize, const PAPER: bool>(
+    k: &Motion,
+    l: &Motion,
+    threshold: f64,
+    angle_threshold: f64,
+) -> ([i8; 6], bool) {
+    let mut q = [0i8; 6];
+    let (dx, dy) = (l.x0 - k.x0, l.y0 - k.y0); // l0 - k0
+    let (ex, ey) = (k.x0 - l.x0, k.y0 - l.y0); // k0 - l0
+    let dist = norm(dx, dy);
+    if PAPER {
+        // + when the move increased the distance to the other's new position.
+        let after = norm(l.x1 - k.x1, l.y1 - k.y1); // d(k1, l1) = d(l1, k1)
+        let before_k = norm(l.x1 - k.x0, l.y1 - k.y0); // d(k0, l1)
+        let before_l = norm(k.x1 - l.x0, k.y1 - l.y0); // d(l0, k1)
+        q[0] = sign_within(after - before_k, threshold);
+        q[1] = sign_within(after - before_l, threshold);
+    } else {
+        // Displacement along the unit vector to the other; moving along it is "towards" (-).
+        let along_k = (k.vx * dx + k.vy * dy) / dist;
+        let along_l = (l.vx * ex + l.vy * ey) / dist;
+        q[0] = if dist == 0.0 {
+            0
+        } else {
+            sign_within(-along_k, threshold)
+        };
+        q[1] = if dist == 0.0 {
+            0
+        } else {
+            sign_within(-along_l, threshold)
+        };
+    }
+    if M == 2 {
+        return (q, false);
+    }
+    // cross(v, d) / |d| > 0: v points to the right of the directed line.
+    let perp_k = (k.vx * dy - k.vy * dx) / dist;
+    let perp_l = (l.vx * ey - l.vy * ex) / dist;
+    q[2] = if dist == 0.0 {
+        0
+    } else {
+        sign_within(perp_k, threshold)
+    };
+    q[3] = if dist == 0.0 {
+        0
+    } else {
+        sign_within(perp_l, threshold)
+    };
+    if M == 4 {
+        return (q, false);
+    }
+    q[4] = sign_within(k.speed - l.speed, threshold);
+    // Non-short-circuit `&` / `|` keep the loop branch-free.
+    let zero = (k.x0 == l.x0) & (k.y0 == l.y0) | (k.speed <= threshold) | (l.speed <= threshold);
+    let f = (k.vx * dx + k.vy * dy) * l.speed - (l.vx * ex + l.vy * ey) * k.speed;
+    let scale = k.speed * l.speed * dist;
+    let decided = (angle_threshold == 0.0)
+        & safe(k.speed)
+        & safe(l.speed)
+        & safe(dist)
+        & (f.abs() > ANGLE_MARGIN * scale);
+    q[5] = if zero || !decided {
+        0
+    } else if f > 0.0 {
+        -1 // cos(theta_k) > cos(theta_l): k's move is closer to the line
+    } else {
+        1
+    };
+    (q, !zero && !decided)
+}
+
+/// Symbols of a pair, q6 settled, as a full state (present agents only).
+#[inline(always)]
+fn settled<const M: usize, const PAPER: bool>(k: &Motion, l: &Motion, p: &QtcParams) -> [i8; 6] {
+    let (mut q, unsettled) = symbols::<M, PAPER>(k, l, p.threshold, p.angle_threshold);
+    if M == 6 && unsettled {
+        q[5] = angle_symbol(k, l, p.angle_threshold);
+    }
+    q
+}
+
+/// Dictionary index of present symbols q1..qM (lexicographic over -, 0, +).
+#[inline(always)]
+fn digits_index<const M: usize>(q: &[i8; 6]) -> u16 {
+    let mut idx = 0u16;
+    for &s in &q[..M] {
+        idx = idx * 3 + (s + 1) as u16;
+    }
+    idx
 }
 
 #[inline]
 fn is_present(p: [f64; 2]) -> bool {
     !(p[0].is_nan() || p[1].is_nan())
-}
-
-/// q1 for k against l (q2 is the same call with k and l swapped).
-#[inline]
-fn towards_away(k0: [f64; 2], k1: [f64; 2], l0: [f64; 2], l1: [f64; 2], p: &QtcParams) -> i8 {
-    match p.definition {
-        Definition::Paper => {
-            // + when k's move increased its distance to l's new position.
-            let before = norm(l1[0] - k0[0], l1[1] - k0[1]);
-            let after = norm(l1[0] - k1[0], l1[1] - k1[1]);
-            sign_within(after - before, p.threshold)
-        }
-        Definition::Qsrlib => {
-            let (dx, dy) = (l0[0] - k0[0], l0[1] - k0[1]);
-            let d = norm(dx, dy);
-            if d == 0.0 {
-                return 0;
-            }
-            let (vx, vy) = (k1[0] - k0[0], k1[1] - k0[1]);
-            // Displacement along the unit vector k0 -> l0; moving along it is "towards" (-).
-            let along = (vx * dx + vy * dy) / d;
-            sign_within(-along, p.threshold)
-        }
-    }
-}
-
-/// q3 for k against the directed line k0 -> l0: + when k moves to its right.
-#[inline]
-fn left_right(k0: [f64; 2], k1: [f64; 2], l0: [f64; 2], p: &QtcParams) -> i8 {
-    let (dx, dy) = (l0[0] - k0[0], l0[1] - k0[1]);
-    let d = norm(dx, dy);
-    if d == 0.0 {
-        return 0;
-    }
-    let (vx, vy) = (k1[0] - k0[0], k1[1] - k0[1]);
-    // cross(v, d) > 0 means v points to the right of d.
-    let perp = (vx * dy - vy * dx) / d;
-    sign_within(perp, p.threshold)
-}
-
-/// Angle in [0, pi] between the move of k and the line k0 -> l0.
-#[inline]
-fn angle_to_line(k0: [f64; 2], k1: [f64; 2], l0: [f64; 2]) -> f64 {
-    let (dx, dy) = (l0[0] - k0[0], l0[1] - k0[1]);
-    let (vx, vy) = (k1[0] - k0[0], k1[1] - k0[1]);
-    let cross = vx * dy - vy * dx;
-    let dot = vx * dx + vy * dy;
-    cross.abs().atan2(dot)
 }
 
 /// The QTC state of the motion k0 -> k1 against l0 -> l1, written into `out` (length m).
@@ -154,60 +258,409 @@ pub fn pair_state(
         out.fill(IMPOSSIBLE);
         return;
     }
-    out[0] = towards_away(k0, k1, l0, l1, p);
-    out[1] = towards_away(l0, l1, k0, k1, p);
-    if m == 2 {
-        return;
+    let (k, l) = (Motion::new(k0, k1), Motion::new(l0, l1));
+    let q = match (p.variant, p.definition) {
+        (Variant::B, Definition::Paper) => settled::<2, true>(&k, &l, p),
+        (Variant::B, Definition::Qsrlib) => settled::<2, false>(&k, &l, p),
+        (Variant::C1, Definition::Paper) => settled::<4, true>(&k, &l, p),
+        (Variant::C1, Definition::Qsrlib) => settled::<4, false>(&k, &l, p),
+        (Variant::C2, Definition::Paper) => settled::<6, true>(&k, &l, p),
+        (Variant::C2, Definition::Qsrlib) => settled::<6, false>(&k, &l, p),
+    };
+    out.copy_from_slice(&q[..m]);
+}
+
+/// Tracks in struct-of-arrays form, one row of N per step: positions, the motion into each
+/// step (t >= 1) and whether the agent misses a point at t-1 or t.
+struct Soa {
+    n: usize,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    speed: Vec<f64>,
+    missing: Vec<bool>,
+}
+
+impl Soa {
+    fn new(tracks: ArrayView3<f64>) -> Soa {
+        let (t_len, n, _) = tracks.dim();
+        let len = t_len * n;
+        let mut x = Vec::with_capacity(len);
+        let mut y = Vec::with_capacity(len);
+        for step in tracks.outer_iter() {
+            for agent in step.outer_iter() {
+                x.push(agent[0]);
+                y.push(agent[1]);
+            }
+        }
+        let (mut vx, mut vy, mut speed) = (vec![0.0; len], vec![0.0; len], vec![0.0; len]);
+        let mut missing = vec![true; len];
+        for i in n..len {
+            let m = Motion::new([x[i - n], y[i - n]], [x[i], y[i]]);
+            vx[i] = m.vx;
+            vy[i] = m.vy;
+            speed[i] = m.speed;
+            missing[i] = !(is_present([x[i - n], y[i - n]]) && is_present([x[i], y[i]]));
+        }
+        Soa {
+            n,
+            x,
+            y,
+            vx,
+            vy,
+            speed,
+            missing,
+        }
     }
-    out[2] = left_right(k0, k1, l0, p);
-    out[3] = left_right(l0, l1, k0, p);
-    if m == 4 {
-        return;
+
+    /// Motion of agent `i` into step `t >= 1`.
+    #[inline(always)]
+    fn motion(&self, t: usize, i: usize) -> Motion {
+        let (a, b) = ((t - 1) * self.n + i, t * self.n + i);
+        Motion {
+            x0: self.x[a],
+            y0: self.y[a],
+            x1: self.x[b],
+            y1: self.y[b],
+            vx: self.vx[b],
+            vy: self.vy[b],
+            speed: self.speed[b],
+        }
     }
-    let speed_k = norm(k1[0] - k0[0], k1[1] - k0[1]);
-    let speed_l = norm(l1[0] - l0[0], l1[1] - l0[1]);
-    out[4] = sign_within(speed_k - speed_l, p.threshold);
-    let coincident = k0[0] == l0[0] && k0[1] == l0[1];
-    out[5] = if coincident || speed_k <= p.threshold || speed_l <= p.threshold {
-        0
+}
+
+/// One step's agents as struct-of-arrays slices of length N (motion from t-1 to t).
+struct StepView<'a> {
+    x0: &'a [f64],
+    y0: &'a [f64],
+    x1: &'a [f64],
+    y1: &'a [f64],
+    vx: &'a [f64],
+    vy: &'a [f64],
+    speed: &'a [f64],
+    missing: &'a [bool],
+}
+
+impl StepView<'_> {
+    #[inline(always)]
+    fn motion(&self, i: usize) -> Motion {
+        Motion {
+            x0: self.x0[i],
+            y0: self.y0[i],
+            x1: self.x1[i],
+            y1: self.y1[i],
+            vx: self.vx[i],
+            vy: self.vy[i],
+            speed: self.speed[i],
+        }
+    }
+}
+
+impl Soa {
+    /// The agents of step `t >= 1`.
+    fn step(&self, t: usize) -> StepView<'_> {
+        let (prev, cur) = ((t - 1) * self.n..t * self.n, t * self.n..(t + 1) * self.n);
+        StepView {
+            x0: &self.x[prev.clone()],
+            y0: &self.y[prev],
+            x1: &self.x[cur.clone()],
+            y1: &self.y[cur.clone()],
+            vx: &self.vx[cur.clone()],
+            vy: &self.vy[cur.clone()],
+            speed: &self.speed[cur.clone()],
+            missing: &self.missing[cur],
+        }
+    }
+}
+
+/// The hot loop: indices of the pairs (k, l), l in lo..hi, into `out[..hi - lo]`, with
+/// `flags[j] = 1` where q6 still needs `atan2` (then counted as 0). No calls, no branches
+/// that matter: it vectorises.
+#[inline(always)]
+fn span_body<const M: usize, const PAPER: bool>(
+    s: &StepView,
+    k: usize,
+    lo: usize,
+    hi: usize,
+    p: &QtcParams,
+    out: &mut [u16],
+    flags: &mut [u8],
+) {
+    let impossible = 3u16.pow(M as u32);
+    let km = s.motion(k);
+    let k_missing = s.missing[k];
+    let len = hi - lo;
+    let (x0, y0, x1, y1) = (&s.x0[lo..hi], &s.y0[lo..hi], &s.x1[lo..hi], &s.y1[lo..hi]);
+    let (vx, vy, speed) = (&s.vx[lo..hi], &s.vy[lo..hi], &s.speed[lo..hi]);
+    let missing = &s.missing[lo..hi];
+    let (out, flags) = (&mut out[..len], &mut flags[..len]);
+    for j in 0..len {
+        let lm = Motion {
+            x0: x0[j],
+            y0: y0[j],
+            x1: x1[j],
+            y1: y1[j],
+            vx: vx[j],
+            vy: vy[j],
+            speed: speed[j],
+        };
+        let (q, open) = symbols::<M, PAPER>(&km, &lm, p.threshold, p.angle_threshold);
+        let gone = k_missing | missing[j] | (lo + j == k);
+        out[j] = if gone {
+            impossible
+        } else {
+            digits_index::<M>(&q)
+        };
+        flags[j] = (open & !gone) as u8;
+    }
+}
+
+/// [`span_body`] compiled for AVX2 (4 f64 lanes instead of SSE2's 2). Bit-identical: the
+/// same IEEE operations, no FMA contraction (Rust never fuses a*b + c on its own).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn span_avx2<const M: usize, const PAPER: bool>(
+    s: &StepView,
+    k: usize,
+    lo: usize,
+    hi: usize,
+    p: &QtcParams,
+    out: &mut [u16],
+    flags: &mut [u8],
+) {
+    span_body::<M, PAPER>(s, k, lo, hi, p, out, flags)
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Indices of the pairs (k, l), l in lo..hi, at one step into `out[..hi - lo]`, q6 settled.
+/// `out` and `flags` must hold at least hi - lo values.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn span_indices<const M: usize, const PAPER: bool>(
+    s: &StepView,
+    k: usize,
+    lo: usize,
+    hi: usize,
+    p: &QtcParams,
+    avx2: bool,
+    out: &mut [u16],
+    flags: &mut [u8],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: `avx2` is only true when `has_avx2()` detected the feature at run time.
+        unsafe { span_avx2::<M, PAPER>(s, k, lo, hi, p, out, flags) };
     } else {
-        let theta_k = angle_to_line(k0, k1, l0);
-        let theta_l = angle_to_line(l0, l1, k0);
-        sign_within(theta_k - theta_l, p.angle_threshold)
+        span_body::<M, PAPER>(s, k, lo, hi, p, out, flags);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = avx2;
+        span_body::<M, PAPER>(s, k, lo, hi, p, out, flags);
+    }
+    if M == 6 {
+        let km = s.motion(k);
+        for (j, (o, &f)) in out[..hi - lo].iter_mut().zip(&flags[..hi - lo]).enumerate() {
+            if f != 0 {
+                // q6 was counted as 0 (digit 1); its weight is 1.
+                let q6 = angle_symbol(&km, &s.motion(lo + j), p.angle_threshold);
+                *o = (*o as i32 + q6 as i32) as u16;
+            }
+        }
+    }
+}
+
+/// Index of the state of (l, k) given that of (k, l): q1 <-> q2, q3 <-> q4, q5 and q6
+/// negated. Exact: the kernel computes the swapped pair from the same values (same squares,
+/// exact negations), which the tests check against the reference.
+fn mirror_table(variant: Variant) -> Vec<u16> {
+    symbol_table(variant)
+        .iter()
+        .map(|q| {
+            if q[0] == IMPOSSIBLE {
+                return variant.real_states();
+            }
+            let swapped = [q[1], q[0], q[3], q[2], -q[4], -q[5]];
+            let mut idx = 0u16;
+            for &s in &swapped[..variant.symbols()] {
+                idx = idx * 3 + (s + 1) as u16;
+            }
+            idx
+        })
+        .collect()
+}
+
+/// Symbol table of a dictionary: row i = symbols of index i (impossible last).
+fn symbol_table(variant: Variant) -> Vec<[i8; 6]> {
+    let m = variant.symbols();
+    (0..variant.dictionary_size())
+        .map(|i| {
+            let mut q = [0i8; 6];
+            // Every index below dictionary_size is valid.
+            let _ = index_to_symbols(i as i64, variant, &mut q[..m]);
+            q
+        })
+        .collect()
+}
+
+/// Pair-steps handed to one rayon task, at least.
+const PAIRS_PER_TASK: usize = 8192;
+
+/// Fill `out`, T blocks of N x N cells of `width` values, with every ordered pair's state:
+/// `put(cell, index)` writes one. With enough steps to keep every thread busy, each task
+/// takes whole steps and computes each unordered pair once (the (l, k) state is the mirror
+/// of (k, l)); otherwise each task takes (t, k) rows.
+fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
+    soa: &Soa,
+    p: &QtcParams,
+    out: &mut [T],
+    width: usize,
+    put: impl Fn(&mut [T], u16) + Sync,
+) {
+    let n = soa.n;
+    if n == 0 || out.is_empty() {
+        return;
+    }
+    let t_len = out.len() / (n * n * width);
+    let impossible = 3u16.pow(M as u32);
+    let avx2 = has_avx2();
+    let scratch = || (vec![0u16; n], vec![0u8; n]);
+    if t_len > 4 * rayon::current_num_threads() {
+        let mirror = mirror_table(p.variant);
+        out.par_chunks_mut(n * n * width)
+            .enumerate()
+            .with_min_len((PAIRS_PER_TASK / (n * n)).max(1))
+            .for_each_init(scratch, |(idx, flags), (t, cells)| {
+                if t == 0 {
+                    cells.chunks_exact_mut(width).for_each(|c| put(c, impossible));
+                    return;
+                }
+                let s = soa.step(t);
+                for k in 0..n {
+                    put(&mut cells[(k * n + k) * width..][..width], impossible);
+                    span_indices::<M, PAPER>(&s, k, k + 1, n, p, avx2, idx, flags);
+                    for (j, &i) in idx[..n - k - 1].iter().enumerate() {
+                        let l = k + 1 + j;
+                        put(&mut cells[(k * n + l) * width..][..width], i);
+                        put(&mut cells[(l * n + k) * width..][..width], mirror[i as usize]);
+                    }
+                }
+            });
+    } else {
+        out.par_chunks_mut(n * width)
+            .enumerate()
+            .with_min_len((PAIRS_PER_TASK / n).max(1))
+            .for_each_init(scratch, |(idx, flags), (r, cells)| {
+                let (t, k) = (r / n, r % n);
+                if t == 0 {
+                    cells.chunks_exact_mut(width).for_each(|c| put(c, impossible));
+                    return;
+                }
+                span_indices::<M, PAPER>(&soa.step(t), k, 0, n, p, avx2, idx, flags);
+                for (c, &i) in cells.chunks_exact_mut(width).zip(idx.iter()) {
+                    put(c, i);
+                }
+            });
+    }
+}
+
+macro_rules! dispatch {
+    ($p:expr, $f:ident, $($arg:expr),*) => {
+        match ($p.variant, $p.definition) {
+            (Variant::B, Definition::Paper) => $f::<2, true>($($arg),*),
+            (Variant::B, Definition::Qsrlib) => $f::<2, false>($($arg),*),
+            (Variant::C1, Definition::Paper) => $f::<4, true>($($arg),*),
+            (Variant::C1, Definition::Qsrlib) => $f::<4, false>($($arg),*),
+            (Variant::C2, Definition::Paper) => $f::<6, true>($($arg),*),
+            (Variant::C2, Definition::Qsrlib) => $f::<6, false>($($arg),*),
+        }
     };
 }
 
-#[inline]
-fn point(row: &ArrayView2<f64>, agent: usize) -> [f64; 2] {
-    [row[[agent, 0]], row[[agent, 1]]]
+fn all_symbols<const M: usize, const PAPER: bool>(soa: &Soa, p: &QtcParams, out: &mut [i8]) {
+    let table = symbol_table(p.variant);
+    encode_into::<M, PAPER, i8>(soa, p, out, M, |cell, i| {
+        cell.copy_from_slice(&table[i as usize][..M])
+    });
+}
+
+fn all_indices<const M: usize, const PAPER: bool>(soa: &Soa, p: &QtcParams, out: &mut [u16]) {
+    encode_into::<M, PAPER, u16>(soa, p, out, 1, |cell, i| cell[0] = i);
 }
 
 /// Symbols of every ordered pair at every step: (T, N, N, m). Step 0, the diagonal and
-/// pairs with a missing point are impossible. Parallel over time steps.
+/// pairs with a missing point are impossible. Parallel over (t, k) rows.
 pub fn encode_all(tracks: ArrayView3<f64>, p: &QtcParams) -> Array4<i8> {
     let (t_len, n, _) = tracks.dim();
     let m = p.variant.symbols();
-    let mut out = Array4::<i8>::from_elem((t_len, n, n, m), IMPOSSIBLE);
-    out.axis_iter_mut(Axis(0))
-        .into_par_iter()
+    let soa = Soa::new(tracks);
+    // Zeroed allocation (lazy pages): every cell is written exactly once below.
+    let mut out = vec![0i8; t_len * n * n * m];
+    dispatch!(p, all_symbols, &soa, p, &mut out);
+    Array4::from_shape_vec((t_len, n, n, m), out).expect("length matches the shape")
+}
+
+/// Dictionary indices of every ordered pair at every step, (T, N, N), without
+/// materialising the symbols.
+pub fn encode_all_indices(tracks: ArrayView3<f64>, p: &QtcParams) -> Array3<u16> {
+    let (t_len, n, _) = tracks.dim();
+    let soa = Soa::new(tracks);
+    let mut out = vec![0u16; t_len * n * n];
+    dispatch!(p, all_indices, &soa, p, &mut out);
+    Array3::from_shape_vec((t_len, n, n), out).expect("length matches the shape")
+}
+
+fn pairs_indices<const M: usize, const PAPER: bool>(
+    soa: &Soa,
+    pairs: &[(usize, usize)],
+    p: &QtcParams,
+    out: &mut [u16],
+) {
+    let impossible = 3u16.pow(M as u32);
+    let n = soa.n;
+    let width = pairs.len();
+    if width == 0 {
+        return;
+    }
+    out.par_chunks_mut(width)
         .enumerate()
-        .skip(1)
-        .for_each(|(t, mut step)| {
-            let prev = tracks.index_axis(Axis(0), t - 1);
-            let cur = tracks.index_axis(Axis(0), t);
-            for k in 0..n {
-                let (k0, k1) = (point(&prev, k), point(&cur, k));
-                for l in 0..n {
-                    if k == l {
-                        continue;
-                    }
-                    let mut lane = step.slice_mut(ndarray::s![k, l, ..]);
-                    let lane = lane.as_slice_mut().expect("fresh array is contiguous");
-                    pair_state(k0, k1, point(&prev, l), point(&cur, l), p, lane);
-                }
+        .with_min_len((PAIRS_PER_TASK / width).max(1))
+        .for_each(|(t, cells)| {
+            for (cell, &(k, l)) in cells.iter_mut().zip(pairs) {
+                *cell = if t == 0 || k == l || soa.missing[t * n + k] || soa.missing[t * n + l] {
+                    impossible
+                } else {
+                    let q = settled::<M, PAPER>(&soa.motion(t, k), &soa.motion(t, l), p);
+                    digits_index::<M>(&q)
+                };
             }
         });
-    out
+}
+
+/// Dictionary indices of the listed ordered pairs (P, 2) at every step: (T, P). Pair indices
+/// must already be validated (0 <= k, l < N).
+pub fn encode_pairs_indices(
+    tracks: ArrayView3<f64>,
+    pairs: ArrayView2<usize>,
+    p: &QtcParams,
+) -> Array2<u16> {
+    let t_len = tracks.dim().0;
+    let list: Vec<(usize, usize)> = pairs.outer_iter().map(|r| (r[0], r[1])).collect();
+    let soa = Soa::new(tracks);
+    let mut out = vec![p.variant.real_states(); t_len * list.len()];
+    dispatch!(p, pairs_indices, &soa, &list, p, &mut out);
+    Array2::from_shape_vec((t_len, list.len()), out).expect("length matches the shape")
 }
 
 /// Symbols of the listed ordered pairs (P, 2) at every step: (T, P, m). Pair indices must
@@ -217,32 +670,16 @@ pub fn encode_pairs(
     pairs: ArrayView2<usize>,
     p: &QtcParams,
 ) -> Array3<i8> {
-    let t_len = tracks.dim().0;
-    let n_pairs = pairs.dim().0;
+    let idx = encode_pairs_indices(tracks, pairs, p);
     let m = p.variant.symbols();
+    let table = symbol_table(p.variant);
+    let (t_len, n_pairs) = idx.dim();
     let mut out = Array3::<i8>::from_elem((t_len, n_pairs, m), IMPOSSIBLE);
-    out.axis_iter_mut(Axis(0))
-        .into_par_iter()
-        .enumerate()
-        .skip(1)
-        .for_each(|(t, mut step)| {
-            let prev = tracks.index_axis(Axis(0), t - 1);
-            let cur = tracks.index_axis(Axis(0), t);
-            for (i, pair) in pairs.outer_iter().enumerate() {
-                let (k, l) = (pair[0], pair[1]);
-                if k == l {
-                    continue;
-                }
-                let mut lane = step.row_mut(i);
-                let lane = lane.as_slice_mut().expect("fresh array is contiguous");
-                pair_state(
-                    point(&prev, k),
-                    point(&cur, k),
-                    point(&prev, l),
-                    point(&cur, l),
-                    p,
-                    lane,
-                );
+    Zip::from(out.lanes_mut(Axis(2)))
+        .and(&idx)
+        .par_for_each(|mut lane, &i| {
+            for (dst, &q) in lane.iter_mut().zip(&table[i as usize][..m]) {
+                *dst = q;
             }
         });
     out
@@ -304,35 +741,6 @@ pub fn indices_of(symbols: ArrayViewD<i8>) -> Result<ArrayD<u16>, usize> {
         Some(pos) => Err(pos),
         None => Ok(out),
     }
-}
-
-/// Dictionary indices of every ordered pair at every step, (T, N, N), without
-/// materialising the symbols.
-pub fn encode_all_indices(tracks: ArrayView3<f64>, p: &QtcParams) -> Array3<u16> {
-    let (t_len, n, _) = tracks.dim();
-    let m = p.variant.symbols();
-    let impossible = p.variant.real_states();
-    let mut out = Array3::<u16>::from_elem((t_len, n, n), impossible);
-    out.axis_iter_mut(Axis(0))
-        .into_par_iter()
-        .enumerate()
-        .skip(1)
-        .for_each(|(t, mut step)| {
-            let prev = tracks.index_axis(Axis(0), t - 1);
-            let cur = tracks.index_axis(Axis(0), t);
-            let mut buf = [0i8; 6];
-            for k in 0..n {
-                let (k0, k1) = (point(&prev, k), point(&cur, k));
-                for l in 0..n {
-                    if k == l {
-                        continue;
-                    }
-                    pair_state(k0, k1, point(&prev, l), point(&cur, l), p, &mut buf[..m]);
-                    step[[k, l]] = state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible);
-                }
-            }
-        });
-    out
 }
 
 /// Conceptual distance between two states given by index: sum over symbols of |q_a - q_b|,

@@ -3,7 +3,7 @@
 
 use ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArray3, PyArray4, PyArrayDyn, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray2, PyArray3, PyArray4, PyArrayDyn, PyReadonlyArray2, PyReadonlyArray3,
     PyReadonlyArrayDyn,
 };
 use pyo3::exceptions::PyValueError;
@@ -107,6 +107,27 @@ fn encode_all_indices<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// Validated (P, 2) agent columns of `pairs`.
+fn check_pairs(pairs: ndarray::ArrayView2<i64>, n_agents: usize) -> PyResult<Array2<usize>> {
+    if pairs.dim().1 != 2 {
+        return Err(PyValueError::new_err(format!(
+            "pairs must have shape (P, 2), got {:?}",
+            pairs.shape()
+        )));
+    }
+    let n = n_agents as i64;
+    let mut checked = Array2::<usize>::zeros(pairs.dim());
+    for ((i, j), &v) in pairs.indexed_iter() {
+        if !(0..n).contains(&v) {
+            return Err(PyValueError::new_err(format!(
+                "pairs[{i}, {j}] = {v} is not an agent column (tracks has N = {n})"
+            )));
+        }
+        checked[[i, j]] = v as usize;
+    }
+    Ok(checked)
+}
+
 /// Listed pairs (P, 2) of agent columns: int8 symbols (T, P, m).
 #[pyfunction]
 #[pyo3(signature = (tracks, pairs, variant, definition, threshold, angle_threshold))]
@@ -122,24 +143,28 @@ fn encode_pairs<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     let view = tracks.as_array();
     check_tracks(&view)?;
-    let pairs = pairs.as_array();
-    if pairs.dim().1 != 2 {
-        return Err(PyValueError::new_err(format!(
-            "pairs must have shape (P, 2), got {:?}",
-            pairs.shape()
-        )));
-    }
-    let n = view.dim().1 as i64;
-    let mut checked = Array2::<usize>::zeros(pairs.dim());
-    for ((i, j), &v) in pairs.indexed_iter() {
-        if !(0..n).contains(&v) {
-            return Err(PyValueError::new_err(format!(
-                "pairs[{i}, {j}] = {v} is not an agent column (tracks has N = {n})"
-            )));
-        }
-        checked[[i, j]] = v as usize;
-    }
+    let checked = check_pairs(pairs.as_array(), view.dim().1)?;
     let out = py.detach(|| qtc::encode_pairs(view, checked.view(), &p));
+    Ok(out.into_pyarray(py))
+}
+
+/// Listed pairs (P, 2) of agent columns: dictionary indices (T, P) as uint16.
+#[pyfunction]
+#[pyo3(signature = (tracks, pairs, variant, definition, threshold, angle_threshold))]
+fn encode_pairs_indices<'py>(
+    py: Python<'py>,
+    tracks: PyReadonlyArray3<'py, f64>,
+    pairs: PyReadonlyArray2<'py, i64>,
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<Bound<'py, PyArray2<u16>>> {
+    let p = params(variant, definition, threshold, angle_threshold)?;
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    let checked = check_pairs(pairs.as_array(), view.dim().1)?;
+    let out = py.detach(|| qtc::encode_pairs_indices(view, checked.view(), &p));
     Ok(out.into_pyarray(py))
 }
 
@@ -232,6 +257,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(encode_all, m)?)?;
     m.add_function(wrap_pyfunction!(encode_all_indices, m)?)?;
     m.add_function(wrap_pyfunction!(encode_pairs, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_pairs_indices, m)?)?;
     m.add_function(wrap_pyfunction!(qtc_index, m)?)?;
     m.add_function(wrap_pyfunction!(qtc_symbols, m)?)?;
     m.add_function(wrap_pyfunction!(conceptual_distance, m)?)?;
