@@ -79,7 +79,13 @@ fn norm(x: f64, y: f64) -> f64 {
 /// -1, 0 or +1 for `value`, 0 when |value| <= threshold (NaN gives 0).
 #[inline(always)]
 fn sign_within(value: f64, threshold: f64) -> i8 {
-    (value > threshold) as i8 - (value < -threshold) as i8
+    if value > threshold {
+        1
+    } else if value < -threshold {
+        -1
+    } else {
+        0
+    }
 }
 
 /// The motion of one agent from t-1 to t.
@@ -133,8 +139,8 @@ fn angle_symbol(k: &Motion, l: &Motion, angle_threshold: f64) -> i8 {
     sign_within(theta_k - theta_l, angle_threshold)
 }
 
-/// Symbols q1..qM of k against l, both present. Returns the symbols and whether q6 (M = 6)
-/// still has to be settled by [`angle_symbol`] (then the returned q6 is 0).
+/// State of k against l, both present: its dictionary index (as an exact f64) and whether q6
+/// (M = 6) still has to be settled by [`angle_symbol`] (then the index counts q6 as 0).
 ///
 /// Every expression mirrors the pure-Python reference operation by operation (same
 /// subtractions, `sqrt(x*x + y*y)`), so the two agree bit for bit; quantities the reference
@@ -147,58 +153,49 @@ fn angle_symbol(k: &Motion, l: &Motion, angle_threshold: f64) -> i8 {
 /// 0) the sign of f decides q6 exactly as the `atan2` comparison does; otherwise (near-ties,
 /// extreme magnitudes, angle_threshold > 0) the caller evaluates `atan2` as the reference does.
 #[inline(always)]
-fn symbols<const M: usize, const PAPER: bool>(
+fn pair_code<const M: usize, const PAPER: bool>(
     k: &Motion,
     l: &Motion,
     threshold: f64,
     angle_threshold: f64,
-) -> ([i8; 6], bool) {
-    let mut q = [0i8; 6];
+) -> (f64, bool) {
+    // Every symbol is computed as its digit q + 1 in {0, 1, 2}, as f64 so that the whole
+    // computation runs in f64 lanes and vectorises; the index sum is exact in f64.
     let (dx, dy) = (l.x0 - k.x0, l.y0 - k.y0); // l0 - k0
     let (ex, ey) = (k.x0 - l.x0, k.y0 - l.y0); // k0 - l0
     let dist = norm(dx, dy);
-    if PAPER {
+    let line = dist != 0.0; // k0 == l0 (or |l0 - k0| underflows): no reference line
+    let (q1, q2) = if PAPER {
         // + when the move increased the distance to the other's new position.
         let after = norm(l.x1 - k.x1, l.y1 - k.y1); // d(k1, l1) = d(l1, k1)
         let before_k = norm(l.x1 - k.x0, l.y1 - k.y0); // d(k0, l1)
         let before_l = norm(k.x1 - l.x0, k.y1 - l.y0); // d(l0, k1)
-        q[0] = sign_within(after - before_k, threshold);
-        q[1] = sign_within(after - before_l, threshold);
+        (
+            digit(after - before_k, threshold),
+            digit(after - before_l, threshold),
+        )
     } else {
         // Displacement along the unit vector to the other; moving along it is "towards" (-).
         let along_k = (k.vx * dx + k.vy * dy) / dist;
         let along_l = (l.vx * ex + l.vy * ey) / dist;
-        q[0] = if dist == 0.0 {
-            0
-        } else {
-            sign_within(-along_k, threshold)
-        };
-        q[1] = if dist == 0.0 {
-            0
-        } else {
-            sign_within(-along_l, threshold)
-        };
-    }
+        (
+            digit_if(line, -along_k, threshold),
+            digit_if(line, -along_l, threshold),
+        )
+    };
+    let mut code = q1 * 3.0 + q2;
     if M == 2 {
-        return (q, false);
+        return (code, false);
     }
     // cross(v, d) / |d| > 0: v points to the right of the directed line.
     let perp_k = (k.vx * dy - k.vy * dx) / dist;
     let perp_l = (l.vx * ey - l.vy * ex) / dist;
-    q[2] = if dist == 0.0 {
-        0
-    } else {
-        sign_within(perp_k, threshold)
-    };
-    q[3] = if dist == 0.0 {
-        0
-    } else {
-        sign_within(perp_l, threshold)
-    };
+    code = code * 3.0 + digit_if(line, perp_k, threshold);
+    code = code * 3.0 + digit_if(line, perp_l, threshold);
     if M == 4 {
-        return (q, false);
+        return (code, false);
     }
-    q[4] = sign_within(k.speed - l.speed, threshold);
+    code = code * 3.0 + digit(k.speed - l.speed, threshold);
     // Non-short-circuit `&` / `|` keep the loop branch-free.
     let zero = (k.x0 == l.x0) & (k.y0 == l.y0) | (k.speed <= threshold) | (l.speed <= threshold);
     let f = (k.vx * dx + k.vy * dy) * l.speed - (l.vx * ex + l.vy * ey) * k.speed;
@@ -208,34 +205,46 @@ fn symbols<const M: usize, const PAPER: bool>(
         & safe(l.speed)
         & safe(dist)
         & (f.abs() > ANGLE_MARGIN * scale);
-    q[5] = if zero || !decided {
-        0
+    // f > 0: cos(theta_k) > cos(theta_l), k's move is closer to its line: q6 = - (digit 0).
+    let q6 = if zero | !decided {
+        1.0
     } else if f > 0.0 {
-        -1 // cos(theta_k) > cos(theta_l): k's move is closer to the line
+        0.0
     } else {
-        1
+        2.0
     };
-    (q, !zero && !decided)
+    (code * 3.0 + q6, !zero & !decided)
 }
 
-/// Symbols of a pair, q6 settled, as a full state (present agents only).
+/// The digit q + 1 of a symbol: 2 above `threshold`, 0 below `-threshold`, else (NaN too) 1.
 #[inline(always)]
-fn settled<const M: usize, const PAPER: bool>(k: &Motion, l: &Motion, p: &QtcParams) -> [i8; 6] {
-    let (mut q, unsettled) = symbols::<M, PAPER>(k, l, p.threshold, p.angle_threshold);
-    if M == 6 && unsettled {
-        q[5] = angle_symbol(k, l, p.angle_threshold);
-    }
-    q
+fn digit(value: f64, threshold: f64) -> f64 {
+    let up = if value > threshold { 1.0 } else { 0.0 };
+    let down = if value < -threshold { 1.0 } else { 0.0 };
+    1.0 + up - down
 }
 
-/// Dictionary index of present symbols q1..qM (lexicographic over -, 0, +).
+/// [`digit`] where `defined`, else 1 (the symbol 0).
 #[inline(always)]
-fn digits_index<const M: usize>(q: &[i8; 6]) -> u16 {
-    let mut idx = 0u16;
-    for &s in &q[..M] {
-        idx = idx * 3 + (s + 1) as u16;
+fn digit_if(defined: bool, value: f64, threshold: f64) -> f64 {
+    if defined {
+        digit(value, threshold)
+    } else {
+        1.0
     }
-    idx
+}
+
+/// Dictionary index of a pair's state, q6 settled (present agents only).
+#[inline(always)]
+fn settled<const M: usize, const PAPER: bool>(k: &Motion, l: &Motion, p: &QtcParams) -> u16 {
+    let (code, open) = pair_code::<M, PAPER>(k, l, p.threshold, p.angle_threshold);
+    let idx = code as u16;
+    if M == 6 && open {
+        // q6 was counted as 0 (digit 1); its weight is 1.
+        (idx as i32 + angle_symbol(k, l, p.angle_threshold) as i32) as u16
+    } else {
+        idx
+    }
 }
 
 #[inline]
@@ -259,7 +268,7 @@ pub fn pair_state(
         return;
     }
     let (k, l) = (Motion::new(k0, k1), Motion::new(l0, l1));
-    let q = match (p.variant, p.definition) {
+    let idx = match (p.variant, p.definition) {
         (Variant::B, Definition::Paper) => settled::<2, true>(&k, &l, p),
         (Variant::B, Definition::Qsrlib) => settled::<2, false>(&k, &l, p),
         (Variant::C1, Definition::Paper) => settled::<4, true>(&k, &l, p),
@@ -267,7 +276,8 @@ pub fn pair_state(
         (Variant::C2, Definition::Paper) => settled::<6, true>(&k, &l, p),
         (Variant::C2, Definition::Qsrlib) => settled::<6, false>(&k, &l, p),
     };
-    out.copy_from_slice(&q[..m]);
+    // Every index the kernel produces is in the dictionary.
+    let _ = index_to_symbols(idx as i64, p.variant, out);
 }
 
 /// Tracks in struct-of-arrays form, one row of N per step: positions, the motion into each
@@ -405,13 +415,9 @@ fn span_body<const M: usize, const PAPER: bool>(
             vy: vy[j],
             speed: speed[j],
         };
-        let (q, open) = symbols::<M, PAPER>(&km, &lm, p.threshold, p.angle_threshold);
+        let (code, open) = pair_code::<M, PAPER>(&km, &lm, p.threshold, p.angle_threshold);
         let gone = k_missing | missing[j] | (lo + j == k);
-        out[j] = if gone {
-            impossible
-        } else {
-            digits_index::<M>(&q)
-        };
+        out[j] = if gone { impossible } else { code as u16 };
         flags[j] = (open & !gone) as u8;
     }
 }
@@ -641,8 +647,7 @@ fn pairs_indices<const M: usize, const PAPER: bool>(
                 *cell = if t == 0 || k == l || soa.missing[t * n + k] || soa.missing[t * n + l] {
                     impossible
                 } else {
-                    let q = settled::<M, PAPER>(&soa.motion(t, k), &soa.motion(t, l), p);
-                    digits_index::<M>(&q)
+                    settled::<M, PAPER>(&soa.motion(t, k), &soa.motion(t, l), p)
                 };
             }
         });
