@@ -216,6 +216,86 @@ fn pair_code<const M: usize, const PAPER: bool>(
     (code * 3.0 + q6, !zero & !decided)
 }
 
+/// Relative gap of two squared distances below which the sign of the gap of their square
+/// roots is left to the exact path (sqrt is monotonic but can map neighbours to one value).
+const TIE_MARGIN: f64 = 1e-12;
+/// A nonzero v with v^2 > QUOTIENT_MARGIN * |d|^2 keeps its sign in the quotient v / |d|
+/// (|v / |d|| > 1e-140 cannot round to zero); smaller ones are left to the exact path.
+const QUOTIENT_MARGIN: f64 = 1e-280;
+
+/// [`pair_code`] for `threshold == 0`, without the square roots and divisions. Each symbol
+/// is read off a quantity with the same sign as the one the definition compares with 0:
+/// d(k1, l1)^2 - d(k0, l1)^2 for q1 (paper), v_k . d and cross(v_k, d) for q1 (qsrlib) and
+/// q3, instead of the differences of roots and the quotients by |d|. Where the two could
+/// disagree (relative gaps within TIE_MARGIN, quotients that could underflow, overflow to
+/// inf/NaN) the returned flag sends the pair to the exact path ([`settled`]), like an open q6.
+// `!(a > b)` is meant: it is true for NaN, which must open the pair.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+#[inline(always)]
+fn pair_code_zero<const M: usize, const PAPER: bool>(
+    k: &Motion,
+    l: &Motion,
+    angle_threshold: f64,
+) -> (f64, bool) {
+    let (dx, dy) = (l.x0 - k.x0, l.y0 - k.y0); // l0 - k0
+    let (ex, ey) = (k.x0 - l.x0, k.y0 - l.y0); // k0 - l0
+    let dist2 = dx * dx + dy * dy;
+    let line = dist2 != 0.0; // sqrt(x) == 0 exactly when x == 0
+    let mut open = false;
+    // `!(a > b)` rather than `a <= b` so that NaN opens the pair too.
+    let quotient = |v: f64| -> (f64, bool) {
+        let undecided = line & (v != 0.0) & !(v * v > QUOTIENT_MARGIN * dist2);
+        (if line { digit(v, 0.0) } else { 1.0 }, undecided)
+    };
+    let (q1, q2) = if PAPER {
+        let after = l.x1 - k.x1;
+        let after = after * after + (l.y1 - k.y1) * (l.y1 - k.y1);
+        let (bx, by) = (l.x1 - k.x0, l.y1 - k.y0);
+        let before_k = bx * bx + by * by;
+        let (bx, by) = (k.x1 - l.x0, k.y1 - l.y0);
+        let before_l = bx * bx + by * by;
+        let (gap_k, gap_l) = (after - before_k, after - before_l);
+        open |= !(gap_k.abs() > TIE_MARGIN * (after + before_k));
+        open |= !(gap_l.abs() > TIE_MARGIN * (after + before_l));
+        (digit(gap_k, 0.0), digit(gap_l, 0.0))
+    } else {
+        let (a, oa) = quotient(-(k.vx * dx + k.vy * dy));
+        let (b, ob) = quotient(-(l.vx * ex + l.vy * ey));
+        open |= oa | ob;
+        (a, b)
+    };
+    let mut code = q1 * 3.0 + q2;
+    if M == 2 {
+        return (code, open);
+    }
+    let (c, oc) = quotient(k.vx * dy - k.vy * dx);
+    let (d, od) = quotient(l.vx * ey - l.vy * ex);
+    open |= oc | od;
+    code = code * 3.0 + c;
+    code = code * 3.0 + d;
+    if M == 4 {
+        return (code, open);
+    }
+    code = code * 3.0 + digit(k.speed - l.speed, 0.0);
+    let dist = dist2.sqrt();
+    let zero = (k.x0 == l.x0) & (k.y0 == l.y0) | (k.speed <= 0.0) | (l.speed <= 0.0);
+    let f = (k.vx * dx + k.vy * dy) * l.speed - (l.vx * ex + l.vy * ey) * k.speed;
+    let scale = k.speed * l.speed * dist;
+    let decided = (angle_threshold == 0.0)
+        & safe(k.speed)
+        & safe(l.speed)
+        & safe(dist)
+        & (f.abs() > ANGLE_MARGIN * scale);
+    let q6 = if zero | !decided {
+        1.0
+    } else if f > 0.0 {
+        0.0
+    } else {
+        2.0
+    };
+    (code * 3.0 + q6, open | (!zero & !decided))
+}
+
 /// The digit q + 1 of a symbol: 2 above `threshold`, 0 below `-threshold`, else (NaN too) 1.
 #[inline(always)]
 fn digit(value: f64, threshold: f64) -> f64 {
@@ -385,10 +465,10 @@ impl Soa {
 }
 
 /// The hot loop: indices of the pairs (k, l), l in lo..hi, into `out[..hi - lo]`, with
-/// `flags[j] = 1` where q6 still needs `atan2` (then counted as 0). No calls, no branches
-/// that matter: it vectorises.
+/// `flags[j] = 1` where the pair needs the exact scalar path (an open q6, or a near-tie of
+/// the `ZERO` shortcuts). No calls, no branches that matter: it vectorises.
 #[inline(always)]
-fn span_body<const M: usize, const PAPER: bool>(
+fn span_body<const M: usize, const PAPER: bool, const ZERO: bool>(
     s: &StepView,
     k: usize,
     lo: usize,
@@ -415,9 +495,13 @@ fn span_body<const M: usize, const PAPER: bool>(
             vy: vy[j],
             speed: speed[j],
         };
-        let (code, open) = pair_code::<M, PAPER>(&km, &lm, p.threshold, p.angle_threshold);
+        let (code, open) = if ZERO {
+            pair_code_zero::<M, PAPER>(&km, &lm, p.angle_threshold)
+        } else {
+            pair_code::<M, PAPER>(&km, &lm, p.threshold, p.angle_threshold)
+        };
         let gone = k_missing | missing[j] | (lo + j == k);
-        out[j] = if gone { impossible } else { code as u16 };
+        out[j] = if gone { impossible } else { code as i32 as u16 };
         flags[j] = (open & !gone) as u8;
     }
 }
@@ -426,7 +510,7 @@ fn span_body<const M: usize, const PAPER: bool>(
 /// same IEEE operations, no FMA contraction (Rust never fuses a*b + c on its own).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn span_avx2<const M: usize, const PAPER: bool>(
+unsafe fn span_avx2<const M: usize, const PAPER: bool, const ZERO: bool>(
     s: &StepView,
     k: usize,
     lo: usize,
@@ -435,7 +519,7 @@ unsafe fn span_avx2<const M: usize, const PAPER: bool>(
     out: &mut [u16],
     flags: &mut [u8],
 ) {
-    span_body::<M, PAPER>(s, k, lo, hi, p, out, flags)
+    span_body::<M, PAPER, ZERO>(s, k, lo, hi, p, out, flags)
 }
 
 fn has_avx2() -> bool {
@@ -463,26 +547,36 @@ fn span_indices<const M: usize, const PAPER: bool>(
     out: &mut [u16],
     flags: &mut [u8],
 ) {
+    let zero = p.threshold == 0.0;
     #[cfg(target_arch = "x86_64")]
     if avx2 {
         // SAFETY: `avx2` is only true when `has_avx2()` detected the feature at run time.
-        unsafe { span_avx2::<M, PAPER>(s, k, lo, hi, p, out, flags) };
+        unsafe {
+            if zero {
+                span_avx2::<M, PAPER, true>(s, k, lo, hi, p, out, flags)
+            } else {
+                span_avx2::<M, PAPER, false>(s, k, lo, hi, p, out, flags)
+            }
+        }
+    } else if zero {
+        span_body::<M, PAPER, true>(s, k, lo, hi, p, out, flags);
     } else {
-        span_body::<M, PAPER>(s, k, lo, hi, p, out, flags);
+        span_body::<M, PAPER, false>(s, k, lo, hi, p, out, flags);
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         let _ = avx2;
-        span_body::<M, PAPER>(s, k, lo, hi, p, out, flags);
+        if zero {
+            span_body::<M, PAPER, true>(s, k, lo, hi, p, out, flags);
+        } else {
+            span_body::<M, PAPER, false>(s, k, lo, hi, p, out, flags);
+        }
     }
-    if M == 6 {
-        let km = s.motion(k);
-        for (j, (o, &f)) in out[..hi - lo].iter_mut().zip(&flags[..hi - lo]).enumerate() {
-            if f != 0 {
-                // q6 was counted as 0 (digit 1); its weight is 1.
-                let q6 = angle_symbol(&km, &s.motion(lo + j), p.angle_threshold);
-                *o = (*o as i32 + q6 as i32) as u16;
-            }
+    // The few pairs left open: the exact scalar path, as the reference computes them.
+    let km = s.motion(k);
+    for (j, (o, &f)) in out[..hi - lo].iter_mut().zip(&flags[..hi - lo]).enumerate() {
+        if f != 0 {
+            *o = settled::<M, PAPER>(&km, &s.motion(lo + j), p);
         }
     }
 }
