@@ -155,3 +155,30 @@ def test_long_scenes_match_reference(tracks, variant, definition, threshold):
     np.testing.assert_array_equal(
         masi_fast.encode_qtc_indices(tracks, variant, **kw), ref.qtc_index(want)
     )
+
+
+def test_fast_paths_equal_exact_pair_path_on_large_scenes():
+    # The all-pairs kernel takes shortcuts (squared distances, signs of numerators, a cosine
+    # test for q6) and sends near-ties to the exact scalar path; ``pairs=`` always takes the
+    # exact path. Compare them on many states, with many exact and near ties.
+    rng = np.random.default_rng(7)
+    n = 12
+    pairs = np.array([(k, l) for k in range(n) for l in range(n)])
+    for scale in (1e-9, 1.0, 1e9):
+        walk = np.cumsum(rng.normal(size=(300, n, 2)), axis=0)
+        grid = rng.integers(-3, 4, size=(300, n, 2)).astype(float)
+        near = grid + rng.normal(scale=1e-13, size=grid.shape) * (rng.random(grid.shape) < 0.3)
+        for tracks in (walk * scale, grid * scale, near * scale):
+            tracks[rng.random((300, n)) < 0.05] = np.nan
+            for variant in ("b", "c1", "c2"):
+                for definition in ("paper", "qsrlib"):
+                    full = masi_fast.encode_qtc(tracks, variant, definition=definition)
+                    one = masi_fast.encode_qtc(tracks, variant, definition=definition, pairs=pairs)
+                    np.testing.assert_array_equal(full.reshape(one.shape), one)
+    # And the exact path itself against the reference on a slice of the near-tie scene.
+    small = near[:40, :5]
+    for variant in ("c1", "c2"):
+        np.testing.assert_array_equal(
+            masi_fast.encode_qtc(small, variant, pairs=pairs[pairs.max(1) < 5]),
+            ref.encode_qtc(small, variant, pairs=pairs[pairs.max(1) < 5]),
+        )
