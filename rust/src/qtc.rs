@@ -476,7 +476,7 @@ fn span_body<const M: usize, const PAPER: bool, const ZERO: bool>(
     p: &QtcParams,
     out: &mut [u16],
     flags: &mut [u8],
-) {
+) -> bool {
     let impossible = 3u16.pow(M as u32);
     let km = s.motion(k);
     let k_missing = s.missing[k];
@@ -485,6 +485,7 @@ fn span_body<const M: usize, const PAPER: bool, const ZERO: bool>(
     let (vx, vy, speed) = (&s.vx[lo..hi], &s.vy[lo..hi], &s.speed[lo..hi]);
     let missing = &s.missing[lo..hi];
     let (out, flags) = (&mut out[..len], &mut flags[..len]);
+    let mut any = false;
     for j in 0..len {
         let lm = Motion {
             x0: x0[j],
@@ -501,10 +502,18 @@ fn span_body<const M: usize, const PAPER: bool, const ZERO: bool>(
             pair_code::<M, PAPER>(&km, &lm, p.threshold, p.angle_threshold)
         };
         let gone = k_missing | missing[j] | (lo + j == k);
-        out[j] = if gone { impossible } else { code as i32 as u16 };
-        flags[j] = (open & !gone) as u8;
+        // code is an integer in 0..3^M: adding 2^52 puts it in the low mantissa bits, an
+        // exact conversion that vectorises (unlike the saturating `as` cast).
+        let idx = (code + TWO_POW_52).to_bits() as u16;
+        out[j] = if gone { impossible } else { idx };
+        let open = open & !gone;
+        flags[j] = open as u8;
+        any |= open;
     }
+    any
 }
+
+const TWO_POW_52: f64 = 4_503_599_627_370_496.0;
 
 /// [`span_body`] compiled for AVX2 (4 f64 lanes instead of SSE2's 2). Bit-identical: the
 /// same IEEE operations, no FMA contraction (Rust never fuses a*b + c on its own).
@@ -518,7 +527,7 @@ unsafe fn span_avx2<const M: usize, const PAPER: bool, const ZERO: bool>(
     p: &QtcParams,
     out: &mut [u16],
     flags: &mut [u8],
-) {
+) -> bool {
     span_body::<M, PAPER, ZERO>(s, k, lo, hi, p, out, flags)
 }
 
@@ -549,7 +558,7 @@ fn span_indices<const M: usize, const PAPER: bool>(
 ) {
     let zero = p.threshold == 0.0;
     #[cfg(target_arch = "x86_64")]
-    if avx2 {
+    let any = if avx2 {
         // SAFETY: `avx2` is only true when `has_avx2()` detected the feature at run time.
         unsafe {
             if zero {
@@ -559,18 +568,21 @@ fn span_indices<const M: usize, const PAPER: bool>(
             }
         }
     } else if zero {
-        span_body::<M, PAPER, true>(s, k, lo, hi, p, out, flags);
+        span_body::<M, PAPER, true>(s, k, lo, hi, p, out, flags)
     } else {
-        span_body::<M, PAPER, false>(s, k, lo, hi, p, out, flags);
-    }
+        span_body::<M, PAPER, false>(s, k, lo, hi, p, out, flags)
+    };
     #[cfg(not(target_arch = "x86_64"))]
-    {
+    let any = {
         let _ = avx2;
         if zero {
-            span_body::<M, PAPER, true>(s, k, lo, hi, p, out, flags);
+            span_body::<M, PAPER, true>(s, k, lo, hi, p, out, flags)
         } else {
-            span_body::<M, PAPER, false>(s, k, lo, hi, p, out, flags);
+            span_body::<M, PAPER, false>(s, k, lo, hi, p, out, flags)
         }
+    };
+    if !any {
+        return;
     }
     // The few pairs left open: the exact scalar path, as the reference computes them.
     let km = s.motion(k);
