@@ -655,7 +655,9 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
             .with_min_len((PAIRS_PER_TASK / (n * n)).max(1))
             .for_each_init(scratch, |(idx, flags), (t, cells)| {
                 if t == 0 {
-                    cells.chunks_exact_mut(width).for_each(|c| put(c, impossible));
+                    cells
+                        .chunks_exact_mut(width)
+                        .for_each(|c| put(c, impossible));
                     return;
                 }
                 let s = soa.step(t);
@@ -665,7 +667,10 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
                     for (j, &i) in idx[..n - k - 1].iter().enumerate() {
                         let l = k + 1 + j;
                         put(&mut cells[(k * n + l) * width..][..width], i);
-                        put(&mut cells[(l * n + k) * width..][..width], mirror[i as usize]);
+                        put(
+                            &mut cells[(l * n + k) * width..][..width],
+                            mirror[i as usize],
+                        );
                     }
                 }
             });
@@ -676,7 +681,9 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
             .for_each_init(scratch, |(idx, flags), (r, cells)| {
                 let (t, k) = (r / n, r % n);
                 if t == 0 {
-                    cells.chunks_exact_mut(width).for_each(|c| put(c, impossible));
+                    cells
+                        .chunks_exact_mut(width)
+                        .for_each(|c| put(c, impossible));
                     return;
                 }
                 span_indices::<M, PAPER>(&soa.step(t), k, 0, n, p, avx2, idx, flags);
@@ -1006,5 +1013,186 @@ mod tests {
         // (-, -, 0, 0) -> 0*27 + 0*9 + 1*3 + 1
         assert_eq!(idx[[1, 0, 1]], 4);
         assert_eq!(idx[[0, 0, 1]], 81);
+    }
+
+    /// A small deterministic generator (no dev-dependencies): xorshift64*.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Tracks mixing integer grid points (ties, coincident points), random walks and NaN.
+    fn scene(t_len: usize, n: usize, seed: u64) -> Array3<f64> {
+        let mut rng = Rng(seed);
+        Array3::from_shape_fn((t_len, n, 2), |(t, i, _)| {
+            let r = rng.next();
+            if r < 0.03 {
+                f64::NAN
+            } else if (i + t) % 3 == 0 {
+                (r * 6.0).floor() - 3.0
+            } else {
+                r * 10.0 - 5.0
+            }
+        })
+    }
+
+    fn all_params() -> Vec<QtcParams> {
+        let mut out = Vec::new();
+        for variant in [Variant::B, Variant::C1, Variant::C2] {
+            for definition in [Definition::Paper, Definition::Qsrlib] {
+                for (threshold, angle_threshold) in [(0.0, 0.0), (0.5, 0.0), (0.0, 0.3)] {
+                    out.push(QtcParams {
+                        variant,
+                        definition,
+                        threshold,
+                        angle_threshold,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn all_pairs_kernel_equals_scalar_pair_state() {
+        // Long scenes take the step-parallel (mirrored) path, short ones the row path; both
+        // must equal pair_state, the plain scalar definition, everywhere.
+        for (t_len, n) in [(40, 7), (3, 9), (2, 1), (1, 3)] {
+            let tracks = scene(t_len, n, 42 + t_len as u64);
+            for p in all_params() {
+                let m = p.variant.symbols();
+                let out = encode_all(tracks.view(), &p);
+                let idx = encode_all_indices(tracks.view(), &p);
+                let mut want = vec![0i8; m];
+                for t in 0..t_len {
+                    for k in 0..n {
+                        for l in 0..n {
+                            if t == 0 || k == l {
+                                want.fill(IMPOSSIBLE);
+                            } else {
+                                let pt =
+                                    |s: usize, a: usize| [tracks[[s, a, 0]], tracks[[s, a, 1]]];
+                                pair_state(
+                                    pt(t - 1, k),
+                                    pt(t, k),
+                                    pt(t - 1, l),
+                                    pt(t, l),
+                                    &p,
+                                    &mut want,
+                                );
+                            }
+                            let got = out.slice(ndarray::s![t, k, l, ..]).to_vec();
+                            assert_eq!(got, want, "{p:?} t={t} k={k} l={l}");
+                            let lane = ArrayView1::from(&want[..]);
+                            assert_eq!(Some(idx[[t, k, l]]), state_index(lane));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pairs_kernel_equals_all_pairs() {
+        let tracks = scene(30, 5, 7);
+        let pairs = Array2::from_shape_fn((25, 2), |(i, j)| if j == 0 { i / 5 } else { i % 5 });
+        for p in all_params() {
+            let all = encode_all(tracks.view(), &p);
+            let sub = encode_pairs(tracks.view(), pairs.view(), &p);
+            let idx = encode_pairs_indices(tracks.view(), pairs.view(), &p);
+            for t in 0..30 {
+                for i in 0..25 {
+                    let (k, l) = (pairs[[i, 0]], pairs[[i, 1]]);
+                    assert_eq!(
+                        sub.slice(ndarray::s![t, i, ..]),
+                        all.slice(ndarray::s![t, k, l, ..])
+                    );
+                    assert_eq!(
+                        Some(idx[[t, i]]),
+                        state_index(sub.slice(ndarray::s![t, i, ..]))
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn mirror_table_swaps_and_negates() {
+        let mirror = mirror_table(Variant::C2);
+        // (+, -, 0, +, +, -) -> (-, +, +, 0, -, +)
+        let idx = |q: [i8; 6]| state_index(ArrayView1::from(&q[..])).unwrap();
+        assert_eq!(
+            mirror[idx([1, -1, 0, 1, 1, -1]) as usize],
+            idx([-1, 1, 1, 0, -1, 1])
+        );
+        assert_eq!(mirror[729], 729);
+        for (i, &j) in mirror.iter().enumerate() {
+            assert_eq!(mirror[j as usize] as usize, i, "mirror is an involution");
+        }
+        let b = mirror_table(Variant::B);
+        assert_eq!(b, vec![0, 3, 6, 1, 4, 7, 2, 5, 8, 9]);
+    }
+
+    #[test]
+    fn q6_shortcut_agrees_with_atan2() {
+        // Random moves: wherever the cosine test decides, it must match the atan2 comparison.
+        let mut rng = Rng(3);
+        let mut decided = 0;
+        for _ in 0..20_000 {
+            let mut pt = || [rng.next() * 4.0 - 2.0, rng.next() * 4.0 - 2.0];
+            let (k, l) = (Motion::new(pt(), pt()), Motion::new(pt(), pt()));
+            let (code, open) = pair_code::<6, true>(&k, &l, 0.0, 0.0);
+            if !open {
+                decided += 1;
+                let q6 = (code as i32 % 3) as i8 - 1;
+                assert_eq!(q6, angle_symbol(&k, &l, 0.0));
+            }
+        }
+        assert!(decided > 19_000);
+        // Mirror images tie exactly: the shortcut leaves them to atan2, which gives 0.
+        let k = Motion::new([0.0, 0.0], [1.0, 1.0]);
+        let l = Motion::new([5.0, 0.0], [4.0, 1.0]);
+        let (_, open) = pair_code::<6, true>(&k, &l, 0.0, 0.0);
+        assert!(open);
+        assert_eq!(angle_symbol(&k, &l, 0.0), 0);
+    }
+
+    #[test]
+    fn zero_threshold_shortcuts_agree_with_roots_and_quotients() {
+        let mut rng = Rng(11);
+        for i in 0..20_000 {
+            // Every other case on a coarse grid, where exact ties are common.
+            let mut pt = || {
+                let (a, b) = (rng.next() * 6.0 - 3.0, rng.next() * 6.0 - 3.0);
+                if i % 2 == 0 {
+                    [a.round(), b.round()]
+                } else {
+                    [a, b]
+                }
+            };
+            let (k, l) = (Motion::new(pt(), pt()), Motion::new(pt(), pt()));
+            for paper in [true, false] {
+                let ((fast, open), (exact, _)) = if paper {
+                    (
+                        pair_code_zero::<4, true>(&k, &l, 0.0),
+                        pair_code::<4, true>(&k, &l, 0.0, 0.0),
+                    )
+                } else {
+                    (
+                        pair_code_zero::<4, false>(&k, &l, 0.0),
+                        pair_code::<4, false>(&k, &l, 0.0, 0.0),
+                    )
+                };
+                if !open {
+                    assert_eq!(fast, exact, "{k:?} {l:?} paper={paper}");
+                }
+            }
+        }
     }
 }
