@@ -144,7 +144,8 @@ def bench(t_len: int, n: int, repeat: int) -> None:
                 lambda d=dtype, s=size: np.full((t_len, n, n, s), IMPOSSIBLE, dtype=d), repeat
             )
             print(
-                f"  {variant} {what:7s}: {t_rs * 1e3:8.1f} ms  {cells / t_rs / 1e6:8.1f} M pair-steps/s"
+                f"  {variant} {what:7s}: {t_rs * 1e3:8.1f} ms"
+                f"  {cells / t_rs / 1e6:8.1f} M pair-steps/s"
                 f"  | x{t_ref * cells / t_rs:8.0f} vs reference"
                 f"  | x{t_np / t_rs:6.1f} vs numpy ({t_np * 1e3:.0f} ms)"
                 f"  | {t_rs / t_write:5.2f} x write time ({t_write * 1e3:.1f} ms)"

@@ -219,7 +219,9 @@ def test_pairs_argument_order_and_diagonal():
     assert sub.shape == (5, 5, 4)
     for i, (k, l) in enumerate(pairs):
         np.testing.assert_array_equal(sub[:, i], full[:, k, l])
-    idx = masi_fast.encode_qtc_indices(tracks, "c1", definition="qsrlib", threshold=0.1, pairs=pairs)
+    idx = masi_fast.encode_qtc_indices(
+        tracks, "c1", definition="qsrlib", threshold=0.1, pairs=pairs
+    )
     np.testing.assert_array_equal(idx, masi_fast.qtc_index(sub))
     assert masi_fast.encode_qtc(tracks, pairs=np.zeros((0, 2), dtype=int)).shape == (5, 0, 4)
 

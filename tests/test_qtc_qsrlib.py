@@ -31,7 +31,9 @@ def load_world(path: Path) -> tuple[list[str], np.ndarray]:
     names = [rows[1][i] for i in columns]
     for row in rows[1:]:
         assert [row[i] for i in columns] == names, "objects must keep their columns"
-    tracks = np.array([[[float(row[i + 1]), float(row[i + 2])] for i in columns] for row in rows[1:]])
+    tracks = np.array(
+        [[[float(row[i + 1]), float(row[i + 2])] for i in columns] for row in rows[1:]]
+    )
     return names, tracks
 
 

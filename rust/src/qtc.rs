@@ -861,6 +861,33 @@ pub fn indices_of(symbols: ArrayViewD<i8>) -> Result<ArrayD<u16>, usize> {
     }
 }
 
+/// Symbols (..., m) of an index array, in parallel. On error, the flat position and value of
+/// the first index outside the dictionary.
+pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> Result<ArrayD<i8>, (usize, i64)> {
+    let size = variant.dictionary_size() as i64;
+    if let Some((pos, &bad)) = indices
+        .iter()
+        .enumerate()
+        .find(|(_, &i)| !(0..size).contains(&i))
+    {
+        return Err((pos, bad));
+    }
+    let m = variant.symbols();
+    let table = symbol_table(variant);
+    let mut shape = indices.shape().to_vec();
+    shape.push(m);
+    let flat: Vec<i64> = indices.iter().copied().collect();
+    let mut out = vec![0i8; flat.len() * m];
+    out.par_chunks_mut(m.max(1) * 4096)
+        .zip(flat.par_chunks(4096))
+        .for_each(|(dst, src)| {
+            for (cell, &i) in dst.chunks_exact_mut(m).zip(src) {
+                cell.copy_from_slice(&table[i as usize][..m]);
+            }
+        });
+    Ok(ArrayD::from_shape_vec(shape, out).expect("length matches the shape"))
+}
+
 /// Conceptual distance between two states given by index: sum over symbols of |q_a - q_b|,
 /// impossible symbols taken literally as 10 (the paper's arithmetic).
 #[inline]

@@ -200,25 +200,25 @@ fn qtc_symbols<'py>(
 ) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
     let variant = parse_variant(variant)?;
     let view = indices.as_array();
-    let m = variant.symbols();
-    let mut shape = view.shape().to_vec();
-    shape.push(m);
-    let mut out = ndarray::ArrayD::<i8>::zeros(shape);
-    let last = out.ndim() - 1;
-    for (pos, (&idx, mut lane)) in view
-        .iter()
-        .zip(out.lanes_mut(ndarray::Axis(last)))
-        .enumerate()
-    {
-        let lane = lane.as_slice_mut().expect("fresh array is contiguous");
-        if qtc::index_to_symbols(idx, variant, lane).is_none() {
-            return Err(PyValueError::new_err(format!(
-                "indices hold {idx} at flat position {pos}, outside 0..={} for variant {m}-symbol dictionary",
-                variant.real_states()
-            )));
-        }
+    let out = py.detach(|| qtc::symbols_of(view, variant));
+    match out {
+        Ok(out) => Ok(out.into_pyarray(py)),
+        Err((pos, idx)) => Err(PyValueError::new_err(format!(
+            "indices hold {idx} at flat position {pos}, outside 0..={} (the {} dictionary of \
+             {} states, the last one impossible)",
+            variant.real_states(),
+            variant_name(variant),
+            variant.dictionary_size()
+        ))),
     }
-    Ok(out.into_pyarray(py))
+}
+
+fn variant_name(variant: Variant) -> &'static str {
+    match variant {
+        Variant::B => "b",
+        Variant::C1 => "c1",
+        Variant::C2 => "c2",
+    }
 }
 
 /// Element-wise conceptual distance of two uint16 index arrays of the same shape.
@@ -241,16 +241,21 @@ fn conceptual_distance<'py>(
         )));
     }
     let limit = variant.real_states();
-    for (name, arr) in [("a", &a), ("b", &b)] {
-        if let Some(bad) = arr.iter().find(|&&v| v > limit) {
-            return Err(PyValueError::new_err(format!(
-                "{name} holds index {bad}, outside the {} dictionary 0..={limit}",
-                variant.dictionary_size()
-            )));
+    let out = py.detach(|| {
+        for (name, arr) in [("a", &a), ("b", &b)] {
+            if let Some(bad) = arr.iter().find(|&&v| v > limit) {
+                return Err(format!(
+                    "{name} holds index {bad}, outside 0..={limit} (the {} dictionary)",
+                    variant_name(variant)
+                ));
+            }
         }
+        Ok(qtc::conceptual_distance(a, b, variant, masked))
+    });
+    match out {
+        Ok(out) => Ok(out.into_pyarray(py)),
+        Err(msg) => Err(PyValueError::new_err(msg)),
     }
-    let out = py.detach(|| qtc::conceptual_distance(a, b, variant, masked));
-    Ok(out.into_pyarray(py))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
