@@ -626,6 +626,9 @@ fn symbol_table(variant: Variant) -> Vec<[i8; 6]> {
         .collect()
 }
 
+/// Side of the square tiles in which the mirrored lower triangle is transposed.
+const MIRROR_TILE: usize = 32;
+
 /// Pair-steps handed to one rayon task, at least.
 const PAIRS_PER_TASK: usize = 8192;
 
@@ -647,13 +650,13 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
     let t_len = out.len() / (n * n * width);
     let impossible = 3u16.pow(M as u32);
     let avx2 = has_avx2();
-    let scratch = || (vec![0u16; n], vec![0u8; n]);
     if t_len > 4 * rayon::current_num_threads() {
         let mirror = mirror_table(p.variant);
+        let scratch = || (vec![0u8; n], vec![0u16; n * n]);
         out.par_chunks_mut(n * n * width)
             .enumerate()
             .with_min_len((PAIRS_PER_TASK / (n * n)).max(1))
-            .for_each_init(scratch, |(idx, flags), (t, cells)| {
+            .for_each_init(scratch, |(flags, block), (t, cells)| {
                 if t == 0 {
                     cells
                         .chunks_exact_mut(width)
@@ -661,20 +664,28 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
                     return;
                 }
                 let s = soa.step(t);
+                // Upper triangle, row by row, straight into the step's index block.
                 for k in 0..n {
-                    put(&mut cells[(k * n + k) * width..][..width], impossible);
-                    span_indices::<M, PAPER>(&s, k, k + 1, n, p, avx2, idx, flags);
-                    for (j, &i) in idx[..n - k - 1].iter().enumerate() {
-                        let l = k + 1 + j;
-                        put(&mut cells[(k * n + l) * width..][..width], i);
-                        put(
-                            &mut cells[(l * n + k) * width..][..width],
-                            mirror[i as usize],
-                        );
+                    let row = &mut block[k * n..(k + 1) * n];
+                    row[k] = impossible;
+                    span_indices::<M, PAPER>(&s, k, k + 1, n, p, avx2, &mut row[k + 1..], flags);
+                }
+                // Lower triangle: the mirrored states, transposed tile by tile (cache-sized).
+                for kb in (0..n).step_by(MIRROR_TILE) {
+                    for lb in (kb..n).step_by(MIRROR_TILE) {
+                        for l in lb..(lb + MIRROR_TILE).min(n) {
+                            for k in kb..(kb + MIRROR_TILE).min(l) {
+                                block[l * n + k] = mirror[block[k * n + l] as usize];
+                            }
+                        }
                     }
+                }
+                for (c, &i) in cells.chunks_exact_mut(width).zip(block.iter()) {
+                    put(c, i);
                 }
             });
     } else {
+        let scratch = || (vec![0u16; n], vec![0u8; n]);
         out.par_chunks_mut(n * width)
             .enumerate()
             .with_min_len((PAIRS_PER_TASK / n).max(1))
