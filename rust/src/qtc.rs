@@ -734,21 +734,46 @@ fn all_indices<const M: usize, const PAPER: bool>(soa: &Soa, p: &QtcParams, out:
 pub fn encode_all(tracks: ArrayView3<f64>, p: &QtcParams) -> Array4<i8> {
     let (t_len, n, _) = tracks.dim();
     let m = p.variant.symbols();
-    let soa = Soa::new(tracks);
-    // Zeroed allocation (lazy pages): every cell is written exactly once below.
+    // Zeroed allocation (lazy pages): every cell is written exactly once.
     let mut out = vec![0i8; t_len * n * n * m];
-    dispatch!(p, all_symbols, &soa, p, &mut out);
+    encode_all_into(tracks, p, &mut out);
     Array4::from_shape_vec((t_len, n, n, m), out).expect("length matches the shape")
+}
+
+/// [`encode_all`] into a caller's buffer of T * N * N * m values in (T, N, N, m) order (the
+/// Python binding passes a numpy allocation, which gets transparent huge pages).
+///
+/// # Panics
+/// If `out` has the wrong length (a bug of the caller, never of the data).
+pub fn encode_all_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut [i8]) {
+    let (t_len, n, _) = tracks.dim();
+    assert_eq!(
+        out.len(),
+        t_len * n * n * p.variant.symbols(),
+        "output length"
+    );
+    let soa = Soa::new(tracks);
+    dispatch!(p, all_symbols, &soa, p, out);
 }
 
 /// Dictionary indices of every ordered pair at every step, (T, N, N), without
 /// materialising the symbols.
 pub fn encode_all_indices(tracks: ArrayView3<f64>, p: &QtcParams) -> Array3<u16> {
     let (t_len, n, _) = tracks.dim();
-    let soa = Soa::new(tracks);
     let mut out = vec![0u16; t_len * n * n];
-    dispatch!(p, all_indices, &soa, p, &mut out);
+    encode_all_indices_into(tracks, p, &mut out);
     Array3::from_shape_vec((t_len, n, n), out).expect("length matches the shape")
+}
+
+/// [`encode_all_indices`] into a caller's buffer of T * N * N values.
+///
+/// # Panics
+/// If `out` has the wrong length (a bug of the caller, never of the data).
+pub fn encode_all_indices_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut [u16]) {
+    let (t_len, n, _) = tracks.dim();
+    assert_eq!(out.len(), t_len * n * n, "output length");
+    let soa = Soa::new(tracks);
+    dispatch!(p, all_indices, &soa, p, out);
 }
 
 fn pairs_indices<const M: usize, const PAPER: bool>(

@@ -3,8 +3,8 @@
 
 use ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArray2, PyArray3, PyArray4, PyArrayDyn, PyReadonlyArray2, PyReadonlyArray3,
-    PyReadonlyArrayDyn,
+    IntoPyArray, PyArray2, PyArray3, PyArray4, PyArrayDyn, PyArrayMethods, PyReadonlyArray2,
+    PyReadonlyArray3, PyReadonlyArrayDyn,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -85,8 +85,15 @@ fn encode_all<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     let view = tracks.as_array();
     check_tracks(&view)?;
-    let out = py.detach(|| qtc::encode_all(view, &p));
-    Ok(out.into_pyarray(py))
+    let (t_len, n, _) = view.dim();
+    // A numpy allocation: large ones get transparent huge pages (far fewer page faults).
+    let out = PyArray4::<i8>::zeros(py, [t_len, n, n, p.variant.symbols()], false);
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_all_into(view, &p, cells));
+    }
+    Ok(out)
 }
 
 /// All ordered pairs: dictionary indices (T, N, N) as uint16.
@@ -103,8 +110,14 @@ fn encode_all_indices<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     let view = tracks.as_array();
     check_tracks(&view)?;
-    let out = py.detach(|| qtc::encode_all_indices(view, &p));
-    Ok(out.into_pyarray(py))
+    let (t_len, n, _) = view.dim();
+    let out = PyArray3::<u16>::zeros(py, [t_len, n, n], false);
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_all_indices_into(view, &p, cells));
+    }
+    Ok(out)
 }
 
 /// Validated (P, 2) agent columns of `pairs`.
