@@ -445,3 +445,13 @@ def test_float64_views_are_not_copied():
         np.testing.assert_array_equal(
             masi_fast.encode_qtc(view, "c2"), masi_fast.encode_qtc(view.copy(), "c2")
         )
+
+
+def test_integer_and_list_tracks_equal_float_tracks():
+    grid = np.random.default_rng(6).integers(-3, 4, size=(6, 4, 2))
+    want = masi_fast.encode_qtc(grid.astype(np.float64), "c2", definition="qsrlib")
+    np.testing.assert_array_equal(masi_fast.encode_qtc(grid, "c2", definition="qsrlib"), want)
+    np.testing.assert_array_equal(
+        masi_fast.encode_qtc(grid.tolist(), "c2", definition="qsrlib"), want
+    )
+    np.testing.assert_array_equal(want, ref.encode_qtc(grid, "c2", definition="qsrlib"))
