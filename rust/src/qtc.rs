@@ -632,18 +632,90 @@ const MIRROR_TILE: usize = 32;
 /// Pair-steps handed to one rayon task, at least.
 const PAIRS_PER_TASK: usize = 8192;
 
-/// Fill `out`, T blocks of N x N cells of `width` values, with every ordered pair's state:
-/// `put(cell, index)` writes one. With enough steps to keep every thread busy, each task
-/// takes whole steps and computes each unordered pair once (the (l, k) state is the mirror
-/// of (k, l)); otherwise each task takes (t, k) rows.
-fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
+/// How an encoding stores a state: as its dictionary index or as its m symbols.
+trait Store: Sync {
+    type Cell: Copy + Send + Sync;
+    /// Values per state.
+    fn width(&self) -> usize;
+    fn put(&self, cell: &mut [Self::Cell], index: u16);
+    /// A step's output cells as an index block, when the cells are indices.
+    fn as_block<'a>(&self, cells: &'a mut [Self::Cell]) -> Option<&'a mut [u16]>;
+}
+
+struct Indices;
+
+impl Store for Indices {
+    type Cell = u16;
+    fn width(&self) -> usize {
+        1
+    }
+    #[inline(always)]
+    fn put(&self, cell: &mut [u16], index: u16) {
+        cell[0] = index;
+    }
+    fn as_block<'a>(&self, cells: &'a mut [u16]) -> Option<&'a mut [u16]> {
+        Some(cells)
+    }
+}
+
+struct Symbols<'t, const M: usize> {
+    table: &'t [[i8; 6]],
+}
+
+impl<const M: usize> Store for Symbols<'_, M> {
+    type Cell = i8;
+    fn width(&self) -> usize {
+        M
+    }
+    #[inline(always)]
+    fn put(&self, cell: &mut [i8], index: u16) {
+        cell.copy_from_slice(&self.table[index as usize][..M]);
+    }
+    fn as_block<'a>(&self, _: &'a mut [i8]) -> Option<&'a mut [u16]> {
+        None
+    }
+}
+
+/// The N x N index block of step t >= 1: the upper triangle row by row, the lower one as the
+/// mirrored states, transposed tile by tile (cache-sized).
+#[allow(clippy::too_many_arguments)]
+fn step_block<const M: usize, const PAPER: bool>(
+    s: &StepView,
+    n: usize,
+    p: &QtcParams,
+    avx2: bool,
+    mirror: &[u16],
+    flags: &mut [u8],
+    block: &mut [u16],
+) {
+    let impossible = 3u16.pow(M as u32);
+    for k in 0..n {
+        let row = &mut block[k * n..(k + 1) * n];
+        row[k] = impossible;
+        span_indices::<M, PAPER>(s, k, k + 1, n, p, avx2, &mut row[k + 1..], flags);
+    }
+    for kb in (0..n).step_by(MIRROR_TILE) {
+        for lb in (kb..n).step_by(MIRROR_TILE) {
+            for l in lb..(lb + MIRROR_TILE).min(n) {
+                for k in kb..(kb + MIRROR_TILE).min(l) {
+                    block[l * n + k] = mirror[block[k * n + l] as usize];
+                }
+            }
+        }
+    }
+}
+
+/// Fill `out`, T blocks of N x N states, with every ordered pair's state. With enough steps
+/// to keep every thread busy, each task takes whole steps and computes each unordered pair
+/// once (the (l, k) state is the mirror of (k, l)); otherwise each task takes (t, k) rows.
+fn encode_into<const M: usize, const PAPER: bool, S: Store>(
     soa: &Soa,
     p: &QtcParams,
-    out: &mut [T],
-    width: usize,
-    put: impl Fn(&mut [T], u16) + Sync,
+    out: &mut [S::Cell],
+    store: &S,
 ) {
     let n = soa.n;
+    let width = store.width();
     if n == 0 || out.is_empty() {
         return;
     }
@@ -652,7 +724,7 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
     let avx2 = has_avx2();
     if t_len > 4 * rayon::current_num_threads() {
         let mirror = mirror_table(p.variant);
-        let scratch = || (vec![0u8; n], vec![0u16; n * n]);
+        let scratch = || (vec![0u8; n], Vec::<u16>::new());
         out.par_chunks_mut(n * n * width)
             .enumerate()
             .with_min_len((PAIRS_PER_TASK / (n * n)).max(1))
@@ -660,28 +732,18 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
                 if t == 0 {
                     cells
                         .chunks_exact_mut(width)
-                        .for_each(|c| put(c, impossible));
+                        .for_each(|c| store.put(c, impossible));
                     return;
                 }
                 let s = soa.step(t);
-                // Upper triangle, row by row, straight into the step's index block.
-                for k in 0..n {
-                    let row = &mut block[k * n..(k + 1) * n];
-                    row[k] = impossible;
-                    span_indices::<M, PAPER>(&s, k, k + 1, n, p, avx2, &mut row[k + 1..], flags);
+                if let Some(direct) = store.as_block(cells) {
+                    step_block::<M, PAPER>(&s, n, p, avx2, &mirror, flags, direct);
+                    return;
                 }
-                // Lower triangle: the mirrored states, transposed tile by tile (cache-sized).
-                for kb in (0..n).step_by(MIRROR_TILE) {
-                    for lb in (kb..n).step_by(MIRROR_TILE) {
-                        for l in lb..(lb + MIRROR_TILE).min(n) {
-                            for k in kb..(kb + MIRROR_TILE).min(l) {
-                                block[l * n + k] = mirror[block[k * n + l] as usize];
-                            }
-                        }
-                    }
-                }
+                block.resize(n * n, 0);
+                step_block::<M, PAPER>(&s, n, p, avx2, &mirror, flags, block);
                 for (c, &i) in cells.chunks_exact_mut(width).zip(block.iter()) {
-                    put(c, i);
+                    store.put(c, i);
                 }
             });
     } else {
@@ -694,12 +756,12 @@ fn encode_into<const M: usize, const PAPER: bool, T: Copy + Send + Sync>(
                 if t == 0 {
                     cells
                         .chunks_exact_mut(width)
-                        .for_each(|c| put(c, impossible));
+                        .for_each(|c| store.put(c, impossible));
                     return;
                 }
                 span_indices::<M, PAPER>(&soa.step(t), k, 0, n, p, avx2, idx, flags);
                 for (c, &i) in cells.chunks_exact_mut(width).zip(idx.iter()) {
-                    put(c, i);
+                    store.put(c, i);
                 }
             });
     }
@@ -720,13 +782,11 @@ macro_rules! dispatch {
 
 fn all_symbols<const M: usize, const PAPER: bool>(soa: &Soa, p: &QtcParams, out: &mut [i8]) {
     let table = symbol_table(p.variant);
-    encode_into::<M, PAPER, i8>(soa, p, out, M, |cell, i| {
-        cell.copy_from_slice(&table[i as usize][..M])
-    });
+    encode_into::<M, PAPER, _>(soa, p, out, &Symbols::<M> { table: &table });
 }
 
 fn all_indices<const M: usize, const PAPER: bool>(soa: &Soa, p: &QtcParams, out: &mut [u16]) {
-    encode_into::<M, PAPER, u16>(soa, p, out, 1, |cell, i| cell[0] = i);
+    encode_into::<M, PAPER, _>(soa, p, out, &Indices);
 }
 
 /// Symbols of every ordered pair at every step: (T, N, N, m). Step 0, the diagonal and
