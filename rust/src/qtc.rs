@@ -836,30 +836,55 @@ pub fn encode_all_indices_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut
     dispatch!(p, all_indices, &soa, p, out);
 }
 
+fn pairs_into<const M: usize, const PAPER: bool, S: Store>(
+    soa: &Soa,
+    pairs: &[(usize, usize)],
+    p: &QtcParams,
+    out: &mut [S::Cell],
+    store: &S,
+) {
+    let impossible = 3u16.pow(M as u32);
+    let n = soa.n;
+    let width = store.width();
+    if pairs.is_empty() {
+        return;
+    }
+    out.par_chunks_mut(pairs.len() * width)
+        .enumerate()
+        .with_min_len((PAIRS_PER_TASK / pairs.len()).max(1))
+        .for_each(|(t, cells)| {
+            for (cell, &(k, l)) in cells.chunks_exact_mut(width).zip(pairs) {
+                let idx = if t == 0 || k == l || soa.missing[t * n + k] || soa.missing[t * n + l] {
+                    impossible
+                } else {
+                    settled::<M, PAPER>(&soa.motion(t, k), &soa.motion(t, l), p)
+                };
+                store.put(cell, idx);
+            }
+        });
+}
+
 fn pairs_indices<const M: usize, const PAPER: bool>(
     soa: &Soa,
     pairs: &[(usize, usize)],
     p: &QtcParams,
     out: &mut [u16],
 ) {
-    let impossible = 3u16.pow(M as u32);
-    let n = soa.n;
-    let width = pairs.len();
-    if width == 0 {
-        return;
-    }
-    out.par_chunks_mut(width)
-        .enumerate()
-        .with_min_len((PAIRS_PER_TASK / width).max(1))
-        .for_each(|(t, cells)| {
-            for (cell, &(k, l)) in cells.iter_mut().zip(pairs) {
-                *cell = if t == 0 || k == l || soa.missing[t * n + k] || soa.missing[t * n + l] {
-                    impossible
-                } else {
-                    settled::<M, PAPER>(&soa.motion(t, k), &soa.motion(t, l), p)
-                };
-            }
-        });
+    pairs_into::<M, PAPER, _>(soa, pairs, p, out, &Indices);
+}
+
+fn pairs_symbols<const M: usize, const PAPER: bool>(
+    soa: &Soa,
+    pairs: &[(usize, usize)],
+    p: &QtcParams,
+    out: &mut [i8],
+) {
+    let table = symbol_table(p.variant);
+    pairs_into::<M, PAPER, _>(soa, pairs, p, out, &Symbols::<M> { table: &table });
+}
+
+fn pair_list(pairs: ArrayView2<usize>) -> Vec<(usize, usize)> {
+    pairs.outer_iter().map(|r| (r[0], r[1])).collect()
 }
 
 /// Dictionary indices of the listed ordered pairs (P, 2) at every step: (T, P). Pair indices
@@ -869,12 +894,24 @@ pub fn encode_pairs_indices(
     pairs: ArrayView2<usize>,
     p: &QtcParams,
 ) -> Array2<u16> {
-    let t_len = tracks.dim().0;
-    let list: Vec<(usize, usize)> = pairs.outer_iter().map(|r| (r[0], r[1])).collect();
-    let soa = Soa::new(tracks);
-    let mut out = vec![p.variant.real_states(); t_len * list.len()];
-    dispatch!(p, pairs_indices, &soa, &list, p, &mut out);
-    Array2::from_shape_vec((t_len, list.len()), out).expect("length matches the shape")
+    let mut out = vec![0u16; tracks.dim().0 * pairs.dim().0];
+    encode_pairs_indices_into(tracks, pairs, p, &mut out);
+    Array2::from_shape_vec((tracks.dim().0, pairs.dim().0), out).expect("length matches")
+}
+
+/// [`encode_pairs_indices`] into a caller's buffer of T * P values.
+///
+/// # Panics
+/// If `out` has the wrong length (a bug of the caller, never of the data).
+pub fn encode_pairs_indices_into(
+    tracks: ArrayView3<f64>,
+    pairs: ArrayView2<usize>,
+    p: &QtcParams,
+    out: &mut [u16],
+) {
+    assert_eq!(out.len(), tracks.dim().0 * pairs.dim().0, "output length");
+    let (soa, list) = (Soa::new(tracks), pair_list(pairs));
+    dispatch!(p, pairs_indices, &soa, &list, p, out);
 }
 
 /// Symbols of the listed ordered pairs (P, 2) at every step: (T, P, m). Pair indices must
@@ -884,19 +921,26 @@ pub fn encode_pairs(
     pairs: ArrayView2<usize>,
     p: &QtcParams,
 ) -> Array3<i8> {
-    let idx = encode_pairs_indices(tracks, pairs, p);
-    let m = p.variant.symbols();
-    let table = symbol_table(p.variant);
-    let (t_len, n_pairs) = idx.dim();
-    let mut out = Array3::<i8>::from_elem((t_len, n_pairs, m), IMPOSSIBLE);
-    Zip::from(out.lanes_mut(Axis(2)))
-        .and(&idx)
-        .par_for_each(|mut lane, &i| {
-            for (dst, &q) in lane.iter_mut().zip(&table[i as usize][..m]) {
-                *dst = q;
-            }
-        });
-    out
+    let (t_len, n_pairs, m) = (tracks.dim().0, pairs.dim().0, p.variant.symbols());
+    let mut out = vec![0i8; t_len * n_pairs * m];
+    encode_pairs_into(tracks, pairs, p, &mut out);
+    Array3::from_shape_vec((t_len, n_pairs, m), out).expect("length matches")
+}
+
+/// [`encode_pairs`] into a caller's buffer of T * P * m values.
+///
+/// # Panics
+/// If `out` has the wrong length (a bug of the caller, never of the data).
+pub fn encode_pairs_into(
+    tracks: ArrayView3<f64>,
+    pairs: ArrayView2<usize>,
+    p: &QtcParams,
+    out: &mut [i8],
+) {
+    let len = tracks.dim().0 * pairs.dim().0 * p.variant.symbols();
+    assert_eq!(out.len(), len, "output length");
+    let (soa, list) = (Soa::new(tracks), pair_list(pairs));
+    dispatch!(p, pairs_symbols, &soa, &list, p, out);
 }
 
 /// Dictionary index of one state: lexicographic over (-, 0, +), impossible = 3^m.

@@ -71,6 +71,21 @@ fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
     Ok(())
 }
 
+/// A zeroed output from `numpy.zeros`: large ones get transparent huge pages (far fewer page
+/// faults than a fresh Rust allocation), and a request too large for memory raises
+/// `MemoryError` instead of aborting.
+fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
+    py: Python<'py>,
+    shape: impl pyo3::IntoPyObject<'py>,
+    dtype: &str,
+) -> PyResult<Bound<'py, numpy::PyArray<A, D>>> {
+    let out = py
+        .import("numpy")?
+        .call_method1("zeros", (shape, dtype))?
+        .cast_into::<numpy::PyArray<A, D>>()?;
+    Ok(out)
+}
+
 /// All ordered pairs: int8 symbols (T, N, N, m).
 #[pyfunction]
 #[pyo3(signature = (tracks, variant, definition, threshold, angle_threshold))]
@@ -86,8 +101,8 @@ fn encode_all<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     let (t_len, n, _) = view.dim();
-    // A numpy allocation: large ones get transparent huge pages (far fewer page faults).
-    let out = PyArray4::<i8>::zeros(py, [t_len, n, n, p.variant.symbols()], false);
+    let out: Bound<'py, PyArray4<i8>> =
+        numpy_zeros(py, (t_len, n, n, p.variant.symbols()), "int8")?;
     {
         let mut cells = out.readwrite();
         let cells = cells.as_slice_mut()?;
@@ -111,7 +126,7 @@ fn encode_all_indices<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     let (t_len, n, _) = view.dim();
-    let out = PyArray3::<u16>::zeros(py, [t_len, n, n], false);
+    let out: Bound<'py, PyArray3<u16>> = numpy_zeros(py, (t_len, n, n), "uint16")?;
     {
         let mut cells = out.readwrite();
         let cells = cells.as_slice_mut()?;
@@ -157,8 +172,14 @@ fn encode_pairs<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     let checked = check_pairs(pairs.as_array(), view.dim().1)?;
-    let out = py.detach(|| qtc::encode_pairs(view, checked.view(), &p));
-    Ok(out.into_pyarray(py))
+    let shape = (view.dim().0, checked.dim().0, p.variant.symbols());
+    let out: Bound<'py, PyArray3<i8>> = numpy_zeros(py, shape, "int8")?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_pairs_into(view, checked.view(), &p, cells));
+    }
+    Ok(out)
 }
 
 /// Listed pairs (P, 2) of agent columns: dictionary indices (T, P) as uint16.
@@ -177,8 +198,14 @@ fn encode_pairs_indices<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     let checked = check_pairs(pairs.as_array(), view.dim().1)?;
-    let out = py.detach(|| qtc::encode_pairs_indices(view, checked.view(), &p));
-    Ok(out.into_pyarray(py))
+    let shape = (view.dim().0, checked.dim().0);
+    let out: Bound<'py, PyArray2<u16>> = numpy_zeros(py, shape, "uint16")?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_pairs_indices_into(view, checked.view(), &p, cells));
+    }
+    Ok(out)
 }
 
 /// Dictionary indices of symbols whose last axis holds the m symbols.
