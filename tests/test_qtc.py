@@ -455,3 +455,12 @@ def test_integer_and_list_tracks_equal_float_tracks():
         masi_fast.encode_qtc(grid.tolist(), "c2", definition="qsrlib"), want
     )
     np.testing.assert_array_equal(want, ref.encode_qtc(grid, "c2", definition="qsrlib"))
+
+
+def test_output_too_large_raises_memory_error():
+    # A zero-stride read-only view: 3 million agents cost no memory, their 65 TiB output would.
+    tracks = np.broadcast_to(np.zeros(2), (2, 3_000_000, 2))
+    with pytest.raises(MemoryError):
+        masi_fast.encode_qtc(tracks)
+    with pytest.raises(MemoryError):
+        masi_fast.encode_qtc_indices(tracks)

@@ -83,6 +83,15 @@ def encode_qtc(
     Returns:
         int8 array (T, N, N, m), or (T, P, m) with ``pairs``; entry [t, k, l] is the state of
         the motion of k relative to l from t-1 to t.
+
+    Raises:
+        TypeError: non-real ``tracks`` (complex, strings, objects, bools) or non-numeric options.
+        ValueError: wrong shapes, inf coordinates, unknown ``variant``/``definition``, negative
+            or NaN thresholds, ``pairs`` outside 0..N-1.
+        MemoryError: the output does not fit in memory.
+
+    float64 input (including strided and negative-stride views) is read in place; the work
+    runs in Rust on all cores with the GIL released.
     """
     arr = as_tracks(tracks)
     opts = _options(variant, definition, threshold, angle_threshold)
