@@ -154,6 +154,18 @@ def test_q6_relative_angle():
     assert state((0, 0), (1, 1), (5, 0), (4, 1))[5] == 0
 
 
+@pytest.mark.parametrize(("a", "b"), [(0.1, 0.3), (0.7, 0.2), (0.3, 0.1), (1e-7, 3.0), (2.5, 0.9)])
+def test_q6_equal_angles_at_different_speeds(a, b):
+    #          * k1 = (a, a)          * l1 = (5 - b, b)
+    #   k ------------------------- l      both leave their line at 45 degrees, at different
+    #   (0,0)                       (5,0)  speeds: theta_k = theta_l = pi/4 -> q6 = 0, while
+    # the cosine shortcut's rounded products differ by an ulp: this tie must reach atan2.
+    for definition in ("paper", "qsrlib"):
+        s = state((0, 0), (a, a), (5, 0), (5 - b, b), definition=definition)
+        assert s[5] == 0
+        assert s[4] == (1 if a > b else -1)
+
+
 def test_q6_angle_threshold_and_static_agents():
     # theta_k = 0, theta_l = pi/4 (l moves to (4, 1)): difference -pi/4.
     assert state((0, 0), (1, 0), (5, 0), (4, 1))[5] == -1
