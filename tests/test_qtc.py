@@ -154,12 +154,16 @@ def test_q6_relative_angle():
     assert state((0, 0), (1, 1), (5, 0), (4, 1))[5] == 0
 
 
-@pytest.mark.parametrize(("a", "b"), [(0.1, 0.3), (0.7, 0.2), (0.3, 0.1), (1e-7, 3.0), (2.5, 0.9)])
+@pytest.mark.parametrize(
+    ("a", "b"), [(0.375, 0.25), (0.75, 0.625), (0.25, 0.375), (1.5, 0.625), (3.0, 0.875)]
+)
 def test_q6_equal_angles_at_different_speeds(a, b):
     #          * k1 = (a, a)          * l1 = (5 - b, b)
     #   k ------------------------- l      both leave their line at 45 degrees, at different
-    #   (0,0)                       (5,0)  speeds: theta_k = theta_l = pi/4 -> q6 = 0, while
-    # the cosine shortcut's rounded products differ by an ulp: this tie must reach atan2.
+    #   (0,0)                       (5,0)  speeds: theta_k = theta_l = atan2(5a, 5a) =
+    # atan2(5b, 5b) = pi/4 exactly (a, b dyadic, so every coordinate is exact) -> q6 = 0. The
+    # cosine shortcut's products |v_l| (v_k . d) and |v_k| (v_l . -d) differ by rounding here:
+    # the tie must reach atan2.
     for definition in ("paper", "qsrlib"):
         s = state((0, 0), (a, a), (5, 0), (5 - b, b), definition=definition)
         assert s[5] == 0
