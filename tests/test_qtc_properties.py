@@ -57,7 +57,7 @@ def test_encode_matches_reference(tracks, variant, definition, threshold, angle_
     assert got.dtype == np.int8 and got.shape == want.shape
     np.testing.assert_array_equal(got, want)
     idx = masi_fast.encode_qtc_indices(tracks, variant, **kw)
-    np.testing.assert_array_equal(idx, ref.qtc_index(want))
+    np.testing.assert_array_equal(idx, ref.encode_qtc_indices(tracks, variant, **kw))
     np.testing.assert_array_equal(tracks, keep)  # NaN == NaN here
 
 

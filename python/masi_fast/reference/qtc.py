@@ -143,6 +143,27 @@ def encode_qtc(
     return out
 
 
+def encode_qtc_indices(
+    tracks: Any,
+    variant: str = "c1",
+    *,
+    definition: str = "paper",
+    threshold: float = 0.0,
+    angle_threshold: float = 0.0,
+    pairs: Any = None,
+) -> np.ndarray:
+    """Reference of :func:`masi_fast.encode_qtc_indices`: the indices of :func:`encode_qtc`."""
+    symbols = encode_qtc(
+        tracks,
+        variant,
+        definition=definition,
+        threshold=threshold,
+        angle_threshold=angle_threshold,
+        pairs=pairs,
+    )
+    return qtc_index(symbols)
+
+
 def qtc_index(symbols: Any) -> np.ndarray:
     """Index sum_i (q_i + 1) * 3**(m - i) over the last axis; all-IMPOSSIBLE -> 3**m."""
     arr = np.asarray(symbols, dtype=np.int64)
