@@ -3,8 +3,8 @@
 
 use ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArray3, PyArray4, PyArrayDyn, PyReadonlyArray2, PyReadonlyArray3,
-    PyReadonlyArrayDyn,
+    IntoPyArray, PyArray2, PyArray3, PyArray4, PyArrayDyn, PyArrayMethods, PyReadonlyArray2,
+    PyReadonlyArray3, PyReadonlyArrayDyn,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -71,6 +71,21 @@ fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
     Ok(())
 }
 
+/// A zeroed output from `numpy.zeros`: large ones get transparent huge pages (far fewer page
+/// faults than a fresh Rust allocation), and a request too large for memory raises
+/// `MemoryError` instead of aborting.
+fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
+    py: Python<'py>,
+    shape: impl pyo3::IntoPyObject<'py>,
+    dtype: &str,
+) -> PyResult<Bound<'py, numpy::PyArray<A, D>>> {
+    let out = py
+        .import("numpy")?
+        .call_method1("zeros", (shape, dtype))?
+        .cast_into::<numpy::PyArray<A, D>>()?;
+    Ok(out)
+}
+
 /// All ordered pairs: int8 symbols (T, N, N, m).
 #[pyfunction]
 #[pyo3(signature = (tracks, variant, definition, threshold, angle_threshold))]
@@ -85,8 +100,15 @@ fn encode_all<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     let view = tracks.as_array();
     check_tracks(&view)?;
-    let out = py.detach(|| qtc::encode_all(view, &p));
-    Ok(out.into_pyarray(py))
+    let (t_len, n, _) = view.dim();
+    let out: Bound<'py, PyArray4<i8>> =
+        numpy_zeros(py, (t_len, n, n, p.variant.symbols()), "int8")?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_all_into(view, &p, cells));
+    }
+    Ok(out)
 }
 
 /// All ordered pairs: dictionary indices (T, N, N) as uint16.
@@ -103,8 +125,35 @@ fn encode_all_indices<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     let view = tracks.as_array();
     check_tracks(&view)?;
-    let out = py.detach(|| qtc::encode_all_indices(view, &p));
-    Ok(out.into_pyarray(py))
+    let (t_len, n, _) = view.dim();
+    let out: Bound<'py, PyArray3<u16>> = numpy_zeros(py, (t_len, n, n), "uint16")?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_all_indices_into(view, &p, cells));
+    }
+    Ok(out)
+}
+
+/// Validated (P, 2) agent columns of `pairs`.
+fn check_pairs(pairs: ndarray::ArrayView2<i64>, n_agents: usize) -> PyResult<Array2<usize>> {
+    if pairs.dim().1 != 2 {
+        return Err(PyValueError::new_err(format!(
+            "pairs must have shape (P, 2), got {:?}",
+            pairs.shape()
+        )));
+    }
+    let n = n_agents as i64;
+    let mut checked = Array2::<usize>::zeros(pairs.dim());
+    for ((i, j), &v) in pairs.indexed_iter() {
+        if !(0..n).contains(&v) {
+            return Err(PyValueError::new_err(format!(
+                "pairs[{i}, {j}] = {v} is not an agent column (tracks has N = {n})"
+            )));
+        }
+        checked[[i, j]] = v as usize;
+    }
+    Ok(checked)
 }
 
 /// Listed pairs (P, 2) of agent columns: int8 symbols (T, P, m).
@@ -122,25 +171,41 @@ fn encode_pairs<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     let view = tracks.as_array();
     check_tracks(&view)?;
-    let pairs = pairs.as_array();
-    if pairs.dim().1 != 2 {
-        return Err(PyValueError::new_err(format!(
-            "pairs must have shape (P, 2), got {:?}",
-            pairs.shape()
-        )));
+    let checked = check_pairs(pairs.as_array(), view.dim().1)?;
+    let shape = (view.dim().0, checked.dim().0, p.variant.symbols());
+    let out: Bound<'py, PyArray3<i8>> = numpy_zeros(py, shape, "int8")?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_pairs_into(view, checked.view(), &p, cells));
     }
-    let n = view.dim().1 as i64;
-    let mut checked = Array2::<usize>::zeros(pairs.dim());
-    for ((i, j), &v) in pairs.indexed_iter() {
-        if !(0..n).contains(&v) {
-            return Err(PyValueError::new_err(format!(
-                "pairs[{i}, {j}] = {v} is not an agent column (tracks has N = {n})"
-            )));
-        }
-        checked[[i, j]] = v as usize;
+    Ok(out)
+}
+
+/// Listed pairs (P, 2) of agent columns: dictionary indices (T, P) as uint16.
+#[pyfunction]
+#[pyo3(signature = (tracks, pairs, variant, definition, threshold, angle_threshold))]
+fn encode_pairs_indices<'py>(
+    py: Python<'py>,
+    tracks: PyReadonlyArray3<'py, f64>,
+    pairs: PyReadonlyArray2<'py, i64>,
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<Bound<'py, PyArray2<u16>>> {
+    let p = params(variant, definition, threshold, angle_threshold)?;
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    let checked = check_pairs(pairs.as_array(), view.dim().1)?;
+    let shape = (view.dim().0, checked.dim().0);
+    let out: Bound<'py, PyArray2<u16>> = numpy_zeros(py, shape, "uint16")?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| qtc::encode_pairs_indices_into(view, checked.view(), &p, cells));
     }
-    let out = py.detach(|| qtc::encode_pairs(view, checked.view(), &p));
-    Ok(out.into_pyarray(py))
+    Ok(out)
 }
 
 /// Dictionary indices of symbols whose last axis holds the m symbols.
@@ -175,25 +240,25 @@ fn qtc_symbols<'py>(
 ) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
     let variant = parse_variant(variant)?;
     let view = indices.as_array();
-    let m = variant.symbols();
-    let mut shape = view.shape().to_vec();
-    shape.push(m);
-    let mut out = ndarray::ArrayD::<i8>::zeros(shape);
-    let last = out.ndim() - 1;
-    for (pos, (&idx, mut lane)) in view
-        .iter()
-        .zip(out.lanes_mut(ndarray::Axis(last)))
-        .enumerate()
-    {
-        let lane = lane.as_slice_mut().expect("fresh array is contiguous");
-        if qtc::index_to_symbols(idx, variant, lane).is_none() {
-            return Err(PyValueError::new_err(format!(
-                "indices hold {idx} at flat position {pos}, outside 0..={} for variant {m}-symbol dictionary",
-                variant.real_states()
-            )));
-        }
+    let out = py.detach(|| qtc::symbols_of(view, variant));
+    match out {
+        Ok(out) => Ok(out.into_pyarray(py)),
+        Err((pos, idx)) => Err(PyValueError::new_err(format!(
+            "indices hold {idx} at flat position {pos}, outside 0..={} (the {} dictionary of \
+             {} states, the last one impossible)",
+            variant.real_states(),
+            variant_name(variant),
+            variant.dictionary_size()
+        ))),
     }
-    Ok(out.into_pyarray(py))
+}
+
+fn variant_name(variant: Variant) -> &'static str {
+    match variant {
+        Variant::B => "b",
+        Variant::C1 => "c1",
+        Variant::C2 => "c2",
+    }
 }
 
 /// Element-wise conceptual distance of two uint16 index arrays of the same shape.
@@ -216,22 +281,28 @@ fn conceptual_distance<'py>(
         )));
     }
     let limit = variant.real_states();
-    for (name, arr) in [("a", &a), ("b", &b)] {
-        if let Some(bad) = arr.iter().find(|&&v| v > limit) {
-            return Err(PyValueError::new_err(format!(
-                "{name} holds index {bad}, outside the {} dictionary 0..={limit}",
-                variant.dictionary_size()
-            )));
+    let out = py.detach(|| {
+        for (name, arr) in [("a", &a), ("b", &b)] {
+            if let Some(bad) = arr.iter().find(|&&v| v > limit) {
+                return Err(format!(
+                    "{name} holds index {bad}, outside 0..={limit} (the {} dictionary)",
+                    variant_name(variant)
+                ));
+            }
         }
+        Ok(qtc::conceptual_distance(a, b, variant, masked))
+    });
+    match out {
+        Ok(out) => Ok(out.into_pyarray(py)),
+        Err(msg) => Err(PyValueError::new_err(msg)),
     }
-    let out = py.detach(|| qtc::conceptual_distance(a, b, variant, masked));
-    Ok(out.into_pyarray(py))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(encode_all, m)?)?;
     m.add_function(wrap_pyfunction!(encode_all_indices, m)?)?;
     m.add_function(wrap_pyfunction!(encode_pairs, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_pairs_indices, m)?)?;
     m.add_function(wrap_pyfunction!(qtc_index, m)?)?;
     m.add_function(wrap_pyfunction!(qtc_symbols, m)?)?;
     m.add_function(wrap_pyfunction!(conceptual_distance, m)?)?;
