@@ -13,7 +13,7 @@ import masi_fast
 from masi_model.baselines import ConstantVelocity, Persistence
 from masi_model.darnn import DARNN
 from masi_model.evaluate import coords_to_labels, evaluate
-from masi_model.labels import _fallback, qtc_from_coords
+from masi_model.labels import qtc_from_coords
 from masi_model.metrics import displacement_errors, label_scores
 from masi_model.synthetic import SyntheticClusters
 
@@ -59,19 +59,7 @@ coords_st = arrays(
 )
 
 
-@settings(max_examples=60, deadline=None)
-@given(coords=coords_st, variant=st.sampled_from(["c1", "c2"]), radius=st.floats(0.1, 5.0))
-def test_fallback_labels_match_reference(coords, variant, radius):
-    # stationary agents and coincident points come from the repeated values hypothesis draws
-    got = _fallback(coords, variant, radius, "paper", 0.0)
-    assert got.shape == (coords.shape[0], coords.shape[1] - 1, coords.shape[2] - 1)
-    np.testing.assert_array_equal(got, ref_qtc_from_coords(coords, variant, radius))
-
-
-@pytest.mark.skipif(
-    not hasattr(masi_fast, "qtc_from_coords"), reason="masi_fast.qtc_from_coords not merged yet"
-)
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(coords=coords_st, variant=st.sampled_from(["c1", "c2"]), radius=st.floats(0.1, 5.0))
 def test_masi_fast_qtc_from_coords_agrees_with_the_scoring_rule(coords, variant, radius):
     np.testing.assert_array_equal(

@@ -30,18 +30,13 @@ from .darnn import DARNN
 from .frameworks import RESULT_VARIANT
 from .labels import qtc_from_coords
 from .metrics import displacement_errors, label_scores
-from .utils import resolve_device, sync
+from .utils import dataset_attr, resolve_device, sync
 
 _QTC_NAME = {"qtc4": ("QTC-4", "c1"), "qtc6": ("QTC-6", "c2")}
 
 
 def _ds_attr(ds: Dataset, name: str) -> Any:
-    base = ds
-    while isinstance(base, Subset):
-        base = base.dataset
-    if not hasattr(base, name):
-        raise TypeError(f"test_ds must be a ClusterDataset-like dataset with .{name}")
-    return getattr(base, name)
+    return dataset_attr(ds, name, "test_ds")
 
 
 def coords_to_labels(

@@ -17,28 +17,6 @@ import numpy as np
 import masi_fast
 
 
-def _fallback(
-    coords: np.ndarray, variant: str, radius: float, definition: str, threshold: float
-) -> np.ndarray:
-    b, t, s, _ = coords.shape
-    n = s - 1
-    out = np.full((b, max(t - 1, 0), n), masi_fast.impossible_index(variant), dtype=np.uint16)
-    if b == 0 or n == 0 or t < 2:
-        return out
-    tracks = coords.transpose(1, 0, 2, 3).reshape(t, b * s, 2)
-    base = np.arange(b)[:, None] * s
-    pairs = np.stack([np.broadcast_to(base, (b, n)), base + 1 + np.arange(n)[None, :]], axis=-1)
-    idx = masi_fast.encode_qtc_indices(
-        tracks, variant, definition=definition, threshold=threshold, pairs=pairs.reshape(-1, 2)
-    )  # (T, B*n)
-    idx = idx[1:].reshape(t - 1, b, n).transpose(1, 0, 2)
-    with np.errstate(invalid="ignore"):
-        dist = np.linalg.norm(coords[:, 1:, 1:, :] - coords[:, 1:, :1, :], axis=-1)
-    far = ~(dist <= radius)  # NaN counts as outside
-    out[:] = np.where(far, masi_fast.impossible_index(variant), idx)
-    return out
-
-
 def qtc_from_coords(
     coords: Any,
     variant: str,
@@ -63,12 +41,9 @@ def qtc_from_coords(
         arr = np.where(np.isfinite(arr), arr, np.nan)  # a diverged prediction: no position
     if variant not in ("c1", "c2"):
         raise ValueError(f"variant must be 'c1' or 'c2', got {variant!r}")
-    fast = getattr(masi_fast, "qtc_from_coords", None)
-    if fast is not None:
-        return np.asarray(
-            fast(arr, variant, float(radius), definition=definition, threshold=threshold)
-        )
-    return _fallback(arr, variant, float(radius), definition, float(threshold))
+    return masi_fast.qtc_from_coords(
+        arr, variant, float(radius), definition=definition, threshold=threshold
+    )
 
 
 __all__ = ["qtc_from_coords"]

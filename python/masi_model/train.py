@@ -42,7 +42,7 @@ from torch.utils.data.distributed import DistributedSampler
 from .darnn import DARNN
 from .frameworks import Framework, get_framework
 from .io import atomic_write, write_json
-from .utils import resolve_device
+from .utils import dataset_attr, resolve_device
 
 # Fields that change nothing in the trajectory: a resume may differ in them.
 _RESUME_FREE = {
@@ -219,12 +219,7 @@ class TrainResult:
 
 
 def _attr(ds: Dataset, name: str) -> Any:
-    base = ds
-    while isinstance(base, Subset):
-        base = base.dataset
-    if not hasattr(base, name):
-        raise TypeError(f"the dataset must be a ClusterDataset-like dataset with .{name}")
-    return getattr(base, name)
+    return dataset_attr(ds, name, "the dataset")
 
 
 def _dist() -> tuple[int, int, bool]:

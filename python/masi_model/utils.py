@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 
 
@@ -26,3 +28,15 @@ def sync(device: torch.device) -> None:
     """Wait for queued GPU work (for honest timings); no-op on the CPU."""
     if device.type == "cuda":
         torch.cuda.synchronize(device)
+
+
+def dataset_attr(ds: Any, name: str, what: str = "the dataset") -> Any:
+    """Attribute ``name`` of a ClusterDataset-like dataset, looking through Subsets."""
+    from torch.utils.data import Subset
+
+    base = ds
+    while isinstance(base, Subset):
+        base = base.dataset
+    if not hasattr(base, name):
+        raise TypeError(f"{what} must be a ClusterDataset-like dataset with .{name}")
+    return getattr(base, name)
