@@ -62,7 +62,7 @@ DEFAULTS: dict[str, Any] = {
         "embedding_dim": 32,
         "lr": 1e-3,
         "max_batches_per_epoch": 0,  # 0 = no limit (a budget for quick runs)
-        "max_val_batches": 0,  # 0 = no limit
+        "max_val_samples": 0,  # validate on a fixed random subset of this size; 0 = all
         "patience": 0,  # early stopping on validation loss; 0 = off
         "mask_fake": False,  # leave fake series out of the loss (off = the paper)
         "teacher_forcing": 0.0,

@@ -52,7 +52,7 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
             "hidden": 64,
             "embedding_dim": 16,
             "max_batches_per_epoch": 40,
-            "max_val_batches": 10,
+            "max_val_samples": 1000,
         },
         "evaluate": {"batch_size": 128, "max_samples": 2000},
     }
@@ -65,7 +65,7 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
             hidden=16,
             embedding_dim=8,
             max_batches_per_epoch=3,
-            max_val_batches=2,
+            max_val_samples=64,
         )
         demo["evaluate"].update(batch_size=64, max_samples=128)
     cfg = cfgmod.resolve(demo)
@@ -451,9 +451,11 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
         )
         ds = datasets(cfg, roles, exp)
         tcfg = _train_config(cfg, exp, ds)
-        results[exp.key] = fit(
-            tcfg, ds["train"], ds.get("val"), out / "train" / exp.key, resume=True
-        )
+        val = ds.get("val")
+        if val is not None:
+            # A fixed subset keeps validation from costing as much as the epoch itself.
+            val = _limit(val, int(cfg["train"]["max_val_samples"]), int(cfg["seed"]))
+        results[exp.key] = fit(tcfg, ds["train"], val, out / "train" / exp.key, resume=True)
     return results
 
 
