@@ -26,12 +26,18 @@ def as_tracks(value: Any, name: str = "tracks") -> np.ndarray:
 def as_int_array(value: Any, name: str) -> np.ndarray:
     """Return ``value`` as an int64 array, refusing floats with a fractional part."""
     arr = np.asarray(value)
+    if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size:
+        if arr.max() > np.iinfo(np.int64).max:
+            # astype(int64) would wrap these to negative numbers (-1 = a fake member!).
+            raise ValueError(f"{name} holds {arr.max()}, too large for an int64 index")
     if arr.dtype.kind in "iu":
         return arr.astype(np.int64, copy=False)
     if arr.dtype.kind == "b" or arr.dtype.kind not in "f":
         raise TypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
     if arr.size and not np.all(np.isfinite(arr) & (arr == np.round(arr))):
         raise TypeError(f"{name} must hold whole numbers, got non-integer floats")
+    if arr.size and np.abs(arr).max() >= 2.0**63:
+        raise ValueError(f"{name} holds {np.abs(arr).max()}, too large for an int64 index")
     return arr.astype(np.int64)
 
 

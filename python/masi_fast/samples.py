@@ -163,6 +163,12 @@ def build_samples(
     return Samples(ego, start, members, r, t_h, t_f, step, membership, int(arr.shape[0]))
 
 
+def _contiguous_tracks(tracks: Any) -> np.ndarray:
+    # The window kernels read a C-contiguous scene: make that copy here, where numpy raises
+    # MemoryError for an impossible size (e.g. a huge broadcast view), not inside Rust.
+    return np.ascontiguousarray(as_tracks(tracks))
+
+
 def _check_samples(samples: Any) -> Samples:
     if not isinstance(samples, Samples):
         raise TypeError(
@@ -184,6 +190,10 @@ def _rows(rows: Any, count: int) -> np.ndarray:
 
 
 def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # A Samples can be built by hand: check its scalars too, not only build_samples' output.
+    _count(samples.history, "samples.history")
+    _count(samples.future, "samples.future")
+    _radius(samples.radius)
     ego = as_int_array(samples.ego, "samples.ego")
     start = as_int_array(samples.start, "samples.start")
     members = as_int_array(samples.members, "samples.members")
@@ -209,7 +219,7 @@ def coord_windows(tracks: Any, samples: Samples, *, rows: Any = None) -> np.ndar
         is at the origin there); NaN where an agent is absent or the member is fake.
     """
     s = _check_samples(samples)
-    arr = as_tracks(tracks)
+    arr = _contiguous_tracks(tracks)
     ego, start, members = _arrays(s)
     idx = _rows(rows, len(ego))
     return _rs.coord_windows(arr, ego, start, members, s.history, s.future, idx)
@@ -249,7 +259,7 @@ def qtc_windows(
         uint16 (B, history + future, n*), B = len(rows) (None = all samples).
     """
     s = _check_samples(samples)
-    arr = as_tracks(tracks)
+    arr = _contiguous_tracks(tracks)
     ego, start, members = _arrays(s)
     idx = _rows(rows, len(ego))
     opts = _qtc_options(variant, definition, threshold, angle_threshold)
@@ -289,7 +299,7 @@ def qtc_from_coords(
             f"coords must have shape (B, T, 1 + n*, 2) with T >= 1 and at least the ego slot, "
             f"got {arr.shape}"
         )
-    arr = np.asarray(arr, dtype=np.float64)
+    arr = np.ascontiguousarray(arr, dtype=np.float64)  # numpy's copy: MemoryError, no abort
     if np.isinf(arr).any():
         raise ValueError("coords must hold finite coordinates or NaN (absent), found inf")
     opts = _qtc_options(variant, definition, threshold, angle_threshold)

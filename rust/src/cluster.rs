@@ -49,6 +49,21 @@ pub struct SampleSet {
     pub members: Array2<i64>,
 }
 
+/// A vector of `len` copies of `fill`, or an error naming the size when `len` overflows or
+/// the memory is not available (so that a huge request raises `MemoryError` in Python instead
+/// of aborting the process).
+fn filled<T: Clone>(len: Option<usize>, fill: T, what: &str) -> Result<Vec<T>, String> {
+    let bytes = len.and_then(|l| l.checked_mul(std::mem::size_of::<T>()));
+    let (Some(len), Some(bytes)) = (len, bytes) else {
+        return Err(format!("{what}: the output size overflows"));
+    };
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)
+        .map_err(|_| format!("{what}: cannot allocate {bytes} bytes"))?;
+    v.resize(len, fill);
+    Ok(v)
+}
+
 #[inline]
 fn point(tracks: &ArrayView3<f64>, t: usize, a: usize) -> [f64; 2] {
     [tracks[[t, a, 0]], tracks[[t, a, 1]]]
@@ -153,11 +168,14 @@ struct StartSamples {
 }
 
 /// Enumerate every sample of a scene (see the module docs). `is_static` has length N.
+///
+/// # Errors
+/// When the (S, n*) member array does not fit in memory (e.g. a huge `max_members`).
 pub fn build_samples(
     tracks: ArrayView3<f64>,
     is_static: ArrayView1<bool>,
     spec: &SampleSpec,
-) -> SampleSet {
+) -> Result<SampleSet, String> {
     let (t_len, n, _) = tracks.dim();
     let w = spec.history + spec.future;
     let span = match spec.membership {
@@ -246,7 +264,13 @@ pub fn build_samples(
     let total: usize = per_start.iter().map(|p| p.egos.len()).sum();
     let mut ego = Vec::with_capacity(total);
     let mut start = Vec::with_capacity(total);
-    let mut members = Array2::<i64>::from_elem((total, n_star), -1);
+    let cells = filled(
+        total.checked_mul(n_star),
+        -1i64,
+        "build_samples members (S, n*)",
+    )?;
+    let mut members = Array2::from_shape_vec((total, n_star), cells)
+        .map_err(|e| format!("build_samples members: {e}"))?;
     let mut row = 0;
     for (p, &s0) in per_start.iter().zip(&starts) {
         for (i, &r) in p.egos.iter().enumerate() {
@@ -259,11 +283,11 @@ pub fn build_samples(
             row += 1;
         }
     }
-    SampleSet {
+    Ok(SampleSet {
         ego,
         start,
         members,
-    }
+    })
 }
 
 /// One validated sample: ego column, window start, member columns (-1 = fake).
@@ -377,13 +401,16 @@ fn labels_into(
 
 /// Relative coordinates of the listed samples: (B, W, 1 + n*, 2), anchor = the ego at the
 /// last history step. Samples must be validated (columns in range, window inside the scene).
+///
+/// # Errors
+/// When the output does not fit in memory.
 pub fn coord_windows(
     tracks: ArrayView3<f64>,
     samples: &[SampleRef],
     history: usize,
     future: usize,
     n_star: usize,
-) -> Array4<f64> {
+) -> Result<Array4<f64>, String> {
     let w = history + future;
     let tracks = tracks.as_standard_layout();
     let scene = Scene {
@@ -391,7 +418,11 @@ pub fn coord_windows(
         n: tracks.dim().1,
     };
     let per = w * (1 + n_star) * 2;
-    let mut data = vec![0.0f64; samples.len() * per];
+    let mut data = filled(
+        samples.len().checked_mul(per),
+        0.0f64,
+        "coord_windows (B, W, 1 + n*, 2)",
+    )?;
     if per > 0 {
         data.par_chunks_mut(per)
             .zip(samples.par_iter())
@@ -406,35 +437,44 @@ pub fn coord_windows(
                 )
             });
     }
-    Array4::from_shape_vec((samples.len(), w, 1 + n_star, 2), data)
-        .expect("buffer length matches the shape")
+    Array4::from_shape_vec((samples.len(), w, 1 + n_star, 2), data).map_err(|e| e.to_string())
 }
 
 /// QTC indices of a batch of coordinate windows (B, T, 1 + n*, 2) -> (B, T-1, n*), the rules
 /// of [`labels_into`]. T >= 1 and 1 + n* >= 1.
+///
+/// # Errors
+/// When the output does not fit in memory.
 pub fn qtc_from_coords(
     coords: ndarray::ArrayView4<f64>,
     radius: f64,
     p: &QtcParams,
-) -> Array3<u16> {
+) -> Result<Array3<u16>, String> {
     let (b, t_len, slots, _) = coords.dim();
     let coords = coords.as_standard_layout();
     let flat = coords.as_slice().unwrap_or(&[]);
     let (t_out, members) = (t_len.saturating_sub(1), slots.saturating_sub(1));
     let per_in = t_len * slots * 2;
     let per_out = t_out * members;
-    let mut data = vec![0u16; b * per_out];
+    let mut data = filled(
+        b.checked_mul(per_out),
+        0u16,
+        "qtc_from_coords (B, T - 1, n*)",
+    )?;
     if per_out > 0 {
         data.par_chunks_mut(per_out)
             .zip(flat.par_chunks(per_in))
             .for_each(|(o, c)| labels_into(c, slots, None, radius, p, o));
     }
-    Array3::from_shape_vec((b, t_out, members), data).expect("buffer length matches the shape")
+    Array3::from_shape_vec((b, t_out, members), data).map_err(|e| e.to_string())
 }
 
 /// QTC indices of the listed samples: (B, W, n*). Entry [b, τ, j] is the state of
 /// (ego, member j) for the motion start+τ-1 -> start+τ, computed from the same relative
 /// coordinates as [`coord_windows`] (extended by step start - 1) through [`labels_into`].
+///
+/// # Errors
+/// When the output does not fit in memory.
 pub fn qtc_windows(
     tracks: ArrayView3<f64>,
     samples: &[SampleRef],
@@ -443,7 +483,7 @@ pub fn qtc_windows(
     n_star: usize,
     radius: f64,
     p: &QtcParams,
-) -> Array3<u16> {
+) -> Result<Array3<u16>, String> {
     let w = history + future;
     let tracks = tracks.as_standard_layout();
     let scene = Scene {
@@ -451,7 +491,11 @@ pub fn qtc_windows(
         n: tracks.dim().1,
     };
     let per = w * n_star;
-    let mut data = vec![0u16; samples.len() * per];
+    let mut data = filled(
+        samples.len().checked_mul(per),
+        0u16,
+        "qtc_windows (B, W, n*)",
+    )?;
     if per > 0 {
         data.par_chunks_mut(per)
             .zip(samples.par_iter())
@@ -464,8 +508,7 @@ pub fn qtc_windows(
                 },
             );
     }
-    Array3::from_shape_vec((samples.len(), w, n_star), data)
-        .expect("buffer length matches the shape")
+    Array3::from_shape_vec((samples.len(), w, n_star), data).map_err(|e| e.to_string())
 }
 
 /// Check sample arrays against a scene; on error, a message naming the offending entry.
@@ -488,7 +531,10 @@ pub fn check_samples<'a>(
             members.dim().0
         ));
     }
-    let w = (history + future) as i64;
+    let w = history
+        .checked_add(future)
+        .and_then(|w| i64::try_from(w).ok())
+        .ok_or_else(|| format!("history + future = {history} + {future} overflows"))?;
     let mut out = Vec::with_capacity(rows.len());
     for &i in rows {
         if i >= count {
@@ -502,7 +548,8 @@ pub fn check_samples<'a>(
                 "samples.ego[{i}] = {e} is not an agent column (tracks has N = {n})"
             ));
         }
-        if s0 < 0 || s0 + w > t_len as i64 {
+        // s0 > T - w, not s0 + w > T: a huge start must not wrap around.
+        if s0 < 0 || s0 > t_len as i64 - w {
             return Err(format!(
                 "samples.start[{i}] = {s0}: the window of {w} steps does not fit in tracks of T = {t_len}"
             ));
@@ -555,7 +602,7 @@ mod tests {
     fn counts_and_members() {
         let tracks = scene();
         let stat = ndarray::Array1::from_elem(3, false);
-        let out = build_samples(tracks.view(), stat.view(), &spec(2.0, 2, 1));
+        let out = build_samples(tracks.view(), stat.view(), &spec(2.0, 2, 1)).unwrap();
         // Windows of 3 steps: starts 0, 1. Agent 2 is absent at step 3 -> only start 0.
         assert_eq!(out.start, vec![0, 0, 0, 1, 1]);
         assert_eq!(out.ego, vec![0, 1, 2, 0, 1]);
@@ -564,6 +611,38 @@ mod tests {
         // Agent 1 sees 0 (d = 1) and 2 (d = 2) -> ordered by distance.
         assert_eq!(out.members.row(1).to_vec(), vec![0, 2]);
         assert_eq!(out.members.row(2).to_vec(), vec![1, -1]);
+    }
+
+    #[test]
+    fn check_samples_refuses_huge_values_without_wrapping() {
+        let members = ndarray::Array2::<i64>::from_elem((1, 1), -1);
+        let ego = ndarray::Array1::from(vec![0i64]);
+        for s0 in [i64::MAX, i64::MAX - 1, 2, -1, i64::MIN] {
+            let start = ndarray::Array1::from(vec![s0]);
+            let r = check_samples(ego.view(), start.view(), members.view(), &[0], 4, 3, 2, 1);
+            assert!(r.is_err(), "start {s0}");
+        }
+        let start = ndarray::Array1::from(vec![0i64]);
+        let r = check_samples(
+            ego.view(),
+            start.view(),
+            members.view(),
+            &[0],
+            4,
+            3,
+            usize::MAX,
+            2,
+        );
+        assert!(r.is_err());
+        assert!(check_samples(ego.view(), start.view(), members.view(), &[0], 4, 3, 2, 1).is_ok());
+    }
+
+    #[test]
+    fn filled_reports_overflow_and_huge_requests() {
+        assert!(filled(None, 0u8, "x").is_err());
+        assert!(filled(Some(usize::MAX / 2), 0u64, "x").is_err());
+        assert!(filled(Some(1usize << 60), 0u8, "x").is_err());
+        assert_eq!(filled(Some(3), 7u16, "x").unwrap(), vec![7, 7, 7]);
     }
 
     #[test]
@@ -597,7 +676,7 @@ mod tests {
         tracks[[1, 1, 0]] = 1.5;
         tracks[[2, 1, 1]] = 0.5;
         let stat = ndarray::Array1::from_elem(3, false);
-        let out = build_samples(tracks.view(), stat.view(), &spec(2.0, 2, 1));
+        let out = build_samples(tracks.view(), stat.view(), &spec(2.0, 2, 1)).unwrap();
         let rows: Vec<usize> = (0..out.ego.len()).collect();
         let ego = ndarray::Array1::from(out.ego.clone());
         let start = ndarray::Array1::from(out.start.clone());
@@ -619,9 +698,9 @@ mod tests {
             angle_threshold: 0.0,
         };
         let n_star = out.members.dim().1;
-        let q = qtc_windows(tracks.view(), &smp, 2, 1, n_star, 2.0, &p);
-        let c = coord_windows(tracks.view(), &smp, 2, 1, n_star);
-        let f = qtc_from_coords(c.slice(s![.., 1.., .., ..]), 2.0, &p);
+        let q = qtc_windows(tracks.view(), &smp, 2, 1, n_star, 2.0, &p).unwrap();
+        let c = coord_windows(tracks.view(), &smp, 2, 1, n_star).unwrap();
+        let f = qtc_from_coords(c.slice(s![.., 1.., .., ..]), 2.0, &p).unwrap();
         assert_eq!(q.slice(s![.., 2.., ..]), f);
         // Step 0 is impossible; fake members are impossible throughout.
         assert!(q.slice(s![0, 0, ..]).iter().all(|&v| v == 81));

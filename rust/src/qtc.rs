@@ -517,6 +517,10 @@ const TWO_POW_52: f64 = 4_503_599_627_370_496.0;
 
 /// [`span_body`] compiled for AVX2 (4 f64 lanes instead of SSE2's 2). Bit-identical: the
 /// same IEEE operations, no FMA contraction (Rust never fuses a*b + c on its own).
+///
+/// # Safety
+/// The CPU must support AVX2 (callers check [`has_avx2`] at run time). The body is safe code;
+/// only the target feature makes the call unsafe.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn span_avx2<const M: usize, const PAPER: bool, const ZERO: bool>(

@@ -6,7 +6,7 @@ use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3, PyReadonlyArray4,
 };
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 
 use super::qtc::params;
@@ -36,13 +36,18 @@ fn check_radius(radius: f64) -> PyResult<()> {
     Ok(())
 }
 
-fn check_lengths(history: usize, future: usize) -> PyResult<()> {
+/// history >= 1, future >= 1 and their sum (the window) without overflow; returns the window.
+fn check_lengths(history: usize, future: usize) -> PyResult<usize> {
     if history < 1 || future < 1 {
         return Err(PyValueError::new_err(format!(
             "history and future must be >= 1 step, got history={history}, future={future}"
         )));
     }
-    Ok(())
+    history.checked_add(future).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "history + future overflows: history={history}, future={future}"
+        ))
+    })
 }
 
 /// (ego, start, members) of every sample of a scene.
@@ -67,12 +72,11 @@ fn build_samples<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     check_radius(radius)?;
-    check_lengths(history, future)?;
+    let window = check_lengths(history, future)?;
     let (t_len, n, _) = view.dim();
-    if history + future > t_len {
+    if window > t_len {
         return Err(PyValueError::new_err(format!(
-            "the window history + future = {} steps is longer than the scene (T = {t_len})",
-            history + future
+            "the window history + future = {window} steps is longer than the scene (T = {t_len})"
         )));
     }
     if stride < 1 {
@@ -105,7 +109,9 @@ fn build_samples<'py>(
         max_members,
         membership,
     };
-    let out = py.detach(|| cluster::build_samples(view, is_static, &spec));
+    let out = py
+        .detach(|| cluster::build_samples(view, is_static, &spec))
+        .map_err(PyMemoryError::new_err)?;
     Ok((
         out.ego.into_pyarray(py),
         out.start.into_pyarray(py),
@@ -155,7 +161,9 @@ fn coord_windows<'py>(
     )
     .map_err(PyValueError::new_err)?;
     let n_star = members.dim().1;
-    let out = py.detach(|| cluster::coord_windows(view, &smp, history, future, n_star));
+    let out = py
+        .detach(|| cluster::coord_windows(view, &smp, history, future, n_star))
+        .map_err(PyMemoryError::new_err)?;
     Ok(out.into_pyarray(py))
 }
 
@@ -199,7 +207,9 @@ fn qtc_windows<'py>(
     )
     .map_err(PyValueError::new_err)?;
     let n_star = members.dim().1;
-    let out = py.detach(|| cluster::qtc_windows(view, &smp, history, future, n_star, radius, &p));
+    let out = py
+        .detach(|| cluster::qtc_windows(view, &smp, history, future, n_star, radius, &p))
+        .map_err(PyMemoryError::new_err)?;
     Ok(out.into_pyarray(py))
 }
 
@@ -225,7 +235,9 @@ fn qtc_from_coords<'py>(
             view.shape()
         )));
     }
-    let out = py.detach(|| cluster::qtc_from_coords(view, radius, &p));
+    let out = py
+        .detach(|| cluster::qtc_from_coords(view, radius, &p))
+        .map_err(PyMemoryError::new_err)?;
     Ok(out.into_pyarray(py))
 }
 
