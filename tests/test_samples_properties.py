@@ -102,3 +102,27 @@ def test_qtc_from_coords_matches_reference(b, t, slots, seed, variant, threshold
     want = ref.qtc_from_coords(coords, variant, 1.5, threshold=threshold)
     assert got.shape == (b, t - 1, slots - 1) and got.dtype == np.uint16
     np.testing.assert_array_equal(got, want)
+
+
+def test_reference_never_calls_the_extension(monkeypatch):
+    """The oracle must not depend on the code under test: with every function of the compiled
+    extension replaced by one that fails, the reference still gives the Rust answers."""
+    from masi_fast import _masi_fast as rs
+
+    rng = np.random.default_rng(7)
+    tracks = np.cumsum(rng.normal(0, 0.3, (9, 5, 2)), axis=0)
+    tracks[3, 2] = np.nan
+    s = build_samples(tracks, 1.5, 3, 2)
+    want = (coord_windows(tracks, s), qtc_windows(tracks, s, "c2"))
+    assert len(s) > 0 and (want[1] != 3**6).any()  # real states, not only impossible ones
+
+    def boom(*args, **kwargs):
+        raise AssertionError("the reference called the Rust extension")
+
+    for name in dir(rs):
+        if callable(getattr(rs, name)) and not name.startswith("_"):
+            monkeypatch.setattr(rs, name, boom)
+    r = ref.build_samples(tracks, 1.5, 3, 2)
+    np.testing.assert_array_equal(r.members, s.members)
+    np.testing.assert_array_equal(ref.coord_windows(tracks, r), want[0])
+    np.testing.assert_array_equal(ref.qtc_windows(tracks, r, "c2"), want[1])

@@ -1,9 +1,11 @@
 """Reference radial clusters and samples: plain loops over every pair at every step, O(T N^2).
 
 Written straight from the definitions in :mod:`masi_fast.samples`; the oracle of the Rust
-kernels. The QTC state of one pair uses :func:`masi_fast.encode_qtc_indices` with an explicit
-pair list (the QTC kernels have their own reference and tests); everything else here (cluster
-search, ordering, padding, relative frame, radius rule, impossible convention) is independent.
+kernels. Nothing here calls the compiled extension: the QTC state of a pair comes from the
+pure-Python :func:`masi_fast.reference.qtc.pair_state` and
+:func:`masi_fast.reference.qtc.qtc_index`, and the cluster search, ordering, padding, relative
+frame, radius rule and impossible convention are plain loops. (:class:`masi_fast.Samples` is only
+the result container.)
 """
 
 from __future__ import annotations
@@ -13,15 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from ..qtc import encode_qtc_indices, impossible_index
 from ..samples import Samples
+from .qtc import SYMBOLS, pair_state, qtc_index
 
 
-def _present(p: np.ndarray) -> bool:
+def _present(p: Any) -> bool:
     return not (math.isnan(p[0]) or math.isnan(p[1]))
 
 
-def _distance(a: np.ndarray, b: np.ndarray) -> float:
+def _distance(a: Any, b: Any) -> float:
     dx, dy = float(b[0] - a[0]), float(b[1] - a[1])
     return math.sqrt(dx * dx + dy * dy)
 
@@ -137,26 +139,23 @@ def qtc_from_coords(
     """Reference of :func:`masi_fast.qtc_from_coords`."""
     coords = np.asarray(coords, dtype=np.float64)
     n_b, n_t, slots, _ = coords.shape
-    imp = impossible_index(variant)
+    imp = 3 ** SYMBOLS[variant]
     out = np.full((n_b, n_t - 1, slots - 1), imp, dtype=np.uint16)
-    if n_t < 2 or slots < 2:
-        return out
-    pairs = np.array([(0, 1 + j) for j in range(slots - 1)])
+    pts = coords.tolist()  # Python floats: scalar math only, as in reference.qtc
     for b in range(n_b):
-        # Step τ of this window is "step τ" of a tiny scene of 1 + n* agents.
-        idx = encode_qtc_indices(
-            coords[b],
-            variant,
-            definition=definition,
-            threshold=threshold,
-            angle_threshold=angle_threshold,
-            pairs=pairs,
-        )
         for tau in range(1, n_t):
+            k0, k1 = tuple(pts[b][tau - 1][0]), tuple(pts[b][tau][0])
             for j in range(slots - 1):
-                k1, l1 = coords[b, tau, 0], coords[b, tau, 1 + j]
-                if _present(k1) and _present(l1) and _distance(k1, l1) <= radius:
-                    out[b, tau - 1, j] = idx[tau, j]
+                l0, l1 = tuple(pts[b][tau - 1][1 + j]), tuple(pts[b][tau][1 + j])
+                # Impossible unless all four points are present and the pair is within R at τ.
+                if not all(_present(p) for p in (k0, k1, l0, l1)):
+                    continue
+                if _distance(k1, l1) > radius:
+                    continue
+                state = pair_state(
+                    k0, k1, l0, l1, variant, definition, float(threshold), float(angle_threshold)
+                )
+                out[b, tau - 1, j] = int(qtc_index(np.array(state)))
     return out
 
 
