@@ -50,7 +50,10 @@ def _pairs(pairs: Any, n_agents: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def _options(variant: str, definition: str, threshold: float, angle_threshold: float) -> tuple:
+def _options(
+    variant: str, definition: str, threshold: float, angle_threshold: float
+) -> tuple[str, str, float, float]:
+    """Checked QTC options (shared by the QTC and the window encoders)."""
     return (
         choice(variant, "variant", VARIANTS),
         choice(definition, "definition", DEFINITIONS),

@@ -34,10 +34,10 @@ import numpy as np
 
 from . import _masi_fast as _rs
 from ._validate import as_int_array, as_tracks, choice, non_negative
+from .qtc import DEFINITIONS, VARIANTS  # noqa: F401  (re-exported: masi_model.data imports them)
+from .qtc import _options as _qtc_options
 
 MEMBERSHIPS = ("history", "window")
-VARIANTS = ("b", "c1", "c2")
-DEFINITIONS = ("paper", "qsrlib")
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,17 +223,6 @@ def coord_windows(tracks: Any, samples: Samples, *, rows: Any = None) -> np.ndar
     ego, start, members = _arrays(s)
     idx = _rows(rows, len(ego))
     return _rs.coord_windows(arr, ego, start, members, s.history, s.future, idx)
-
-
-def _qtc_options(
-    variant: str, definition: str, threshold: float, angle_threshold: float
-) -> tuple[str, str, float, float]:
-    return (
-        choice(variant, "variant", VARIANTS),
-        choice(definition, "definition", DEFINITIONS),
-        non_negative(threshold, "threshold"),
-        non_negative(angle_threshold, "angle_threshold"),
-    )
 
 
 def qtc_windows(

@@ -9,23 +9,8 @@ use numpy::{
 use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 
-use super::qtc::params;
+use super::qtc::{check_tracks, params};
 use crate::cluster::{self, Membership, SampleSpec};
-
-fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
-    if tracks.dim().2 != 2 {
-        return Err(PyValueError::new_err(format!(
-            "tracks must have shape (T, N, 2), got {:?}",
-            tracks.shape()
-        )));
-    }
-    if tracks.iter().any(|v| v.is_infinite()) {
-        return Err(PyValueError::new_err(
-            "tracks must hold finite coordinates or NaN, found inf",
-        ));
-    }
-    Ok(())
-}
 
 fn check_radius(radius: f64) -> PyResult<()> {
     if !(radius > 0.0 && radius.is_finite()) {
@@ -129,6 +114,25 @@ fn rows_of(rows: &ndarray::ArrayView1<i64>) -> PyResult<Vec<usize>> {
         .collect()
 }
 
+/// The scene, the window lengths and the listed rows of the sample arrays, checked for the
+/// window kernels (every column and window inside the scene).
+fn checked_samples<'a>(
+    tracks: &ndarray::ArrayView3<f64>,
+    ego: ndarray::ArrayView1<'a, i64>,
+    start: ndarray::ArrayView1<'a, i64>,
+    members: ndarray::ArrayView2<'a, i64>,
+    history: usize,
+    future: usize,
+    rows: ndarray::ArrayView1<i64>,
+) -> PyResult<Vec<cluster::SampleRef<'a>>> {
+    check_tracks(tracks)?;
+    check_lengths(history, future)?;
+    let (t_len, n, _) = tracks.dim();
+    let rows = rows_of(&rows)?;
+    cluster::check_samples(ego, start, members, &rows, t_len, n, history, future)
+        .map_err(PyValueError::new_err)
+}
+
 /// Relative coordinates (B, W, 1 + n*, 2) of the listed samples.
 #[pyfunction]
 #[pyo3(signature = (tracks, ego, start, members, history, future, rows))]
@@ -144,22 +148,16 @@ fn coord_windows<'py>(
     rows: PyReadonlyArray1<'py, i64>,
 ) -> PyResult<Bound<'py, PyArray4<f64>>> {
     let view = tracks.as_array();
-    check_tracks(&view)?;
-    check_lengths(history, future)?;
-    let (t_len, n, _) = view.dim();
     let members = members.as_array();
-    let rows = rows_of(&rows.as_array())?;
-    let smp = cluster::check_samples(
+    let smp = checked_samples(
+        &view,
         ego.as_array(),
         start.as_array(),
         members,
-        &rows,
-        t_len,
-        n,
         history,
         future,
-    )
-    .map_err(PyValueError::new_err)?;
+        rows.as_array(),
+    )?;
     let n_star = members.dim().1;
     let out = py
         .detach(|| cluster::coord_windows(view, &smp, history, future, n_star))
@@ -190,22 +188,16 @@ fn qtc_windows<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     check_radius(radius)?;
     let view = tracks.as_array();
-    check_tracks(&view)?;
-    check_lengths(history, future)?;
-    let (t_len, n, _) = view.dim();
     let members = members.as_array();
-    let rows = rows_of(&rows.as_array())?;
-    let smp = cluster::check_samples(
+    let smp = checked_samples(
+        &view,
         ego.as_array(),
         start.as_array(),
         members,
-        &rows,
-        t_len,
-        n,
         history,
         future,
-    )
-    .map_err(PyValueError::new_err)?;
+        rows.as_array(),
+    )?;
     let n_star = members.dim().1;
     let out = py
         .detach(|| cluster::qtc_windows(view, &smp, history, future, n_star, radius, &p))

@@ -56,11 +56,12 @@ pub fn params(
     })
 }
 
-fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
+/// (T, N, 2) with finite coordinates or NaN (shared with the cluster bindings).
+pub fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
     if tracks.dim().2 != 2 {
         return Err(PyValueError::new_err(format!(
-            "tracks must have shape (T, N, 2), got last axis {}",
-            tracks.dim().2
+            "tracks must have shape (T, N, 2), got {:?}",
+            tracks.shape()
         )));
     }
     if tracks.iter().any(|v| v.is_infinite()) {
