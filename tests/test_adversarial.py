@@ -145,3 +145,43 @@ def test_read_only_and_negative_stride_inputs(scene):
     rev = tracks[::-1].copy()[::-1]  # a negative-stride view of the same values
     assert rev.strides[0] < 0
     np.testing.assert_array_equal(mf.qtc_windows(rev, s), mf.qtc_windows(tracks, s))
+
+
+# Frame numbers beyond int64 raised OverflowError without the file name; two within int64 but
+# 2**63 apart wrapped around in `frames - first_frame` (a wrong frame grid).
+@pytest.mark.parametrize(
+    ("loader", "name", "text", "line"),
+    [
+        (mf.load_csv, "a.csv", "frame,agent_id,x,y\n9223372036854775807,1,0,0\n0,1,1,0\n", 2),
+        (
+            mf.load_csv,
+            "b.csv",
+            "frame,agent_id,x,y\n0,1,0,0\n4611686018427387904,1,1,0\n-4611686018427387904,2,1,0\n",
+            3,
+        ),
+        (mf.load_ethucy, "c.txt", "0 1 0 0\n9e18 1 1 1\n", 2),
+        (
+            mf.load_trajnet,
+            "d.ndjson",
+            '{"track": {"f": 99999999999999999999, "p": 1, "x": 0, "y": 0}}\n',
+            1,
+        ),
+    ],
+)
+def test_loaders_refuse_out_of_range_frames(tmp_path, loader, name, text, line):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(ValueError, match=rf"{name}:{line}: field 'frame'"):
+        if loader is mf.load_csv:
+            loader(path, fps=10.0)
+        else:
+            loader(path)
+
+
+def test_loaders_accept_frames_up_to_2_pow_53(tmp_path):
+    path = tmp_path / "ok.csv"
+    big = 2**53
+    path.write_text(f"frame,agent_id,x,y\n{big - 2},1,0,0\n{big},1,1,0\n")
+    s = mf.load_csv(path, fps=10.0)
+    assert s.tracks.shape == (2, 1, 2) and s.meta["first_frame"] == big - 2
+    np.testing.assert_array_equal(s.tracks[:, 0, 0], [0.0, 1.0])

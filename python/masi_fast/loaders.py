@@ -15,7 +15,7 @@ import math
 import os
 import re
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -74,12 +74,16 @@ def _frame_step(frames: np.ndarray, given: int | None, source: str, lines: np.nd
     return int(np.gcd.reduce(np.diff(uniq)))
 
 
+# Frame numbers beyond this are refused: differences of frames then always fit in int64.
+_MAX_FRAME = 2**53
+
+
 def _assemble(
     *,
-    frames: np.ndarray,
+    frames: Sequence[int] | np.ndarray,
     ids: list[str],
-    xy: np.ndarray,
-    lines: np.ndarray,
+    xy: Sequence[tuple[float, float]] | np.ndarray,
+    lines: Sequence[int] | np.ndarray,
     source: str,
     fps: float,
     frame_step: int | None,
@@ -88,9 +92,21 @@ def _assemble(
     meta: dict[str, Any] | None = None,
     what: str = "line",
 ) -> Scene:
-    """Records (frame, id, x, y) -> Scene on the full frame grid; columns in natural id order."""
-    if frames.size == 0:
+    """Records (frame, id, x, y) -> Scene on the full frame grid; columns in natural id order.
+
+    ``frames``, ``xy`` and ``lines`` are lists of the parsed records (or arrays)."""
+    if len(frames) == 0:
         raise ValueError(f"{source}: no track records found (empty file?)")
+    lines = np.asarray(lines, dtype=np.int64)
+    values = frames.tolist() if isinstance(frames, np.ndarray) else list(frames)
+    out_of_range = [i for i, f in enumerate(values) if abs(f) > _MAX_FRAME]
+    if out_of_range:
+        i = out_of_range[0]
+        raise ValueError(
+            f"{source}:{lines[i]}: field 'frame' is {frames[i]}, outside +-2**53 (a frame number)"
+        )
+    frames = np.asarray(frames, dtype=np.int64)
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     bad = ~np.isfinite(xy)
     if bad.any():
         r, c = np.argwhere(bad)[0]
@@ -233,10 +249,10 @@ def _load_ethucy_file(path: Path, fps: float, frame_step: int | None) -> Scene:
         xy.append((vals[0], vals[1]))
         lines.append(ln)
     return _assemble(
-        frames=np.array(frames, dtype=np.int64),
+        frames=frames,
         ids=ids,
-        xy=np.array(xy, dtype=np.float64).reshape(-1, 2),
-        lines=np.array(lines, dtype=np.int64),
+        xy=xy,
+        lines=lines,
         source=str(path),
         fps=fps,
         frame_step=frame_step,
@@ -358,10 +374,10 @@ def load_trajnet(path: PathLike, *, fps: float | None = None) -> Scene:
             stacklevel=2,
         )
     return _assemble(
-        frames=np.array(frames, dtype=np.int64),
+        frames=frames,
         ids=ids,
-        xy=np.array(xy, dtype=np.float64).reshape(-1, 2),
-        lines=np.array(lines, dtype=np.int64),
+        xy=xy,
+        lines=lines,
         source=str(p),
         fps=rate,
         frame_step=None,
@@ -481,10 +497,10 @@ def load_csv(
         meta["ignored_columns"] = unknown
         warnings.warn(f"{p}: ignored unknown columns {unknown}", stacklevel=2)
     return _assemble(
-        frames=np.array(frames, dtype=np.int64),
+        frames=frames,
         ids=ids,
-        xy=np.array(xy, dtype=np.float64).reshape(-1, 2),
-        lines=np.array(lines, dtype=np.int64),
+        xy=xy,
+        lines=lines,
         source=str(p),
         fps=rate,
         frame_step=frame_step,
