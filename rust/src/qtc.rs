@@ -196,6 +196,22 @@ fn pair_code<const M: usize, const PAPER: bool>(
         return (code, false);
     }
     code = code * 3.0 + digit(k.speed - l.speed, threshold);
+    let (q6, open) = q6_digit(k, l, (dx, dy), (ex, ey), dist, threshold, angle_threshold);
+    (code * 3.0 + q6, open)
+}
+
+/// The q6 digit of the shortcut (see [`pair_code`]) and whether the pair is left open for the
+/// exact `atan2` path: `d` = l0 - k0, `e` = k0 - l0, `dist` = |d|.
+#[inline(always)]
+fn q6_digit(
+    k: &Motion,
+    l: &Motion,
+    (dx, dy): (f64, f64),
+    (ex, ey): (f64, f64),
+    dist: f64,
+    threshold: f64,
+    angle_threshold: f64,
+) -> (f64, bool) {
     // Non-short-circuit `&` / `|` keep the loop branch-free.
     let zero = (k.x0 == l.x0) & (k.y0 == l.y0) | (k.speed <= threshold) | (l.speed <= threshold);
     let f = (k.vx * dx + k.vy * dy) * l.speed - (l.vx * ex + l.vy * ey) * k.speed;
@@ -213,7 +229,7 @@ fn pair_code<const M: usize, const PAPER: bool>(
     } else {
         2.0
     };
-    (code * 3.0 + q6, !zero & !decided)
+    (q6, !zero & !decided)
 }
 
 /// Relative gap of two squared distances below which the sign of the gap of their square
@@ -278,22 +294,8 @@ fn pair_code_zero<const M: usize, const PAPER: bool>(
     }
     code = code * 3.0 + digit(k.speed - l.speed, 0.0);
     let dist = dist2.sqrt();
-    let zero = (k.x0 == l.x0) & (k.y0 == l.y0) | (k.speed <= 0.0) | (l.speed <= 0.0);
-    let f = (k.vx * dx + k.vy * dy) * l.speed - (l.vx * ex + l.vy * ey) * k.speed;
-    let scale = k.speed * l.speed * dist;
-    let decided = (angle_threshold == 0.0)
-        & safe(k.speed)
-        & safe(l.speed)
-        & safe(dist)
-        & (f.abs() > ANGLE_MARGIN * scale);
-    let q6 = if zero | !decided {
-        1.0
-    } else if f > 0.0 {
-        0.0
-    } else {
-        2.0
-    };
-    (code * 3.0 + q6, open | (!zero & !decided))
+    let (q6, open6) = q6_digit(k, l, (dx, dy), (ex, ey), dist, 0.0, angle_threshold);
+    (code * 3.0 + q6, open | open6)
 }
 
 /// The digit q + 1 of a symbol: 2 above `threshold`, 0 below `-threshold`, else (NaN too) 1.
