@@ -18,6 +18,7 @@
 use ndarray::{Array2, Array3, Array4, ArrayView1, ArrayView2, ArrayView3, Axis};
 use rayon::prelude::*;
 
+use crate::filled;
 use crate::qtc::{self, QtcParams};
 
 /// Which steps make an agent a member of a cluster.
@@ -47,21 +48,6 @@ pub struct SampleSet {
     pub ego: Vec<i64>,
     pub start: Vec<i64>,
     pub members: Array2<i64>,
-}
-
-/// A vector of `len` copies of `fill`, or an error naming the size when `len` overflows or
-/// the memory is not available (so that a huge request raises `MemoryError` in Python instead
-/// of aborting the process).
-fn filled<T: Clone>(len: Option<usize>, fill: T, what: &str) -> Result<Vec<T>, String> {
-    let bytes = len.and_then(|l| l.checked_mul(std::mem::size_of::<T>()));
-    let (Some(len), Some(bytes)) = (len, bytes) else {
-        return Err(format!("{what}: the output size overflows"));
-    };
-    let mut v = Vec::new();
-    v.try_reserve_exact(len)
-        .map_err(|_| format!("{what}: cannot allocate {bytes} bytes"))?;
-    v.resize(len, fill);
-    Ok(v)
 }
 
 #[inline]
@@ -635,14 +621,6 @@ mod tests {
         );
         assert!(r.is_err());
         assert!(check_samples(ego.view(), start.view(), members.view(), &[0], 4, 3, 2, 1).is_ok());
-    }
-
-    #[test]
-    fn filled_reports_overflow_and_huge_requests() {
-        assert!(filled(None, 0u8, "x").is_err());
-        assert!(filled(Some(usize::MAX / 2), 0u64, "x").is_err());
-        assert!(filled(Some(1usize << 60), 0u8, "x").is_err());
-        assert_eq!(filled(Some(3), 7u16, "x").unwrap(), vec![7, 7, 7]);
     }
 
     #[test]

@@ -31,12 +31,21 @@ fn isometry(x: f64, y: f64, yaw: f64) -> Option<Isometry2<f64>> {
 /// Transform `points` (T, N, 2) with one pose (T, 3) per frame.
 ///
 /// The caller checks that `poses` has T rows and 3 columns and `points` a last axis of 2.
+///
+/// # Errors
+/// When the output does not fit in memory (e.g. `points` is a huge zero-stride view).
 pub fn transform(
     points: ArrayView3<f64>,
     poses: ArrayView2<f64>,
     direction: Direction,
-) -> Array3<f64> {
-    let mut out = Array3::<f64>::from_elem(points.dim(), f64::NAN);
+) -> Result<Array3<f64>, String> {
+    let (t, n, d) = points.dim();
+    let cells = crate::filled(
+        t.checked_mul(n).and_then(|c| c.checked_mul(d)),
+        f64::NAN,
+        "transform output (T, N, 2)",
+    )?;
+    let mut out = Array3::from_shape_vec(points.dim(), cells).map_err(|e| e.to_string())?;
     out.axis_iter_mut(Axis(0))
         .into_par_iter()
         .zip(points.axis_iter(Axis(0)).into_par_iter())
@@ -62,7 +71,7 @@ pub fn transform(
                 o[1] = q.y;
             }
         });
-    out
+    Ok(out)
 }
 
 /// Yaw (rotation about z, radians in (-pi, pi]) of unit quaternions given as rows (x, y, z, w).
@@ -89,10 +98,10 @@ mod tests {
         // Robot at (1, 2) facing +y: a point 1 m ahead (local (1, 0)) is at world (1, 3).
         let pts = array![[[1.0, 0.0], [0.0, 1.0]]];
         let poses = array![[1.0, 2.0, FRAC_PI_2]];
-        let w = transform(pts.view(), poses.view(), Direction::ToWorld);
+        let w = transform(pts.view(), poses.view(), Direction::ToWorld).unwrap();
         assert!((w[[0, 0, 0]] - 1.0).abs() < 1e-12 && (w[[0, 0, 1]] - 3.0).abs() < 1e-12);
         assert!((w[[0, 1, 0]] - 0.0).abs() < 1e-12 && (w[[0, 1, 1]] - 2.0).abs() < 1e-12);
-        let back = transform(w.view(), poses.view(), Direction::ToLocal);
+        let back = transform(w.view(), poses.view(), Direction::ToLocal).unwrap();
         for (a, b) in back.iter().zip(pts.iter()) {
             assert!((a - b).abs() < 1e-12);
         }
@@ -102,7 +111,7 @@ mod tests {
     fn nan_points_and_poses_stay_nan() {
         let pts = array![[[f64::NAN, 0.0], [1.0, 1.0]], [[1.0, 1.0], [2.0, 2.0]]];
         let poses = array![[0.0, 0.0, 0.3], [f64::NAN, 0.0, 0.0]];
-        let w = transform(pts.view(), poses.view(), Direction::ToWorld);
+        let w = transform(pts.view(), poses.view(), Direction::ToWorld).unwrap();
         assert!(w[[0, 0, 0]].is_nan() && w[[0, 0, 1]].is_nan());
         assert!(w[[0, 1, 0]].is_finite());
         assert!(w.index_axis(Axis(0), 1).iter().all(|v| v.is_nan()));
@@ -113,7 +122,9 @@ mod tests {
         let pts = Array3::<f64>::zeros((0, 3, 2));
         let poses = ndarray::Array2::<f64>::zeros((0, 3));
         assert_eq!(
-            transform(pts.view(), poses.view(), Direction::ToLocal).dim(),
+            transform(pts.view(), poses.view(), Direction::ToLocal)
+                .unwrap()
+                .dim(),
             (0, 3, 2)
         );
         let q = ndarray::Array2::<f64>::zeros((0, 4));
