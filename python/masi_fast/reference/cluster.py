@@ -142,6 +142,7 @@ def qtc_from_coords(
     imp = 3 ** SYMBOLS[variant]
     out = np.full((n_b, n_t - 1, slots - 1), imp, dtype=np.uint16)
     pts = coords.tolist()  # Python floats: scalar math only, as in reference.qtc
+    where, states = [], []
     for b in range(n_b):
         for tau in range(1, n_t):
             k0, k1 = tuple(pts[b][tau - 1][0]), tuple(pts[b][tau][0])
@@ -152,10 +153,22 @@ def qtc_from_coords(
                     continue
                 if _distance(k1, l1) > radius:
                     continue
-                state = pair_state(
-                    k0, k1, l0, l1, variant, definition, float(threshold), float(angle_threshold)
+                where.append((b, tau - 1, j))
+                states.append(
+                    pair_state(
+                        k0,
+                        k1,
+                        l0,
+                        l1,
+                        variant,
+                        definition,
+                        float(threshold),
+                        float(angle_threshold),
+                    )
                 )
-                out[b, tau - 1, j] = int(qtc_index(np.array(state)))
+    if states:
+        b_i, t_i, j_i = np.array(where).T
+        out[b_i, t_i, j_i] = qtc_index(np.array(states, dtype=np.int64))
     return out
 
 
