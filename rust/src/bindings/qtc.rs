@@ -87,6 +87,27 @@ fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
     Ok(out)
 }
 
+/// A new zeroed numpy array of `shape`, filled by `fill` on its flat (C-order) buffer with
+/// the GIL released.
+fn filled_by<'py, A, D>(
+    py: Python<'py>,
+    shape: impl pyo3::IntoPyObject<'py>,
+    dtype: &str,
+    fill: impl FnOnce(&mut [A]) + Send,
+) -> PyResult<Bound<'py, numpy::PyArray<A, D>>>
+where
+    A: numpy::Element + Send,
+    D: ndarray::Dimension,
+{
+    let out: Bound<'py, numpy::PyArray<A, D>> = numpy_zeros(py, shape, dtype)?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| fill(cells));
+    }
+    Ok(out)
+}
+
 /// All ordered pairs: int8 symbols (T, N, N, m).
 #[pyfunction]
 #[pyo3(signature = (tracks, variant, definition, threshold, angle_threshold))]
@@ -102,14 +123,10 @@ fn encode_all<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     let (t_len, n, _) = view.dim();
-    let out: Bound<'py, PyArray4<i8>> =
-        numpy_zeros(py, (t_len, n, n, p.variant.symbols()), "int8")?;
-    {
-        let mut cells = out.readwrite();
-        let cells = cells.as_slice_mut()?;
-        py.detach(|| qtc::encode_all_into(view, &p, cells));
-    }
-    Ok(out)
+    let shape = (t_len, n, n, p.variant.symbols());
+    filled_by(py, shape, "int8", |cells| {
+        qtc::encode_all_into(view, &p, cells)
+    })
 }
 
 /// All ordered pairs: dictionary indices (T, N, N) as uint16.
@@ -127,13 +144,9 @@ fn encode_all_indices<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     let (t_len, n, _) = view.dim();
-    let out: Bound<'py, PyArray3<u16>> = numpy_zeros(py, (t_len, n, n), "uint16")?;
-    {
-        let mut cells = out.readwrite();
-        let cells = cells.as_slice_mut()?;
-        py.detach(|| qtc::encode_all_indices_into(view, &p, cells));
-    }
-    Ok(out)
+    filled_by(py, (t_len, n, n), "uint16", |cells| {
+        qtc::encode_all_indices_into(view, &p, cells)
+    })
 }
 
 /// Validated (P, 2) agent columns of `pairs`.
@@ -174,13 +187,9 @@ fn encode_pairs<'py>(
     check_tracks(&view)?;
     let checked = check_pairs(pairs.as_array(), view.dim().1)?;
     let shape = (view.dim().0, checked.dim().0, p.variant.symbols());
-    let out: Bound<'py, PyArray3<i8>> = numpy_zeros(py, shape, "int8")?;
-    {
-        let mut cells = out.readwrite();
-        let cells = cells.as_slice_mut()?;
-        py.detach(|| qtc::encode_pairs_into(view, checked.view(), &p, cells));
-    }
-    Ok(out)
+    filled_by(py, shape, "int8", |cells| {
+        qtc::encode_pairs_into(view, checked.view(), &p, cells)
+    })
 }
 
 /// Listed pairs (P, 2) of agent columns: dictionary indices (T, P) as uint16.
@@ -200,13 +209,9 @@ fn encode_pairs_indices<'py>(
     check_tracks(&view)?;
     let checked = check_pairs(pairs.as_array(), view.dim().1)?;
     let shape = (view.dim().0, checked.dim().0);
-    let out: Bound<'py, PyArray2<u16>> = numpy_zeros(py, shape, "uint16")?;
-    {
-        let mut cells = out.readwrite();
-        let cells = cells.as_slice_mut()?;
-        py.detach(|| qtc::encode_pairs_indices_into(view, checked.view(), &p, cells));
-    }
-    Ok(out)
+    filled_by(py, shape, "uint16", |cells| {
+        qtc::encode_pairs_indices_into(view, checked.view(), &p, cells)
+    })
 }
 
 /// Dictionary indices of symbols whose last axis holds the m symbols.
