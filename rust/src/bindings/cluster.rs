@@ -6,26 +6,11 @@ use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3, PyReadonlyArray4,
 };
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 
-use super::qtc::params;
+use super::qtc::{check_tracks, params};
 use crate::cluster::{self, Membership, SampleSpec};
-
-fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
-    if tracks.dim().2 != 2 {
-        return Err(PyValueError::new_err(format!(
-            "tracks must have shape (T, N, 2), got {:?}",
-            tracks.shape()
-        )));
-    }
-    if tracks.iter().any(|v| v.is_infinite()) {
-        return Err(PyValueError::new_err(
-            "tracks must hold finite coordinates or NaN, found inf",
-        ));
-    }
-    Ok(())
-}
 
 fn check_radius(radius: f64) -> PyResult<()> {
     if !(radius > 0.0 && radius.is_finite()) {
@@ -36,13 +21,18 @@ fn check_radius(radius: f64) -> PyResult<()> {
     Ok(())
 }
 
-fn check_lengths(history: usize, future: usize) -> PyResult<()> {
+/// history >= 1, future >= 1 and their sum (the window) without overflow; returns the window.
+fn check_lengths(history: usize, future: usize) -> PyResult<usize> {
     if history < 1 || future < 1 {
         return Err(PyValueError::new_err(format!(
             "history and future must be >= 1 step, got history={history}, future={future}"
         )));
     }
-    Ok(())
+    history.checked_add(future).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "history + future overflows: history={history}, future={future}"
+        ))
+    })
 }
 
 /// (ego, start, members) of every sample of a scene.
@@ -67,12 +57,11 @@ fn build_samples<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     check_radius(radius)?;
-    check_lengths(history, future)?;
+    let window = check_lengths(history, future)?;
     let (t_len, n, _) = view.dim();
-    if history + future > t_len {
+    if window > t_len {
         return Err(PyValueError::new_err(format!(
-            "the window history + future = {} steps is longer than the scene (T = {t_len})",
-            history + future
+            "the window history + future = {window} steps is longer than the scene (T = {t_len})"
         )));
     }
     if stride < 1 {
@@ -105,7 +94,9 @@ fn build_samples<'py>(
         max_members,
         membership,
     };
-    let out = py.detach(|| cluster::build_samples(view, is_static, &spec));
+    let out = py
+        .detach(|| cluster::build_samples(view, is_static, &spec))
+        .map_err(PyMemoryError::new_err)?;
     Ok((
         out.ego.into_pyarray(py),
         out.start.into_pyarray(py),
@@ -123,6 +114,25 @@ fn rows_of(rows: &ndarray::ArrayView1<i64>) -> PyResult<Vec<usize>> {
         .collect()
 }
 
+/// The scene, the window lengths and the listed rows of the sample arrays, checked for the
+/// window kernels (every column and window inside the scene).
+fn checked_samples<'a>(
+    tracks: &ndarray::ArrayView3<f64>,
+    ego: ndarray::ArrayView1<'a, i64>,
+    start: ndarray::ArrayView1<'a, i64>,
+    members: ndarray::ArrayView2<'a, i64>,
+    history: usize,
+    future: usize,
+    rows: ndarray::ArrayView1<i64>,
+) -> PyResult<Vec<cluster::SampleRef<'a>>> {
+    check_tracks(tracks)?;
+    check_lengths(history, future)?;
+    let (t_len, n, _) = tracks.dim();
+    let rows = rows_of(&rows)?;
+    cluster::check_samples(ego, start, members, &rows, t_len, n, history, future)
+        .map_err(PyValueError::new_err)
+}
+
 /// Relative coordinates (B, W, 1 + n*, 2) of the listed samples.
 #[pyfunction]
 #[pyo3(signature = (tracks, ego, start, members, history, future, rows))]
@@ -138,24 +148,20 @@ fn coord_windows<'py>(
     rows: PyReadonlyArray1<'py, i64>,
 ) -> PyResult<Bound<'py, PyArray4<f64>>> {
     let view = tracks.as_array();
-    check_tracks(&view)?;
-    check_lengths(history, future)?;
-    let (t_len, n, _) = view.dim();
     let members = members.as_array();
-    let rows = rows_of(&rows.as_array())?;
-    let smp = cluster::check_samples(
+    let smp = checked_samples(
+        &view,
         ego.as_array(),
         start.as_array(),
         members,
-        &rows,
-        t_len,
-        n,
         history,
         future,
-    )
-    .map_err(PyValueError::new_err)?;
+        rows.as_array(),
+    )?;
     let n_star = members.dim().1;
-    let out = py.detach(|| cluster::coord_windows(view, &smp, history, future, n_star));
+    let out = py
+        .detach(|| cluster::coord_windows(view, &smp, history, future, n_star))
+        .map_err(PyMemoryError::new_err)?;
     Ok(out.into_pyarray(py))
 }
 
@@ -182,24 +188,20 @@ fn qtc_windows<'py>(
     let p = params(variant, definition, threshold, angle_threshold)?;
     check_radius(radius)?;
     let view = tracks.as_array();
-    check_tracks(&view)?;
-    check_lengths(history, future)?;
-    let (t_len, n, _) = view.dim();
     let members = members.as_array();
-    let rows = rows_of(&rows.as_array())?;
-    let smp = cluster::check_samples(
+    let smp = checked_samples(
+        &view,
         ego.as_array(),
         start.as_array(),
         members,
-        &rows,
-        t_len,
-        n,
         history,
         future,
-    )
-    .map_err(PyValueError::new_err)?;
+        rows.as_array(),
+    )?;
     let n_star = members.dim().1;
-    let out = py.detach(|| cluster::qtc_windows(view, &smp, history, future, n_star, radius, &p));
+    let out = py
+        .detach(|| cluster::qtc_windows(view, &smp, history, future, n_star, radius, &p))
+        .map_err(PyMemoryError::new_err)?;
     Ok(out.into_pyarray(py))
 }
 
@@ -225,7 +227,9 @@ fn qtc_from_coords<'py>(
             view.shape()
         )));
     }
-    let out = py.detach(|| cluster::qtc_from_coords(view, radius, &p));
+    let out = py
+        .detach(|| cluster::qtc_from_coords(view, radius, &p))
+        .map_err(PyMemoryError::new_err)?;
     Ok(out.into_pyarray(py))
 }
 
