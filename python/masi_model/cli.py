@@ -128,7 +128,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
 
     from . import config as cfgmod
-    from . import pipeline
+    from . import pipeline, require_torch
+
+    require_torch()  # every remaining command trains or loads a model
 
     if args.command == "demo":
         cfg = pipeline.demo_config(quick=args.quick, seed=args.seed, overrides=args.config)

@@ -725,4 +725,9 @@ def run_all(cfg: dict, out: Path) -> Path:
     print()
     print(markdown_table(results, paper_table=cfg["report"]["paper_table"]))
     print(f"report: {path}  ({time.perf_counter() - t0:.0f} s)")
+    print(
+        "scale up: a longer, busier scene and the paper's budgets with "
+        "'masi demo --config configs/cafe_demo_full.toml' (or edit "
+        f"{out / 'config.toml'} and run 'masi run --config FILE --out DIR')"
+    )
     return path
