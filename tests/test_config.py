@@ -22,7 +22,7 @@ def test_unknown_key_names_key_and_valid_ones(tmp_path):
     with pytest.raises(config.ConfigError) as err:
         config.load(path)
     msg = str(err.value)
-    assert "train.'epochz'" in msg or "'epochz'" in msg
+    assert "'train.epochz'" in msg
     assert "epochs" in msg and "hidden" in msg
 
 
@@ -36,7 +36,23 @@ def test_unknown_section(tmp_path):
 @pytest.mark.parametrize(
     "text, match",
     [
-        ("[train]\nepochs = 'many'\n", "train.'epochs' must be int"),
+        ("[train]\nepochs = 'many'\n", "'train.epochs' must be int"),
+        ("[train]\nepochs = -1\n", "train.epochs must be >= 0"),
+        ("[train]\nhidden = 0\n", "train.hidden must be >= 1"),
+        ("[train]\nlr = 0.0\n", "train.lr must be > 0"),
+        ("[train]\nteacher_forcing = 1.5\n", r"train.teacher_forcing must be in \[0, 1\]"),
+        (
+            "[train]\ndevice = 'gpu'\n",
+            "train.device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got 'gpu'",
+        ),
+        ("[evaluate]\nbatch_size = 0\n", "evaluate.batch_size must be >= 1"),
+        ("[samples]\nmax_members = -2\n", "samples.max_members must be >= 0"),
+        ("[samples]\nmembership = 'all'\n", "membership must be 'history' or 'window'; got 'all'"),
+        (
+            "[split]\nhow = 'time'\n",
+            "split.how must be one of chronological, random, folders; got 'time'",
+        ),
+        ("[split]\nfractions = [0.9, 0.1, 0.0]\n", "no train or no test samples"),
         ("[train]\nframeworks = ['QTC-5']\n", "QTC-5"),
         ("[samples]\nradii = [-1.0]\n", "radii"),
         ("[split]\nfractions = [0.5, 0.1]\n", "fractions"),
@@ -50,6 +66,16 @@ def test_bad_values(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(config.ConfigError, match=match):
         config.load(path)
+
+
+@pytest.mark.parametrize("device", ["auto", "cpu", "cuda", "cuda:1"])
+def test_device_values_accepted(device):
+    assert config.resolve({"train": {"device": device}})["train"]["device"] == device
+
+
+def test_folders_split_ignores_fractions():
+    cfg = config.resolve({"split": {"how": "folders", "fractions": [1.0, 0.0, 0.0]}})
+    assert cfg["split"]["how"] == "folders"
 
 
 def test_missing_file(tmp_path):

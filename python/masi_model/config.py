@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import copy
 import json
+import math
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -20,6 +22,7 @@ else:  # pragma: no cover - Python 3.10
 FRAMEWORKS = ("QTC-4", "QTC-6", "ts")
 SOURCES = ("simulate", "jrdb", "ethucy", "trajnet", "csv", "npz")
 SPLITS = ("chronological", "random", "folders")
+_DEVICE = re.compile(r"auto|cpu|cuda(:[0-9]+)?")
 
 _SCENE = {
     "source": "simulate",  # one of SOURCES
@@ -66,7 +69,7 @@ DEFAULTS: dict[str, Any] = {
         "patience": 0,  # early stopping on validation loss; 0 = off
         "mask_fake": False,  # leave fake series out of the loss (off = the paper)
         "teacher_forcing": 0.0,
-        "device": "auto",
+        "device": "auto",  # auto (CUDA when present) | cpu | cuda | cuda:N
     },
     "report": {
         # Put the paper's published numbers beside ours: "table1" (café), "table2" (domain
@@ -90,16 +93,16 @@ def _merge(base: dict[str, Any], update: dict[str, Any], where: str) -> dict[str
     for key, value in update.items():
         if key not in base:
             valid = ", ".join(sorted(base))
-            raise ConfigError(f"unknown config key {where}{key!r}; valid keys here: {valid}")
+            raise ConfigError(f"unknown config key '{where}{key}'; valid keys here: {valid}")
         default = base[key]
         if isinstance(default, dict):
             if not isinstance(value, dict):
-                raise ConfigError(f"config key {where}{key!r} must be a table")
+                raise ConfigError(f"config key '{where}{key}' must be a table")
             sub = _SCENE if key == "test_scene" else default
             out[key] = _merge(sub, value, f"{where}{key}.") if value else {}
         elif default is not None and not _same_kind(default, value):
             raise ConfigError(
-                f"config key {where}{key!r} must be {type(default).__name__}, got {value!r}"
+                f"config key '{where}{key}' must be {type(default).__name__}, got {value!r}"
             )
         else:
             out[key] = value
@@ -129,10 +132,17 @@ def _check(cfg: dict[str, Any]) -> None:
     if cfg["report"]["paper_table"] not in ("", "table1", "table2"):
         raise ConfigError("report.paper_table must be '', 'table1' or 'table2'")
     if cfg["split"]["how"] not in SPLITS:
-        raise ConfigError(f"split.how must be one of {', '.join(SPLITS)}")
+        raise ConfigError(
+            f"split.how must be one of {', '.join(SPLITS)}; got {cfg['split']['how']!r}"
+        )
     fr = cfg["split"]["fractions"]
     if len(fr) != 3 or any(f < 0 for f in fr) or abs(sum(fr) - 1.0) > 1e-6:
         raise ConfigError(f"split.fractions must be three non-negative numbers summing to 1: {fr}")
+    if cfg["split"]["how"] != "folders" and (fr[0] <= 0 or fr[2] <= 0):
+        raise ConfigError(
+            f"split.fractions = {fr} leaves no train or no test samples: give train (first) "
+            "and test (last) a fraction > 0"
+        )
     s = cfg["samples"]
     if not s["radii"] or any(r <= 0 for r in s["radii"]):
         raise ConfigError(f"samples.radii must be positive metres, got {s['radii']}")
@@ -142,7 +152,33 @@ def _check(cfg: dict[str, Any]) -> None:
         if s[key] < 1:
             raise ConfigError(f"samples.{key} must be >= 1, got {s[key]}")
     if s["membership"] not in ("history", "window"):
-        raise ConfigError("samples.membership must be 'history' or 'window'")
+        raise ConfigError(
+            f"samples.membership must be 'history' or 'window'; got {s['membership']!r}"
+        )
+    if s["max_members"] < 0:
+        raise ConfigError(
+            f"samples.max_members must be >= 0 (0 = largest cluster), got {s['max_members']}"
+        )
+    t = cfg["train"]
+    for key in ("epochs", "batch_size", "max_batches_per_epoch", "max_val_samples", "patience"):
+        if t[key] < 0:
+            raise ConfigError(f"train.{key} must be >= 0 (0 = default / off), got {t[key]}")
+    for key in ("hidden", "embedding_dim"):
+        if t[key] < 1:
+            raise ConfigError(f"train.{key} must be >= 1, got {t[key]}")
+    if not (math.isfinite(t["lr"]) and t["lr"] > 0):
+        raise ConfigError(f"train.lr must be > 0, got {t['lr']}")
+    if not 0.0 <= t["teacher_forcing"] <= 1.0:
+        raise ConfigError(f"train.teacher_forcing must be in [0, 1], got {t['teacher_forcing']}")
+    if not _DEVICE.fullmatch(t["device"]):
+        raise ConfigError(
+            f"train.device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got {t['device']!r}"
+        )
+    e = cfg["evaluate"]
+    if e["batch_size"] < 1:
+        raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")
+    if e["max_samples"] < 0:
+        raise ConfigError(f"evaluate.max_samples must be >= 0 (0 = all), got {e['max_samples']}")
 
 
 def resolve(overrides: dict[str, Any] | None = None) -> dict[str, Any]:
