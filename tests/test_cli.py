@@ -60,6 +60,104 @@ def test_missing_data_path(tmp_path, capsys):
     assert "missing.csv" in capsys.readouterr().err
 
 
+def test_missing_data_path_names_the_key(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scene]\nsource = 'ethucy'\npath = 'nowhere'\n")
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert "scene.path" in err and "nowhere" in err and "ethucy" in err
+    assert not (tmp_path / "run" / "preprocess.json").exists()
+
+
+def test_jrdb_sequence_missing_lists_the_ones_there(tmp_path, capsys):
+    labels = tmp_path / "jrdb" / "labels" / "labels_3d"
+    labels.mkdir(parents=True)
+    (labels / "bytes-cafe-2019-02-07_0.json").write_text("{}")
+    (labels / "gates-ai-lab-2019-02-08_0.json").write_text("{}")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scene]\nsource = 'jrdb'\npath = 'jrdb'\nsequence = 'bytes-cafe'\n")
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert "scene.sequence 'bytes-cafe'" in err
+    assert "bytes-cafe-2019-02-07_0, gates-ai-lab-2019-02-08_0" in err
+
+
+def test_jrdb_root_without_labels(tmp_path, capsys):
+    (tmp_path / "jrdb").mkdir()
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scene]\nsource = 'jrdb'\npath = 'jrdb'\n")
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert "scene.sequence is required" in err and "is scene.path the JRDB root?" in err
+
+
+def test_cuda_without_gpu_fails_before_any_work(tmp_path, capsys):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a GPU is visible")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[train]\ndevice = 'cuda'\n")
+    out = tmp_path / "run"
+    assert main(["run", "--config", str(cfg), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "train.device = 'cuda'" in err and '"cpu"' in err
+    assert not out.exists()
+
+
+def _tiny_csv(tmp_path, steps: int) -> str:
+    rows = ["# fps = 10", "frame,agent_id,x,y"]
+    for t in range(steps):
+        rows += [f"{t},1,{0.1 * t},0.0", f"{t},2,{2.0 - 0.1 * t},0.5"]
+    path = tmp_path / "scene.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path.name
+
+
+def test_scene_too_short_fails_at_preprocess(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    name = _tiny_csv(tmp_path, 20)
+    cfg.write_text(
+        f"[scene]\nsource = 'csv'\npath = '{name}'\n[samples]\nhorizons_s = [3.2]\n"
+        "[train]\nframeworks = ['ts']\n"
+    )
+    with pytest.warns(UserWarning, match="shorter than a window"):
+        code = main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "every scene is shorter than a window (20 < 37 steps)" in err
+    assert "samples.horizons_s" in err
+    assert not (tmp_path / "run" / "preprocess.json").exists()
+
+
+def test_empty_test_split_says_which_fraction(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    name = _tiny_csv(tmp_path, 60)
+    cfg.write_text(
+        f"[scene]\nsource = 'csv'\npath = '{name}'\n[samples]\nradii = [3.7]\n"
+        "horizons_s = [1.0]\n[split]\nfractions = [0.97, 0.02, 0.01]\n"
+        "[train]\nframeworks = ['ts']\n"
+    )
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 0
+    assert main(["train", "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert "no test samples" in err and "split.fractions = [0.97, 0.02, 0.01]" in err
+
+
+def test_evaluate_before_train_says_train_first(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    name = _tiny_csv(tmp_path, 200)
+    cfg.write_text(
+        f"[scene]\nsource = 'csv'\npath = '{name}'\n[samples]\nradii = [3.7]\n"
+        "horizons_s = [1.0]\n[train]\nframeworks = ['ts']\n"
+    )
+    out = tmp_path / "run"
+    assert main(["preprocess", "--config", str(cfg), "--out", str(out)]) == 0
+    assert main(["evaluate", "--out", str(out)]) == 1
+    assert f"run 'masi train --out {out}' first" in capsys.readouterr().err
+    assert not (out / "metrics.json").exists()
+
+
 @pytest.fixture(scope="module")
 def quick_demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "run"

@@ -102,7 +102,7 @@ def _save_config(cfg: dict, out: Path) -> None:
 
 
 # --- scenes ---------------------------------------------------------------------------------
-def _load_scenes(spec: dict) -> list[Any]:
+def _load_scenes(spec: dict, where: str = "scene") -> list[Any]:
     src = spec["source"]
     path = spec.get("path")
     if src == "simulate":
@@ -115,14 +115,28 @@ def _load_scenes(spec: dict) -> list[Any]:
         ]
     else:
         if not path:
-            raise ValueError(f"scene.path is required for source {src!r}")
+            raise ValueError(f"{where}.path is required for source {src!r}: set it in the config")
         p = Path(path)
         if not p.exists():
-            hint = " (download JRDB first: see README.md)" if src == "jrdb" else ""
-            raise FileNotFoundError(f"scene path {p} does not exist{hint}")
+            hint = {
+                "jrdb": "download JRDB and lay it out as in README.md ('Running the paper's "
+                "experiments on JRDB')",
+                "ethucy": "point it at an ETH/UCY split folder, e.g. ../shared/data/ethucy/eth",
+            }.get(src, "point it at an existing file")
+            raise FileNotFoundError(
+                f"{where}.path {p} does not exist: {hint} (a relative path is relative to "
+                "the config file)"
+            )
         if src == "jrdb":
             if not spec.get("sequence"):
-                raise ValueError("scene.sequence is required for source 'jrdb'")
+                raise ValueError(
+                    f"{where}.sequence is required for source 'jrdb'{_jrdb_choices(p)}"
+                )
+            if not (p / "labels" / "labels_3d" / f"{spec['sequence']}.json").is_file():
+                raise FileNotFoundError(
+                    f"{where}.sequence {spec['sequence']!r}: JRDB sequence not found under "
+                    f"{p / 'labels' / 'labels_3d'}{_jrdb_choices(p)}"
+                )
             scenes = [
                 masi_fast.load_jrdb(
                     p,
@@ -152,6 +166,14 @@ def _load_scenes(spec: dict) -> list[Any]:
     return scenes
 
 
+def _jrdb_choices(root: Path) -> str:
+    """'; sequences there: a, b, ...' for a JRDB root, or a hint when it has none."""
+    names = sorted(f.stem for f in (root / "labels" / "labels_3d").glob("*.json"))
+    if not names:
+        return f" ({root} holds no labels/labels_3d/*.json: is scene.path the JRDB root?)"
+    return "; sequences there: " + ", ".join(names)
+
+
 def _scene_roles(cfg: dict) -> dict[str, list[Any]]:
     """Scenes by role: "all" (split by time or at random) or "train"/"val"/"test" (folders),
     plus "shift" for a domain-shift test scene."""
@@ -170,7 +192,7 @@ def _scene_roles(cfg: dict) -> dict[str, list[Any]]:
     else:
         roles["all"] = _load_scenes(spec)
     if cfg["test_scene"]:
-        roles["shift"] = _load_scenes(cfg["test_scene"])
+        roles["shift"] = _load_scenes(cfg["test_scene"], "test_scene")
     return roles
 
 
@@ -313,12 +335,26 @@ def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[st
             if not hasattr(ds, attr):
                 setattr(ds, attr, getattr(dss[0], attr))
         out[name] = ds
+    longest = max(sc.tracks.shape[0] for scenes in roles.values() for sc in scenes)
     for name in ("train", "test"):
-        if name not in out:
-            raise ValueError(
-                f"experiment {exp.key}: no {name} samples (scene too short or too sparse for "
-                f"T_h = {history}, T_f = {future} steps at {fps} fps and R = {exp.radius} m)"
+        if name in out:
+            continue
+        window = f"T_h = {history} + T_f = {future} steps at {fps:g} fps, R = {exp.radius:g} m"
+        if longest < history + future:
+            todo = (
+                f"every scene is shorter than a window ({longest} < {history + future} steps): "
+                "lower samples.horizons_s or samples.history_qtc/history_ts, or use a longer "
+                "scene"
             )
+        elif cfg["split"]["how"] == "folders":
+            todo = f"the {name}/ scenes give no window: check the scenes in scene.path/{name}/"
+        else:
+            todo = (
+                f"the {name} part of split.fractions = {cfg['split']['fractions']} holds no "
+                "whole window: raise its fraction, use a longer scene, or lower "
+                "samples.horizons_s / samples.stride"
+            )
+        raise ValueError(f"experiment {exp.key}: no {name} samples ({window}): {todo}")
     return out
 
 
@@ -383,6 +419,9 @@ def preprocess(cfg: dict, out: Path) -> dict:
                 "samples": total,
             }
         )
+    for exp, c in zip(experiments(cfg), counts):
+        if c["samples"] == 0:
+            datasets(cfg, roles, exp)  # raises the message that says what to change
     summary = {
         "scenes": {r: [_scene_summary(s) for s in v] for r, v in roles.items()},
         "fps": fps,
@@ -440,6 +479,7 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
     from .train import fit
 
     out = Path(out)
+    _check_device(cfg)
     _save_config(cfg, out)
     roles = _cached_roles(cfg, out)
     results = {}
@@ -457,6 +497,19 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
             val = _limit(val, int(cfg["train"]["max_val_samples"]), int(cfg["seed"]))
         results[exp.key] = fit(tcfg, ds["train"], val, out / "train" / exp.key, resume=True)
     return results
+
+
+def _check_device(cfg: dict) -> None:
+    """Fail before any work when train.device asks for a GPU that is not there."""
+    from .utils import resolve_device
+
+    try:
+        resolve_device(cfg["train"]["device"])
+    except ValueError:
+        raise cfgmod.ConfigError(
+            f"train.device = {cfg['train']['device']!r} but torch sees no usable GPU: set "
+            'train.device = "auto" (CUDA when present) or "cpu"'
+        ) from None
 
 
 def _load_model(out: Path, exp: Experiment) -> Any:
@@ -712,6 +765,7 @@ def run_all(cfg: dict, out: Path) -> Path:
     out = Path(out)
     t0 = time.perf_counter()
     print(f"masi: {cfg['name']} -> {out}")
+    _check_device(cfg)  # before the preprocessing, not after it
     print("[1/4] preprocess")
     preprocess(cfg, out)
     print("[2/4] train")
