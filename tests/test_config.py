@@ -105,3 +105,34 @@ def test_shipped_configs_load(name):
     path = Path(__file__).resolve().parents[1] / "configs" / f"{name}.toml"
     cfg = config.load(path)
     assert cfg["name"]
+
+
+def test_demo_overrides_bad_file_and_bad_toml(tmp_path):
+    from masi_model import pipeline
+
+    with pytest.raises(config.ConfigError, match="does not exist"):
+        pipeline.demo_config(overrides=str(tmp_path / "nope.toml"))
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[train\n")
+    with pytest.raises(config.ConfigError, match=r"bad\.toml is not valid TOML"):
+        pipeline.demo_config(overrides=str(bad))
+    typo = tmp_path / "typo.toml"
+    typo.write_text("[train]\nepochz = 2\n")
+    with pytest.raises(config.ConfigError, match="'train.epochz'"):
+        pipeline.demo_config(overrides=str(typo))
+
+
+def test_demo_overrides_relative_paths_and_values(tmp_path):
+    from masi_model import pipeline
+
+    over = tmp_path / "sub" / "o.toml"
+    over.parent.mkdir()
+    over.write_text("[scene]\nsource = 'csv'\npath = 'scene.csv'\n[train]\nepochs = 7\n")
+    cfg = pipeline.demo_config(quick=True, overrides=str(over))
+    assert cfg["scene"]["path"] == str((tmp_path / "sub" / "scene.csv").resolve())
+    assert cfg["train"]["epochs"] == 7
+    # The quick settings the file does not touch are kept.
+    base = pipeline.demo_config(quick=True)
+    for key in ("hidden", "batch_size", "max_batches_per_epoch"):
+        assert cfg["train"][key] == base["train"][key]
+    assert base["train"]["epochs"] != 7

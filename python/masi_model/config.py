@@ -188,25 +188,34 @@ def resolve(overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     return cfg
 
 
-def load(path: str | Path | None) -> dict[str, Any]:
-    """Read a TOML config (None: the defaults) and validate it."""
-    if path is None:
-        return resolve()
+def read(path: str | Path) -> dict[str, Any]:
+    """The raw table of a TOML config file (not yet merged with the defaults)."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"config file {p} does not exist (see configs/ for examples)")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {p} is not valid TOML: {exc}") from None
-    cfg = resolve(data)
-    # Relative data paths are relative to the config file.
+
+
+def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+    """Make relative data paths (scene/test_scene ``path`` and ``objects``) relative to
+    ``folder`` (the config file's), in place; returns ``cfg``."""
     for section in ("scene", "test_scene"):
         for key in ("path", "objects"):
             value = cfg[section].get(key)
             if value and not Path(value).is_absolute():
-                cfg[section][key] = str((p.parent / value).resolve())
+                cfg[section][key] = str((Path(folder) / value).resolve())
     return cfg
+
+
+def load(path: str | Path | None) -> dict[str, Any]:
+    """Read a TOML config (None: the defaults) and validate it; relative data paths are
+    relative to the config file."""
+    if path is None:
+        return resolve()
+    return with_absolute_paths(resolve(read(path)), Path(path).parent)
 
 
 def dumps_toml(cfg: dict[str, Any]) -> str:

@@ -29,8 +29,6 @@ from . import config as cfgmod
 from .io import write_json, write_text
 
 FRAMEWORK_KEYS = {"QTC-4": "qtc4", "QTC-6": "qtc6", "ts": "ts"}
-PAPER_EPOCHS = {"QTC-4": 120, "QTC-6": 120, "ts": 80}
-PAPER_BATCH = {"QTC-4": 10, "QTC-6": 10, "ts": 5}
 
 
 # --- config ---------------------------------------------------------------------------------
@@ -70,8 +68,9 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
         demo["evaluate"].update(batch_size=64, max_samples=128)
     cfg = cfgmod.resolve(demo)
     if overrides:
-        user = cfgmod.tomllib.loads(Path(overrides).read_text(encoding="utf-8"))
+        user = cfgmod.read(overrides)
         cfg = cfgmod.resolve(_deep_update(cfg, user))
+        cfgmod.with_absolute_paths(cfg, Path(overrides).parent)
     return cfg
 
 

@@ -1,4 +1,5 @@
-"""Small helpers shared by training and evaluation: device choice, atomic writes."""
+"""Small helpers shared by training and evaluation: device choice, GPU sync, dataset attributes
+(atomic writes live in :mod:`masi_model.io`)."""
 
 from __future__ import annotations
 
