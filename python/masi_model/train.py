@@ -519,7 +519,16 @@ def _fit(
         gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch)
         net.train()
         loss_sum, n_batches, n_samples = 0.0, 0, 0
-        bar = _tqdm(loader, show, desc=f"{spec.name} epoch {epoch + 1}/{cfg.epochs}", leave=False)
+        n_planned = len(loader)
+        if cfg.max_batches_per_epoch is not None:
+            n_planned = min(n_planned, cfg.max_batches_per_epoch)  # the bar ends where we stop
+        bar = _tqdm(
+            loader,
+            show,
+            desc=f"{spec.name} epoch {epoch + 1}/{cfg.epochs}",
+            leave=False,
+            total=n_planned,
+        )
         for batch in bar:
             total, count = loss_terms(
                 net,
