@@ -179,9 +179,19 @@ def test_demo_numbers_are_finite_and_consistent(quick_demo):
     names = {e["framework"] for e in results}
     assert {"QTC-4", "QTC-6", "ts,1", "ts,2", "cv,1", "cv,2", "persist,1", "persist,2"} <= names
     for e in results:
-        for key in ("framework", "horizon_s", "radius_m", "d_qtc_mean", "d_qtc_std", "samples"):
+        # The fields issue 6 asks of every entry.
+        for key in (
+            "framework",
+            "horizon_s",
+            "radius_m",
+            "d_qtc_mean",
+            "d_qtc_std",
+            "d_qtc_masked_mean",
+            "samples",
+        ):
             assert key in e
         assert math.isfinite(e["d_qtc_mean"]) and math.isfinite(e["d_qtc_std"])
+        assert e["d_qtc_masked_mean"] is None or math.isfinite(e["d_qtc_masked_mean"])
         assert e["samples"] > 0
     with open(out / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
@@ -226,9 +236,10 @@ def test_encode_npz_and_csv(quick_demo, tmp_path):
     assert len(rows) == int((idx != masi_fast.impossible_index("c1")).sum())
 
 
-def test_interrupted_run_resumes(tmp_path, monkeypatch, capsys):
+def test_interrupted_run_resumes(tmp_path, monkeypatch, capsys, quick_demo):
     """Ctrl-C during training: a clear message, nothing half-written, the rerun finishes and
-    does not retrain the experiment that was already done."""
+    does not retrain the experiment that was already done; and its scores are those of the
+    uninterrupted quick demo (same seed: same numbers)."""
     import masi_model.train as train_mod
 
     out = tmp_path / "run"
@@ -254,6 +265,14 @@ def test_interrupted_run_resumes(tmp_path, monkeypatch, capsys):
     assert done[0].stat().st_mtime_ns == first
     assert len(list((out / "train").rglob("best.pt"))) == 6
     assert (out / "report.md").is_file()
+    ours = json.loads((out / "metrics.json").read_text())["results"]
+    ref = json.loads((quick_demo / "metrics.json").read_text())["results"]
+    assert len(ours) == len(ref)
+    timing = ("latency_ms_per_sample", "latency_ms_per_batch", "train_time_s")
+    for a, b in zip(ours, ref):
+        assert {k: v for k, v in a.items() if k not in timing} == {
+            k: v for k, v in b.items() if k not in timing
+        }
 
 
 def test_ethucy_config_runs_on_one_split(shared_data, tmp_path):
