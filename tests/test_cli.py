@@ -33,6 +33,28 @@ def test_command_help(cmd, capsys):
     assert "usage: masi " + cmd in capsys.readouterr().out
 
 
+def test_stated_defaults_match_the_parser():
+    """A help text that states a default states the parser's default."""
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    checked = 0
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            text = action.help or ""
+            if "default" not in text or action.default is None or action.default is False:
+                continue
+            stated = re.search(r"default:? ([^ ;)]+)", text)
+            if stated is None:  # "; default: the <out>/config.toml an earlier step saved"
+                continue
+            value = stated.group(1).rstrip(",")
+            if isinstance(action.default, float):
+                assert float(value) == action.default, (name, action.dest)
+            else:
+                assert value == str(action.default), (name, action.dest)
+            checked += 1
+    assert checked >= 7
+
+
 def test_console_script_runs():
     res = subprocess.run(
         [sys.executable, "-m", "masi_model.cli", "--help"], capture_output=True, text=True

@@ -24,7 +24,10 @@ def _add_run_args(p: argparse.ArgumentParser, *, config_required: bool) -> None:
         "--config",
         "-c",
         required=config_required,
-        help="TOML config file (the resolved config is saved as <out>/config.toml)",
+        help=(
+            "TOML config file (the resolved config is saved as <out>/config.toml)"
+            + ("" if config_required else "; default: the <out>/config.toml an earlier step saved")
+        ),
     )
     p.add_argument("--out", "-o", required=True, help="run directory (created if missing)")
 
@@ -50,7 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", "-o", default="runs/demo", help="run directory (default: runs/demo)")
     demo.add_argument("--quick", action="store_true", help="a budget of seconds (smoke test)")
-    demo.add_argument("--seed", type=int, default=0, help="seed of the scene and the training")
+    demo.add_argument(
+        "--seed", type=int, default=0, help="seed of the scene and the training (default 0)"
+    )
     demo.add_argument("--config", "-c", help="TOML overrides of the demo's settings")
 
     for name, text in (
@@ -79,9 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     enc.add_argument("scene", help="scene file")
     enc.add_argument("output", help="output .npz or .csv")
-    enc.add_argument("--variant", default="c1", choices=("b", "c1", "c2"))
-    enc.add_argument("--definition", default="paper", choices=("paper", "qsrlib"))
-    enc.add_argument("--threshold", type=float, default=0.0, help="metres counted as 0")
+    enc.add_argument(
+        "--variant",
+        default="c1",
+        choices=("b", "c1", "c2"),
+        help="QTC_B (2 symbols), QTC_C1 (4) or QTC_C2 (6); default c1",
+    )
+    enc.add_argument(
+        "--definition",
+        default="paper",
+        choices=("paper", "qsrlib"),
+        help="the paper's q1/q2 rule or STRANDS QSRlib's qtccs (see README); default paper",
+    )
+    enc.add_argument("--threshold", type=float, default=0.0, help="metres counted as 0 (default 0)")
 
     sim = sub.add_parser(
         "simulate",
@@ -89,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate the built-in café with JuPedSim and save it as a masi scene (.npz).",
     )
     sim.add_argument("output", help="output .npz")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     sim.add_argument("--duration", type=float, default=180.0, help="seconds (default 180)")
     sim.add_argument("--people", type=int, default=40, help="people arriving (default 40)")
     return parser
