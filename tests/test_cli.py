@@ -180,6 +180,43 @@ def test_evaluate_before_train_says_train_first(tmp_path, capsys):
     assert not (out / "metrics.json").exists()
 
 
+def test_train_with_other_scene_settings_is_refused(tmp_path, capsys):
+    name = _tiny_csv(tmp_path, 200)
+    body = "[samples]\nradii = [3.7]\nhorizons_s = [1.0]\n[train]\nframeworks = ['ts']\n"
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text(f"[scene]\nsource = 'csv'\npath = '{name}'\n" + body)
+    b.write_text(f"[scene]\nsource = 'csv'\npath = '{name}'\nfps = 5.0\n" + body)
+    out = tmp_path / "run"
+    assert main(["preprocess", "--config", str(a), "--out", str(out)]) == 0
+    assert main(["train", "--config", str(b), "--out", str(out)]) == 1
+    assert "made with other scene" in capsys.readouterr().err
+    assert not (out / "train").exists()
+
+
+def test_interrupted_preprocess_does_not_look_done(tmp_path, monkeypatch, capsys):
+    import masi_fast
+
+    name = _tiny_csv(tmp_path, 200)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(
+        f"[scene]\nsource = 'csv'\npath = '{name}'\n[samples]\nradii = [3.7]\n"
+        "horizons_s = [1.0]\n[train]\nframeworks = ['ts']\n"
+    )
+    out = tmp_path / "run"
+    assert main(["preprocess", "--config", str(cfg), "--out", str(out)]) == 0
+    cfg.write_text(cfg.read_text().replace("[samples]", "fps = 5.0\n[samples]"))
+
+    def boom(self, path):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(masi_fast.Scene, "save", boom)
+    assert main(["preprocess", "--config", str(cfg), "--out", str(out)]) == 130
+    monkeypatch.undo()
+    assert not (out / "preprocess.json").exists()
+    assert main(["train", "--out", str(out)]) == 1
+    assert "has not been preprocessed" in capsys.readouterr().err
+
+
 @pytest.fixture(scope="module")
 def quick_demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "run"

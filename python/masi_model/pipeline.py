@@ -201,10 +201,20 @@ def _scenes_dir(out: Path) -> Path:
 
 def _cached_roles(cfg: dict, out: Path) -> dict[str, list[Any]]:
     """The scenes preprocess saved (so every step sees the same data)."""
+    import json
+
     folder = _scenes_dir(out)
-    if not (out / "preprocess.json").is_file():
+    done = out / "preprocess.json"
+    if not done.is_file():
         raise FileNotFoundError(
             f"{out} has not been preprocessed: run 'masi preprocess --config FILE --out {out}'"
+        )
+    made_with = json.loads(done.read_text()).get("scenes_hash")
+    if made_with is not None and made_with != _scenes_hash(cfg):
+        raise cfgmod.ConfigError(
+            f"the scenes in {folder} were made with other scene/test_scene/split.how settings "
+            f"than this config: rerun 'masi preprocess --config FILE --out {out}' (or use a new "
+            "--out)"
         )
     roles: dict[str, list[Any]] = {}
     for path in sorted(folder.glob("*.npz")):
@@ -365,6 +375,13 @@ def _first_scene(roles: dict[str, list[Any]]) -> Any:
 
 
 # --- steps ----------------------------------------------------------------------------------
+def _scenes_hash(cfg: dict) -> str:
+    """Hash of the settings the saved scenes depend on."""
+    return _config_hash(
+        {"scene": cfg["scene"], "test_scene": cfg["test_scene"], "how": cfg["split"]["how"]}
+    )
+
+
 def _config_hash(cfg: dict) -> str:
     import hashlib
     import json
@@ -391,6 +408,8 @@ def preprocess(cfg: dict, out: Path) -> dict:
     roles = _scene_roles(cfg)
     folder = _scenes_dir(out)
     folder.mkdir(parents=True, exist_ok=True)
+    # Marker first: an interrupted rewrite of scenes/ never looks preprocessed.
+    done.unlink(missing_ok=True)
     for old in folder.glob("*.npz"):
         old.unlink()
     for role, scenes in roles.items():
@@ -427,6 +446,7 @@ def preprocess(cfg: dict, out: Path) -> dict:
         "experiments": counts,
         "seconds": time.perf_counter() - t0,
         "config_hash": _config_hash(cfg),
+        "scenes_hash": _scenes_hash(cfg),
     }
     write_json(out / "preprocess.json", summary)
     for c in counts:
