@@ -182,7 +182,10 @@ def test_evaluate_before_train_says_train_first(tmp_path, capsys):
 
 def test_train_with_other_scene_settings_is_refused(tmp_path, capsys):
     name = _tiny_csv(tmp_path, 200)
-    body = "[samples]\nradii = [3.7]\nhorizons_s = [1.0]\n[train]\nframeworks = ['ts']\n"
+    body = (
+        "[samples]\nradii = [3.7]\nhorizons_s = [1.0]\n[train]\nframeworks = ['ts']\n"
+        "epochs = 1\nhidden = 4\nmax_batches_per_epoch = 1\n"
+    )
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     a.write_text(f"[scene]\nsource = 'csv'\npath = '{name}'\n" + body)
     b.write_text(f"[scene]\nsource = 'csv'\npath = '{name}'\nfps = 5.0\n" + body)
