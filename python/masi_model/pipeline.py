@@ -29,6 +29,8 @@ from . import config as cfgmod
 from .io import write_json, write_text
 
 FRAMEWORK_KEYS = {"QTC-4": "qtc4", "QTC-6": "qtc6", "ts": "ts"}
+# What training and evaluation read off a dataset; copied onto ConcatDataset / Subset wrappers.
+_DS_ATTRS = ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius")
 
 
 # --- config ---------------------------------------------------------------------------------
@@ -332,15 +334,7 @@ def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[st
         if not dss:
             continue
         ds = dss[0] if len(dss) == 1 else ConcatDataset(dss)
-        for attr in (
-            "n_members",
-            "history",
-            "future",
-            "framework",
-            "n_series",
-            "n_classes",
-            "radius",
-        ):
+        for attr in _DS_ATTRS:
             if not hasattr(ds, attr):
                 setattr(ds, attr, getattr(dss[0], attr))
         out[name] = ds
@@ -598,7 +592,7 @@ def _limit(ds: Any, max_samples: int, seed: int) -> Any:
     rng = np.random.default_rng(seed)
     idx = np.sort(rng.choice(len(ds), size=max_samples, replace=False))
     sub = Subset(ds, idx.tolist())
-    for attr in ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius"):
+    for attr in _DS_ATTRS:
         if hasattr(ds, attr):
             setattr(sub, attr, getattr(ds, attr))
     return sub
