@@ -1,9 +1,9 @@
 """Real data: a short F^ts training on ETH/UCY (zara01) against the constant-velocity baseline.
 
-Skips without ``../shared/data``. Uses ``masi_model.data.ClusterDataset`` when it is installed,
-otherwise a minimal dataset with the same item contract built from ``masi_fast.build_samples``,
-``coord_windows`` and ``qtc_from_coords``. The test checks that training learns (validation
-RMSE falls) and that both are scored on the same samples; whether F^ts beats constant velocity
+Skips without ``../shared/data``. Uses ``masi_model.data.ClusterDataset``, cross-checked against
+a minimal dataset with the same item contract built independently (``np.loadtxt``,
+``masi_fast.build_samples``, ``coord_windows`` and ``qtc_from_coords``). The test checks that
+training learns (validation RMSE falls) and that both are scored on the same samples; whether F^ts beats constant velocity
 is printed (run with ``-s``) and reported in the README, not asserted.
 """
 
@@ -81,10 +81,8 @@ class WindowDataset(torch.utils.data.Dataset):
 
 
 def _dataset(path: Path, n_star: int):
-    try:
-        from masi_model.data import ClusterDataset
-    except ImportError:
-        return WindowDataset(load_txt(path), n_star)
+    from masi_model.data import ClusterDataset
+
     tracks = masi_fast.load_ethucy(path).tracks
     samples = masi_fast.build_samples(tracks, RADIUS, HISTORY, FUTURE, max_members=n_star)
     return ClusterDataset(tracks, samples, "ts")
@@ -97,9 +95,8 @@ def _datasets(root: Path, n_star: int = 4):
     )
 
 
-def test_contract_fallback_matches_cluster_dataset(shared_data):
+def test_independent_windows_match_cluster_dataset(shared_data):
     """The test's own window dataset gives the items of the real ClusterDataset."""
-    pytest.importorskip("masi_model.data")
     path = shared_data / "ethucy" / "all_val_parts" / "crowds_zara01_val.txt"
     if not path.is_file():
         pytest.skip("ETH/UCY not in the shared data")
