@@ -3,8 +3,9 @@
 Skips without ``../shared/data``. Uses ``masi_model.data.ClusterDataset``, cross-checked against
 a minimal dataset with the same item contract built independently (``np.loadtxt``,
 ``masi_fast.build_samples``, ``coord_windows`` and ``qtc_from_coords``). The test checks that
-training learns (validation RMSE falls) and that both are scored on the same samples; whether F^ts beats constant velocity
-is printed (run with ``-s``) and reported in the README, not asserted.
+training learns (validation RMSE falls) and that both are scored on the same samples; whether
+F^ts beats constant velocity is printed (run with ``-s``) and reported in the README, not
+asserted.
 """
 
 from __future__ import annotations
