@@ -235,6 +235,32 @@ def test_demo_quick_writes_the_report(quick_demo):
         assert (out / "plots" / f"{plot}.png").stat().st_size > 1000, plot
 
 
+def test_readme_run_directory_list_matches_the_demo(quick_demo):
+    """Every file the README's run-directory list names exists in a demo run, and every
+    metrics field it names is in every entry."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    part = readme.split("A run directory (`runs/demo`", 1)[1].split("Shipped configs", 1)[0]
+    names = re.findall(r"`([\w/.-]+\.(?:toml|json|csv|md|png|pt))`", part)
+    assert len(names) >= 12
+    for name in names:
+        if name.startswith("train/") or "_0.npz" in name:
+            continue
+        if name in ("checkpoints/last.pt", "checkpoints/best.pt") or "/" not in name:
+            hits = list(quick_demo.rglob(Path(name).name))
+            assert hits, name
+        else:
+            assert (quick_demo / name).is_file(), name
+    assert (quick_demo / "train" / "ts_R1.2_T3.2" / "checkpoints" / "best.pt").is_file()
+    fields = part.split("with `framework`", 1)[1].split("per-step", 1)[0]
+    keys = ["framework", *re.findall(r"`([a-z_]+)`", fields)]
+    keys = [k for k in keys if k not in ("split", "shift")]
+    results = json.loads((quick_demo / "metrics.json").read_text())["results"]
+    for e in results:
+        assert set(keys) <= set(e), set(keys) - set(e)
+
+
 def test_demo_numbers_are_finite_and_consistent(quick_demo):
     out = quick_demo
     results = json.loads((out / "metrics.json").read_text())["results"]
