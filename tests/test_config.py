@@ -38,6 +38,11 @@ def test_unknown_section(tmp_path):
     [
         ("[train]\nepochs = 'many'\n", "'train.epochs' must be int"),
         ("[train]\nepochs = -1\n", "train.epochs must be >= 0"),
+        ("[train]\nframeworks = []\n", "train.frameworks is empty; valid frameworks: QTC-4"),
+        ("[scene]\nfps = 'fast'\n", "scene.fps must be a positive number, got 'fast'"),
+        ("[scene]\nfps = 0\n", "scene.fps must be a positive number"),
+        ("[test_scene]\nsource = 'csv'\npath = 3\n", "test_scene.path must be a string"),
+        ("[scene]\nmax_distance = -1.0\n", "scene.max_distance must be a positive number"),
         ("[train]\nhidden = 0\n", "train.hidden must be >= 1"),
         ("[train]\nlr = 0.0\n", "train.lr must be > 0"),
         ("[train]\nteacher_forcing = 1.5\n", r"train.teacher_forcing must be in \[0, 1\]"),

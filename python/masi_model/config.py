@@ -124,13 +124,28 @@ def _check(cfg: dict[str, Any]) -> None:
         src = cfg[section].get("source")
         if cfg[section] and src not in SOURCES:
             raise ConfigError(f"{section}.source must be one of {', '.join(SOURCES)}; got {src!r}")
+        spec = cfg[section]
+        for key in ("path", "sequence", "objects"):
+            if spec.get(key) is not None and not isinstance(spec[key], str):
+                raise ConfigError(f"{section}.{key} must be a string, got {spec[key]!r}")
+        for key in ("fps", "max_distance"):
+            v = spec.get(key)
+            if v is not None and (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not (math.isfinite(v) and v > 0)
+            ):
+                raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
+    if not cfg["train"]["frameworks"]:
+        raise ConfigError(f"train.frameworks is empty; valid frameworks: {', '.join(FRAMEWORKS)}")
     for fw in cfg["train"]["frameworks"]:
         if fw not in FRAMEWORKS:
             raise ConfigError(
                 f"train.frameworks holds {fw!r}; valid frameworks: {', '.join(FRAMEWORKS)}"
             )
-    if cfg["report"]["paper_table"] not in ("", "table1", "table2"):
-        raise ConfigError("report.paper_table must be '', 'table1' or 'table2'")
+    table = cfg["report"]["paper_table"]
+    if table not in ("", "table1", "table2"):
+        raise ConfigError(f"report.paper_table must be '', 'table1' or 'table2'; got {table!r}")
     if cfg["split"]["how"] not in SPLITS:
         raise ConfigError(
             f"split.how must be one of {', '.join(SPLITS)}; got {cfg['split']['how']!r}"
