@@ -38,6 +38,8 @@ def test_unknown_section(tmp_path):
     [
         ("[train]\nepochs = 'many'\n", "'train.epochs' must be int"),
         ("[train]\nepochs = -1\n", "train.epochs must be >= 0"),
+        ("[samples]\nradii = [1.2, '3.7']\n", r"samples.radii must be a list of numbers"),
+        ("[split]\nfractions = [0.8, 0.1, true]\n", "split.fractions must be a list of numbers"),
         ("[train]\nframeworks = []\n", "train.frameworks is empty; valid frameworks: QTC-4"),
         ("[scene]\nfps = 'fast'\n", "scene.fps must be a positive number, got 'fast'"),
         ("[scene]\nfps = 0\n", "scene.fps must be a positive number"),

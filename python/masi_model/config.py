@@ -119,7 +119,15 @@ def _same_kind(default: Any, value: Any) -> bool:
     return isinstance(value, type(default))
 
 
+def _numbers(cfg: dict[str, Any], section: str, key: str) -> None:
+    values = cfg[section][key]
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
+        raise ConfigError(f"{section}.{key} must be a list of numbers, got {values!r}")
+
+
 def _check(cfg: dict[str, Any]) -> None:
+    for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("split", "fractions")):
+        _numbers(cfg, section, key)
     for section in ("scene", "test_scene"):
         src = cfg[section].get("source")
         if cfg[section] and src not in SOURCES:
