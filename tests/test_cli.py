@@ -82,6 +82,21 @@ def test_missing_data_path(tmp_path, capsys):
     assert "missing.csv" in capsys.readouterr().err
 
 
+def test_type_errors_are_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
+    import masi_model.tools as tools
+
+    def bad(*args, **kwargs):
+        raise TypeError("tracks must be real numbers, got strings")
+
+    monkeypatch.setattr(tools, "encode_scene", bad)
+    assert main(["encode", "scene.csv", str(tmp_path / "q.npz")]) == 1
+    err = capsys.readouterr().err
+    assert "masi encode: error: tracks must be real numbers" in err and "MASI_DEBUG" in err
+    monkeypatch.setenv("MASI_DEBUG", "1")
+    with pytest.raises(TypeError):
+        main(["encode", "scene.csv", str(tmp_path / "q.npz")])
+
+
 def test_missing_data_path_names_the_key(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[scene]\nsource = 'ethucy'\npath = 'nowhere'\n")

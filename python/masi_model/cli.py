@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: rerun the same command to resume where it stopped", file=sys.stderr)
         return 130
-    except (ValueError, FileNotFoundError, ImportError, OSError) as exc:
+    except (ValueError, TypeError, FileNotFoundError, ImportError, OSError) as exc:
+        # Bad input of any kind (masi_fast raises TypeError for wrong dtypes): one clear line.
         if os.environ.get("MASI_DEBUG"):
             raise
         print(f"masi {args.command}: error: {exc}", file=sys.stderr)
