@@ -106,6 +106,17 @@ def test_missing_data_path_names_the_key(tmp_path, capsys):
     assert not (tmp_path / "run" / "preprocess.json").exists()
 
 
+def test_folders_split_with_missing_root(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scene]\nsource = 'ethucy'\npath = 'eth'\n[split]\nhow = 'folders'\n")
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert f"scene.path {tmp_path / 'eth'} does not exist" in err and "ethucy/eth" in err
+    (tmp_path / "eth").mkdir()
+    assert main(["preprocess", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 1
+    assert "needs " + str(tmp_path / "eth" / "train") in capsys.readouterr().err
+
+
 def test_jrdb_sequence_missing_lists_the_ones_there(tmp_path, capsys):
     labels = tmp_path / "jrdb" / "labels" / "labels_3d"
     labels.mkdir(parents=True)

@@ -119,15 +119,7 @@ def _load_scenes(spec: dict, where: str = "scene") -> list[Any]:
             raise ValueError(f"{where}.path is required for source {src!r}: set it in the config")
         p = Path(path)
         if not p.exists():
-            hint = {
-                "jrdb": "download JRDB and lay it out as in README.md ('Running the paper's "
-                "experiments on JRDB')",
-                "ethucy": "point it at an ETH/UCY split folder, e.g. ../shared/data/ethucy/eth",
-            }.get(src, "point it at an existing file")
-            raise FileNotFoundError(
-                f"{where}.path {p} does not exist: {hint} (a relative path is relative to "
-                "the config file)"
-            )
+            raise _missing_path(where, src, p)
         if src == "jrdb":
             if not spec.get("sequence"):
                 raise ValueError(
@@ -167,6 +159,17 @@ def _load_scenes(spec: dict, where: str = "scene") -> list[Any]:
     return scenes
 
 
+def _missing_path(where: str, src: str, p: Path) -> FileNotFoundError:
+    hint = {
+        "jrdb": "download JRDB and lay it out as in README.md ('Running the paper's "
+        "experiments on JRDB')",
+        "ethucy": "point it at an ETH/UCY split folder, e.g. ../shared/data/ethucy/eth",
+    }.get(src, "point it at an existing file or folder")
+    return FileNotFoundError(
+        f"{where}.path {p} does not exist: {hint} (a relative path is relative to the config file)"
+    )
+
+
 def _jrdb_choices(root: Path) -> str:
     """'; sequences there: a, b, ...' for a JRDB root, or a hint when it has none."""
     names = sorted(f.stem for f in (root / "labels" / "labels_3d").glob("*.json"))
@@ -181,7 +184,13 @@ def _scene_roles(cfg: dict) -> dict[str, list[Any]]:
     spec = cfg["scene"]
     roles: dict[str, list[Any]] = {}
     if cfg["split"]["how"] == "folders":
-        base = Path(spec["path"] or "")
+        if not spec["path"]:
+            raise ValueError(
+                "split.how = 'folders' needs scene.path (a folder with train/, val/ and test/)"
+            )
+        base = Path(spec["path"])
+        if not base.exists():
+            raise _missing_path("scene", spec["source"], base)
         for role in ("train", "val", "test"):
             sub = dict(spec, path=str(base / role))
             if not Path(sub["path"]).is_dir():
