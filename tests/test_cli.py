@@ -222,6 +222,37 @@ def test_train_with_other_scene_settings_is_refused(tmp_path, capsys):
     assert not (out / "train").exists()
 
 
+def test_trained_models_are_not_reused_on_other_data(tmp_path, capsys):
+    name = _tiny_csv(tmp_path, 200)
+    text = (
+        f"[scene]\nsource = 'csv'\npath = '{name}'\n[samples]\nradii = [3.7]\n"
+        "horizons_s = [1.0]\nstride = 2\n[train]\nframeworks = ['ts']\nepochs = 1\nhidden = 4\n"
+        "max_batches_per_epoch = 1\n"
+    )
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", "--config", str(cfg), "--out", str(out)]) == 0
+    best = out / "train" / "ts_R3.7_T1" / "checkpoints" / "best.pt"
+    stamp = best.stat().st_mtime_ns
+    # Other windows (stride): the old model must not be reused silently.
+    cfg.write_text(text.replace("stride = 2", "stride = 3"))
+    assert main(["run", "--config", str(cfg), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "was trained on other data" in err and "use a new --out" in err
+    # Other network settings on the same data: refused with CLI advice (not resume=False).
+    cfg.write_text(text.replace("hidden = 4", "hidden = 6"))
+    assert main(["run", "--config", str(cfg), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "other train settings" in err and "hidden" in err and "resume=False" not in err
+    assert best.stat().st_mtime_ns == stamp
+    # A larger budget on the same data continues the training.
+    cfg.write_text(text.replace("epochs = 1", "epochs = 2"))
+    assert main(["run", "--config", str(cfg), "--out", str(out)]) == 0
+    hist = json.loads((best.parent.parent / "train_metrics.json").read_text())["epochs"]
+    assert len(hist) == 2
+
+
 def test_interrupted_preprocess_does_not_look_done(tmp_path, monkeypatch, capsys):
     import masi_fast
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import time
 import warnings
 from dataclasses import dataclass
@@ -517,8 +518,51 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
         if val is not None:
             # A fixed subset keeps validation from costing as much as the epoch itself.
             val = _limit(val, int(cfg["train"]["max_val_samples"]), int(cfg["seed"]))
-        results[exp.key] = fit(tcfg, ds["train"], val, out / "train" / exp.key, resume=True)
+        folder = out / "train" / exp.key
+        _check_training_data(cfg, folder, out)
+        try:
+            results[exp.key] = fit(tcfg, ds["train"], val, folder, resume=True)
+        except ValueError as exc:
+            which = re.search(r"different config \((.*) differ\)", str(exc))
+            if which is None:
+                raise
+            raise cfgmod.ConfigError(
+                f"{folder} holds a training with other train settings ({which.group(1)} "
+                f"differ): to keep it use a new --out, to retrain delete {folder}"
+            ) from None
     return results
+
+
+def _data_hash(cfg: dict) -> str:
+    """Hash of the settings that decide a model's training data (not its budget)."""
+    return _config_hash(
+        {
+            "scenes": _scenes_hash(cfg),
+            "samples": cfg["samples"],
+            "split": cfg["split"],
+            "seed": cfg["seed"],
+            "max_val_samples": cfg["train"]["max_val_samples"],
+        }
+    )
+
+
+def _check_training_data(cfg: dict, folder: Path, out: Path) -> None:
+    """A trained model in ``folder`` is resumed or reused only if it saw the same data."""
+    import json
+
+    marker = folder / "data.json"
+    want = _data_hash(cfg)
+    if marker.is_file():
+        if json.loads(marker.read_text()).get("data_hash") != want:
+            raise cfgmod.ConfigError(
+                f"{folder} was trained on other data (scene, samples, split, seed or "
+                f"train.max_val_samples changed): use a new --out, or delete {folder} (or "
+                f"{out / 'train'}) to retrain"
+            )
+    elif (folder / "checkpoints").is_dir():
+        return  # trained before data.json existed: nothing to compare against
+    else:
+        write_json(marker, {"data_hash": want})
 
 
 def _check_device(cfg: dict) -> None:
