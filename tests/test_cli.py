@@ -240,6 +240,10 @@ def test_trained_models_are_not_reused_on_other_data(tmp_path, capsys):
     assert main(["run", "--config", str(cfg), "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "was trained on other data" in err and "use a new --out" in err
+    other = tmp_path / "other.toml"
+    other.write_text(text.replace("stride = 2", "stride = 3"))
+    assert main(["evaluate", "--config", str(other), "--out", str(out)]) == 1
+    assert "was trained on other data" in capsys.readouterr().err
     # Other network settings on the same data: refused with CLI advice (not resume=False).
     cfg.write_text(text.replace("hidden = 4", "hidden = 6"))
     assert main(["run", "--config", str(cfg), "--out", str(out)]) == 1

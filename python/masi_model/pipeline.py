@@ -546,7 +546,7 @@ def _data_hash(cfg: dict) -> str:
     )
 
 
-def _check_training_data(cfg: dict, folder: Path, out: Path) -> None:
+def _check_training_data(cfg: dict, folder: Path, out: Path, *, record: bool = True) -> None:
     """A trained model in ``folder`` is resumed or reused only if it saw the same data."""
     import json
 
@@ -559,9 +559,8 @@ def _check_training_data(cfg: dict, folder: Path, out: Path) -> None:
                 f"train.max_val_samples changed): use a new --out, or delete {folder} (or "
                 f"{out / 'train'}) to retrain"
             )
-    elif (folder / "checkpoints").is_dir():
-        return  # trained before data.json existed: nothing to compare against
-    else:
+    elif record and not (folder / "checkpoints").is_dir():
+        # (a folder trained before data.json existed has nothing to compare against)
         write_json(marker, {"data_hash": want})
 
 
@@ -601,6 +600,7 @@ def evaluate(cfg: dict, out: Path) -> list[dict]:
     baseline_done: set[tuple] = set()
     for exp in experiments(cfg):
         ds = datasets(cfg, roles, exp)
+        _check_training_data(cfg, out / "train" / exp.key, out, record=False)
         model = _load_model(out, exp)
         train_time = _train_time(out, exp)
         for test_on in ("split", "shift"):
