@@ -6,7 +6,8 @@ alone and an interrupted run resumes:
     config.toml               the resolved config (every option, defaults included)
     scenes/<role>_<i>.npz     the scenes used (simulated or loaded), losslessly
     preprocess.json           sample counts per experiment
-    train/<experiment>/       checkpoints, per-epoch metrics, config of each trained model
+    train/<experiment>/       checkpoints, per-epoch metrics, config and data.json (the data
+                              settings it was trained on) of each trained model
     metrics.json, metrics.csv the results (written by evaluate)
     report.md, plots/*.png    the report (written by report)
 """
