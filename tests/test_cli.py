@@ -237,9 +237,11 @@ def test_trained_models_are_not_reused_on_other_data(tmp_path, capsys):
     stamp = best.stat().st_mtime_ns
     # Other windows (stride): the old model must not be reused silently.
     cfg.write_text(text.replace("stride = 2", "stride = 3"))
-    assert main(["run", "--config", str(cfg), "--out", str(out)]) == 1
+    saved = (out / "config.toml").read_text()
+    assert main(["train", "--config", str(cfg), "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "was trained on other data" in err and "use a new --out" in err
+    assert (out / "config.toml").read_text() == saved  # the refused config is not saved
     other = tmp_path / "other.toml"
     other.write_text(text.replace("stride = 2", "stride = 3"))
     assert main(["evaluate", "--config", str(other), "--out", str(out)]) == 1

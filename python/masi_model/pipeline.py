@@ -504,10 +504,12 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
 
     out = Path(out)
     _check_device(cfg)
-    _save_config(cfg, out)
     roles = _cached_roles(cfg, out)
-    results = {}
     exps = experiments(cfg)
+    for exp in exps:  # refuse before the saved config is replaced
+        _check_training_data(cfg, out / "train" / exp.key, out, record=False)
+    _save_config(cfg, out)
+    results = {}
     for i, exp in enumerate(exps, 1):
         print(
             f"[{i}/{len(exps)}] training {exp.framework} "
