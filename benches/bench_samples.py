@@ -226,7 +226,7 @@ def main() -> None:
     p.add_argument("--crowd-steps", type=int, default=10_000)
     p.add_argument("--crowd-n", type=int, default=500)
     p.add_argument("--crowd-stride", type=int, default=1)
-    p.add_argument("--crowd-ref-steps", type=int, default=90)
+    p.add_argument("--crowd-ref-steps", type=int, default=200)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.quick:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -184,6 +186,12 @@ def test_bad_tracks_and_windows():
         coord_windows(tracks[:4], s)
     with pytest.raises(ValueError, match="agent column"):
         qtc_windows(tracks[:, :2], s)
+    huge = dataclasses.replace(s, start=np.full_like(s.start, 2**62))
+    with pytest.raises(ValueError, match="does not fit"):
+        qtc_windows(tracks, huge)
+    bad_member = dataclasses.replace(s, members=np.full_like(s.members, -2))
+    with pytest.raises(ValueError, match="members"):
+        coord_windows(tracks, bad_member)
     with pytest.raises(ValueError, match=r"\(B, T, 1 \+ n\*, 2\)"):
         qtc_from_coords(np.zeros((2, 3, 2)), "c1", 1.0)
     with pytest.raises(ValueError, match="radius"):

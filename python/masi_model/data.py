@@ -129,7 +129,8 @@ class ClusterDataset(torch.utils.data.Dataset):
             return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
         # Same kernels as masi_fast.coord_windows / qtc_from_coords, without re-validation.
         coords = _rs.coord_windows(*self._window_args(sel))
-        mask = ~np.isnan(coords).any(axis=-1)
+        # The kernel writes absent points as NaN in both coordinates: x alone decides.
+        mask = ~np.isnan(coords[..., 0])
         tail = np.ascontiguousarray(coords[:, h - 1 :])
         labels = {
             name: torch.from_numpy(
@@ -139,7 +140,8 @@ class ClusterDataset(torch.utils.data.Dataset):
             )
             for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
         }
-        filled = np.where(mask[..., None], coords, self.fill).astype(np.float32)
+        filled = coords.astype(np.float32)
+        np.copyto(filled, np.float32(self.fill), where=~mask[..., None])
         return {
             "x": torch.from_numpy(filled[:, :h].copy()),
             "x_mask": torch.from_numpy(mask[:, :h].copy()),
@@ -160,7 +162,9 @@ class ClusterDataset(torch.utils.data.Dataset):
     def __getitems__(self, idxs: Sequence[int]) -> list[dict[str, torch.Tensor]]:
         """Batched fast path used by ``DataLoader``: one kernel call for the whole batch."""
         batch = self.get_batch(list(idxs))
-        return [{k: v[b] for k, v in batch.items()} for b in range(len(idxs))]
+        keys = list(batch)
+        columns = [torch.unbind(batch[k]) for k in keys]
+        return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
 
 
 def _check_rows(rows: Any, count: int) -> np.ndarray:

@@ -164,7 +164,7 @@ pub fn build_samples(
         Membership::History => spec.history,
         Membership::Window => w,
     };
-    let starts: Vec<usize> = if w == 0 || w > t_len {
+    let starts: Vec<usize> = if spec.history == 0 || w > t_len {
         Vec::new()
     } else {
         (0..=t_len - w).step_by(spec.stride.max(1)).collect()
@@ -400,7 +400,7 @@ pub fn coord_windows(
                     &scene,
                     smp,
                     smp.start as isize,
-                    smp.start + history - 1,
+                    (smp.start + history).saturating_sub(1),
                     false,
                     o,
                 )
@@ -458,7 +458,10 @@ pub fn qtc_windows(
             .for_each_init(
                 || vec![0.0f64; (w + 1) * (1 + n_star) * 2],
                 |buf, (o, &smp)| {
-                    let (first, anchor) = (smp.start as isize - 1, smp.start + history - 1);
+                    let (first, anchor) = (
+                        smp.start as isize - 1,
+                        (smp.start + history).saturating_sub(1),
+                    );
                     fill_relative(&scene, smp, first, anchor, true, buf);
                     labels_into(buf, 1 + n_star, Some(&smp.members), radius, p, o);
                 },
@@ -502,7 +505,7 @@ pub fn check_samples<'a>(
                 "samples.ego[{i}] = {e} is not an agent column (tracks has N = {n})"
             ));
         }
-        if s0 < 0 || s0 + w > t_len as i64 {
+        if s0 < 0 || s0 > t_len as i64 - w {
             return Err(format!(
                 "samples.start[{i}] = {s0}: the window of {w} steps does not fit in tracks of T = {t_len}"
             ));
