@@ -18,7 +18,8 @@ Cases (each runs in a fresh subprocess so that its peak resident memory is its o
   chunks of 20,000 (as a DataLoader would), with peak memory; speed-up over the reference on the
   first ``--crowd-ref-steps`` steps.
 * ``dataset``: iterate a ClusterDataset ("ts" and "qtc4") over the whole cafe scene with
-  batch 256 and report peak resident memory (target: < 1 GB).
+  batch 256 (plain DataLoader, and with a BatchSampler + ``batch_size=None``) and report peak
+  resident memory (target: < 1 GB).
 
 Timings are wall-clock medians of ``--repeat`` runs; ratios are reference / Rust.
 """
@@ -206,6 +207,14 @@ def case_dataset(args) -> dict:
             n += batch["x"].shape[0]
         out[f"{framework}_epoch_s"] = time.perf_counter() - t0
         out[f"{framework}_items"] = n
+        sampler = torch.utils.data.BatchSampler(
+            torch.utils.data.RandomSampler(ds), batch_size=256, drop_last=False
+        )
+        fast = torch.utils.data.DataLoader(ds, sampler=sampler, batch_size=None)
+        t0 = time.perf_counter()
+        for batch in tqdm(fast, desc=f"{framework} batched"):
+            n += batch["x"].shape[0]
+        out[f"{framework}_epoch_batched_sampler_s"] = time.perf_counter() - t0
     out["peak_rss_mb"] = peak_mb()
     full = len(s) * s.window * (1 + s.n_members) * 2 * 4 / 2**20
     out["materialised_ts_float32_mb"] = full

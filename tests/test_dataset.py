@@ -95,6 +95,12 @@ def test_dataloader_batches_match_items(scene, framework):
         assert value.shape[0] == 8
         for b, pos in enumerate(order):
             torch.testing.assert_close(value[b], ds[pos][key], rtol=0, atol=0)
+    # The list-index path (DataLoader with a BatchSampler and batch_size=None).
+    sampler = torch.utils.data.BatchSampler(order, batch_size=8, drop_last=False)
+    fast = next(iter(torch.utils.data.DataLoader(ds, sampler=sampler, batch_size=None)))
+    assert fast.keys() == batch.keys()
+    for key in batch:
+        torch.testing.assert_close(fast[key], batch[key], rtol=0, atol=0)
     direct = ds.get_batch([0, 1])
     want = qtc_windows(tracks, s, "c1", rows=rows[:2])[:, 4:] if framework == "qtc4" else None
     if want is not None:

@@ -4,7 +4,11 @@
 :func:`masi_fast.build_samples`; every item or batch is gathered on demand by the Rust window
 kernels (:func:`masi_fast.qtc_windows`, :func:`masi_fast.coord_windows`), so memory stays
 proportional to the scene, not to samples x window. ``DataLoader`` uses the batched fast path
-(``__getitems__``: one kernel call per batch) automatically.
+(``__getitems__``: one kernel call per batch) automatically; skipping the per-item split and
+re-stacking is faster still::
+
+    sampler = BatchSampler(RandomSampler(ds, generator=g), batch_size=256, drop_last=False)
+    loader = DataLoader(ds, sampler=sampler, batch_size=None)  # ds[list] -> batched dict
 
 Conventions of the ``ts`` framework: coordinates are relative to the ego's position at the last
 history step (the *anchor*, so the ego is at the origin there); slot 0 is the ego, slot 1 + j
@@ -44,7 +48,7 @@ class ClusterDataset(torch.utils.data.Dataset):
 
     Args:
         tracks: the (T, N, 2) scene the samples were built from (kept by reference when it is
-            already float64; do not modify it while the dataset is in use).
+            already C-contiguous float64; do not modify it while the dataset is in use).
         samples: from :func:`masi_fast.build_samples`.
         framework: "qtc4" (F^QTC-4, QTC_C1 indices), "qtc6" (F^QTC-6, QTC_C2) or "ts" (F^ts,
             coordinates).
@@ -75,7 +79,8 @@ class ClusterDataset(torch.utils.data.Dataset):
         if not isinstance(samples, Samples):
             raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
         self.framework = choice(framework, "framework", FRAMEWORKS)
-        self.tracks = as_tracks(tracks)
+        # C-contiguous once, so that no batch pays for a copy of the scene.
+        self.tracks = np.ascontiguousarray(as_tracks(tracks))
         if samples.n_steps is not None and samples.n_steps != self.tracks.shape[0]:
             raise ValueError(
                 f"tracks has T = {self.tracks.shape[0]} steps but the samples were built from "
@@ -152,7 +157,10 @@ class ClusterDataset(torch.utils.data.Dataset):
             **labels,
         }
 
-    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+    def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
+        """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
+        if isinstance(i, (list, tuple, np.ndarray, torch.Tensor)):
+            return self.get_batch(np.asarray(i))
         try:
             pos = operator.index(i)
         except TypeError:
