@@ -210,3 +210,21 @@ def test_one_agent_and_empty_scene():
     assert coord_windows(empty, e).shape == (0, 3, 2, 2)
     gone = np.full((5, 3, 2), np.nan)
     assert len(build_samples(gone, 1.0, 2, 1)) == 0
+
+
+def test_absent_at_last_history_step_ordered_after_present():
+    # Ego 0 at the origin; 1 and 2 close at step 0 but absent at step 1 (the last history
+    # step); 3 at distance 1.5 throughout. Absentees go last, by column, whatever their
+    # earlier distance (2 was the closest).
+    t = np.zeros((3, 4, 2))
+    t[:, 1] = (1.0, 0.0)
+    t[:, 2] = (0.5, 0.0)
+    t[:, 3] = (1.5, 0.0)
+    t[1, 1:3] = np.nan
+    s = build_samples(t, 2.0, 2, 1)
+    assert s.ego.tolist() == [0, 3]  # 1 and 2 miss a step of the window
+    assert s.members.tolist() == [[3, 1, 2], [0, 1, 2]]
+    q = qtc_windows(t, s, "c1")
+    # Absent at step 1 -> impossible at steps 1 (t-1 = 0 -> 1) and 2 (1 -> 2).
+    assert (q[0, :, 1:] == IMP1).all()
+    assert q[0, :, 0].tolist() == [IMP1, STILL, STILL]
