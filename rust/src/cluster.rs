@@ -355,22 +355,23 @@ fn labels_into(
     };
     let mut buf = [0i8; 6];
     let members = slots - 1;
-    for tau in 1..t_len {
-        let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
-        let ego_ok = is_present(k0) && is_present(k1);
-        for j in 0..members {
-            if active.is_some_and(|a| a[j] < 0) {
-                out[(tau - 1) * members + j] = impossible;
+    out.fill(impossible);
+    for j in 0..members {
+        if active.is_some_and(|a| a[j] < 0) {
+            continue;
+        }
+        for tau in 1..t_len {
+            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
+            if !(is_present(l0) && is_present(l1)) {
                 continue;
             }
-            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
-            let all = ego_ok && is_present(l0) && is_present(l1);
-            out[(tau - 1) * members + j] = if !all || distance(k1, l1) > radius {
-                impossible
-            } else {
-                qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
-                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible)
-            };
+            let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
+            if !(is_present(k0) && is_present(k1)) || distance(k1, l1) > radius {
+                continue;
+            }
+            qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
+            out[(tau - 1) * members + j] =
+                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible);
         }
     }
 }
