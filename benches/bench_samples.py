@@ -13,7 +13,8 @@ Cases (each runs in a fresh subprocess so that its peak resident memory is its o
   every sample, and the speed-up over the O(N^2) pure-Python reference measured in the same run:
   build_samples on the whole scene, build + QTC_C1 on the first ``--ref-steps`` steps (the
   reference's QTC loops are too slow for the whole scene).
-* ``scaling``: build_samples + QTC_C1 labels vs N (50, 100, 200, 500) at constant density.
+* ``scaling``: build_samples + QTC_C1 labels vs N (50, 100, 200, 500) at constant density
+  (1,700 steps, stride 5).
 * ``crowd``: a 10,000 x 500 crowd: build_samples, then the QTC_C1 labels of every sample in
   chunks of 20,000 (as a DataLoader would), with peak memory; speed-up over the reference on the
   first ``--crowd-ref-steps`` steps.
