@@ -228,3 +228,30 @@ def test_absent_at_last_history_step_ordered_after_present():
     # Absent at step 1 -> impossible at steps 1 (t-1 = 0 -> 1) and 2 (1 -> 2).
     assert (q[0, :, 1:] == IMP1).all()
     assert q[0, :, 0].tolist() == [IMP1, STILL, STILL]
+
+
+def _ethucy_tracks(path) -> np.ndarray:
+    """(T, N, 2) of a `frame id x y` ETH/UCY file (frames every 10), NaN where absent."""
+    raw = np.loadtxt(path)
+    frames, f_idx = np.unique(raw[:, 0], return_inverse=True)
+    _, p_idx = np.unique(raw[:, 1], return_inverse=True)
+    tracks = np.full((len(frames), p_idx.max() + 1, 2), np.nan)
+    tracks[f_idx, p_idx] = raw[:, 2:4]
+    return tracks
+
+
+def test_real_scene_matches_reference(shared_data):
+    tracks = _ethucy_tracks(shared_data / "ethucy" / "all_data" / "crowds_zara01.txt")[:300]
+    for radius in (1.2, 3.7):
+        got = build_samples(tracks, radius, 8, 12, stride=2)
+        want = ref.build_samples(tracks, radius, 8, 12, stride=2)
+        assert len(got) > 100
+        np.testing.assert_array_equal(got.members, want.members)
+        np.testing.assert_array_equal(got.ego, want.ego)
+        np.testing.assert_array_equal(got.start, want.start)
+        rows = np.linspace(0, len(got) - 1, 40).astype(np.int64)
+        expected = ref.qtc_windows(tracks, want, "c2", rows=rows)
+        np.testing.assert_array_equal(qtc_windows(tracks, got, "c2", rows=rows), expected)
+        q = qtc_windows(tracks, got, "c1")
+        # Real interactions exist: not everything is impossible inside the clusters.
+        assert (q[:, 1:] != IMP1).mean() > 0.05
