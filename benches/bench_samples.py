@@ -13,12 +13,14 @@ Cases (each runs in a fresh subprocess so that its peak resident memory is its o
   every sample, and the speed-up over the O(N^2) pure-Python reference measured in the same run:
   build_samples on the whole scene, build + QTC_C1 on the first ``--ref-steps`` steps (the
   reference's QTC loops are too slow for the whole scene).
-* ``scaling``: build_samples + QTC_C1 labels vs N (50, 100, 200, 500) at constant density.
+* ``scaling``: build_samples + QTC_C1 labels vs N (50, 100, 200, 500) at constant density
+  (1,700 steps, stride 5).
 * ``crowd``: a 10,000 x 500 crowd: build_samples, then the QTC_C1 labels of every sample in
   chunks of 20,000 (as a DataLoader would), with peak memory; speed-up over the reference on the
   first ``--crowd-ref-steps`` steps.
 * ``dataset``: iterate a ClusterDataset ("ts" and "qtc4") over the whole cafe scene with
-  batch 256 and report peak resident memory (target: < 1 GB).
+  batch 256 (plain DataLoader, and with a BatchSampler + ``batch_size=None``) and report peak
+  resident memory (target: < 1 GB).
 
 Timings are wall-clock medians of ``--repeat`` runs; ratios are reference / Rust.
 """
@@ -206,6 +208,14 @@ def case_dataset(args) -> dict:
             n += batch["x"].shape[0]
         out[f"{framework}_epoch_s"] = time.perf_counter() - t0
         out[f"{framework}_items"] = n
+        sampler = torch.utils.data.BatchSampler(
+            torch.utils.data.RandomSampler(ds), batch_size=256, drop_last=False
+        )
+        fast = torch.utils.data.DataLoader(ds, sampler=sampler, batch_size=None)
+        t0 = time.perf_counter()
+        for batch in tqdm(fast, desc=f"{framework} batched"):
+            n += batch["x"].shape[0]
+        out[f"{framework}_epoch_batched_sampler_s"] = time.perf_counter() - t0
     out["peak_rss_mb"] = peak_mb()
     full = len(s) * s.window * (1 + s.n_members) * 2 * 4 / 2**20
     out["materialised_ts_float32_mb"] = full
@@ -226,7 +236,7 @@ def main() -> None:
     p.add_argument("--crowd-steps", type=int, default=10_000)
     p.add_argument("--crowd-n", type=int, default=500)
     p.add_argument("--crowd-stride", type=int, default=1)
-    p.add_argument("--crowd-ref-steps", type=int, default=90)
+    p.add_argument("--crowd-ref-steps", type=int, default=200)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.quick:

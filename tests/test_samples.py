@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -184,6 +186,12 @@ def test_bad_tracks_and_windows():
         coord_windows(tracks[:4], s)
     with pytest.raises(ValueError, match="agent column"):
         qtc_windows(tracks[:, :2], s)
+    huge = dataclasses.replace(s, start=np.full_like(s.start, 2**62))
+    with pytest.raises(ValueError, match="does not fit"):
+        qtc_windows(tracks, huge)
+    bad_member = dataclasses.replace(s, members=np.full_like(s.members, -2))
+    with pytest.raises(ValueError, match="members"):
+        coord_windows(tracks, bad_member)
     with pytest.raises(ValueError, match=r"\(B, T, 1 \+ n\*, 2\)"):
         qtc_from_coords(np.zeros((2, 3, 2)), "c1", 1.0)
     with pytest.raises(ValueError, match="radius"):
@@ -202,3 +210,48 @@ def test_one_agent_and_empty_scene():
     assert coord_windows(empty, e).shape == (0, 3, 2, 2)
     gone = np.full((5, 3, 2), np.nan)
     assert len(build_samples(gone, 1.0, 2, 1)) == 0
+
+
+def test_absent_at_last_history_step_ordered_after_present():
+    # Ego 0 at the origin; 1 and 2 close at step 0 but absent at step 1 (the last history
+    # step); 3 at distance 1.5 throughout. Absentees go last, by column, whatever their
+    # earlier distance (2 was the closest).
+    t = np.zeros((3, 4, 2))
+    t[:, 1] = (1.0, 0.0)
+    t[:, 2] = (0.5, 0.0)
+    t[:, 3] = (1.5, 0.0)
+    t[1, 1:3] = np.nan
+    s = build_samples(t, 2.0, 2, 1)
+    assert s.ego.tolist() == [0, 3]  # 1 and 2 miss a step of the window
+    assert s.members.tolist() == [[3, 1, 2], [0, 1, 2]]
+    q = qtc_windows(t, s, "c1")
+    # Absent at step 1 -> impossible at steps 1 (t-1 = 0 -> 1) and 2 (1 -> 2).
+    assert (q[0, :, 1:] == IMP1).all()
+    assert q[0, :, 0].tolist() == [IMP1, STILL, STILL]
+
+
+def _ethucy_tracks(path) -> np.ndarray:
+    """(T, N, 2) of a `frame id x y` ETH/UCY file (frames every 10), NaN where absent."""
+    raw = np.loadtxt(path)
+    frames, f_idx = np.unique(raw[:, 0], return_inverse=True)
+    _, p_idx = np.unique(raw[:, 1], return_inverse=True)
+    tracks = np.full((len(frames), p_idx.max() + 1, 2), np.nan)
+    tracks[f_idx, p_idx] = raw[:, 2:4]
+    return tracks
+
+
+def test_real_scene_matches_reference(shared_data):
+    tracks = _ethucy_tracks(shared_data / "ethucy" / "all_data" / "crowds_zara01.txt")[:300]
+    for radius in (1.2, 3.7):
+        got = build_samples(tracks, radius, 8, 12, stride=2)
+        want = ref.build_samples(tracks, radius, 8, 12, stride=2)
+        assert len(got) > 100
+        np.testing.assert_array_equal(got.members, want.members)
+        np.testing.assert_array_equal(got.ego, want.ego)
+        np.testing.assert_array_equal(got.start, want.start)
+        rows = np.linspace(0, len(got) - 1, 40).astype(np.int64)
+        expected = ref.qtc_windows(tracks, want, "c2", rows=rows)
+        np.testing.assert_array_equal(qtc_windows(tracks, got, "c2", rows=rows), expected)
+        q = qtc_windows(tracks, got, "c1")
+        # Real interactions exist: not everything is impossible inside the clusters.
+        assert (q[:, 1:] != IMP1).mean() > 0.05

@@ -168,7 +168,7 @@ pub fn build_samples(
         Membership::History => spec.history,
         Membership::Window => w,
     };
-    let starts: Vec<usize> = if w == 0 || w > t_len {
+    let starts: Vec<usize> = if spec.history == 0 || w > t_len {
         Vec::new()
     } else {
         (0..=t_len - w).step_by(spec.stride.max(1)).collect()
@@ -365,22 +365,23 @@ fn labels_into(
     };
     let mut buf = [0i8; 6];
     let members = slots - 1;
-    for tau in 1..t_len {
-        let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
-        let ego_ok = is_present(k0) && is_present(k1);
-        for j in 0..members {
-            if active.is_some_and(|a| a[j] < 0) {
-                out[(tau - 1) * members + j] = impossible;
+    out.fill(impossible);
+    for j in 0..members {
+        if active.is_some_and(|a| a[j] < 0) {
+            continue;
+        }
+        for tau in 1..t_len {
+            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
+            if !(is_present(l0) && is_present(l1)) {
                 continue;
             }
-            let (l0, l1) = (at(tau - 1, 1 + j), at(tau, 1 + j));
-            let all = ego_ok && is_present(l0) && is_present(l1);
-            out[(tau - 1) * members + j] = if !all || distance(k1, l1) > radius {
-                impossible
-            } else {
-                qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
-                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible)
-            };
+            let (k0, k1) = (at(tau - 1, 0), at(tau, 0));
+            if !(is_present(k0) && is_present(k1)) || distance(k1, l1) > radius {
+                continue;
+            }
+            qtc::pair_state(k0, k1, l0, l1, p, &mut buf[..m]);
+            out[(tau - 1) * members + j] =
+                qtc::state_index(ArrayView1::from(&buf[..m])).unwrap_or(impossible);
         }
     }
 }
@@ -417,7 +418,7 @@ pub fn coord_windows(
                     &scene,
                     smp,
                     smp.start as isize,
-                    smp.start + history - 1,
+                    (smp.start + history).saturating_sub(1),
                     false,
                     o,
                 )
@@ -488,7 +489,10 @@ pub fn qtc_windows(
             .for_each_init(
                 || vec![0.0f64; (w + 1) * (1 + n_star) * 2],
                 |buf, (o, &smp)| {
-                    let (first, anchor) = (smp.start as isize - 1, smp.start + history - 1);
+                    let (first, anchor) = (
+                        smp.start as isize - 1,
+                        (smp.start + history).saturating_sub(1),
+                    );
                     fill_relative(&scene, smp, first, anchor, true, buf);
                     labels_into(buf, 1 + n_star, Some(&smp.members), radius, p, o);
                 },
