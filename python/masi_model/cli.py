@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "The whole pipeline on the built-in simulated café: F^QTC-4, F^QTC-6 and F^ts with "
             "small budgets plus the baselines, the paper's Table I layout and a report. About "
-            "8 minutes on 2 CPU cores; --quick about 15 seconds. Scale up with --config (see "
+            "6 minutes on 2 CPU cores; --quick about 15 seconds. Scale up with --config (see "
             "configs/cafe_demo_full.toml) or by raising epochs and the scene size."
         ),
     )
