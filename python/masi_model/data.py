@@ -34,13 +34,12 @@ from masi_fast._validate import as_tracks, choice, non_negative
 from masi_fast.samples import DEFINITIONS, Samples, _arrays
 
 from . import require_torch
+from .frameworks import BY_KEY
 
 torch = require_torch()
 
-FRAMEWORKS = ("qtc4", "qtc6", "ts")
+FRAMEWORKS = tuple(BY_KEY)
 SPLITS = ("chronological", "random")
-_VARIANT = {"qtc4": "c1", "qtc6": "c2"}
-_CLASSES = {"qtc4": 82, "qtc6": 730, "ts": None}
 
 
 class ClusterDataset(torch.utils.data.Dataset):
@@ -102,7 +101,7 @@ class ClusterDataset(torch.utils.data.Dataset):
         self.radius = samples.radius
         self.n_members = samples.n_members
         self.n_series = self.n_members + (1 if framework == "ts" else 0)
-        self.n_classes = _CLASSES[framework]
+        self.n_classes = BY_KEY[framework].n_classes
 
     def __len__(self) -> int:
         return int(self.rows.shape[0])
@@ -127,8 +126,8 @@ class ClusterDataset(torch.utils.data.Dataset):
         """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
         sel = self._sample_rows(idxs)
         h = self.history
-        if self.framework in _VARIANT:
-            variant = _VARIANT[self.framework]
+        variant = BY_KEY[self.framework].variant
+        if variant is not None:
             q = _rs.qtc_windows(*self._window_args(sel), self.radius, variant, *self._qtc_options())
             q = q.astype(np.int64)
             return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}

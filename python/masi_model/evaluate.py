@@ -27,12 +27,10 @@ from torch.utils.data import DataLoader, Dataset, Subset
 
 from .baselines import ConstantVelocity, Persistence
 from .darnn import DARNN
-from .frameworks import RESULT_VARIANT
+from .frameworks import BY_KEY, RESULT_VARIANT
 from .labels import qtc_from_coords
 from .metrics import displacement_errors, label_scores
 from .utils import dataset_attr, resolve_device, sync
-
-_QTC_NAME = {"qtc4": ("QTC-4", "c1"), "qtc6": ("QTC-6", "c2")}
 
 
 def _ds_attr(ds: Dataset, name: str) -> Any:
@@ -79,6 +77,7 @@ def _run(
     progress: bool,
 ) -> _Collector:
     col = _Collector()
+    spec = BY_KEY[key]
     it = loader
     if progress:
         try:
@@ -100,9 +99,8 @@ def _run(
             sync(device)
             col.time_s += time.perf_counter() - t0
             out = out.float().cpu()
-            if key in _QTC_NAME:
-                name, _ = _QTC_NAME[key]
-                col.add_labels(name, batch["y"].numpy(), out.argmax(dim=-1).numpy())
+            if spec.categorical:
+                col.add_labels(spec.name, batch["y"].numpy(), out.argmax(dim=-1).numpy())
                 continue
             pred = out.numpy()
         elif isinstance(predictor, ConstantVelocity):
@@ -111,8 +109,8 @@ def _run(
             col.time_s += time.perf_counter() - t0
         else:  # Persistence
             t0 = time.perf_counter()
-            if key in _QTC_NAME:
-                _, variant = _QTC_NAME[key]
+            if spec.categorical:
+                variant = spec.variant
                 pred_idx = Persistence.from_indices(batch["x"], future)
                 col.time_s += time.perf_counter() - t0
                 col.add_labels(f"persist,{variant[1]}", batch["y"].numpy(), pred_idx)

@@ -75,6 +75,8 @@ _ALIASES = {
     "ts": "ts",
     "f^ts": "ts",
 }
+#: The frameworks by their ClusterDataset key ("qtc4", "qtc6", "ts").
+BY_KEY: dict[str, Framework] = {f.key: f for f in _SPECS.values()}
 
 
 def get_framework(name: str) -> Framework:
@@ -86,4 +88,4 @@ def get_framework(name: str) -> Framework:
     return _SPECS[_ALIASES[name.lower()]]
 
 
-__all__ = ["FRAMEWORKS", "RESULT_NAMES", "RESULT_VARIANT", "Framework", "get_framework"]
+__all__ = ["BY_KEY", "FRAMEWORKS", "RESULT_NAMES", "RESULT_VARIANT", "Framework", "get_framework"]

@@ -28,9 +28,9 @@ import numpy as np
 import masi_fast
 
 from . import config as cfgmod
+from .frameworks import get_framework
 from .io import write_json, write_text
 
-FRAMEWORK_KEYS = {"QTC-4": "qtc4", "QTC-6": "qtc6", "ts": "ts"}
 # What training and evaluation read off a dataset; copied onto ConcatDataset / Subset wrappers.
 _DS_ATTRS = ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius")
 
@@ -247,7 +247,7 @@ class Experiment:
 
     @property
     def key(self) -> str:
-        return f"{FRAMEWORK_KEYS[self.framework]}_R{self.radius:g}_T{self.horizon_s:g}"
+        return f"{get_framework(self.framework).key}_R{self.radius:g}_T{self.horizon_s:g}"
 
 
 def experiments(cfg: dict) -> list[Experiment]:
@@ -315,7 +315,7 @@ def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[st
     fps = float(_first_scene(roles).fps)
     history, future = _history(cfg, exp.framework), _steps(exp.horizon_s, fps)
     n_members = _n_members(cfg, roles, exp.radius, history, future)
-    kind = FRAMEWORK_KEYS[exp.framework]
+    kind = get_framework(exp.framework).key
     parts: dict[str, list[Any]] = {"train": [], "val": [], "test": [], "shift": []}
     for role, scenes in roles.items():
         for sc in scenes:

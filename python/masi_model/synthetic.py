@@ -17,9 +17,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from .frameworks import BY_KEY
 from .labels import qtc_from_coords
-
-_KEYS = {"qtc4": "c1", "qtc6": "c2", "ts": None}
 
 
 class SyntheticClusters(Dataset):
@@ -51,14 +50,14 @@ class SyntheticClusters(Dataset):
         step_m: float = 0.15,
         turn_std: float = 0.08,
     ) -> None:
-        if framework not in _KEYS:
+        if framework not in BY_KEY:
             raise ValueError(f"framework must be one of 'qtc4', 'qtc6', 'ts'; got {framework!r}")
         if n_samples < 1 or history < 1 or future < 1 or n_members < 1:
             raise ValueError("n_samples, history, future and n_members must be >= 1")
         self.framework, self.history, self.future = framework, history, future
         self.n_members, self.radius, self.fill = n_members, float(radius), float(fill)
         self.n_series = n_members if framework != "ts" else 1 + n_members
-        self.n_classes = {"qtc4": 82, "qtc6": 730, "ts": None}[framework]
+        self.n_classes = BY_KEY[framework].n_classes
         rng = np.random.default_rng(seed)
         steps = history + future + 1  # one step before the window: history labels are defined
         s = 1 + n_members
@@ -82,7 +81,7 @@ class SyntheticClusters(Dataset):
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         w = self.window[i]
         th = self.history
-        variant = _KEYS[self.framework]
+        variant = BY_KEY[self.framework].variant
         if variant is not None:
             lab = qtc_from_coords(w[None], variant, self.radius)[0].astype(np.int64)
             return {"x": torch.from_numpy(lab[:th].copy()), "y": torch.from_numpy(lab[th:].copy())}
