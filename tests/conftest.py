@@ -1,4 +1,9 @@
-"""Shared fixtures: the location of ``../shared/data`` (tests that need it skip without it)."""
+"""Shared fixtures: where the data is, and one torch thread for the small model tests.
+
+Real data comes in two sizes: the excerpts shipped in ``tests/data`` (always there) and the full
+data sets in ``$MASI_SHARED_DATA`` or the checkout's sibling ``../shared/data`` (tests that
+need them skip without them).
+"""
 
 from __future__ import annotations
 
@@ -8,25 +13,39 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+EXCERPTS = ROOT / "tests" / "data"
 
 
 def _shared_data() -> Path:
     env = os.environ.get("MASI_SHARED_DATA")
-    if env:
-        return Path(env)
-    # The checkout's sibling ``shared/``; in a git worktree elsewhere, fall back to /work/shared.
-    for candidate in (ROOT.parent / "shared" / "data", Path("/work/shared/data")):
-        if candidate.is_dir():
-            return candidate
-    return ROOT.parent / "shared" / "data"
+    return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
 SHARED_DATA = _shared_data()
+SHARED_SETS = ("ethucy", "jrdb_format_sample", "qsrlib_vectors")
 
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
-    """Path of ``../shared/data``; skips the test when it is absent."""
-    if not SHARED_DATA.is_dir():
-        pytest.skip(f"shared data not found at {SHARED_DATA}")
+    """Path of the full shared data; skips the test when it is absent."""
+    missing = [name for name in SHARED_SETS if not (SHARED_DATA / name).is_dir()]
+    if missing:
+        pytest.skip(f"shared data not found at {SHARED_DATA} (no {', '.join(missing)})")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def excerpts() -> Path:
+    """Path of the real-data excerpts shipped with the repository (``tests/data``)."""
+    return EXCERPTS
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Small models on a small shared CPU: one torch thread is faster and steadier."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

@@ -8,6 +8,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -301,8 +302,6 @@ def test_demo_quick_writes_the_report(quick_demo):
 def test_readme_run_directory_list_matches_the_demo(quick_demo):
     """Every file the README's run-directory list names exists in a demo run, and every
     metrics field it names is in every entry."""
-    from pathlib import Path
-
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     part = readme.split("A run directory (`runs/demo`", 1)[1].split("Shipped configs", 1)[0]
     names = re.findall(r"`([\w/.-]+\.(?:toml|json|csv|md|png|pt))`", part)
@@ -428,8 +427,6 @@ def test_interrupted_run_resumes(tmp_path, monkeypatch, capsys, quick_demo):
 
 def test_ethucy_config_runs_on_one_split(shared_data, tmp_path):
     """The shipped ETH/UCY leave-one-out config, with a tiny budget, end to end."""
-    from pathlib import Path
-
     from masi_model import config, pipeline
 
     cfg = config.load(Path(__file__).resolve().parents[1] / "configs" / "ethucy_zara1.toml")
@@ -447,3 +444,92 @@ def test_ethucy_config_runs_on_one_split(shared_data, tmp_path):
     # train/ and val/ hold the parts of the seven other sequences; test/ the held-out one.
     assert len(pre["scenes"]["train"]) == 7 and len(pre["scenes"]["test"]) == 1
     assert pre["fps"] == 2.5
+
+
+def test_report_step_rewrites_the_report(quick_demo):
+    before = (quick_demo / "report.md").read_text()
+    (quick_demo / "report.md").unlink()
+    plots = sorted((quick_demo / "plots").glob("*.png"))
+    for p in plots:
+        p.unlink()
+    assert main(["report", "--out", str(quick_demo)]) == 0
+    assert (quick_demo / "report.md").read_text() == before
+    assert sorted((quick_demo / "plots").glob("*.png")) == plots and len(plots) == 4
+
+
+def test_report_before_evaluate_says_evaluate_first(tmp_path, capsys):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.toml").write_text("")
+    assert main(["report", "--out", str(tmp_path / "run")]) == 1
+    assert "run 'masi evaluate --out" in capsys.readouterr().err
+
+
+def test_simulate_writes_the_cafe(tmp_path, capsys):
+    import masi_fast
+
+    out = tmp_path / "cafe.npz"
+    args = ["simulate", str(out), "--seed", "2", "--duration", "8", "--people", "3"]
+    assert main(args) == 0
+    assert "cafe.npz" in capsys.readouterr().out
+    want = masi_fast.simulate_cafe(seed=2, duration_s=8.0, people=3)
+    got = masi_fast.Scene.load(out)
+    np.testing.assert_array_equal(got.tracks, want.tracks)
+    assert got.ids.tolist() == want.ids.tolist() and got.objects == want.objects
+    assert got.fps == 15.0 and got.n_frames == 121  # 0 .. 8 s inclusive
+    assert main(["simulate", str(tmp_path / "cafe.csv")]) == 1
+    assert "must end in .npz" in capsys.readouterr().err
+
+
+def test_encode_definition_and_threshold_on_real_data(tmp_path):
+    """ETH/UCY (the excerpt in tests/data): the options reach the encoder."""
+    import masi_fast
+
+    scene_path = Path(__file__).resolve().parent / "data" / "ethucy" / "biwi_eth_excerpt.txt"
+    tracks = masi_fast.load_ethucy(scene_path).tracks
+    out = tmp_path / "q.npz"
+    opts = ["--definition", "qsrlib", "--threshold", "0.05"]
+    assert main(["encode", str(scene_path), str(out), "--variant", "c2", *opts]) == 0
+    data = np.load(out)
+    want = masi_fast.encode_qtc_indices(tracks, "c2", definition="qsrlib", threshold=0.05)
+    np.testing.assert_array_equal(data["indices"], want)
+    assert (want != masi_fast.encode_qtc_indices(tracks, "c2")).any()
+    assert str(data["definition"]) == "qsrlib" and float(data["threshold"]) == 0.05
+    out_csv = tmp_path / "q.csv"
+    assert main(["encode", str(scene_path), str(out_csv), *opts]) == 0
+    with open(out_csv) as f:
+        rows = list(csv.DictReader(f))
+    sym = masi_fast.encode_qtc(tracks, "c1", definition="qsrlib", threshold=0.05)
+    t, k, l = np.nonzero(sym[..., 0] != masi_fast.IMPOSSIBLE)
+    assert len(rows) == len(t) > 1000
+    ids = masi_fast.load_ethucy(scene_path).ids
+    for i in (0, len(rows) // 2, len(rows) - 1):
+        r = rows[i]
+        assert (int(r["frame"]), r["k"], r["l"]) == (t[i], ids[k[i]], ids[l[i]])
+        assert [int(r[f"q{q}"]) for q in range(1, 5)] == sym[t[i], k[i], l[i]].tolist()
+
+
+def test_encode_reads_every_scene_format(tmp_path, capsys):
+    import masi_fast
+
+    txt = Path(__file__).resolve().parent / "data" / "ethucy" / "biwi_eth_excerpt.txt"
+    scene = masi_fast.load_ethucy(txt)
+    scene.save(tmp_path / "s.npz")
+    rows, lines = ["# fps = 2.5", "frame,agent_id,x,y"], []
+    for t, j in zip(*np.nonzero(scene.present), strict=True):
+        x, y = (float(v) for v in scene.tracks[t, j])
+        rows.append(f"{t},{scene.ids[j]},{x!r},{y!r}")
+        lines.append(json.dumps({"track": {"f": int(t), "p": int(scene.ids[j]), "x": x, "y": y}}))
+    (tmp_path / "s.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "s.ndjson").write_text("\n".join(lines) + "\n")
+    want = masi_fast.encode_qtc_indices(scene.tracks, "c1")
+    for src in (txt, tmp_path / "s.npz", tmp_path / "s.csv", tmp_path / "s.ndjson"):
+        out = tmp_path / f"q_{src.suffix[1:]}.npz"
+        assert main(["encode", str(src), str(out)]) == 0, src
+        np.testing.assert_array_equal(np.load(out)["indices"], want)
+    (tmp_path / "s.json").write_text("{}")
+    assert main(["encode", str(tmp_path / "s.json"), str(tmp_path / "q.npz")]) == 1
+    assert "cannot tell the format" in capsys.readouterr().err
+    assert main(["encode", str(tmp_path / "none.csv"), str(tmp_path / "q.npz")]) == 1
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["encode", str(txt), str(tmp_path / "q.txt")]) == 1
+    assert "must end in .npz or .csv" in capsys.readouterr().err

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from masi_model import config
@@ -103,15 +105,120 @@ def test_round_trip_and_relative_paths(tmp_path):
     assert config.load(again) == cfg
 
 
-@pytest.mark.parametrize(
-    "name", ["cafe_table1", "poster_domain_shift", "ethucy_eth", "cafe_demo_full"]
-)
-def test_shipped_configs_load(name):
-    from pathlib import Path
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+JRDB_ROOT = str((CONFIGS / "../data/jrdb").resolve())
 
-    path = Path(__file__).resolve().parents[1] / "configs" / f"{name}.toml"
-    cfg = config.load(path)
-    assert cfg["name"]
+
+def test_every_shipped_config_is_checked():
+    names = {p.stem for p in CONFIGS.glob("*.toml")}
+    assert names == {"cafe_table1", "poster_domain_shift", "cafe_demo_full"} | {
+        f"ethucy_{s}" for s in ETHUCY_SPLITS
+    }
+
+
+def test_cafe_table1():
+    cfg = config.load(CONFIGS / "cafe_table1.toml")
+    assert cfg["name"] == "JRDB café: Table I" and cfg["seed"] == 0
+    assert cfg["scene"] == dict(
+        config.DEFAULTS["scene"],
+        source="jrdb",
+        path=JRDB_ROOT,
+        sequence="bytes-cafe-2019-02-07_0",
+    )
+    assert cfg["test_scene"] == {}
+    assert cfg["samples"] == dict(config.DEFAULTS["samples"], max_members=0)
+    assert cfg["split"] == {"how": "random", "fractions": [0.8, 0.1, 0.1]}
+    assert cfg["train"] == config.DEFAULTS["train"]  # the paper's budgets
+    assert cfg["report"] == {"paper_table": "table1"}
+    assert cfg["evaluate"] == config.DEFAULTS["evaluate"]
+
+
+def test_poster_domain_shift():
+    cfg = config.load(CONFIGS / "poster_domain_shift.toml")
+    assert cfg["name"] == "JRDB poster sessions: domain shift (Table II)"
+    assert cfg["scene"]["source"] == "jrdb" and cfg["scene"]["path"] == JRDB_ROOT
+    assert cfg["scene"]["sequence"] == "packard-poster-session-2019-03-20_2"
+    assert cfg["test_scene"] == dict(
+        config.DEFAULTS["scene"],
+        source="jrdb",
+        path=JRDB_ROOT,
+        sequence="packard-poster-session-2019-03-20_1",
+    )
+    assert cfg["samples"] == dict(
+        config.DEFAULTS["samples"], radii=[1.2], horizons_s=[3.2, 4.8], max_members=0
+    )
+    assert cfg["split"]["how"] == "random" and cfg["report"]["paper_table"] == "table2"
+    assert cfg["train"] == config.DEFAULTS["train"]
+
+
+ETHUCY_SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
+
+
+@pytest.mark.parametrize("split", ETHUCY_SPLITS)
+def test_ethucy_leave_one_out(split):
+    cfg = config.load(CONFIGS / f"ethucy_{split}.toml")
+    assert cfg["name"] == f"ETH/UCY leave-one-out: {split}"
+    # The checkout's sibling ../shared/data, wherever the checkout is.
+    want = (CONFIGS.parent.parent / "shared" / "data" / "ethucy" / split).resolve()
+    assert cfg["scene"] == dict(config.DEFAULTS["scene"], source="ethucy", path=str(want))
+    assert cfg["samples"] == dict(
+        config.DEFAULTS["samples"], horizons_s=[4.8], history_qtc=8, history_ts=8, max_members=8
+    )
+    assert cfg["split"]["how"] == "folders"
+    assert cfg["train"] == dict(
+        config.DEFAULTS["train"], epochs=20, batch_size=64, hidden=128, max_val_samples=2000
+    )
+    assert cfg["report"]["paper_table"] == "" and cfg["evaluate"] == config.DEFAULTS["evaluate"]
+
+
+def test_cafe_demo_full_scales_the_demo_up():
+    from masi_model import pipeline
+
+    cfg = pipeline.demo_config(overrides=str(CONFIGS / "cafe_demo_full.toml"))
+    demo = pipeline.demo_config()
+    assert cfg["scene"] == dict(demo["scene"], duration_s=600.0, people=80)
+    assert cfg["train"] == dict(
+        demo["train"], epochs=0, batch_size=0, hidden=256, max_batches_per_epoch=0
+    )
+    for key in ("name", "samples", "split", "evaluate", "report", "test_scene"):
+        assert cfg[key] == demo[key], key
+
+
+def test_demo_config_values():
+    from masi_model import pipeline
+
+    demo = pipeline.demo_config(seed=3)
+    assert demo["name"] == "masi demo: simulated café" and demo["seed"] == 3
+    assert demo["scene"] == dict(
+        config.DEFAULTS["scene"], source="simulate", duration_s=180.0, people=40, seed=3
+    )
+    assert demo["samples"] == dict(
+        config.DEFAULTS["samples"], radii=[1.2, 3.7], horizons_s=[3.2, 4.8], max_members=8, stride=5
+    )
+    assert demo["train"] == dict(
+        config.DEFAULTS["train"],
+        epochs=3,
+        batch_size=64,
+        hidden=64,
+        embedding_dim=16,
+        max_batches_per_epoch=40,
+        max_val_samples=1000,
+    )
+    assert demo["evaluate"] == dict(config.DEFAULTS["evaluate"], batch_size=128, max_samples=2000)
+    quick = pipeline.demo_config(quick=True)
+    assert (quick["scene"]["duration_s"], quick["scene"]["people"]) == (60.0, 12)
+    assert quick["samples"]["horizons_s"] == [3.2] and quick["samples"]["max_members"] == 4
+    assert quick["samples"]["stride"] == 10
+    assert quick["train"] == dict(
+        demo["train"],
+        epochs=1,
+        batch_size=16,
+        hidden=16,
+        embedding_dim=8,
+        max_batches_per_epoch=3,
+        max_val_samples=64,
+    )
+    assert quick["evaluate"] == dict(demo["evaluate"], batch_size=64, max_samples=128)
 
 
 def test_demo_overrides_bad_file_and_bad_toml(tmp_path):

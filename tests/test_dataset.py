@@ -1,4 +1,9 @@
-"""ClusterDataset (lazy torch samples) and split_rows."""
+"""ClusterDataset (lazy torch samples) and split_rows.
+
+The item checks compare the dataset with the public window functions of ``masi_fast``: Rust
+against Rust, a check of the plumbing (rows, masks, fill, slicing). The kernels themselves are
+checked against the independent ``masi_fast.reference`` in test_samples*.py.
+"""
 
 from __future__ import annotations
 
@@ -105,6 +110,17 @@ def test_dataloader_batches_match_items(scene, framework):
     want = qtc_windows(tracks, s, "c1", rows=rows[:2])[:, 4:] if framework == "qtc4" else None
     if want is not None:
         np.testing.assert_array_equal(direct["y"].numpy(), want)
+
+
+@pytest.mark.parametrize("framework", ["qtc6", "ts"])
+def test_qtc_options_reach_the_items(scene, framework):
+    tracks, s = scene
+    opts = {"definition": "qsrlib", "threshold": 0.1, "angle_threshold": 0.4}
+    ds = ClusterDataset(tracks, s, framework, **opts)
+    got = ds.get_batch(np.arange(len(ds)))
+    want = qtc_windows(tracks, s, "c2", **opts)[:, 4:]
+    np.testing.assert_array_equal((got["y"] if framework == "qtc6" else got["y_qtc2"]), want)
+    assert (want != qtc_windows(tracks, s, "c2")[:, 4:]).any()
 
 
 def test_dataset_bad_input(scene):

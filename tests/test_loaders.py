@@ -1,5 +1,8 @@
 """Loaders: the JRDB sample against its truth, ETH/UCY counts against the files, TrajNet++,
-CSV and object files, and bad input of every kind."""
+CSV and object files, and bad input of every kind.
+
+The JRDB and ETH/UCY tests run on the excerpts shipped in ``tests/data``; the ``*_full`` ones
+repeat the checks on the whole files of ``../shared/data`` when they are there."""
 
 from __future__ import annotations
 
@@ -23,8 +26,13 @@ SEQ = "zara02-robot-walk"
 
 # --- JRDB ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def jrdb_root(shared_data) -> Path:
-    return shared_data / "jrdb_format_sample"
+def jrdb_root(excerpts) -> Path:
+    return excerpts / "jrdb_format_sample"
+
+
+@pytest.fixture(scope="module")
+def n_frames(jrdb_root) -> int:
+    return int(np.load(jrdb_root / f"{SEQ}_world_truth.npz")["xy"].shape[0])
 
 
 @pytest.fixture
@@ -47,7 +55,16 @@ def _edit(path: Path, fn) -> None:
     path.write_text(json.dumps(data))
 
 
-def test_jrdb_sample_reproduces_truth(jrdb_root):
+def test_jrdb_sample_reproduces_truth(jrdb_root, n_frames):
+    assert n_frames == 90
+    _check_truth(jrdb_root)
+
+
+def test_jrdb_full_sample_reproduces_truth(shared_data):
+    _check_truth(shared_data / "jrdb_format_sample")
+
+
+def _check_truth(jrdb_root: Path) -> None:
     truth = np.load(jrdb_root / f"{SEQ}_world_truth.npz")
     s = masi_fast.load_jrdb(jrdb_root, SEQ)
     assert isinstance(s, Scene)
@@ -75,6 +92,7 @@ def test_jrdb_max_distance_and_robot(jrdb_root):
     labels = json.loads(_labels(jrdb_root).read_text())["labels"]
     boxes = [b for v in labels.values() for b in v]
     far = sum(b["attributes"]["distance"] > 6.0 for b in boxes)
+    assert 0 < far < len(boxes)
     full = masi_fast.load_jrdb(jrdb_root, SEQ)
     s = masi_fast.load_jrdb(jrdb_root, SEQ, max_distance=6.0, include_robot=True)
     assert s.meta["filtered_max_distance"] == far
@@ -110,17 +128,17 @@ def test_jrdb_anchor_first(jrdb_root):
         masi_fast.load_jrdb(jrdb_root, SEQ, anchor="last")
 
 
-def test_jrdb_frames_without_odometry_are_counted(jrdb_copy):
+def test_jrdb_frames_without_odometry_are_counted(jrdb_copy, n_frames):
     odo_path = jrdb_copy / "odometry" / f"{SEQ}.json"
     labels = json.loads(_labels(jrdb_copy).read_text())["labels"]
-    drop = ["000010.pcd", "000011.pcd", "000500.pcd"]
+    drop = ["000010.pcd", "000011.pcd", "000050.pcd"]
     _edit(odo_path, lambda d: [d["odometry"].pop(k) for k in drop])
     with pytest.warns(UserWarning, match=r"skipped \d+ boxes in 3 frames"):
         s = masi_fast.load_jrdb(jrdb_copy, SEQ)
     assert s.meta["skipped_frames_without_odometry"] == 3
     assert s.meta["skipped_boxes_without_odometry"] == sum(len(labels[k]) for k in drop)
-    assert np.isnan(s.tracks[[10, 11, 500]]).all()
-    assert s.n_frames == 900
+    assert np.isnan(s.tracks[[10, 11, 50]]).all()
+    assert s.n_frames == n_frames
 
 
 def test_jrdb_tolerates_extra_fields_and_other_categories(jrdb_copy):
@@ -189,20 +207,20 @@ def test_jrdb_bad_odometry_and_paths(jrdb_copy, tmp_path):
         masi_fast.load_jrdb(jrdb_copy, SEQ, fps=0)
 
 
-def test_jrdb_bad_timestamps(jrdb_copy):
+def test_jrdb_bad_timestamps(jrdb_copy, n_frames):
     ts = jrdb_copy / "timestamps" / SEQ / "frames_pc.json"
     _edit(ts, lambda d: d["data"][5]["pointclouds"][0].update(timestamp=0.0))
     with pytest.raises(ValueError, match="frames_pc.json: timestamps must increase: frame 5"):
         masi_fast.load_jrdb(jrdb_copy, SEQ)
     _edit(ts, lambda d: d["data"].pop())
-    with pytest.raises(ValueError, match="no timestamp for frame 899"):
+    with pytest.raises(ValueError, match=f"no timestamp for frame {n_frames - 1}"):
         masi_fast.load_jrdb(jrdb_copy, SEQ)
 
 
-def test_jrdb_without_timestamps_file(jrdb_copy):
+def test_jrdb_without_timestamps_file(jrdb_copy, n_frames):
     shutil.rmtree(jrdb_copy / "timestamps")
     s = masi_fast.load_jrdb(jrdb_copy, SEQ)
-    np.testing.assert_allclose(s.timestamps, np.arange(900) / 15.0)
+    np.testing.assert_allclose(s.timestamps, np.arange(n_frames) / 15.0)
     assert s.meta["timestamps_from_file"] is False
 
 
@@ -219,9 +237,19 @@ def _file_counts(path: Path):
     return len(ids), len(frames), grid
 
 
-def test_ethucy_counts_match_files(shared_data):
+def test_ethucy_counts_match_files(excerpts):
+    files = sorted((excerpts / "ethucy").glob("*.txt"))
+    assert len(files) == 2
+    _check_counts(files)
+
+
+def test_ethucy_counts_match_files_full(shared_data):
     files = sorted((shared_data / "ethucy" / "all_data").glob("*.txt"))
     assert len(files) == 8
+    _check_counts(files)
+
+
+def _check_counts(files: list[Path]) -> None:
     for f in files:
         s = masi_fast.load_ethucy(f)
         agents, frames, grid = _file_counts(f)
@@ -232,8 +260,15 @@ def test_ethucy_counts_match_files(shared_data):
         assert np.allclose(np.diff(s.timestamps), 0.4)
 
 
-def test_ethucy_values_match_file(shared_data):
-    f = shared_data / "ethucy" / "all_data" / "biwi_eth.txt"
+def test_ethucy_values_match_file(excerpts):
+    _check_values(excerpts / "ethucy" / "biwi_eth_excerpt.txt")
+
+
+def test_ethucy_values_match_file_full(shared_data):
+    _check_values(shared_data / "ethucy" / "all_data" / "biwi_eth.txt")
+
+
+def _check_values(f: Path) -> None:
     s = masi_fast.load_ethucy(f)
     col = {k: j for j, k in enumerate(s.ids)}
     f0 = s.meta["first_frame"]
@@ -244,8 +279,27 @@ def test_ethucy_values_match_file(shared_data):
     assert int(s.present.sum()) == len([ln for ln in lines if ln.strip()])
 
 
-def test_ethucy_split_folder(shared_data):
+def test_ethucy_split_folder(excerpts, tmp_path):
+    root = tmp_path / "split"
+    names = {"train": ["biwi_eth", "crowds_zara01"], "val": ["crowds_zara01"], "test": ["biwi_eth"]}
+    for part, stems in names.items():
+        (root / part).mkdir(parents=True)
+        for stem in stems:
+            text = (excerpts / "ethucy" / f"{stem}_excerpt.txt").read_text()
+            (root / part / f"{stem}.txt").write_text(text)
+    split = masi_fast.load_ethucy(root)
+    assert {k: sorted(v) for k, v in split.items()} == names
+    _check_split(root)
+
+
+def test_ethucy_split_folder_full(shared_data):
     root = shared_data / "ethucy" / "univ"
+    _check_split(root)
+    flat = masi_fast.load_ethucy(root / "test")
+    assert sorted(flat) == ["students001", "students003"]
+
+
+def _check_split(root: Path) -> None:
     split = masi_fast.load_ethucy(root)
     assert set(split) == {"train", "val", "test"}
     for part, scenes in split.items():
@@ -253,8 +307,6 @@ def test_ethucy_split_folder(shared_data):
         assert sorted(scenes) == stems
         for stem, s in scenes.items():
             assert s.n_agents == _file_counts(root / part / f"{stem}.txt")[0]
-    flat = masi_fast.load_ethucy(root / "test")
-    assert sorted(flat) == ["students001", "students003"]
 
 
 @pytest.mark.parametrize(
@@ -479,11 +531,19 @@ def test_load_objects_bad(tmp_path, name, text, match):
     assert name in str(err.value)
 
 
-def test_ethucy_fast_and_checked_parsers_agree(shared_data, monkeypatch):
+def test_ethucy_fast_and_checked_parsers_agree(excerpts, monkeypatch):
+    _check_parsers(sorted((excerpts / "ethucy").glob("*.txt")), monkeypatch)
+
+
+def test_ethucy_fast_and_checked_parsers_agree_full(shared_data, monkeypatch):
+    names = ("biwi_eth.txt", "uni_examples.txt")
+    _check_parsers([shared_data / "ethucy" / "all_data" / n for n in names], monkeypatch)
+
+
+def _check_parsers(files: list[Path], monkeypatch) -> None:
     import masi_fast.loaders as loaders
 
-    for name in ("biwi_eth.txt", "uni_examples.txt"):
-        f = shared_data / "ethucy" / "all_data" / name
+    for f in files:
         fast = masi_fast.load_ethucy(f)
         assert loaders._fast_ethucy(f, f.read_text(), 2.5, 10) is not None
         with monkeypatch.context() as m:

@@ -1,4 +1,8 @@
-"""Integration with the real ``masi_model.data.ClusterDataset`` (skips until it is installed)."""
+"""Training, evaluation and the baselines on real ``masi_model.data.ClusterDataset`` items.
+
+Consistency checks of the model layer (Rust kernels against Rust kernels, through two data
+paths); the independent oracle of the kernels is ``masi_fast.reference`` (test_samples*.py).
+"""
 
 from __future__ import annotations
 
@@ -9,20 +13,12 @@ import pytest
 import torch
 
 import masi_fast
+from masi_model import data
 from masi_model.baselines import ConstantVelocity, Persistence
 from masi_model.evaluate import evaluate
 from masi_model.train import TrainConfig, fit
 
-data = pytest.importorskip("masi_model.data")
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small models on a small shared CPU: one torch thread is faster and steadier."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 HISTORY, FUTURE, RADIUS = 4, 3, 2.0

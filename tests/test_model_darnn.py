@@ -7,14 +7,7 @@ import torch
 
 from masi_model.darnn import DARNN
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small models on a small shared CPU: one torch thread is faster and steadier."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _cat(seed: int = 0, n: int = 4, th: int = 5, tf: int = 3, c: int = 82) -> DARNN:
@@ -62,7 +55,7 @@ def test_input_attention_is_a_distribution_over_series_and_changes():
     assert a.shape[-1] == 5  # over the series axis, not a size-1 axis
     torch.testing.assert_close(a.sum(-1), torch.ones(4, 5))
     assert (a >= 0).all()
-    assert not torch.allclose(a, torch.full_like(a, 1.0))  # not switched off
+    assert not torch.allclose(a, torch.full_like(a, 1 / 5))  # not uniform: not switched off
     # depends on the input ...
     _, att2 = m(x + torch.randn_like(x), return_attention=True)
     assert (att2["input"] - a).abs().max() > 1e-4
@@ -78,6 +71,7 @@ def test_temporal_attention_is_a_distribution_over_time_and_changes():
     assert b.shape[-1] == 6
     torch.testing.assert_close(b.sum(-1), torch.ones(5, 4))
     assert (b >= 0).all() and (b < 1).all()
+    assert not torch.allclose(b, torch.full_like(b, 1 / 6))  # not uniform over time
     _, att2 = m(torch.randint(0, 82, (5, 6, 3)), return_attention=True)
     assert (att2["temporal"] - b).abs().max() > 1e-5
     # each future step has its own context: weights differ between decoder steps

@@ -1,11 +1,12 @@
 """Real data: a short F^ts training on ETH/UCY (zara01) against the constant-velocity baseline.
 
-Skips without ``../shared/data``. Uses ``masi_model.data.ClusterDataset``, cross-checked against
-a minimal dataset with the same item contract built independently (``np.loadtxt``,
-``masi_fast.build_samples``, ``coord_windows`` and ``qtc_from_coords``). The test checks that
-training learns (validation RMSE falls) and that both are scored on the same samples; whether
-F^ts beats constant velocity is printed (run with ``-s``) and reported in the README, not
-asserted.
+Uses ``masi_model.data.ClusterDataset``, cross-checked against a minimal dataset with the same
+item contract built independently (``np.loadtxt``, ``masi_fast.build_samples``,
+``coord_windows`` and ``qtc_from_coords``): on the zara01 excerpt in ``tests/data`` always, on
+the whole validation part when ``../shared/data`` is there. The training (full data only)
+checks that the network learns (validation RMSE falls, below that of the untrained network)
+and that both are scored on the same samples; whether F^ts beats constant velocity is printed
+(run with ``-s``) and reported in the README, not asserted.
 """
 
 from __future__ import annotations
@@ -20,16 +21,9 @@ import torch
 import masi_fast
 from masi_model.baselines import ConstantVelocity
 from masi_model.evaluate import evaluate
-from masi_model.train import TrainConfig, fit
+from masi_model.train import TrainConfig, build_model, fit, loss_terms
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small models on a small shared CPU: one torch thread is faster and steadier."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 HISTORY, FUTURE, RADIUS = 5, 8, 3.7  # 2 s in, 3.2 s out at 2.5 fps
@@ -96,12 +90,20 @@ def _datasets(root: Path, n_star: int = 4):
     )
 
 
-def test_independent_windows_match_cluster_dataset(shared_data):
-    """The test's own window dataset gives the items of the real ClusterDataset."""
-    path = shared_data / "ethucy" / "all_val_parts" / "crowds_zara01_val.txt"
-    if not path.is_file():
-        pytest.skip("ETH/UCY not in the shared data")
+def test_independent_windows_match_cluster_dataset(excerpts):
+    """The test's own window dataset gives the items of the real ClusterDataset (zara01, the
+    excerpt shipped in tests/data)."""
+    _check_windows(excerpts / "ethucy" / "crowds_zara01_excerpt.txt")
+
+
+def test_independent_windows_match_cluster_dataset_full(shared_data):
+    """The same on the whole validation part of zara01."""
+    _check_windows(shared_data / "ethucy" / "all_val_parts" / "crowds_zara01_val.txt")
+
+
+def _check_windows(path: Path) -> None:
     ours, real = WindowDataset(load_txt(path), 4), _dataset(path, 4)
+    assert len(ours) == len(real) > 100
     assert len(ours) == len(real)
     for i in (0, len(ours) // 2, len(ours) - 1):
         a, b = ours[i], real[i]
@@ -120,16 +122,27 @@ def run_comparison(root: Path, out: Path, **overrides) -> dict[str, dict]:
     scores = {r["framework"]: r for r in evaluate(res.model, val, batch_size=256)}
     scores.update({r["framework"]: r for r in evaluate(ConstantVelocity(), val, batch_size=256)})
     scores["_history"] = res.history
+    scores["_untrained_val_loss"] = _val_loss(build_model(cfg, train), val, cfg)
     return scores
 
 
+def _val_loss(model: torch.nn.Module, val, cfg: TrainConfig) -> float:
+    """Validation RMSE of ``model``, computed as fit's validation pass does."""
+    total, count = 0.0, 0.0
+    with torch.no_grad():
+        for batch in torch.utils.data.DataLoader(val, batch_size=256):
+            s, c = loss_terms(model.eval(), batch, cfg.spec)
+            total, count = total + float(s), count + float(c)
+    return math.sqrt(total / count)
+
+
 def test_short_ts_training_on_zara01_vs_constant_velocity(shared_data, tmp_path):
-    if not (shared_data / "ethucy" / "all_train_parts").is_dir():
-        pytest.skip("ETH/UCY not in the shared data")
     torch.manual_seed(0)
     s = run_comparison(shared_data, tmp_path, epochs=2, max_batches_per_epoch=30)
-    hist = s.pop("_history")
-    assert hist[-1]["val_loss"] < hist[0]["train_loss"]  # it learns something
+    hist, untrained = s.pop("_history"), s.pop("_untrained_val_loss")
+    # It learns: the validation RMSE falls below that of the same network untrained.
+    assert hist[-1]["val_loss"] < hist[0]["val_loss"] < untrained, (hist, untrained)
+    assert hist[-1]["val_loss"] < 0.9 * untrained
     for name in ("ts,1", "ts,2", "cv,1", "cv,2"):
         assert math.isfinite(s[name]["d_qtc_mean"]), name
         assert s[name]["samples"] == s["cv,1"]["samples"] > 100

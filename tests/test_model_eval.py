@@ -17,17 +17,13 @@ from masi_model.labels import qtc_from_coords
 from masi_model.metrics import displacement_errors, label_scores
 from masi_model.synthetic import SyntheticClusters
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small models on a small shared CPU: one torch thread is faster and steadier."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 # --- references written from the definitions ------------------------------------------------
+# The QTC states themselves come from masi_fast.encode_qtc_indices (Rust against Rust here);
+# what these references check independently is the scoring rule around them (radius, masks,
+# impossible states). The QTC oracle is masi_fast.reference (test_qtc*.py).
 
 
 def ref_qtc_from_coords(coords: np.ndarray, variant: str, radius: float) -> np.ndarray:

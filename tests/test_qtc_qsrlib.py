@@ -2,7 +2,8 @@
 
 See ``../shared/data/qsrlib_vectors/README.md``: ``dataN.csv`` are QSRlib's test worlds and
 ``dataN_qtccs_qXpY.csv`` the raw states (t, k, l, q1..q4) QSRlib computed with quantisation
-factor X.Y, which masi takes as ``threshold``.
+factor X.Y, which masi takes as ``threshold``. The data1 files ship in ``tests/data`` (these
+checks always run); data2-4 (240,000 states) are read from ``../shared/data`` when it is there.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import numpy as np
 import pytest
 
 import masi_fast
+
+EXCERPT = Path(__file__).resolve().parent / "data" / "qsrlib_vectors"
 
 EXPECTED = re.compile(r"(data\d+)_qtccs_q(\d+)p(\d+)\.csv")
 SIGN = {"-": -1, "0": 0, "+": 1}
@@ -49,6 +52,18 @@ def vectors(shared_data: Path) -> Path:
     return root
 
 
+def _root(name: str, request: pytest.FixtureRequest) -> Path:
+    """The shipped excerpt holds data1; the other worlds come from the shared data."""
+    return EXCERPT if (EXCERPT / name).is_file() else request.getfixturevalue("vectors")
+
+
+def test_excerpt_holds_data1() -> None:
+    assert [p.name for p in vector_files(EXCERPT)] == [
+        "data1_qtccs_q0p0.csv",
+        "data1_qtccs_q2p0.csv",
+    ]
+
+
 def test_all_vector_files_present(vectors: Path) -> None:
     names = {p.name for p in vector_files(vectors)}
     # The README lists these six; a missing one would silently shrink the check below.
@@ -73,10 +88,9 @@ def test_all_vector_files_present(vectors: Path) -> None:
         "data4_qtccs_q2p0.csv",
     ],
 )
-def test_reproduces_every_qsrlib_state(vectors: Path, name: str) -> None:
+def test_reproduces_every_qsrlib_state(request: pytest.FixtureRequest, name: str) -> None:
+    vectors = _root(name, request)
     expected_path = vectors / name
-    if not expected_path.exists():
-        pytest.skip(f"{name} absent")
     match = EXPECTED.fullmatch(name)
     assert match is not None
     threshold = float(f"{match[2]}.{match[3]}")
@@ -111,11 +125,9 @@ def test_reproduces_every_qsrlib_state(vectors: Path, name: str) -> None:
         assert (want != 0).any() and (want == 0).any()
 
 
-def test_original_qsrlib_json(vectors: Path) -> None:
-    path = vectors / "qsrlib_original_data1_qtccs_novalidate_nocollapse.json"
-    if not path.exists():
-        pytest.skip("original QSRlib ground truth absent")
-    names, tracks = load_world(vectors / "data1.csv")
+def test_original_qsrlib_json() -> None:
+    path = EXCERPT / "qsrlib_original_data1_qtccs_novalidate_nocollapse.json"
+    names, tracks = load_world(EXCERPT / "data1.csv")
     symbols = masi_fast.encode_qtc(tracks, "c1", definition="qsrlib")
     entries = json.loads(path.read_text())
     assert len(entries) == (tracks.shape[0] - 1) * 2

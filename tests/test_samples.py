@@ -240,8 +240,10 @@ def _ethucy_tracks(path) -> np.ndarray:
     return tracks
 
 
-def test_real_scene_matches_reference(shared_data):
-    tracks = _ethucy_tracks(shared_data / "ethucy" / "all_data" / "crowds_zara01.txt")[:300]
+def test_real_scene_matches_reference(excerpts):
+    # Frames 0-2990 of crowds_zara01 (shipped in tests/data): 286 frames with people.
+    tracks = _ethucy_tracks(excerpts / "ethucy" / "crowds_zara01_excerpt.txt")
+    assert tracks.shape[0] == 286
     for radius in (1.2, 3.7):
         got = build_samples(tracks, radius, 8, 12, stride=2)
         want = ref.build_samples(tracks, radius, 8, 12, stride=2)

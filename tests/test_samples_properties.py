@@ -67,22 +67,40 @@ def test_samples_match_reference(scene):
 
 
 @SETTINGS
-@given(scenes(), st.sampled_from(["b", "c1", "c2"]), st.sampled_from(["paper", "qsrlib"]))
-def test_windows_match_reference(scene, variant, definition):
+@given(
+    scenes(),
+    st.sampled_from(["b", "c1", "c2"]),
+    st.sampled_from(["paper", "qsrlib"]),
+    # On the 0.5 m lattice, thresholds of 0.25 and 0.5 m hit exact ties.
+    st.sampled_from([0.0, 0.25, 0.5]),
+    st.sampled_from([0.0, 0.3]),
+)
+def test_windows_match_reference(scene, variant, definition, threshold, angle_threshold):
     tracks, radius, history, future, kwargs = scene
+    opts = {"definition": definition, "threshold": threshold, "angle_threshold": angle_threshold}
     s = build_samples(tracks, radius, history, future, **kwargs)
     c = coord_windows(tracks, s)
     np.testing.assert_array_equal(c, ref.coord_windows(tracks, s))
-    q = qtc_windows(tracks, s, variant, definition=definition)
-    np.testing.assert_array_equal(q, ref.qtc_windows(tracks, s, variant, definition=definition))
+    q = qtc_windows(tracks, s, variant, **opts)
+    np.testing.assert_array_equal(q, ref.qtc_windows(tracks, s, variant, **opts))
     # The contract: future labels are exactly qtc_from_coords of the relative coordinates.
-    f = qtc_from_coords(c[:, history - 1 :], variant, radius, definition=definition)
+    f = qtc_from_coords(c[:, history - 1 :], variant, radius, **opts)
     np.testing.assert_array_equal(q[:, history:], f)
     if len(s):
         rows = np.random.default_rng(0).integers(0, len(s), 5)
-        np.testing.assert_array_equal(
-            qtc_windows(tracks, s, variant, rows=rows, definition=definition), q[rows]
-        )
+        np.testing.assert_array_equal(qtc_windows(tracks, s, variant, rows=rows, **opts), q[rows])
+
+
+def test_thresholds_change_the_window_labels():
+    """The thresholds reach the window kernel: on slow motion they turn symbols into 0."""
+    rng = np.random.default_rng(5)
+    tracks = np.cumsum(rng.normal(0, 0.05, (20, 6, 2)), axis=0) + rng.uniform(0, 2, (6, 2))
+    s = build_samples(tracks, 3.0, 4, 3)
+    plain = qtc_windows(tracks, s, "c2")
+    for opts in ({"threshold": 0.05}, {"angle_threshold": 0.5}):
+        q = qtc_windows(tracks, s, "c2", **opts)
+        assert (q != plain).mean() > 0.05, opts
+        np.testing.assert_array_equal(q, ref.qtc_windows(tracks, s, "c2", **opts))
 
 
 @SETTINGS

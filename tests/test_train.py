@@ -12,14 +12,7 @@ from masi_model.evaluate import evaluate
 from masi_model.synthetic import SyntheticClusters
 from masi_model.train import TrainConfig, fit, load_checkpoint, load_model
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small models on a small shared CPU: one torch thread is faster and steadier."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 SMALL = {"hidden": 16, "embedding_dim": 6, "progress": False, "device": "cpu"}
