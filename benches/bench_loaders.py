@@ -1,6 +1,7 @@
 """Load time of every loader on the largest shared sample, and the café simulation speed.
 
-Run by hand:  python benches/bench_loaders.py [--data ../shared/data] [--skip-sim]
+Run by hand:  python benches/bench_loaders.py [--data DIR] [--skip-sim]
+(default DIR: ``$MASI_SHARED_DATA``, else the checkout's sibling ``../shared/data``)
 
 JRDB: the jrdb_format_sample; ETH/UCY: the largest file of all_data (students001); TrajNet++
 and CSV: the same students001 tracks written to a temporary .ndjson / .csv; simulate_cafe: the
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 import warnings
@@ -40,12 +42,10 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=None)
     ap.add_argument("--skip-sim", action="store_true")
     args = ap.parse_args()
-    data = args.data
-    if data is None:
-        for c in (here.parent / "shared" / "data", Path("/work/shared/data")):
-            if c.is_dir():
-                data = c
-                break
+    env = os.environ.get("MASI_SHARED_DATA")
+    data = args.data or (Path(env) if env else here.parent / "shared" / "data")
+    if not (data / "jrdb_format_sample").is_dir():
+        ap.error(f"no shared data at {data}: pass --data DIR or set MASI_SHARED_DATA")
     jrdb = data / "jrdb_format_sample"
     seq = "zara02-robot-walk"
     s, t = timed(lambda: masi_fast.load_jrdb(jrdb, seq))

@@ -1,7 +1,8 @@
 """Encode the QTC_C1 relation of a real pedestrian pair from ETH/UCY.
 
 Usage: python examples/encode_pair.py [path/to/ethucy_file.txt]
-(default: biwi_eth.txt from ``$MASI_SHARED_DATA``, ``../shared/data`` or ``/work/shared/data``)
+(default: the excerpt of biwi_eth.txt shipped in ``tests/data/ethucy``, see its README; pass
+``../shared/data/ethucy/all_data/biwi_eth.txt`` for the whole sequence)
 
 Among the pairs of walking pedestrians that are in the scene together for 13 consecutive frames,
 it picks the one that first approaches and then moves apart the most (an encounter), so that the
@@ -10,7 +11,6 @@ printed states change from "towards" (-) to "away" (+) rather than two people st
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -22,13 +22,7 @@ STEPS = 12
 SIGN = {-1: "-", 0: "0", 1: "+", masi_fast.IMPOSSIBLE: "x"}
 
 
-def default_file() -> Path:
-    here = Path(__file__).resolve().parents[1]
-    roots = [os.environ.get("MASI_SHARED_DATA"), here.parent / "shared/data", "/work/shared/data"]
-    for root in roots:
-        if root and (Path(root) / "ethucy/all_data/biwi_eth.txt").exists():
-            return Path(root) / "ethucy/all_data/biwi_eth.txt"
-    return here.parent / "shared/data/ethucy/all_data/biwi_eth.txt"
+DEFAULT = Path(__file__).resolve().parents[1] / "tests" / "data" / "ethucy" / "biwi_eth_excerpt.txt"
 
 
 def load_scene(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +58,7 @@ def encounter(tracks: np.ndarray) -> tuple[int, int, int]:
 
 
 def main() -> None:
-    path = Path(sys.argv[1]) if len(sys.argv) > 1 else default_file()
+    path = Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT
     if not path.exists():
         sys.exit(f"no ETH/UCY file at {path}; pass one as the first argument")
     tracks, ids = load_scene(path)
