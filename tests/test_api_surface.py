@@ -31,6 +31,19 @@ def _stub_functions() -> dict[str, list[str]]:
     return out
 
 
+def _stub_classes() -> dict[str, dict[str, list[str]]]:
+    """Class name -> {method or property name: parameter names}, from the stub's classes."""
+    out = {}
+    for node in _stub().body:
+        if isinstance(node, ast.ClassDef):
+            out[node.name] = {
+                f.name: [a.arg for a in (*f.args.posonlyargs, *f.args.args, *f.args.kwonlyargs)]
+                for f in node.body
+                if isinstance(f, ast.FunctionDef)
+            }
+    return out
+
+
 def _stub_constants() -> set[str]:
     return {
         node.target.id
@@ -44,8 +57,26 @@ def _compiled_public() -> dict[str, object]:
 
 
 def test_stub_lists_exactly_the_compiled_functions():
-    compiled = {n for n, v in _compiled_public().items() if callable(v)}
+    compiled = {n for n, v in _compiled_public().items() if callable(v) and not inspect.isclass(v)}
     assert set(_stub_functions()) == compiled
+
+
+def test_stub_lists_exactly_the_compiled_classes_and_members():
+    compiled = {n: v for n, v in _compiled_public().items() if inspect.isclass(v)}
+    assert set(_stub_classes()) == set(compiled)
+    for name, members in _stub_classes().items():
+        cls = compiled[name]
+        public = {m for m in vars(cls) if not m.startswith("_")}
+        assert set(members) == public | ({"__new__", "__len__"} & set(vars(cls))), name
+        for member, params in members.items():
+            obj = getattr(cls, member)
+            if isinstance(obj, property) or inspect.isgetsetdescriptor(obj):
+                assert params == ["self"], (name, member)
+            elif member == "__new__":
+                assert params[1:] == list(inspect.signature(cls).parameters), name
+            elif member != "__len__":
+                # Methods: pyo3's text signature names the receiver "$self".
+                assert params[1:] == list(inspect.signature(obj).parameters)[1:], member
 
 
 def test_stub_lists_exactly_the_compiled_constants():

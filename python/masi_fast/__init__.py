@@ -24,7 +24,7 @@ from .qtc import (
     qtc_symbols,
 )
 
-# --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
+# --- scenes, loaders, transforms -----------------------------------------------------------
 # isort: split
 from .loaders import load_csv, load_ethucy, load_jrdb, load_trajnet
 from .objects import load_objects
@@ -32,9 +32,16 @@ from .scene import Scene
 from .sim import simulate_cafe
 from .transform import to_local, to_world, yaw_from_quaternion
 
-# --- clusters and samples (issue: clusters) ------------------------------------------------
+# --- clusters and samples ------------------------------------------------------------------
 # isort: split
-from .samples import Samples, build_samples, coord_windows, qtc_from_coords, qtc_windows
+from .samples import (
+    SampleIndex,
+    Samples,
+    build_samples,
+    coord_windows,
+    qtc_from_coords,
+    qtc_windows,
+)
 
 __version__ = "0.1.0"
 
@@ -53,6 +60,7 @@ __all__ = [
     "qtc_index",
     "qtc_symbols",
     # --- clusters
+    "SampleIndex",
     "Samples",
     "build_samples",
     "coord_windows",

@@ -41,7 +41,7 @@ def conceptual_distance(
     a: npt.NDArray[np.uint16], b: npt.NDArray[np.uint16], variant: str, masked: bool
 ) -> npt.NDArray[np.uint16]: ...
 
-# --- transform (issue: scenes) -------------------------------------------------------------
+# --- transform -------------------------------------------------------------------------------
 def to_world(
     points: npt.NDArray[np.float64], poses: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]: ...
@@ -50,7 +50,7 @@ def to_local(
 ) -> npt.NDArray[np.float64]: ...
 def yaw_from_quaternion(quaternions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 
-# --- cluster (issue: clusters) -------------------------------------------------------------
+# --- cluster ---------------------------------------------------------------------------------
 def build_samples(
     tracks: npt.NDArray[np.float64],
     is_static: npt.NDArray[np.bool_],
@@ -61,29 +61,45 @@ def build_samples(
     max_members: int | None,
     membership: str,
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
-def coord_windows(
-    tracks: npt.NDArray[np.float64],
-    ego: npt.NDArray[np.int64],
-    start: npt.NDArray[np.int64],
-    members: npt.NDArray[np.int64],
-    history: int,
-    future: int,
-    rows: npt.NDArray[np.int64],
-) -> npt.NDArray[np.float64]: ...
-def qtc_windows(
-    tracks: npt.NDArray[np.float64],
-    ego: npt.NDArray[np.int64],
-    start: npt.NDArray[np.int64],
-    members: npt.NDArray[np.int64],
-    history: int,
-    future: int,
-    rows: npt.NDArray[np.int64],
-    radius: float,
-    variant: str,
-    definition: str,
-    threshold: float,
-    angle_threshold: float,
-) -> npt.NDArray[np.uint16]: ...
+
+class SampleIndex:
+    def __new__(
+        cls,
+        tracks: npt.NDArray[np.float64],
+        ego: npt.NDArray[np.int64],
+        start: npt.NDArray[np.int64],
+        members: npt.NDArray[np.int64],
+        history: int,
+        future: int,
+        radius: float,
+    ) -> SampleIndex: ...
+    @property
+    def tracks(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def ego(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def start(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def members(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def history(self) -> int: ...
+    @property
+    def future(self) -> int: ...
+    @property
+    def radius(self) -> float: ...
+    @property
+    def n_members(self) -> int: ...
+    def __len__(self) -> int: ...
+    def coord_windows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]: ...
+    def qtc_windows(
+        self,
+        rows: npt.NDArray[np.int64],
+        variant: str,
+        definition: str,
+        threshold: float,
+        angle_threshold: float,
+    ) -> npt.NDArray[np.uint16]: ...
+
 def qtc_from_coords(
     coords: npt.NDArray[np.float64],
     radius: float,

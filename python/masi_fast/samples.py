@@ -22,6 +22,8 @@ expressed relative to the ego's position at the last history step (the *anchor*)
 :func:`qtc_windows` the QTC indices of the pairs (ego, member). :func:`qtc_from_coords` turns any
 coordinate window (true or predicted) into QTC indices with exactly the same rules, so that
 ``qtc_windows(...)[:, history:] == qtc_from_coords(coord_windows(...)[:, history - 1:])``.
+:class:`SampleIndex` checks a scene and its samples once and then answers many such calls (the
+batches of a training loop) checking only the rows each one reads.
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ import numpy as np
 
 from . import _masi_fast as _rs
 from ._validate import as_int_array, as_tracks, choice, non_negative
-from .qtc import DEFINITIONS, VARIANTS  # noqa: F401  (re-exported: masi_model.data imports them)
 from .qtc import _options as _qtc_options
 
 MEMBERSHIPS = ("history", "window")
@@ -163,12 +164,6 @@ def build_samples(
     return Samples(ego, start, members, r, t_h, t_f, step, membership, int(arr.shape[0]))
 
 
-def _contiguous_tracks(tracks: Any) -> np.ndarray:
-    # The window kernels read a C-contiguous scene: make that copy here, where numpy raises
-    # MemoryError for an impossible size (e.g. a huge broadcast view), not inside Rust.
-    return np.ascontiguousarray(as_tracks(tracks))
-
-
 def _check_samples(samples: Any) -> Samples:
     if not isinstance(samples, Samples):
         raise TypeError(
@@ -205,6 +200,79 @@ def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ego, start, members
 
 
+class SampleIndex(_rs.SampleIndex):
+    """The samples of a scene, checked against it once, for the window functions.
+
+    ``SampleIndex(tracks, samples)`` checks the scene (T, N, 2) and every sample of
+    :func:`build_samples` (ego and members are agent columns, every window lies inside the
+    scene); :meth:`coord_windows` and :meth:`qtc_windows` then only check the rows they are
+    given, so a training loop pays for the scene once, not on every batch.
+
+    The scene is kept by reference when it is already a C-contiguous float64 array (else one
+    copy is made), and so are the sample arrays: do not modify them while the index is in use.
+    (A call checks its rows against the arrays as they are then, so a change gives other
+    numbers, never a read outside the scene.)
+
+    Attributes (read-only): ``tracks``, ``ego``, ``start``, ``members``, ``history``,
+    ``future``, ``radius``, ``n_members``; ``len(index)`` is the number of samples.
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, tracks: Any, samples: Samples) -> SampleIndex:
+        s = _check_samples(samples)
+        # numpy makes the contiguous copy (a MemoryError for an impossible size, e.g. a huge
+        # broadcast view), not Rust.
+        arr = np.ascontiguousarray(as_tracks(tracks))
+        ego, start, members = (np.ascontiguousarray(a) for a in _arrays(s))
+        return super().__new__(cls, arr, ego, start, members, s.history, s.future, float(s.radius))
+
+    def __reduce__(self) -> tuple:
+        arrays = (self.tracks, self.ego, self.start, self.members)
+        return (_rebuild_index, (*arrays, self.history, self.future, self.radius))
+
+    def coord_windows(self, rows: Any = None) -> np.ndarray:
+        """Coordinates of the samples' windows relative to the ego's last history position.
+
+        Args:
+            rows: sample indices to gather (1-D); None = all.
+
+        Returns:
+            float64 (B, history + future, 1 + n*, 2), B = len(rows): slot 0 is the ego, slot
+            1 + j member j; positions minus the ego's position at step start + history - 1 (so
+            the ego is at the origin there); NaN where an agent is absent or the member is fake.
+        """
+        return super().coord_windows(_rows(rows, len(self)))
+
+    def qtc_windows(
+        self,
+        variant: str = "c1",
+        *,
+        rows: Any = None,
+        definition: str = "paper",
+        threshold: float = 0.0,
+        angle_threshold: float = 0.0,
+    ) -> np.ndarray:
+        """QTC dictionary indices of (ego, member) over the samples' windows.
+
+        Entry [b, τ, j] is the index of the QTC state of the pair (ego, member j) for the
+        motion from step t - 1 to t, t = start + τ, computed from the relative coordinates of
+        :meth:`coord_windows` (extended by step start - 1). It is the impossible index (3**m)
+        when member j is fake, either agent is absent at t - 1 or t, t == 0, or the distance
+        between ego and member at t exceeds the radius. The first ``history`` steps are the
+        network inputs, the last ``future`` the labels.
+
+        Returns:
+            uint16 (B, history + future, n*), B = len(rows) (None = all samples).
+        """
+        opts = _qtc_options(variant, definition, threshold, angle_threshold)
+        return super().qtc_windows(_rows(rows, len(self)), *opts)
+
+
+def _rebuild_index(*args: Any) -> SampleIndex:
+    return _rs.SampleIndex.__new__(SampleIndex, *args)
+
+
 def coord_windows(tracks: Any, samples: Samples, *, rows: Any = None) -> np.ndarray:
     """Coordinates of the samples' windows relative to the ego's last history position.
 
@@ -214,15 +282,10 @@ def coord_windows(tracks: Any, samples: Samples, *, rows: Any = None) -> np.ndar
         rows: sample indices to gather (1-D); None = all.
 
     Returns:
-        float64 (B, history + future, 1 + n*, 2), B = len(rows): slot 0 is the ego, slot 1 + j
-        member j; positions minus the ego's position at step start + history - 1 (so the ego
-        is at the origin there); NaN where an agent is absent or the member is fake.
+        float64 (B, history + future, 1 + n*, 2), as :meth:`SampleIndex.coord_windows` (build
+        a :class:`SampleIndex` once to gather many batches of one scene).
     """
-    s = _check_samples(samples)
-    arr = _contiguous_tracks(tracks)
-    ego, start, members = _arrays(s)
-    idx = _rows(rows, len(ego))
-    return _rs.coord_windows(arr, ego, start, members, s.history, s.future, idx)
+    return SampleIndex(tracks, samples).coord_windows(rows)
 
 
 def qtc_windows(
@@ -245,14 +308,17 @@ def qtc_windows(
     inputs, the last ``future`` the labels.
 
     Returns:
-        uint16 (B, history + future, n*), B = len(rows) (None = all samples).
+        uint16 (B, history + future, n*), B = len(rows) (None = all samples); see
+        :meth:`SampleIndex.qtc_windows`.
     """
-    s = _check_samples(samples)
-    arr = _contiguous_tracks(tracks)
-    ego, start, members = _arrays(s)
-    idx = _rows(rows, len(ego))
-    opts = _qtc_options(variant, definition, threshold, angle_threshold)
-    return _rs.qtc_windows(arr, ego, start, members, s.history, s.future, idx, s.radius, *opts)
+    index = SampleIndex(tracks, samples)
+    return index.qtc_windows(
+        variant,
+        rows=rows,
+        definition=definition,
+        threshold=threshold,
+        angle_threshold=angle_threshold,
+    )
 
 
 def qtc_from_coords(

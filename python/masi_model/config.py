@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import re
 import sys
 from pathlib import Path
@@ -19,7 +18,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-FRAMEWORKS = ("QTC-4", "QTC-6", "ts")
+from .checks import is_positive_number
+from .frameworks import FRAMEWORKS
+
 SOURCES = ("simulate", "jrdb", "ethucy", "trajnet", "csv", "npz")
 SPLITS = ("chronological", "random", "folders")
 _DEVICE = re.compile(r"auto|cpu|cuda(:[0-9]+)?")
@@ -138,11 +139,7 @@ def _check(cfg: dict[str, Any]) -> None:
                 raise ConfigError(f"{section}.{key} must be a string, got {spec[key]!r}")
         for key in ("fps", "max_distance"):
             v = spec.get(key)
-            if v is not None and (
-                isinstance(v, bool)
-                or not isinstance(v, (int, float))
-                or not (math.isfinite(v) and v > 0)
-            ):
+            if v is not None and not is_positive_number(v):
                 raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
     if not cfg["train"]["frameworks"]:
         raise ConfigError(f"train.frameworks is empty; valid frameworks: {', '.join(FRAMEWORKS)}")
@@ -189,7 +186,7 @@ def _check(cfg: dict[str, Any]) -> None:
     for key in ("hidden", "embedding_dim"):
         if t[key] < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {t[key]}")
-    if not (math.isfinite(t["lr"]) and t["lr"] > 0):
+    if not is_positive_number(t["lr"]):
         raise ConfigError(f"train.lr must be > 0, got {t['lr']}")
     if not 0.0 <= t["teacher_forcing"] <= 1.0:
         raise ConfigError(f"train.teacher_forcing must be in [0, 1], got {t['teacher_forcing']}")

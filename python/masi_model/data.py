@@ -29,25 +29,25 @@ from typing import Any
 
 import numpy as np
 
-from masi_fast import _masi_fast as _rs
-from masi_fast._validate import as_tracks, choice, non_negative
-from masi_fast.samples import DEFINITIONS, Samples, _arrays
+import masi_fast
 
 from . import require_torch
-from .frameworks import BY_KEY
+from .checks import choice, non_negative
+from .frameworks import BY_KEY, KEYS
 
 torch = require_torch()
 
-FRAMEWORKS = tuple(BY_KEY)
-SPLITS = ("chronological", "random")
+#: The ways :func:`split_rows` splits the samples of one scene.
+ROW_SPLITS = ("chronological", "random")
 
 
 class ClusterDataset(torch.utils.data.Dataset):
     """Samples of one scene for one framework, materialised lazily.
 
     Args:
-        tracks: the (T, N, 2) scene the samples were built from (kept by reference when it is
-            already C-contiguous float64; do not modify it while the dataset is in use).
+        tracks: the (T, N, 2) scene the samples were built from (checked once, in a
+            :class:`masi_fast.SampleIndex`; kept by reference when it is already C-contiguous
+            float64: do not modify it while the dataset is in use).
         samples: from :func:`masi_fast.build_samples`.
         framework: "qtc4" (F^QTC-4, QTC_C1 indices), "qtc6" (F^QTC-6, QTC_C2) or "ts" (F^ts,
             coordinates).
@@ -66,7 +66,7 @@ class ClusterDataset(torch.utils.data.Dataset):
     def __init__(
         self,
         tracks: Any,
-        samples: Samples,
+        samples: masi_fast.Samples,
         framework: str,
         *,
         rows: Any = None,
@@ -75,25 +75,24 @@ class ClusterDataset(torch.utils.data.Dataset):
         threshold: float = 0.0,
         angle_threshold: float = 0.0,
     ) -> None:
-        if not isinstance(samples, Samples):
+        if not isinstance(samples, masi_fast.Samples):
             raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
-        self.framework = choice(framework, "framework", FRAMEWORKS)
-        # C-contiguous once, so that no batch pays for a copy of the scene.
-        self.tracks = np.ascontiguousarray(as_tracks(tracks))
+        self.framework = choice(framework, "framework", KEYS)
+        # The scene and the samples are checked once here; a batch checks only its rows.
+        self.index = masi_fast.SampleIndex(tracks, samples)
+        self.tracks = self.index.tracks
         if samples.n_steps is not None and samples.n_steps != self.tracks.shape[0]:
             raise ValueError(
                 f"tracks has T = {self.tracks.shape[0]} steps but the samples were built from "
                 f"a scene of {samples.n_steps}"
             )
         self.samples = samples
-        # Validated once: batches call the Rust kernels directly (no per-batch scene scans).
-        self._ego, self._start, self._members = (np.ascontiguousarray(a) for a in _arrays(samples))
         self.rows = _check_rows(rows, len(samples))
         try:
             self.fill = float(fill)
         except (TypeError, ValueError):
             raise TypeError(f"fill must be a number, got {type(fill).__name__}") from None
-        self.definition = choice(definition, "definition", DEFINITIONS)
+        self.definition = choice(definition, "definition", masi_fast.DEFINITIONS)
         self.threshold = non_negative(threshold, "threshold")
         self.angle_threshold = non_negative(angle_threshold, "angle_threshold")
         self.history = samples.history
@@ -116,11 +115,12 @@ class ClusterDataset(torch.utils.data.Dataset):
             raise IndexError(f"dataset index out of range for a dataset of {n} samples")
         return self.rows[arr]
 
-    def _qtc_options(self) -> tuple[str, float, float]:
-        return (self.definition, self.threshold, self.angle_threshold)
-
-    def _window_args(self, sel: np.ndarray) -> tuple:
-        return (self.tracks, self._ego, self._start, self._members, self.history, self.future, sel)
+    def _qtc_options(self) -> dict[str, Any]:
+        return {
+            "definition": self.definition,
+            "threshold": self.threshold,
+            "angle_threshold": self.angle_threshold,
+        }
 
     def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
         """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
@@ -128,17 +128,15 @@ class ClusterDataset(torch.utils.data.Dataset):
         h = self.history
         variant = BY_KEY[self.framework].variant
         if variant is not None:
-            q = _rs.qtc_windows(*self._window_args(sel), self.radius, variant, *self._qtc_options())
-            q = q.astype(np.int64)
+            q = self.index.qtc_windows(variant, rows=sel, **self._qtc_options()).astype(np.int64)
             return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
-        # Same kernels as masi_fast.coord_windows / qtc_from_coords, without re-validation.
-        coords = _rs.coord_windows(*self._window_args(sel))
+        coords = self.index.coord_windows(sel)
         # The kernel writes absent points as NaN in both coordinates: x alone decides.
         mask = ~np.isnan(coords[..., 0])
-        tail = np.ascontiguousarray(coords[:, h - 1 :])
+        tail = coords[:, h - 1 :]
         labels = {
             name: torch.from_numpy(
-                _rs.qtc_from_coords(tail, self.radius, variant, *self._qtc_options()).astype(
+                masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(
                     np.int64
                 )
             )
@@ -202,7 +200,7 @@ def _fractions(fractions: Any) -> tuple[float, float, float]:
 
 
 def split_rows(
-    samples: Samples,
+    samples: masi_fast.Samples,
     how: str = "chronological",
     fractions: Sequence[float] = (0.8, 0.1, 0.1),
     *,
@@ -224,9 +222,9 @@ def split_rows(
         seed: seed of the "random" shuffle.
         n_steps: T of the scene; default: ``samples.n_steps`` (or the end of the last window).
     """
-    if not isinstance(samples, Samples):
+    if not isinstance(samples, masi_fast.Samples):
         raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
-    choice(how, "how", SPLITS)
+    choice(how, "how", ROW_SPLITS)
     f_train, f_val, _ = _fractions(fractions)
     count = len(samples)
     if how == "random":

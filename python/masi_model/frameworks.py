@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: The frameworks by name, as in the config (train.frameworks) and the CLI.
 FRAMEWORKS: tuple[str, ...] = ("QTC-4", "QTC-6", "ts")
 RESULT_NAMES: tuple[str, ...] = (
     "QTC-4",
@@ -77,6 +78,8 @@ _ALIASES = {
 }
 #: The frameworks by their ClusterDataset key ("qtc4", "qtc6", "ts").
 BY_KEY: dict[str, Framework] = {f.key: f for f in _SPECS.values()}
+#: The ClusterDataset keys, in the order of FRAMEWORKS.
+KEYS: tuple[str, ...] = tuple(BY_KEY)
 
 
 def get_framework(name: str) -> Framework:
@@ -88,4 +91,12 @@ def get_framework(name: str) -> Framework:
     return _SPECS[_ALIASES[name.lower()]]
 
 
-__all__ = ["BY_KEY", "FRAMEWORKS", "RESULT_NAMES", "RESULT_VARIANT", "Framework", "get_framework"]
+__all__ = [
+    "BY_KEY",
+    "FRAMEWORKS",
+    "KEYS",
+    "RESULT_NAMES",
+    "RESULT_VARIANT",
+    "Framework",
+    "get_framework",
+]

@@ -18,8 +18,8 @@
 use ndarray::{Array2, Array3, Array4, ArrayView1, ArrayView2, ArrayView3, Axis};
 use rayon::prelude::*;
 
-use crate::filled;
-use crate::qtc::{self, QtcParams};
+use crate::error::{filled, shaped, KernelError, KernelResult};
+use crate::qtc::{self, is_present, QtcParams};
 
 /// Which steps make an agent a member of a cluster.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -53,11 +53,6 @@ pub struct SampleSet {
 #[inline]
 fn point(tracks: &ArrayView3<f64>, t: usize, a: usize) -> [f64; 2] {
     [tracks[[t, a, 0]], tracks[[t, a, 1]]]
-}
-
-#[inline]
-fn is_present(p: [f64; 2]) -> bool {
-    !(p[0].is_nan() || p[1].is_nan())
 }
 
 #[inline]
@@ -156,12 +151,13 @@ struct StartSamples {
 /// Enumerate every sample of a scene (see the module docs). `is_static` has length N.
 ///
 /// # Errors
-/// When the (S, n*) member array does not fit in memory (e.g. a huge `max_members`).
+/// [`KernelError::Size`] when the (S, n*) member array does not fit in memory (e.g. a huge
+/// `max_members`).
 pub fn build_samples(
     tracks: ArrayView3<f64>,
     is_static: ArrayView1<bool>,
     spec: &SampleSpec,
-) -> Result<SampleSet, String> {
+) -> KernelResult<SampleSet> {
     let (t_len, n, _) = tracks.dim();
     let w = spec.history + spec.future;
     let span = match spec.membership {
@@ -255,8 +251,7 @@ pub fn build_samples(
         -1i64,
         "build_samples members (S, n*)",
     )?;
-    let mut members = Array2::from_shape_vec((total, n_star), cells)
-        .map_err(|e| format!("build_samples members: {e}"))?;
+    let mut members: Array2<i64> = shaped((total, n_star), cells, "build_samples members")?;
     let mut row = 0;
     for (p, &s0) in per_start.iter().zip(&starts) {
         for (i, &r) in p.egos.iter().enumerate() {
@@ -390,14 +385,14 @@ fn labels_into(
 /// last history step. Samples must be validated (columns in range, window inside the scene).
 ///
 /// # Errors
-/// When the output does not fit in memory.
+/// [`KernelError::Size`] when the output does not fit in memory.
 pub fn coord_windows(
     tracks: ArrayView3<f64>,
     samples: &[SampleRef],
     history: usize,
     future: usize,
     n_star: usize,
-) -> Result<Array4<f64>, String> {
+) -> KernelResult<Array4<f64>> {
     let w = history + future;
     let tracks = tracks.as_standard_layout();
     let scene = Scene {
@@ -424,19 +419,19 @@ pub fn coord_windows(
                 )
             });
     }
-    Array4::from_shape_vec((samples.len(), w, 1 + n_star, 2), data).map_err(|e| e.to_string())
+    shaped((samples.len(), w, 1 + n_star, 2), data, "coord_windows")
 }
 
 /// QTC indices of a batch of coordinate windows (B, T, 1 + n*, 2) -> (B, T-1, n*), the rules
 /// of [`labels_into`]. T >= 1 and 1 + n* >= 1.
 ///
 /// # Errors
-/// When the output does not fit in memory.
+/// [`KernelError::Size`] when the output does not fit in memory.
 pub fn qtc_from_coords(
     coords: ndarray::ArrayView4<f64>,
     radius: f64,
     p: &QtcParams,
-) -> Result<Array3<u16>, String> {
+) -> KernelResult<Array3<u16>> {
     let (b, t_len, slots, _) = coords.dim();
     let coords = coords.as_standard_layout();
     let flat = coords.as_slice().unwrap_or(&[]);
@@ -453,7 +448,7 @@ pub fn qtc_from_coords(
             .zip(flat.par_chunks(per_in))
             .for_each(|(o, c)| labels_into(c, slots, None, radius, p, o));
     }
-    Array3::from_shape_vec((b, t_out, members), data).map_err(|e| e.to_string())
+    shaped((b, t_out, members), data, "qtc_from_coords")
 }
 
 /// QTC indices of the listed samples: (B, W, n*). Entry [b, τ, j] is the state of
@@ -461,7 +456,7 @@ pub fn qtc_from_coords(
 /// coordinates as [`coord_windows`] (extended by step start - 1) through [`labels_into`].
 ///
 /// # Errors
-/// When the output does not fit in memory.
+/// [`KernelError::Size`] when the output does not fit in memory.
 pub fn qtc_windows(
     tracks: ArrayView3<f64>,
     samples: &[SampleRef],
@@ -470,7 +465,7 @@ pub fn qtc_windows(
     n_star: usize,
     radius: f64,
     p: &QtcParams,
-) -> Result<Array3<u16>, String> {
+) -> KernelResult<Array3<u16>> {
     let w = history + future;
     let tracks = tracks.as_standard_layout();
     let scene = Scene {
@@ -498,65 +493,118 @@ pub fn qtc_windows(
                 },
             );
     }
-    Array3::from_shape_vec((samples.len(), w, n_star), data).map_err(|e| e.to_string())
+    shaped((samples.len(), w, n_star), data, "qtc_windows")
 }
 
-/// Check sample arrays against a scene; on error, a message naming the offending entry.
-#[allow(clippy::too_many_arguments)]
-pub fn check_samples<'a>(
+/// The sample arrays (ego, start, members) of a scene of `t_len` steps and `n` agents, checked
+/// to agree in length; [`SampleArrays::row`] checks one sample against the scene.
+pub struct SampleArrays<'a> {
     ego: ArrayView1<'a, i64>,
     start: ArrayView1<'a, i64>,
     members: ArrayView2<'a, i64>,
-    rows: &[usize],
     t_len: usize,
     n: usize,
-    history: usize,
-    future: usize,
-) -> Result<Vec<SampleRef<'a>>, String> {
-    let count = ego.len();
-    if start.len() != count || members.dim().0 != count {
-        return Err(format!(
-            "samples are inconsistent: ego has {count} rows, start {}, members {}",
-            start.len(),
-            members.dim().0
-        ));
-    }
-    let w = history
-        .checked_add(future)
-        .and_then(|w| i64::try_from(w).ok())
-        .ok_or_else(|| format!("history + future = {history} + {future} overflows"))?;
-    let mut out = Vec::with_capacity(rows.len());
-    for &i in rows {
-        if i >= count {
-            return Err(format!(
-                "rows holds {i}, not a sample index (there are {count} samples)"
-            ));
+    window: i64,
+}
+
+impl<'a> SampleArrays<'a> {
+    /// # Errors
+    /// [`KernelError::Shape`] when the arrays disagree in length, [`KernelError::Value`] when
+    /// history + future overflows.
+    pub fn new(
+        ego: ArrayView1<'a, i64>,
+        start: ArrayView1<'a, i64>,
+        members: ArrayView2<'a, i64>,
+        (t_len, n): (usize, usize),
+        history: usize,
+        future: usize,
+    ) -> KernelResult<Self> {
+        let count = ego.len();
+        if start.len() != count || members.dim().0 != count {
+            return Err(KernelError::Shape(format!(
+                "samples are inconsistent: ego has {count} rows, start {}, members {}",
+                start.len(),
+                members.dim().0
+            )));
         }
-        let (e, s0) = (ego[i], start[i]);
+        let window = history
+            .checked_add(future)
+            .and_then(|w| i64::try_from(w).ok())
+            .ok_or_else(|| {
+                KernelError::Value(format!("history + future = {history} + {future} overflows"))
+            })?;
+        Ok(SampleArrays {
+            ego,
+            start,
+            members,
+            t_len,
+            n,
+            window,
+        })
+    }
+
+    /// Number of samples S.
+    pub fn len(&self) -> usize {
+        self.ego.len()
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.ego.is_empty()
+    }
+
+    /// Sample `i`, checked: a sample index whose ego and members are agent columns (members
+    /// may be -1, fake) and whose window lies inside the scene.
+    ///
+    /// # Errors
+    /// [`KernelError::Value`] naming the row and the offending entry.
+    pub fn row(&self, i: usize) -> KernelResult<SampleRef<'a>> {
+        let (count, n, t_len, w) = (self.len(), self.n, self.t_len, self.window);
+        if i >= count {
+            return Err(KernelError::Value(format!(
+                "rows holds {i}, not a sample index (there are {count} samples)"
+            )));
+        }
+        let (e, s0) = (self.ego[i], self.start[i]);
         if !(0..n as i64).contains(&e) {
-            return Err(format!(
+            return Err(KernelError::Value(format!(
                 "samples.ego[{i}] = {e} is not an agent column (tracks has N = {n})"
-            ));
+            )));
         }
         // s0 > T - w, not s0 + w > T: a huge start must not wrap around.
         if s0 < 0 || s0 > t_len as i64 - w {
-            return Err(format!(
+            return Err(KernelError::Value(format!(
                 "samples.start[{i}] = {s0}: the window of {w} steps does not fit in tracks of T = {t_len}"
-            ));
+            )));
         }
-        let row = members.index_axis_move(Axis(0), i);
+        let row = self.members.index_axis_move(Axis(0), i);
         if let Some(&bad) = row.iter().find(|&&v| !(-1..n as i64).contains(&v)) {
-            return Err(format!(
+            return Err(KernelError::Value(format!(
                 "samples.members[{i}] holds {bad}: members must be agent columns 0..{n} or -1 (fake)"
-            ));
+            )));
         }
-        out.push(SampleRef {
+        Ok(SampleRef {
             ego: e as usize,
             start: s0 as usize,
             members: row,
-        });
+        })
     }
-    Ok(out)
+
+    /// The listed samples, each checked by [`SampleArrays::row`].
+    ///
+    /// # Errors
+    /// The first row's error.
+    pub fn rows(&self, rows: &[usize]) -> KernelResult<Vec<SampleRef<'a>>> {
+        rows.iter().map(|&i| self.row(i)).collect()
+    }
+
+    /// Check every sample without collecting them.
+    ///
+    /// # Errors
+    /// The first bad sample's error.
+    pub fn check_all(&self) -> KernelResult<()> {
+        (0..self.len()).try_for_each(|i| self.row(i).map(|_| ()))
+    }
 }
 
 #[cfg(test)]
@@ -604,27 +652,41 @@ mod tests {
     }
 
     #[test]
-    fn check_samples_refuses_huge_values_without_wrapping() {
+    fn sample_rows_refuse_huge_values_without_wrapping() {
         let members = ndarray::Array2::<i64>::from_elem((1, 1), -1);
         let ego = ndarray::Array1::from(vec![0i64]);
         for s0 in [i64::MAX, i64::MAX - 1, 2, -1, i64::MIN] {
             let start = ndarray::Array1::from(vec![s0]);
-            let r = check_samples(ego.view(), start.view(), members.view(), &[0], 4, 3, 2, 1);
-            assert!(r.is_err(), "start {s0}");
+            let arrays =
+                SampleArrays::new(ego.view(), start.view(), members.view(), (4, 3), 2, 1).unwrap();
+            assert!(
+                matches!(arrays.row(0), Err(KernelError::Value(_))),
+                "start {s0}"
+            );
+            assert!(arrays.check_all().is_err());
         }
         let start = ndarray::Array1::from(vec![0i64]);
-        let r = check_samples(
+        let r = SampleArrays::new(
             ego.view(),
             start.view(),
             members.view(),
-            &[0],
-            4,
-            3,
+            (4, 3),
             usize::MAX,
             2,
         );
-        assert!(r.is_err());
-        assert!(check_samples(ego.view(), start.view(), members.view(), &[0], 4, 3, 2, 1).is_ok());
+        assert!(matches!(r, Err(KernelError::Value(_))));
+        let ok = SampleArrays::new(ego.view(), start.view(), members.view(), (4, 3), 2, 1).unwrap();
+        assert!(ok.row(0).is_ok() && ok.check_all().is_ok());
+        assert!(matches!(ok.row(1), Err(KernelError::Value(_))));
+    }
+
+    #[test]
+    fn inconsistent_sample_arrays_are_a_shape_error() {
+        let members = ndarray::Array2::<i64>::from_elem((2, 1), -1);
+        let ego = ndarray::Array1::from(vec![0i64, 1]);
+        let start = ndarray::Array1::from(vec![0i64]);
+        let r = SampleArrays::new(ego.view(), start.view(), members.view(), (4, 3), 2, 1);
+        assert!(matches!(r, Err(KernelError::Shape(_))));
     }
 
     #[test]
@@ -662,17 +724,9 @@ mod tests {
         let rows: Vec<usize> = (0..out.ego.len()).collect();
         let ego = ndarray::Array1::from(out.ego.clone());
         let start = ndarray::Array1::from(out.start.clone());
-        let smp = check_samples(
-            ego.view(),
-            start.view(),
-            out.members.view(),
-            &rows,
-            4,
-            3,
-            2,
-            1,
-        )
-        .unwrap();
+        let arrays =
+            SampleArrays::new(ego.view(), start.view(), out.members.view(), (4, 3), 2, 1).unwrap();
+        let smp = arrays.rows(&rows).unwrap();
         let p = QtcParams {
             variant: Variant::C1,
             definition: Definition::Paper,

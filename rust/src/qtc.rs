@@ -10,6 +10,8 @@ use ndarray::{
 };
 use rayon::prelude::*;
 
+use crate::error::{shaped, KernelError, KernelResult};
+
 /// Symbol value of the "impossible" state (the paper's choice: a value outside {-1, 0, +1}).
 pub const IMPOSSIBLE: i8 = 10;
 
@@ -39,6 +41,15 @@ impl Variant {
     /// Dictionary size: 3^m real states plus the impossible one.
     pub fn dictionary_size(self) -> u16 {
         self.real_states() + 1
+    }
+
+    /// The name the Python API uses: "b", "c1" or "c2".
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::B => "b",
+            Variant::C1 => "c1",
+            Variant::C2 => "c2",
+        }
     }
 
     pub fn from_symbols(m: usize) -> Option<Variant> {
@@ -329,8 +340,9 @@ fn settled<const M: usize, const PAPER: bool>(k: &Motion, l: &Motion, p: &QtcPar
     }
 }
 
+/// A point is present when neither coordinate is NaN (one NaN makes it absent as a whole).
 #[inline]
-fn is_present(p: [f64; 2]) -> bool {
+pub(crate) fn is_present(p: [f64; 2]) -> bool {
     !(p[0].is_nan() || p[1].is_nan())
 }
 
@@ -986,9 +998,12 @@ pub fn index_to_symbols(index: i64, variant: Variant, out: &mut [i8]) -> Option<
     Some(())
 }
 
-/// Indices of a symbol array whose last axis is the m symbols. Returns the position (flat,
-/// over the leading axes) of the first invalid state on error.
-pub fn indices_of(symbols: ArrayViewD<i8>) -> Result<ArrayD<u16>, usize> {
+/// Indices of a symbol array whose last axis is the m symbols.
+///
+/// # Errors
+/// [`KernelError::Value`] naming the position (flat, over the leading axes) of the first
+/// invalid state.
+pub fn indices_of(symbols: ArrayViewD<i8>) -> KernelResult<ArrayD<u16>> {
     let lead: Vec<usize> = symbols.shape()[..symbols.ndim() - 1].to_vec();
     let lanes = symbols.lanes(Axis(symbols.ndim() - 1));
     let mut out = ArrayD::<u16>::zeros(lead);
@@ -1002,21 +1017,33 @@ pub fn indices_of(symbols: ArrayViewD<i8>) -> Result<ArrayD<u16>, usize> {
         }
     }
     match bad {
-        Some(pos) => Err(pos),
+        Some(pos) => Err(KernelError::Value(format!(
+            "symbols hold an invalid state at flat position {pos}: each symbol must be -1, 0 or \
+             +1, or all symbols {IMPOSSIBLE} (impossible)"
+        ))),
         None => Ok(out),
     }
 }
 
-/// Symbols (..., m) of an index array, in parallel. On error, the flat position and value of
-/// the first index outside the dictionary.
-pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> Result<ArrayD<i8>, (usize, i64)> {
+/// Symbols (..., m) of an index array, in parallel.
+///
+/// # Errors
+/// [`KernelError::Value`] naming the flat position and value of the first index outside the
+/// dictionary.
+pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> KernelResult<ArrayD<i8>> {
     let size = variant.dictionary_size() as i64;
     if let Some((pos, &bad)) = indices
         .iter()
         .enumerate()
         .find(|(_, &i)| !(0..size).contains(&i))
     {
-        return Err((pos, bad));
+        return Err(KernelError::Value(format!(
+            "indices hold {bad} at flat position {pos}, outside 0..={} (the {} dictionary of {} \
+             states, the last one impossible)",
+            variant.real_states(),
+            variant.name(),
+            variant.dictionary_size()
+        )));
     }
     let m = variant.symbols();
     let table = symbol_table(variant);
@@ -1031,7 +1058,7 @@ pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> Result<ArrayD<i
                 cell.copy_from_slice(&table[i as usize][..m]);
             }
         });
-    Ok(ArrayD::from_shape_vec(shape, out).expect("length matches the shape"))
+    shaped(shape, out, "qtc_symbols")
 }
 
 /// Conceptual distance between two states given by index: sum over symbols of |q_a - q_b|,

@@ -1,4 +1,4 @@
-//! Frame transforms between a robot's local frame and the fixed world frame (issue: scenes).
+//! Frame transforms between a robot's local frame and the fixed world frame.
 //!
 //! A pose is the robot's (x, y, yaw) in the world frame at one step. A point p_local seen by
 //! the robot maps to the world as `p_world = R(yaw) p_local + (x, y)` (a nalgebra
@@ -9,6 +9,8 @@
 use nalgebra::{Isometry2, Point2, Vector2};
 use ndarray::{Array1, Array3, ArrayView2, ArrayView3, Axis, Zip};
 use rayon::prelude::*;
+
+use crate::error::{filled, shaped, KernelResult};
 
 /// Which way a transform goes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,19 +35,20 @@ fn isometry(x: f64, y: f64, yaw: f64) -> Option<Isometry2<f64>> {
 /// The caller checks that `poses` has T rows and 3 columns and `points` a last axis of 2.
 ///
 /// # Errors
-/// When the output does not fit in memory (e.g. `points` is a huge zero-stride view).
+/// [`KernelError::Size`](crate::error::KernelError::Size) when the output does not fit in
+/// memory (e.g. `points` is a huge zero-stride view).
 pub fn transform(
     points: ArrayView3<f64>,
     poses: ArrayView2<f64>,
     direction: Direction,
-) -> Result<Array3<f64>, String> {
+) -> KernelResult<Array3<f64>> {
     let (t, n, d) = points.dim();
-    let cells = crate::filled(
+    let cells = filled(
         t.checked_mul(n).and_then(|c| c.checked_mul(d)),
         f64::NAN,
         "transform output (T, N, 2)",
     )?;
-    let mut out = Array3::from_shape_vec(points.dim(), cells).map_err(|e| e.to_string())?;
+    let mut out: Array3<f64> = shaped(points.dim(), cells, "transform output")?;
     out.axis_iter_mut(Axis(0))
         .into_par_iter()
         .zip(points.axis_iter(Axis(0)).into_par_iter())

@@ -1,12 +1,13 @@
-//! Bindings of the cluster / sample kernels. The Python wrapper (`masi_fast/samples.py`)
-//! converts dtypes and checks arguments first; these functions still refuse anything that
+//! Bindings of the cluster / sample kernels: `build_samples`, `qtc_from_coords` and the
+//! `SampleIndex` class behind the window kernels. The Python wrapper (`masi_fast/samples.py`)
+//! converts dtypes and checks arguments first; these bindings still refuse anything that
 //! would make a kernel index out of bounds.
 
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2,
-    PyReadonlyArray3, PyReadonlyArray4,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1,
+    PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyMemoryError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::qtc::{check_tracks, params};
@@ -94,9 +95,7 @@ fn build_samples<'py>(
         max_members,
         membership,
     };
-    let out = py
-        .detach(|| cluster::build_samples(view, is_static, &spec))
-        .map_err(PyMemoryError::new_err)?;
+    let out = py.detach(|| cluster::build_samples(view, is_static, &spec))?;
     Ok((
         out.ego.into_pyarray(py),
         out.start.into_pyarray(py),
@@ -114,95 +113,182 @@ fn rows_of(rows: &ndarray::ArrayView1<i64>) -> PyResult<Vec<usize>> {
         .collect()
 }
 
-/// The scene, the window lengths and the listed rows of the sample arrays, checked for the
-/// window kernels (every column and window inside the scene).
-fn checked_samples<'a>(
-    tracks: &ndarray::ArrayView3<f64>,
-    ego: ndarray::ArrayView1<'a, i64>,
-    start: ndarray::ArrayView1<'a, i64>,
-    members: ndarray::ArrayView2<'a, i64>,
+/// The samples of a scene, checked against it once: the window kernels then only check the
+/// rows each call reads, never the whole scene again. The arrays are kept by reference; a
+/// call checks its rows against the scene as it is then, so a change made to an array later
+/// can give other numbers but never makes a kernel read outside the scene.
+#[pyclass(frozen, subclass, module = "masi_fast._masi_fast")]
+pub struct SampleIndex {
+    tracks: Py<PyArray3<f64>>,
+    ego: Py<PyArray1<i64>>,
+    start: Py<PyArray1<i64>>,
+    members: Py<PyArray2<i64>>,
     history: usize,
     future: usize,
-    rows: ndarray::ArrayView1<i64>,
-) -> PyResult<Vec<cluster::SampleRef<'a>>> {
-    check_tracks(tracks)?;
-    check_lengths(history, future)?;
-    let (t_len, n, _) = tracks.dim();
-    let rows = rows_of(&rows)?;
-    cluster::check_samples(ego, start, members, &rows, t_len, n, history, future)
-        .map_err(PyValueError::new_err)
-}
-
-/// Relative coordinates (B, W, 1 + n*, 2) of the listed samples.
-#[pyfunction]
-#[pyo3(signature = (tracks, ego, start, members, history, future, rows))]
-#[allow(clippy::too_many_arguments)]
-fn coord_windows<'py>(
-    py: Python<'py>,
-    tracks: PyReadonlyArray3<'py, f64>,
-    ego: PyReadonlyArray1<'py, i64>,
-    start: PyReadonlyArray1<'py, i64>,
-    members: PyReadonlyArray2<'py, i64>,
-    history: usize,
-    future: usize,
-    rows: PyReadonlyArray1<'py, i64>,
-) -> PyResult<Bound<'py, PyArray4<f64>>> {
-    let view = tracks.as_array();
-    let members = members.as_array();
-    let smp = checked_samples(
-        &view,
-        ego.as_array(),
-        start.as_array(),
-        members,
-        history,
-        future,
-        rows.as_array(),
-    )?;
-    let n_star = members.dim().1;
-    let out = py
-        .detach(|| cluster::coord_windows(view, &smp, history, future, n_star))
-        .map_err(PyMemoryError::new_err)?;
-    Ok(out.into_pyarray(py))
-}
-
-/// QTC indices (B, W, n*) of the listed samples.
-#[pyfunction]
-#[pyo3(signature = (tracks, ego, start, members, history, future, rows, radius, variant,
-                    definition, threshold, angle_threshold))]
-#[allow(clippy::too_many_arguments)]
-fn qtc_windows<'py>(
-    py: Python<'py>,
-    tracks: PyReadonlyArray3<'py, f64>,
-    ego: PyReadonlyArray1<'py, i64>,
-    start: PyReadonlyArray1<'py, i64>,
-    members: PyReadonlyArray2<'py, i64>,
-    history: usize,
-    future: usize,
-    rows: PyReadonlyArray1<'py, i64>,
     radius: f64,
-    variant: &str,
-    definition: &str,
-    threshold: f64,
-    angle_threshold: f64,
-) -> PyResult<Bound<'py, PyArray3<u16>>> {
-    let p = params(variant, definition, threshold, angle_threshold)?;
-    check_radius(radius)?;
-    let view = tracks.as_array();
-    let members = members.as_array();
-    let smp = checked_samples(
-        &view,
-        ego.as_array(),
-        start.as_array(),
-        members,
-        history,
-        future,
-        rows.as_array(),
-    )?;
-    let n_star = members.dim().1;
-    let out = py
-        .detach(|| cluster::qtc_windows(view, &smp, history, future, n_star, radius, &p))
-        .map_err(PyMemoryError::new_err)?;
-    Ok(out.into_pyarray(py))
+}
+
+/// Read-only views of the index's arrays for one call.
+struct Borrowed<'py> {
+    tracks: PyReadonlyArray3<'py, f64>,
+    ego: PyReadonlyArray1<'py, i64>,
+    start: PyReadonlyArray1<'py, i64>,
+    members: PyReadonlyArray2<'py, i64>,
+}
+
+impl Borrowed<'_> {
+    fn arrays(&self, history: usize, future: usize) -> PyResult<cluster::SampleArrays<'_>> {
+        let (t_len, n, _) = self.tracks.as_array().dim();
+        let arrays = cluster::SampleArrays::new(
+            self.ego.as_array(),
+            self.start.as_array(),
+            self.members.as_array(),
+            (t_len, n),
+            history,
+            future,
+        )?;
+        Ok(arrays)
+    }
+}
+
+impl SampleIndex {
+    fn borrow<'py>(&self, py: Python<'py>) -> PyResult<Borrowed<'py>> {
+        Ok(Borrowed {
+            tracks: self.tracks.bind(py).try_readonly()?,
+            ego: self.ego.bind(py).try_readonly()?,
+            start: self.start.bind(py).try_readonly()?,
+            members: self.members.bind(py).try_readonly()?,
+        })
+    }
+}
+
+#[pymethods]
+impl SampleIndex {
+    /// Check `tracks` (T, N, 2), C-contiguous, finite or NaN) and every sample (ego, start,
+    /// members: int64 arrays (S,), (S,), (S, n*)) against it.
+    #[new]
+    #[pyo3(signature = (tracks, ego, start, members, history, future, radius))]
+    fn new(
+        tracks: Bound<'_, PyArray3<f64>>,
+        ego: Bound<'_, PyArray1<i64>>,
+        start: Bound<'_, PyArray1<i64>>,
+        members: Bound<'_, PyArray2<i64>>,
+        history: usize,
+        future: usize,
+        radius: f64,
+    ) -> PyResult<Self> {
+        check_radius(radius)?;
+        check_lengths(history, future)?;
+        if !tracks.is_c_contiguous() {
+            return Err(PyValueError::new_err("tracks must be C-contiguous"));
+        }
+        let py = tracks.py();
+        let index = SampleIndex {
+            tracks: tracks.unbind(),
+            ego: ego.unbind(),
+            start: start.unbind(),
+            members: members.unbind(),
+            history,
+            future,
+            radius,
+        };
+        let views = index.borrow(py)?;
+        check_tracks(&views.tracks.as_array())?;
+        views.arrays(history, future)?.check_all()?;
+        drop(views);
+        Ok(index)
+    }
+
+    /// The scene (T, N, 2).
+    #[getter]
+    fn tracks(&self, py: Python<'_>) -> Py<PyArray3<f64>> {
+        self.tracks.clone_ref(py)
+    }
+
+    /// Ego column of each sample (S,).
+    #[getter]
+    fn ego(&self, py: Python<'_>) -> Py<PyArray1<i64>> {
+        self.ego.clone_ref(py)
+    }
+
+    /// First step of each window (S,).
+    #[getter]
+    fn start(&self, py: Python<'_>) -> Py<PyArray1<i64>> {
+        self.start.clone_ref(py)
+    }
+
+    /// Member columns (S, n*), -1 for a fake member.
+    #[getter]
+    fn members(&self, py: Python<'_>) -> Py<PyArray2<i64>> {
+        self.members.clone_ref(py)
+    }
+
+    /// T_h, the history steps of a window.
+    #[getter]
+    fn history(&self) -> usize {
+        self.history
+    }
+
+    /// T_f, the future steps of a window.
+    #[getter]
+    fn future(&self) -> usize {
+        self.future
+    }
+
+    /// The cluster radius R (m).
+    #[getter]
+    fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// n*, the member series per sample.
+    #[getter]
+    fn n_members(&self, py: Python<'_>) -> usize {
+        self.members.bind(py).dims()[1]
+    }
+
+    fn __len__(&self, py: Python<'_>) -> usize {
+        self.ego.bind(py).len()
+    }
+
+    /// Relative coordinates (B, W, 1 + n*, 2) of the listed samples.
+    #[pyo3(signature = (rows))]
+    fn coord_windows<'py>(
+        &self,
+        py: Python<'py>,
+        rows: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Bound<'py, PyArray4<f64>>> {
+        let views = self.borrow(py)?;
+        let arrays = views.arrays(self.history, self.future)?;
+        let smp = arrays.rows(&rows_of(&rows.as_array())?)?;
+        let n_star = views.members.as_array().dim().1;
+        let scene = views.tracks.as_array();
+        let (h, f) = (self.history, self.future);
+        let out = py.detach(|| cluster::coord_windows(scene, &smp, h, f, n_star))?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// QTC indices (B, W, n*) of the listed samples.
+    #[pyo3(signature = (rows, variant, definition, threshold, angle_threshold))]
+    fn qtc_windows<'py>(
+        &self,
+        py: Python<'py>,
+        rows: PyReadonlyArray1<'py, i64>,
+        variant: &str,
+        definition: &str,
+        threshold: f64,
+        angle_threshold: f64,
+    ) -> PyResult<Bound<'py, PyArray3<u16>>> {
+        let p = params(variant, definition, threshold, angle_threshold)?;
+        let views = self.borrow(py)?;
+        let arrays = views.arrays(self.history, self.future)?;
+        let smp = arrays.rows(&rows_of(&rows.as_array())?)?;
+        let n_star = views.members.as_array().dim().1;
+        let scene = views.tracks.as_array();
+        let (h, f, r) = (self.history, self.future, self.radius);
+        let out = py.detach(|| cluster::qtc_windows(scene, &smp, h, f, n_star, r, &p))?;
+        Ok(out.into_pyarray(py))
+    }
 }
 
 /// QTC indices (B, T-1, n*) of coordinate windows (B, T, 1 + n*, 2).
@@ -227,16 +313,13 @@ fn qtc_from_coords<'py>(
             view.shape()
         )));
     }
-    let out = py
-        .detach(|| cluster::qtc_from_coords(view, radius, &p))
-        .map_err(PyMemoryError::new_err)?;
+    let out = py.detach(|| cluster::qtc_from_coords(view, radius, &p))?;
     Ok(out.into_pyarray(py))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_samples, m)?)?;
-    m.add_function(wrap_pyfunction!(coord_windows, m)?)?;
-    m.add_function(wrap_pyfunction!(qtc_windows, m)?)?;
+    m.add_class::<SampleIndex>()?;
     m.add_function(wrap_pyfunction!(qtc_from_coords, m)?)?;
     Ok(())
 }

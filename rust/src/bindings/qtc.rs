@@ -9,6 +9,7 @@ use numpy::{
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use crate::error::KernelError;
 use crate::qtc::{self, Definition, QtcParams, Variant};
 
 pub fn parse_variant(name: &str) -> PyResult<Variant> {
@@ -227,14 +228,7 @@ fn qtc_index<'py>(
             view.shape()
         )));
     }
-    match py.detach(|| qtc::indices_of(view)) {
-        Ok(out) => Ok(out.into_pyarray(py)),
-        Err(pos) => Err(PyValueError::new_err(format!(
-            "symbols hold an invalid state at flat position {pos}: each symbol must be -1, 0 or +1, \
-             or all symbols {} (impossible)",
-            qtc::IMPOSSIBLE
-        ))),
-    }
+    Ok(py.detach(|| qtc::indices_of(view))?.into_pyarray(py))
 }
 
 /// Symbols (..., m) of dictionary indices.
@@ -246,25 +240,9 @@ fn qtc_symbols<'py>(
 ) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
     let variant = parse_variant(variant)?;
     let view = indices.as_array();
-    let out = py.detach(|| qtc::symbols_of(view, variant));
-    match out {
-        Ok(out) => Ok(out.into_pyarray(py)),
-        Err((pos, idx)) => Err(PyValueError::new_err(format!(
-            "indices hold {idx} at flat position {pos}, outside 0..={} (the {} dictionary of \
-             {} states, the last one impossible)",
-            variant.real_states(),
-            variant_name(variant),
-            variant.dictionary_size()
-        ))),
-    }
-}
-
-fn variant_name(variant: Variant) -> &'static str {
-    match variant {
-        Variant::B => "b",
-        Variant::C1 => "c1",
-        Variant::C2 => "c2",
-    }
+    Ok(py
+        .detach(|| qtc::symbols_of(view, variant))?
+        .into_pyarray(py))
 }
 
 /// Element-wise conceptual distance of two uint16 index arrays of the same shape.
@@ -290,18 +268,15 @@ fn conceptual_distance<'py>(
     let out = py.detach(|| {
         for (name, arr) in [("a", &a), ("b", &b)] {
             if let Some(bad) = arr.iter().find(|&&v| v > limit) {
-                return Err(format!(
+                return Err(KernelError::Value(format!(
                     "{name} holds index {bad}, outside 0..={limit} (the {} dictionary)",
-                    variant_name(variant)
-                ));
+                    variant.name()
+                )));
             }
         }
         Ok(qtc::conceptual_distance(a, b, variant, masked))
-    });
-    match out {
-        Ok(out) => Ok(out.into_pyarray(py)),
-        Err(msg) => Err(PyValueError::new_err(msg)),
-    }
+    })?;
+    Ok(out.into_pyarray(py))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

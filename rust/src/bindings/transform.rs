@@ -3,7 +3,7 @@
 //! misbehave.
 
 use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
-use pyo3::exceptions::{PyMemoryError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::transform::{self, Direction};
@@ -32,9 +32,7 @@ fn run<'py>(
             "points and poses must hold finite values or NaN, found inf",
         ));
     }
-    let out = py
-        .detach(|| transform::transform(pts, poses, direction))
-        .map_err(PyMemoryError::new_err)?;
+    let out = py.detach(|| transform::transform(pts, poses, direction))?;
     Ok(out.into_pyarray(py))
 }
 
