@@ -26,6 +26,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from .baselines import ConstantVelocity, Persistence
+from .checks import is_positive_number
 from .darnn import DARNN
 from .frameworks import BY_KEY, RESULT_VARIANT
 from .labels import qtc_from_coords
@@ -211,7 +212,7 @@ def evaluate(
         fps: frame rate of the scene; when given, entries also hold ``horizon_s`` and
             ``history_s`` (steps / fps), otherwise those are None.
     """
-    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+    if fps is not None and not is_positive_number(fps, finite=False):
         raise ValueError(f"fps must be None or a number > 0, got {fps!r}")
     col, key, history, future, radius, dev = _collect(
         model_or_baseline, test_ds, batch_size, device, num_workers, progress

@@ -1,11 +1,10 @@
 """Coordinates -> QTC labels of the pairs (ego, member), the rule shared by truth and predictions.
 
-:func:`qtc_from_coords` calls ``masi_fast.qtc_from_coords`` (the clusters issue) when the
-installed ``masi_fast`` has it, and otherwise computes the same contract with
-``masi_fast.encode_qtc_indices`` (the Rust QTC engine): for a window (B, T, 1 + n*, 2) the label
-of pair (slot 0, slot 1 + j) at step t = 1..T-1 describes the motion from t-1 to t; it is
-impossible where one of the four points is NaN, and where the ego-member distance at step t is
-larger than ``radius``.
+:func:`qtc_from_coords` is ``masi_fast.qtc_from_coords`` (the Rust kernel) for the scoring: for a
+window (B, T, 1 + n*, 2) the label of pair (slot 0, slot 1 + j) at step t = 1..T-1 describes the
+motion from t-1 to t; it is impossible where one of the four points is NaN, and where the
+ego-member distance at step t is larger than ``radius``. Non-finite predicted coordinates (a
+diverged network) count as absent, and only the C1 / C2 variants are scored.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import numpy as np
 import masi_fast
 
 
-def _finite(x: float) -> float | None:
+def _finite_or_none(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
@@ -43,17 +43,17 @@ def label_scores(true_idx: Any, pred_idx: Any, variant: str) -> dict[str, Any]:
     per_step, per_step_masked, acc_step = [], [], []
     for k in range(steps):
         dk, rk, hk = d[:, k], real[:, k], hit[:, k]
-        per_step.append(_finite(dk.mean()) if dk.size else None)
-        per_step_masked.append(_finite(dk[rk].mean()) if rk.any() else None)
-        acc_step.append(_finite(hk.mean()) if hk.size else None)
+        per_step.append(_finite_or_none(dk.mean()) if dk.size else None)
+        per_step_masked.append(_finite_or_none(dk[rk].mean()) if rk.any() else None)
+        acc_step.append(_finite_or_none(hk.mean()) if hk.size else None)
     return {
-        "d_qtc_mean": _finite(full.mean),
-        "d_qtc_std": _finite(full.std),
-        "d_qtc_masked_mean": _finite(masked.mean),
-        "d_qtc_masked_std": _finite(masked.std),
+        "d_qtc_mean": _finite_or_none(full.mean),
+        "d_qtc_std": _finite_or_none(full.std),
+        "d_qtc_masked_mean": _finite_or_none(masked.mean),
+        "d_qtc_masked_std": _finite_or_none(masked.std),
         "d_qtc_masked_count": masked.count,
-        "accuracy": _finite(hit.mean()) if hit.size else None,
-        "accuracy_masked": _finite(hit[real].mean()) if real.any() else None,
+        "accuracy": _finite_or_none(hit.mean()) if hit.size else None,
+        "accuracy_masked": _finite_or_none(hit[real].mean()) if real.any() else None,
         "d_qtc_per_step": per_step,
         "d_qtc_masked_per_step": per_step_masked,
         "accuracy_per_step": acc_step,
@@ -77,8 +77,9 @@ def displacement_errors(pred: Any, true: Any, mask: Any) -> dict[str, float | No
     out: dict[str, float | None] = {}
     for name, sl in (("ego", slice(0, 1)), ("members", slice(1, None))):
         e, mk = err[:, :, sl], m[:, :, sl]
-        out[f"ade_{name}"] = _finite(e[mk].mean()) if mk.any() else None
-        out[f"fde_{name}"] = _finite(e[:, -1][mk[:, -1]].mean()) if mk[:, -1].any() else None
+        out[f"ade_{name}"] = _finite_or_none(e[mk].mean()) if mk.any() else None
+        last, mk_last = e[:, -1], mk[:, -1]
+        out[f"fde_{name}"] = _finite_or_none(last[mk_last].mean()) if mk_last.any() else None
     return out
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .io import atomic_write
+from .files import atomic_write
 
 _SIGN = {-1: "-", 0: "0", 1: "+"}
 

@@ -12,7 +12,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .io import write_json, write_text
+from .checks import is_finite_number
+from .files import write_json, write_text
 
 # Row order of the paper's tables, then our baselines.
 RESULT_ORDER = ("QTC-6", "QTC-4", "ts,1", "ts,2", "cv,1", "cv,2", "persist,1", "persist,2")
@@ -145,8 +146,8 @@ def markdown_table(results: Sequence[dict[str, Any]], *, paper_table: str = "") 
         best: dict[tuple, tuple[float, float]] = {}
         for c in columns:
             vals = [index.get((n, h, *c)) for n in names]
-            mus = [v["d_qtc_mean"] for v in vals if v and _finite(v["d_qtc_mean"])]
-            sds = [v["d_qtc_std"] for v in vals if v and _finite(v["d_qtc_std"])]
+            mus = [v["d_qtc_mean"] for v in vals if v and is_finite_number(v["d_qtc_mean"])]
+            sds = [v["d_qtc_std"] for v in vals if v and is_finite_number(v["d_qtc_std"])]
             best[c] = (min(mus, default=math.nan), min(sds, default=math.nan))
         for n in names:
             row = [f"{LABELS.get(n, n)} ({h:g} s)"]
@@ -160,17 +161,13 @@ def markdown_table(results: Sequence[dict[str, Any]], *, paper_table: str = "") 
                         cell = "–"
                     else:
                         cell = _num(e[key])
-                        if _finite(e[key]) and e[key] == best[c][k]:
+                        if is_finite_number(e[key]) and e[key] == best[c][k]:
                             cell = f"**{cell}**"
                     if paper is not None:
                         cell += f" [{paper[k]:g}]"
                     row.append(cell)
             lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
-
-
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value)
 
 
 def detail_table(results: Sequence[dict[str, Any]]) -> str:

@@ -1,4 +1,7 @@
-"""``masi encode`` and ``masi simulate``: base-install tools (numpy and masi_fast only)."""
+"""``masi encode`` and ``masi simulate``: base-install tools (numpy and masi_fast only).
+
+Scene files are read by :func:`masi_model.pipeline.scenes.load_scene_file`, the loader of the
+pipeline chosen by the file's suffix."""
 
 from __future__ import annotations
 
@@ -10,27 +13,8 @@ import numpy as np
 
 import masi_fast
 
-from .io import atomic_write, write_text
-
-
-def load_scene_file(path: str | Path) -> Any:
-    """A Scene from a file, the loader chosen by suffix (.npz, .csv, .ndjson, .txt)."""
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"scene file {p} does not exist")
-    suffix = p.suffix.lower()
-    if suffix == ".npz":
-        return masi_fast.Scene.load(p)
-    if suffix == ".csv":
-        return masi_fast.load_csv(p)
-    if suffix in (".ndjson", ".jsonl"):
-        return masi_fast.load_trajnet(p)
-    if suffix == ".txt":
-        return masi_fast.load_ethucy(p)
-    raise ValueError(
-        f"cannot tell the format of {p}: use .npz (masi scene), .csv (frame,agent_id,x,y), "
-        ".ndjson (TrajNet++) or .txt (ETH/UCY)"
-    )
+from .files import atomic_write, write_text
+from .pipeline.scenes import load_scene_file
 
 
 def encode_scene(

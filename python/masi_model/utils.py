@@ -1,5 +1,5 @@
 """Small helpers shared by training and evaluation: device choice, GPU sync, dataset attributes
-(atomic writes live in :mod:`masi_model.io`)."""
+(atomic writes live in :mod:`masi_model.files`)."""
 
 from __future__ import annotations
 

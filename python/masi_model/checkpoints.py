@@ -1,0 +1,163 @@
+"""What a training run writes and reads back: checkpoints (atomic, ``weights_only`` loads), the
+per-epoch metrics, and the check that a checkpoint may be resumed with a config."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .darnn import DARNN
+from .files import atomic_write, write_json
+from .train_config import TrainConfig
+from .utils import resolve_device
+
+
+class ResumeMismatch(ValueError):
+    """A checkpoint written with other training settings than the run that would resume it.
+
+    Attributes:
+        path: the checkpoint.
+        fields: the :class:`TrainConfig` fields that differ (sorted).
+    """
+
+    def __init__(self, path: Path, fields: list[str]) -> None:
+        self.path = Path(path)
+        self.fields = tuple(fields)
+        super().__init__(
+            f"{path} was written with a different config ({', '.join(fields)} differ); "
+            "use another out_dir or resume=False to start over"
+        )
+
+
+def check_resumable(path: Path, checkpoint: dict[str, Any], cfg: TrainConfig) -> None:
+    """Refuse (:class:`ResumeMismatch`) to resume ``checkpoint`` with ``cfg`` when they differ
+    in anything but the budget-like fields."""
+    diff = cfg.resume_differences(checkpoint["config"])
+    if diff:
+        raise ResumeMismatch(path, diff)
+
+
+def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
+    """Atomically torch.save ``state`` to ``path``."""
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return atomic_write(path, lambda fh: fh.write(buf.getvalue()), binary=True)
+
+
+def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu") -> dict[str, Any]:
+    """The checkpoint dict at ``path`` (``torch.load(weights_only=True)``)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"no checkpoint at {p}")
+    return torch.load(p, map_location=resolve_device(device), weights_only=True)
+
+
+def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> DARNN:
+    """Rebuild the DA-RNN saved in a checkpoint (``best.pt`` / ``last.pt``), in eval mode."""
+    ck = load_checkpoint(path, device)
+    model = DARNN(**ck["model_args"])
+    model.load_state_dict(ck["model"])
+    return model.to(resolve_device(device)).eval()
+
+
+def write_metrics(out: Path, history: list[dict[str, Any]], summary: dict[str, Any]) -> None:
+    """``train_metrics.csv`` (one row per epoch) and ``train_metrics.json`` (summary, epochs)."""
+    cols = list(history[0].keys()) if history else ["epoch"]
+
+    def write_csv(fh: Any) -> None:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for row in history:
+            w.writerow(row)
+
+    atomic_write(out / "train_metrics.csv", write_csv)
+    write_json(out / "train_metrics.json", {"summary": summary, "epochs": history})
+
+
+@dataclass
+class Progress:
+    """Where a training run stands; saved in every checkpoint, so that a resumed run goes on
+    exactly as the uninterrupted one would."""
+
+    history: list[dict[str, Any]] = field(default_factory=list)
+    start_epoch: int = 0
+    best_val: float = math.inf
+    best_epoch: int = -1
+    bad_epochs: int = 0
+    train_time: float = 0.0
+    stopped: bool = False
+    reason: str | None = None
+
+    @classmethod
+    def resumed(cls, ck: dict[str, Any], cfg: TrainConfig) -> Progress:
+        progress = cls(
+            history=list(ck["history"]),
+            start_epoch=int(ck["epoch"]) + 1,
+            best_val=float(ck["best_val"]),
+            best_epoch=int(ck["best_epoch"]),
+            bad_epochs=int(ck["bad_epochs"]),
+            train_time=float(ck["train_time_s"]),
+            stopped=bool(ck["stopped"]),
+            reason=ck.get("stop_reason") or None,
+        )
+        if progress.reason == "time" and (
+            cfg.max_time_s is None or progress.train_time < cfg.max_time_s
+        ):
+            progress.stopped, progress.reason = False, None  # a larger (or no) time budget
+        return progress
+
+    def checkpoint(self, epoch: int) -> dict[str, Any]:
+        """The progress fields of a checkpoint written at the end of ``epoch``."""
+        return {
+            "epoch": epoch,
+            "history": self.history,
+            "best_val": self.best_val,
+            "best_epoch": self.best_epoch,
+            "bad_epochs": self.bad_epochs,
+            "train_time_s": self.train_time,
+            "stopped": self.stopped,
+            "stop_reason": self.reason or "",
+        }
+
+    @property
+    def best_val_loss(self) -> float | None:
+        return None if math.isinf(self.best_val) else self.best_val
+
+
+def save_epoch(
+    out: Path,
+    cfg: TrainConfig,
+    model: DARNN,
+    opt: torch.optim.Optimizer,
+    epoch: int,
+    progress: Progress,
+    improved: bool,
+) -> None:
+    """``last.pt`` (and ``best.pt`` when the epoch improved) and the metrics files."""
+    state = {
+        "model": model.state_dict(),
+        "optimizer": opt.state_dict(),
+        "model_args": model.init_args,
+        "config": cfg.to_dict(),
+        **progress.checkpoint(epoch),
+    }
+    save_checkpoint(out / "checkpoints" / "last.pt", state)
+    if improved:
+        save_checkpoint(out / "checkpoints" / "best.pt", state)
+    summary = {
+        "framework": cfg.spec.name,
+        "epochs_done": len(progress.history),
+        "best_epoch": progress.best_epoch + 1,
+        "best_val_loss": progress.best_val_loss,
+        "train_time_s": progress.train_time,
+        "stopped_early": progress.stopped,
+        "stop_reason": progress.reason,
+    }
+    write_metrics(out, progress.history, summary)

@@ -1,0 +1,68 @@
+"""Step 3, evaluate: the trained models and the baselines on the test split (and the
+domain-shift scene); metrics.json and metrics.csv."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from . import samples as smp
+from .datasets import datasets, limit
+from .experiments import Experiment, planned
+from .rundir import RunDir
+
+#: The baselines scored beside each framework, on its own test data: constant velocity needs
+#: coordinates (the ts data), QTC persistence runs on every framework's data.
+BASELINES = {"QTC-4": ("persist,1",), "QTC-6": ("persist,2",), "ts": ("cv,1", "cv,2")}
+
+
+def evaluate(cfg: dict, out: Path) -> list[dict]:
+    """Score the trained models and the baselines; write metrics.json and metrics.csv."""
+    from .. import evaluate as ev
+    from ..report import write_metrics
+    from ..train import load_model
+
+    run = RunDir(out)
+    roles = run.load_scenes(cfg)
+    e = cfg["evaluate"]
+    results: list[dict] = []
+    baseline_done: set[tuple] = set()
+    for exp in planned(cfg, roles, run.preprocess_record()):
+        ds = datasets(cfg, roles, exp)
+        run.check_training_data(cfg, exp.key, record=False)
+        model = load_model(run.best_checkpoint(exp.key))
+        summary = run.train_summary(exp.key)
+        train_time = None if summary is None else summary.get("summary", {}).get("train_time_s")
+        for test_on in ("split", "shift"):
+            test = ds.get("test" if test_on == "split" else "shift")
+            if test is None:
+                continue
+            test = limit(test, int(e["max_samples"]), int(cfg["seed"]))
+            entries = ev.evaluate(model, test, batch_size=int(e["batch_size"]), progress=True)
+            for entry in entries:
+                entry["train_time_s"] = train_time
+            if e["baselines"]:
+                entries += _baselines(exp, test, int(e["batch_size"]), baseline_done, test_on)
+            for entry in entries:
+                entry.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on=test_on)
+            results.extend(entries)
+    write_metrics(out, results, config_name=cfg["name"], fps=smp.run_fps(roles))
+    return results
+
+
+def _baselines(exp: Experiment, test: Any, batch_size: int, done: set, test_on: str) -> list[dict]:
+    """The baselines of ``exp``'s framework not yet scored at its radius, horizon and test set."""
+    from .. import evaluate as ev
+    from ..baselines import ConstantVelocity, Persistence
+
+    todo = [
+        n for n in BASELINES[exp.framework] if (n, exp.radius, exp.horizon_s, test_on) not in done
+    ]
+    if not todo:
+        return []
+    predictor = ConstantVelocity() if exp.framework == "ts" else Persistence()
+    entries = [
+        b for b in ev.evaluate(predictor, test, batch_size=batch_size) if b["framework"] in todo
+    ]
+    done.update((b["framework"], exp.radius, exp.horizon_s, test_on) for b in entries)
+    return entries

@@ -1,0 +1,185 @@
+"""The run directory: where each step finds what the one before it wrote.
+
+    config.toml               the resolved config (every option, defaults included)
+    scenes/<role>_<i>.npz     the scenes used (simulated or loaded), losslessly
+    preprocess.json           the scenes, and every experiment with its T_h, T_f, n* and
+                              sample count
+    train/<experiment>/       checkpoints, per-epoch metrics, config and data.json (the data
+                              settings it was trained on) of each trained model
+    metrics.json, metrics.csv the results (written by evaluate)
+    report.md, plots/*.png    the report (written by report)
+
+The hashes here decide what may be reused: scenes made with other scene settings, or a model
+trained on other data, are refused rather than mixed in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import masi_fast
+
+from .. import config as cfgmod
+from ..files import write_json, write_text
+
+
+def config_hash(data: Any) -> str:
+    """A short hash of a JSON-able value (a config or part of one)."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def scenes_hash(cfg: dict) -> str:
+    """Hash of the settings the saved scenes depend on."""
+    return config_hash(
+        {"scene": cfg["scene"], "test_scene": cfg["test_scene"], "how": cfg["split"]["how"]}
+    )
+
+
+def experiments_hash(cfg: dict) -> str:
+    """Hash of the settings the experiments' T_h, T_f and n* depend on."""
+    return config_hash(
+        {
+            "scenes": scenes_hash(cfg),
+            "samples": cfg["samples"],
+            "frameworks": cfg["train"]["frameworks"],
+        }
+    )
+
+
+def data_hash(cfg: dict) -> str:
+    """Hash of the settings that decide a model's training data (not its budget)."""
+    return config_hash(
+        {
+            "scenes": scenes_hash(cfg),
+            "samples": cfg["samples"],
+            "split": cfg["split"],
+            "seed": cfg["seed"],
+            "max_val_samples": cfg["train"]["max_val_samples"],
+        }
+    )
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """The files of one run directory (see the module docstring)."""
+
+    path: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+
+    @property
+    def config_file(self) -> Path:
+        return self.path / "config.toml"
+
+    @property
+    def preprocess_file(self) -> Path:
+        return self.path / "preprocess.json"
+
+    @property
+    def scenes_dir(self) -> Path:
+        return self.path / "scenes"
+
+    @property
+    def metrics_file(self) -> Path:
+        return self.path / "metrics.json"
+
+    @property
+    def plots_dir(self) -> Path:
+        return self.path / "plots"
+
+    def train_dir(self, key: str) -> Path:
+        """``train/<experiment key>/``: one trained model."""
+        return self.path / "train" / key
+
+    # --- config ---------------------------------------------------------------------------
+    def save_config(self, cfg: dict) -> None:
+        self.path.mkdir(parents=True, exist_ok=True)
+        write_text(self.config_file, cfgmod.dumps_toml(cfg))
+
+    def saved_config(self) -> dict:
+        """The config saved by an earlier step."""
+        if not self.config_file.is_file():
+            raise FileNotFoundError(
+                f"{self.path} has no config.toml: start with 'masi preprocess --config FILE "
+                f"--out {self.path}' or pass --config"
+            )
+        return cfgmod.load(self.config_file)
+
+    # --- preprocess.json and the scenes ------------------------------------------------------
+    def preprocess_record(self) -> dict | None:
+        """The summary preprocess wrote, or None before it ran."""
+        if not self.preprocess_file.is_file():
+            return None
+        return json.loads(self.preprocess_file.read_text())
+
+    def save_scenes(self, roles: dict[str, list[Any]]) -> None:
+        """Replace the saved scenes; the preprocess record goes first, so that an interrupted
+        rewrite never looks preprocessed."""
+        self.scenes_dir.mkdir(parents=True, exist_ok=True)
+        self.preprocess_file.unlink(missing_ok=True)
+        for old in self.scenes_dir.glob("*.npz"):
+            old.unlink()
+        for role, scenes in roles.items():
+            for i, sc in enumerate(scenes):
+                sc.save(self.scenes_dir / f"{role}_{i}.npz")
+
+    def write_preprocess_record(self, summary: dict) -> None:
+        write_json(self.preprocess_file, summary)
+
+    def load_scenes(self, cfg: dict) -> dict[str, list[Any]]:
+        """The scenes preprocess saved (so every step sees the same data), by role."""
+        record = self.preprocess_record()
+        if record is None:
+            raise FileNotFoundError(
+                f"{self.path} has not been preprocessed: run 'masi preprocess --config FILE "
+                f"--out {self.path}'"
+            )
+        if record["scenes_hash"] != scenes_hash(cfg):
+            raise cfgmod.ConfigError(
+                f"the scenes in {self.scenes_dir} were made with other scene/test_scene/split.how "
+                f"settings than this config: rerun 'masi preprocess --config FILE --out "
+                f"{self.path}' (or use a new --out)"
+            )
+        roles: dict[str, list[tuple[int, Any]]] = {}
+        for path in sorted(self.scenes_dir.glob("*.npz")):
+            role, _, idx = path.stem.rpartition("_")
+            roles.setdefault(role, []).append((int(idx), masi_fast.Scene.load(path)))
+        return {r: [s for _, s in sorted(v, key=lambda x: x[0])] for r, v in roles.items()}
+
+    # --- trained models ------------------------------------------------------------------
+    def check_training_data(self, cfg: dict, key: str, *, record: bool = True) -> None:
+        """A trained model is resumed or reused only if it saw the data ``cfg`` describes;
+        with ``record``, a folder about to be trained for the first time records it."""
+        folder = self.train_dir(key)
+        marker = folder / "data.json"
+        want = data_hash(cfg)
+        if marker.is_file():
+            if json.loads(marker.read_text()).get("data_hash") != want:
+                raise cfgmod.ConfigError(
+                    f"{folder} was trained on other data (scene, samples, split, seed or "
+                    f"train.max_val_samples changed): use a new --out, or delete {folder} (or "
+                    f"{self.path / 'train'}) to retrain"
+                )
+        elif record:
+            write_json(marker, {"data_hash": want})
+
+    def best_checkpoint(self, key: str) -> Path:
+        """``checkpoints/best.pt`` of a trained model, refused when training has not run."""
+        path = self.train_dir(key) / "checkpoints" / "best.pt"
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"no trained model for {key} ({path}): run 'masi train --out {self.path}' first"
+            )
+        return path
+
+    def train_summary(self, key: str) -> dict | None:
+        """``train_metrics.json`` of a trained model ({"summary", "epochs"}), or None."""
+        path = self.train_dir(key) / "train_metrics.json"
+        if not path.is_file():
+            return None
+        return json.loads(path.read_text())

@@ -1,0 +1,67 @@
+"""The radial-cluster samples of the run's scenes for one experiment's window and radius."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+import masi_fast
+
+from .scenes import first_scene
+
+
+def history_steps(cfg: dict, framework: str) -> int:
+    """T_h of a framework (``samples.history_ts`` for F^ts, ``history_qtc`` for the others)."""
+    s = cfg["samples"]
+    return int(s["history_ts"] if framework == "ts" else s["history_qtc"])
+
+
+def steps(seconds: float, fps: float) -> int:
+    """A duration as a whole number of steps (at least 1)."""
+    return max(1, int(round(seconds * fps)))
+
+
+def run_fps(roles: dict[str, list[Any]]) -> float:
+    """The frame rate of the run: the first scene's (every scene must share it)."""
+    return float(first_scene(roles).fps)
+
+
+def build(
+    cfg: dict, scene: Any, radius: float, history: int, future: int, n_members: int | None
+) -> Any:
+    """The samples of one scene, or None (with a warning) when it is shorter than a window."""
+    if scene.tracks.shape[0] < history + future:
+        warnings.warn(
+            f"scene {scene.name!r} ({scene.tracks.shape[0]} steps) is shorter than a window of "
+            f"{history + future} steps: skipped",
+            stacklevel=2,
+        )
+        return None
+    return masi_fast.build_samples(
+        scene.tracks,
+        radius,
+        history,
+        future,
+        stride=int(cfg["samples"]["stride"]),
+        max_members=n_members,
+        membership=cfg["samples"]["membership"],
+        static=np.asarray(scene.static, dtype=bool),
+    )
+
+
+def n_members(
+    cfg: dict, roles: dict[str, list[Any]], radius: float, history: int, future: int
+) -> int:
+    """n*: ``samples.max_members``, or (0) the largest cluster over all scenes."""
+    fixed = int(cfg["samples"]["max_members"])
+    if fixed > 0:
+        return fixed
+    largest = 1
+    for scenes in roles.values():
+        for sc in scenes:
+            found = build(cfg, sc, radius, history, future, None)
+            if found is not None:
+                largest = max(largest, found.n_members)
+    return largest

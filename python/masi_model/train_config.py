@@ -1,0 +1,172 @@
+"""The hyper-parameters of one training run (:class:`TrainConfig`), the paper's by default."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from .checks import is_positive_number
+from .frameworks import Framework, get_framework
+
+#: Fields that change nothing in the trajectory: a resumed run may differ in them.
+RESUME_FREE = frozenset(
+    {
+        "epochs",
+        "device",
+        "num_workers",
+        "num_threads",
+        "progress",
+        "max_time_s",
+        "eval_batch_size",
+    }
+)
+
+
+@dataclass
+class TrainConfig:
+    """Hyper-parameters of one training run (defaults: the paper's, for F^QTC; see ``paper``).
+
+    Attributes:
+        framework: "QTC-4", "QTC-6" or "ts".
+        history, future: T_h and T_f in steps; None = take them from the dataset (checked
+            against it otherwise).
+        hidden: LSTM size of encoder and decoder (paper: 256).
+        embedding_dim: learned embedding of QTC indices (categorical frameworks).
+        lr: Adam learning rate (paper: 0.001).
+        batch_size: global batch size (paper: 10 for QTC, 5 for ts).
+        epochs: maximum epochs (paper: 120 for QTC, 80 for ts).
+        seed: seeds the initial weights, the shuffling and teacher forcing.
+        device: "auto" (CUDA when present), "cpu", "cuda", "cuda:N".
+        teacher_forcing: probability per decoder step of feeding the true previous value
+            during training (0 = off, the paper).
+        mask_fake: leave fake series out of the loss (off = the paper). QTC: a series whose
+            history and future are all impossible; ts: positions with ``y_mask`` False.
+        patience: early stopping after this many epochs without a validation improvement
+            larger than ``min_delta`` (None = off).
+        max_batches_per_epoch: budget: stop each epoch after this many batches (None = all).
+        max_time_s: budget: stop training after this many seconds (checked per batch in one
+            process, per epoch under DDP); a run cut by time is not bit-reproducible, and
+            resuming it (e.g. with a larger budget) continues training.
+        num_workers: DataLoader workers.
+        grad_clip: clip the gradient norm to this value (None = off).
+        eval_batch_size: batch size of the validation pass.
+        num_threads: torch CPU threads while training (None = leave torch's setting). On a
+            small shared CPU, 1 is often much faster than oversubscribed cores.
+        residual: F^ts only: predict per-step displacements added to the previous position
+            (see :class:`~masi_model.darnn.DARNN`); off = the paper's direct coordinates.
+        deterministic: turn on torch's deterministic algorithms while training.
+        progress: tqdm progress bars (rank 0).
+    """
+
+    framework: str = "QTC-4"
+    history: int | None = None
+    future: int | None = None
+    hidden: int = 256
+    embedding_dim: int = 32
+    lr: float = 1e-3
+    batch_size: int = 10
+    epochs: int = 120
+    seed: int = 0
+    device: str = "auto"
+    teacher_forcing: float = 0.0
+    mask_fake: bool = False
+    patience: int | None = None
+    min_delta: float = 0.0
+    max_batches_per_epoch: int | None = None
+    max_time_s: float | None = None
+    num_workers: int = 0
+    grad_clip: float | None = None
+    eval_batch_size: int = 64
+    num_threads: int | None = None
+    residual: bool = False
+    deterministic: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        fw = get_framework(self.framework)
+        self.framework = fw.name
+        ints = {
+            "hidden": 1,
+            "embedding_dim": 1,
+            "batch_size": 1,
+            "epochs": 0,
+            "num_workers": 0,
+            "eval_batch_size": 1,
+        }
+        for name, low in ints.items():
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {v!r}")
+        for name, low in (("history", 2), ("future", 1), ("patience", 1), ("num_threads", 1)):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < low):
+                raise ValueError(
+                    f"TrainConfig.{name} must be None or an integer >= {low}, got {v!r}"
+                )
+        v = self.max_batches_per_epoch
+        if v is not None and (not isinstance(v, int) or v < 1):
+            raise ValueError(f"TrainConfig.max_batches_per_epoch must be None or >= 1, got {v!r}")
+        if not is_positive_number(self.lr):
+            raise ValueError(f"TrainConfig.lr must be a finite number > 0, got {self.lr!r}")
+        if not 0.0 <= float(self.teacher_forcing) <= 1.0:
+            raise ValueError(
+                f"TrainConfig.teacher_forcing must be in [0, 1], got {self.teacher_forcing!r}"
+            )
+        for name in ("max_time_s", "grad_clip"):
+            v = getattr(self, name)
+            if v is not None and not is_positive_number(v, finite=False):
+                raise ValueError(f"TrainConfig.{name} must be None or a number > 0, got {v!r}")
+        if not isinstance(self.seed, int):
+            raise ValueError(f"TrainConfig.seed must be an integer, got {self.seed!r}")
+
+    @property
+    def spec(self) -> Framework:
+        """The :class:`~masi_model.frameworks.Framework` of this run."""
+        return get_framework(self.framework)
+
+    @classmethod
+    def paper(cls, framework: str, **overrides: Any) -> TrainConfig:
+        """The paper's hyper-parameters (Sec. IV) for ``framework``, with ``overrides``.
+
+        QTC-4 / QTC-6: T_h = 10, batch 10, 120 epochs; ts: T_h = 5, batch 5, 80 epochs; all:
+        Adam, lr 0.001, hidden 256.
+        """
+        fw = get_framework(framework)
+        base = {
+            "framework": fw.name,
+            "history": fw.history,
+            "batch_size": fw.batch_size,
+            "epochs": fw.epochs,
+            "hidden": 256,
+            "lr": 1e-3,
+        }
+        unknown = set(overrides) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(
+                f"unknown TrainConfig field(s) {sorted(unknown)}; valid: "
+                f"{', '.join(f.name for f in fields(cls))}"
+            )
+        base.update(overrides)
+        return cls(**base)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dict form (JSON-able)."""
+        return asdict(self)
+
+    def resume_differences(self, saved: dict[str, Any]) -> list[str]:
+        """The fields in which ``saved`` (a checkpoint's config) differs from this config,
+        leaving out those that change nothing in the trajectory (epochs, device, ...)."""
+        then = {k: v for k, v in saved.items() if k not in RESUME_FREE}
+        now = {k: v for k, v in self.to_dict().items() if k not in RESUME_FREE}
+        return sorted(k for k in set(then) | set(now) if then.get(k) != now.get(k))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise a ValueError naming them."""
+        valid = {f.name for f in fields(cls)}
+        unknown = set(d) - valid
+        if unknown:
+            raise ValueError(
+                f"unknown TrainConfig key(s) {sorted(unknown)}; valid: {sorted(valid)}"
+            )
+        return cls(**d)
