@@ -541,7 +541,7 @@ def test_ethucy_fast_and_checked_parsers_agree_full(shared_data, monkeypatch):
 
 
 def _check_parsers(files: list[Path], monkeypatch) -> None:
-    import masi_fast.loaders as loaders
+    from masi_fast.loaders import ethucy as loaders
 
     for f in files:
         fast = masi_fast.load_ethucy(f)

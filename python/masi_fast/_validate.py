@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
@@ -48,6 +49,19 @@ def non_negative(value: float, name: str) -> float:
     v = float(value)
     if not np.isfinite(v) or v < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return v
+
+
+def positive(value: Any, name: str, unit: str = "") -> float:
+    """``value`` as a float after checking it is a finite number > 0 (``unit``, e.g.
+    "metres", is named in the messages)."""
+    what = f" ({unit})" if unit else ""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number{what}, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a finite number > 0{what}, got {value!r}")
     return v
 
 

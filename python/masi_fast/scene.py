@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import positive
+
 KINDS = ("person", "robot", "object")
 _FORMAT = "masi.scene/1"
 
@@ -113,12 +115,7 @@ class Scene:
         bad = ~np.isin(kinds, KINDS)
         if bad.any():
             raise ValueError(f"kinds must be one of {KINDS}, got {kinds[bad][0]!r}")
-        try:
-            fps = float(self.fps)
-        except (TypeError, ValueError):
-            raise TypeError(f"fps must be a number, got {type(self.fps).__name__}") from None
-        if not (math.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a finite number > 0, got {self.fps!r}")
+        fps = positive(self.fps, "fps")
         if self.timestamps is None:
             ts = np.arange(t, dtype=np.float64) / fps
         else:
@@ -298,12 +295,7 @@ class Scene:
         between consecutive frames), or exactly at one of its samples; nothing is extrapolated
         beyond a track's ends. Static objects stay where they are at every frame.
         """
-        try:
-            new_fps = float(fps)
-        except (TypeError, ValueError):
-            raise TypeError(f"fps must be a number, got {type(fps).__name__}") from None
-        if not (math.isfinite(new_fps) and new_fps > 0):
-            raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+        new_fps = positive(fps, "fps")
         gap = 1.5 / self.fps if max_gap_s is None else float(max_gap_s)
         if not (math.isfinite(gap) and gap >= 0):
             raise ValueError(f"max_gap_s must be a finite number >= 0, got {max_gap_s!r}")

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import positive
 from .objects import parse_objects
 from .scene import Scene
 
@@ -86,54 +87,58 @@ def simulate_cafe(
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise TypeError(f"seed must be an int, got {type(seed).__name__}")
-    try:
-        dur = float(duration_s)
-    except (TypeError, ValueError):
-        raise TypeError(f"duration_s must be a number, got {duration_s!r}") from None
-    if not (math.isfinite(dur) and dur > 0):
-        raise ValueError(f"duration_s must be a finite number of seconds > 0, got {duration_s!r}")
+    dur = positive(duration_s, "duration_s", "seconds")
     if isinstance(people, bool) or not isinstance(people, (int, np.integer)) or people < 0:
         raise ValueError(f"people must be an int >= 0, got {people!r}")
     jps = _import_jupedsim()
-    import shapely
-
     rng = np.random.default_rng(int(seed))
     objects = _objects()
-    table_names = [k for k in objects if k.startswith("table")]
-    tables = [objects[k] for k in table_names]
-    order_pt, checkout, water = (
-        objects["order_point"],
-        objects["checkout"],
-        objects["water_station"],
-    )
+    cafe = _Cafe(jps, objects)
+    groups, visitors = _visitors(rng, int(people), dur)
+    cafe.groups, cafe.visitors = groups, visitors
+    n_frames = int(math.floor(dur * FPS + 1e-9)) + 1
+    tracks = np.full((n_frames, len(visitors), 2), np.nan)
+    frames = range(n_frames)
+    if progress:
+        try:
+            from tqdm import tqdm
 
-    room = shapely.Polygon(_OUTLINE)
-    for tx, ty in tables:
-        h = _TABLE_HALF
-        room = room.difference(shapely.box(tx - h, ty - h, tx + h, ty + h))
-    sim = jps.Simulation(
-        model=jps.CollisionFreeSpeedModel(), geometry=room, dt=1.0 / (FPS * _SUBSTEPS)
-    )
-    queue_slots = [(order_pt[0] - _QUEUE_STEP * i, order_pt[1]) for i in range(12)]
-    queue_id = sim.add_queue_stage(queue_slots)
-    checkout_id = sim.add_waypoint_stage(checkout, 0.3)
-    water_id = sim.add_waypoint_stage(water, 0.4)
-    exit_id = sim.add_exit_stage(_EXIT)
-    j_order = jps.JourneyDescription([queue_id, checkout_id])
-    j_order.set_transition_for_stage(queue_id, jps.Transition.create_fixed_transition(checkout_id))
-    j_order_id = sim.add_journey(j_order)
-    j_water_id = sim.add_journey(jps.JourneyDescription([water_id]))
-    j_exit_id = sim.add_journey(jps.JourneyDescription([exit_id]))
-    seats: list[tuple[int, tuple[float, float], int, int]] = []  # (table, pos, stage, journey)
-    for ti, (tx, ty) in enumerate(tables):
-        for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-            pos = (tx + dx * _SEAT_OFFSET, ty + dy * _SEAT_OFFSET)
-            st = sim.add_waypoint_stage(pos, 0.2)
-            seats.append((ti, pos, st, sim.add_journey(jps.JourneyDescription([st]))))
-    seat_free = [True] * len(seats)
-    queue = sim.get_stage(queue_id)
+            frames = tqdm(frames, desc="simulate_cafe", unit="frame")
+        except ImportError:
+            pass
+    for f in frames:
+        cafe.step(f, tracks)
 
-    # Visitors: groups, arrival times and choices, all drawn up front from the seed.
+    ids = np.array([f"p{i:03d}" for i in range(len(visitors))], dtype=str)
+    meta = {
+        "simulator": f"jupedsim {getattr(jps, '__version__', '?')}",
+        "seed": int(seed),
+        "groups": groups,
+        "takeaway": [v["takeaway"] for v in visitors],
+        "water": [v["water"] for v in visitors],
+        "final_states": [v["state"] for v in visitors],
+        "tables": [
+            None if v["seat"] is None else cafe.table_names[cafe.seats[v["seat"]][0]]
+            for v in visitors
+        ],
+    }
+    scene = Scene(
+        tracks=tracks,
+        ids=ids,
+        kinds=np.array(["person"] * len(visitors), dtype=str),
+        fps=FPS,
+        name="cafe",
+        source=f"simulate_cafe(seed={int(seed)}, duration_s={dur:g}, people={int(people)})",
+        meta=meta,
+    )
+    return scene.with_objects(objects)
+
+
+def _visitors(
+    rng: np.random.Generator, people: int, dur: float
+) -> tuple[list[list[int]], list[dict[str, Any]]]:
+    """Groups (lists of visitor indices) and every visitor's arrival and choices, all drawn up
+    front from the seed, in one fixed order."""
     groups: list[list[int]] = []
     while sum(map(len, groups)) < people:
         size = min(int(rng.choice([1, 2, 3], p=[0.55, 0.3, 0.15])), people - sum(map(len, groups)))
@@ -161,125 +166,172 @@ def simulate_cafe(
                     "seat": None,
                 }
             )
-    group_seats: dict[int, list[int]] = {}
+    return groups, visitors
 
-    n_frames = int(math.floor(dur * FPS + 1e-9)) + 1
-    tracks = np.full((n_frames, len(visitors), 2), np.nan)
-    agent_to_visitor: dict[int, int] = {}
-    serve_until = 0.0
-    serving: int | None = None
 
-    def reserve(g: int) -> list[int] | None:
-        size = len(groups[g])
-        for ti in range(len(tables)):
-            free = [s for s, (t_, *_rest) in enumerate(seats) if t_ == ti and seat_free[s]]
-            if len(free) >= size:
-                for s in free[:size]:
-                    seat_free[s] = False
-                return free[:size]
-        return None
+def _near(a: tuple[float, float], b: tuple[float, float], r: float) -> bool:
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 <= r * r
 
-    def near(a: tuple[float, float], b: tuple[float, float], r: float) -> bool:
-        return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 <= r * r
 
-    frames = range(n_frames)
-    if progress:
-        try:
-            from tqdm import tqdm
+class _Cafe:
+    """The JuPedSim simulation of the café (geometry, stages, journeys, seats) and the visitors'
+    progress through it, one output frame at a time."""
 
-            frames = tqdm(frames, desc="simulate_cafe", unit="frame")
-        except ImportError:
-            pass
-    for f in frames:
+    def __init__(self, jps: Any, objects: dict[str, tuple[float, float]]) -> None:
+        import shapely
+
+        self.jps = jps
+        self.table_names = [k for k in objects if k.startswith("table")]
+        tables = [objects[k] for k in self.table_names]
+        self.order_pt, self.checkout = objects["order_point"], objects["checkout"]
+        self.water = objects["water_station"]
+        room = shapely.Polygon(_OUTLINE)
+        for tx, ty in tables:
+            h = _TABLE_HALF
+            room = room.difference(shapely.box(tx - h, ty - h, tx + h, ty + h))
+        sim = jps.Simulation(
+            model=jps.CollisionFreeSpeedModel(), geometry=room, dt=1.0 / (FPS * _SUBSTEPS)
+        )
+        queue_slots = [(self.order_pt[0] - _QUEUE_STEP * i, self.order_pt[1]) for i in range(12)]
+        self.queue_id = sim.add_queue_stage(queue_slots)
+        self.checkout_id = sim.add_waypoint_stage(self.checkout, 0.3)
+        self.water_id = sim.add_waypoint_stage(self.water, 0.4)
+        self.exit_id = sim.add_exit_stage(_EXIT)
+        j_order = jps.JourneyDescription([self.queue_id, self.checkout_id])
+        j_order.set_transition_for_stage(
+            self.queue_id, jps.Transition.create_fixed_transition(self.checkout_id)
+        )
+        self.j_order_id = sim.add_journey(j_order)
+        self.j_water_id = sim.add_journey(jps.JourneyDescription([self.water_id]))
+        self.j_exit_id = sim.add_journey(jps.JourneyDescription([self.exit_id]))
+        # (table, position, stage, journey) of every seat
+        self.seats: list[tuple[int, tuple[float, float], int, int]] = []
+        for ti, (tx, ty) in enumerate(tables):
+            for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                pos = (tx + dx * _SEAT_OFFSET, ty + dy * _SEAT_OFFSET)
+                st = sim.add_waypoint_stage(pos, 0.2)
+                self.seats.append((ti, pos, st, sim.add_journey(jps.JourneyDescription([st]))))
+        self.n_tables = len(tables)
+        self.seat_free = [True] * len(self.seats)
+        self.queue = sim.get_stage(self.queue_id)
+        self.sim = sim
+        self.groups: list[list[int]] = []
+        self.visitors: list[dict[str, Any]] = []
+        self.group_seats: dict[int, list[int]] = {}
+        self.agent_to_visitor: dict[int, int] = {}
+        self.serve_until = 0.0
+        self.serving: int | None = None
+
+    def step(self, f: int, tracks: np.ndarray) -> None:
+        """Advance to output frame ``f`` and write every visitor's position into ``tracks``."""
         now = f / FPS
         if f:
-            sim.iterate(_SUBSTEPS)
-        # Arrivals: enter when the spawn point is clear.
-        for i, v in enumerate(visitors):
-            if v["state"] != "waiting" or v["arrive"] > now:
-                continue
-            if any(True for _ in sim.agents_in_range(_SPAWN, 0.55)):
-                continue
-            params = jps.CollisionFreeSpeedModelAgentParameters(
-                position=_SPAWN,
-                journey_id=j_order_id,
-                stage_id=queue_id,
-                desired_speed=v["speed"],
-                radius=0.2,
-            )
-            v["agent"] = sim.add_agent(params)
-            agent_to_visitor[v["agent"]] = i
-            v["state"] = "ordering"
-        # Serve the head of the queue one at a time.
-        enq = queue.enqueued()
-        if serving is None and enq:
-            head = sim.agent(enq[0])
-            if near(head.position, order_pt, 0.5):
-                serving = enq[0]
-                serve_until = now + visitors[agent_to_visitor[serving]]["serve_s"]
-        if serving is not None and now >= serve_until:
-            queue.pop(1)
-            serving = None
-        removed = set(sim.removed_agents())
-        for v in visitors:
+            self.sim.iterate(_SUBSTEPS)
+        self._arrivals(now)
+        self._serve(now)
+        removed = set(self.sim.removed_agents())
+        for v in self.visitors:
             aid = v["agent"]
             if aid is None or v["state"] in ("gone", "waiting"):
                 continue
-            if aid in removed or v["state"] == "leaving" and not _alive(sim, aid):
+            if aid in removed or v["state"] == "leaving" and not _alive(self.sim, aid):
                 v["state"] = "gone"
                 continue
-            pos = sim.agent(aid).position
-            state = v["state"]
-            if (
-                state == "ordering"
-                and sim.agent(aid).stage_id == checkout_id
-                and near(pos, checkout, 0.45)
-            ):
-                v["state"], v["until"] = "pickup", now + v["pickup_s"]
-            elif state == "pickup" and now >= v["until"]:
-                if v["water"]:
-                    sim.switch_agent_journey(aid, j_water_id, water_id)
-                    v["state"] = "water"
-                else:
-                    _go_seat(sim, v, groups, group_seats, reserve, seats, j_exit_id, exit_id, now)
-            elif state == "water" and near(pos, water, 0.5):
-                _go_seat(sim, v, groups, group_seats, reserve, seats, j_exit_id, exit_id, now)
-            elif state == "to_seat" and near(pos, seats[v["seat"]][1], 0.3):
-                v["state"] = "seated"
-                v["until"] = now + v["sit_s"]
-            elif state == "seated" and now >= v["until"]:
-                mates = [visitors[m] for m in groups[v["group"]]]
-                if all(m["state"] in ("seated", "leaving", "gone") for m in mates):
-                    seat_free[v["seat"]] = True
-                    sim.switch_agent_journey(aid, j_exit_id, exit_id)
-                    v["state"] = "leaving"
-        for a in sim.agents():
-            i = agent_to_visitor.get(a.id)
+            self._advance(v, aid, now)
+        for a in self.sim.agents():
+            i = self.agent_to_visitor.get(a.id)
             if i is not None:
                 tracks[f, i] = a.position
 
-    ids = np.array([f"p{i:03d}" for i in range(len(visitors))], dtype=str)
-    meta = {
-        "simulator": f"jupedsim {getattr(jps, '__version__', '?')}",
-        "seed": int(seed),
-        "groups": groups,
-        "takeaway": [v["takeaway"] for v in visitors],
-        "water": [v["water"] for v in visitors],
-        "final_states": [v["state"] for v in visitors],
-        "tables": [
-            None if v["seat"] is None else table_names[seats[v["seat"]][0]] for v in visitors
-        ],
-    }
-    scene = Scene(
-        tracks=tracks,
-        ids=ids,
-        kinds=np.array(["person"] * len(visitors), dtype=str),
-        fps=FPS,
-        name="cafe",
-        source=f"simulate_cafe(seed={int(seed)}, duration_s={dur:g}, people={int(people)})",
-        meta=meta,
-    )
-    return scene.with_objects(objects)
+    def _arrivals(self, now: float) -> None:
+        """Visitors whose time has come enter when the spawn point is clear."""
+        for i, v in enumerate(self.visitors):
+            if v["state"] != "waiting" or v["arrive"] > now:
+                continue
+            if any(True for _ in self.sim.agents_in_range(_SPAWN, 0.55)):
+                continue
+            params = self.jps.CollisionFreeSpeedModelAgentParameters(
+                position=_SPAWN,
+                journey_id=self.j_order_id,
+                stage_id=self.queue_id,
+                desired_speed=v["speed"],
+                radius=0.2,
+            )
+            v["agent"] = self.sim.add_agent(params)
+            self.agent_to_visitor[v["agent"]] = i
+            v["state"] = "ordering"
+
+    def _serve(self, now: float) -> None:
+        """Serve the head of the queue, one visitor at a time."""
+        enq = self.queue.enqueued()
+        if self.serving is None and enq:
+            head = self.sim.agent(enq[0])
+            if _near(head.position, self.order_pt, 0.5):
+                self.serving = enq[0]
+                self.serve_until = now + self.visitors[self.agent_to_visitor[enq[0]]]["serve_s"]
+        if self.serving is not None and now >= self.serve_until:
+            self.queue.pop(1)
+            self.serving = None
+
+    def _advance(self, v: dict[str, Any], aid: int, now: float) -> None:
+        """One visitor's next state: pick-up, water, seat, sitting, leaving."""
+        sim = self.sim
+        pos = sim.agent(aid).position
+        state = v["state"]
+        if (
+            state == "ordering"
+            and sim.agent(aid).stage_id == self.checkout_id
+            and _near(pos, self.checkout, 0.45)
+        ):
+            v["state"], v["until"] = "pickup", now + v["pickup_s"]
+        elif state == "pickup" and now >= v["until"]:
+            if v["water"]:
+                sim.switch_agent_journey(aid, self.j_water_id, self.water_id)
+                v["state"] = "water"
+            else:
+                self._go_seat(v)
+        elif state == "water" and _near(pos, self.water, 0.5):
+            self._go_seat(v)
+        elif state == "to_seat" and _near(pos, self.seats[v["seat"]][1], 0.3):
+            v["state"] = "seated"
+            v["until"] = now + v["sit_s"]
+        elif state == "seated" and now >= v["until"]:
+            mates = [self.visitors[m] for m in self.groups[v["group"]]]
+            if all(m["state"] in ("seated", "leaving", "gone") for m in mates):
+                self.seat_free[v["seat"]] = True
+                sim.switch_agent_journey(aid, self.j_exit_id, self.exit_id)
+                v["state"] = "leaving"
+
+    def _reserve(self, g: int) -> list[int] | None:
+        """Seats at one table for the whole of group ``g``, or None when no table has them."""
+        size = len(self.groups[g])
+        for ti in range(self.n_tables):
+            free = [
+                s for s, (t_, *_rest) in enumerate(self.seats) if t_ == ti and self.seat_free[s]
+            ]
+            if len(free) >= size:
+                for s in free[:size]:
+                    self.seat_free[s] = False
+                return free[:size]
+        return None
+
+    def _go_seat(self, v: dict[str, Any]) -> None:
+        """After pick-up (and water): take the group's reserved seat, or leave."""
+        g = v["group"]
+        if not v["takeaway"]:
+            if g not in self.group_seats:
+                got = self._reserve(g)
+                self.group_seats[g] = got if got is not None else []
+            mine = self.group_seats[g]
+            if mine:
+                s = mine.pop(0)
+                v["seat"] = s
+                _, _pos, stage, journey = self.seats[s]
+                self.sim.switch_agent_journey(v["agent"], journey, stage)
+                v["state"] = "to_seat"
+                return
+        self.sim.switch_agent_journey(v["agent"], self.j_exit_id, self.exit_id)
+        v["state"] = "leaving"
 
 
 def _alive(sim: Any, agent_id: int) -> bool:
@@ -288,32 +340,3 @@ def _alive(sim: Any, agent_id: int) -> bool:
     except Exception:  # JuPedSim raises its own error type for removed agents
         return False
     return True
-
-
-def _go_seat(
-    sim: Any,
-    v: dict[str, Any],
-    groups: list[list[int]],
-    group_seats: dict[int, list[int]],
-    reserve: Any,
-    seats: list[tuple[int, tuple[float, float], int, int]],
-    j_exit_id: int,
-    exit_id: int,
-    now: float,
-) -> None:
-    """After pick-up (and water): take the group's reserved seat, or leave."""
-    g = v["group"]
-    if not v["takeaway"]:
-        if g not in group_seats:
-            got = reserve(g)
-            group_seats[g] = got if got is not None else []
-        mine = group_seats[g]
-        if mine:
-            s = mine.pop(0)
-            v["seat"] = s
-            _, _pos, stage, journey = seats[s]
-            sim.switch_agent_journey(v["agent"], journey, stage)
-            v["state"] = "to_seat"
-            return
-    sim.switch_agent_journey(v["agent"], j_exit_id, exit_id)
-    v["state"] = "leaving"

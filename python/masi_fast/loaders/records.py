@@ -1,0 +1,177 @@
+"""What every text loader shares: records (frame, id, x, y) -> a Scene on the full frame grid,
+with columns in natural id order, and the checks of frame rates and files."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import positive
+from ..scene import Scene
+
+PathLike = str | os.PathLike[str]
+
+
+def id_str(value: Any) -> str:
+    """A dataset id as str: integral floats ("1.0", 1.0) become "1"; others are kept as text."""
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, float):
+        return str(int(value)) if value.is_integer() else repr(value)
+    text = str(value).strip()
+    try:
+        f = float(text)
+    except ValueError:
+        return text
+    if math.isfinite(f) and f.is_integer() and text.lstrip("+-").replace(".", "", 1).isdigit():
+        return str(int(f))
+    return text
+
+
+def _natural_key(text: str) -> tuple:
+    """Sort key that orders "pedestrian:9" before "pedestrian:10" and "2" before "10"."""
+    parts = re.split(r"(\d+)", text)
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in parts if p)
+
+
+def sorted_columns(first_seen: Iterable[str]) -> dict[str, int]:
+    """Column index of each id: ids in natural order (numeric parts compared as numbers)."""
+    return {k: j for j, k in enumerate(sorted(first_seen, key=_natural_key))}
+
+
+def _frame_step(frames: np.ndarray, given: int | None, source: str, lines: np.ndarray) -> int:
+    uniq = np.unique(frames)
+    if given is not None:
+        if isinstance(given, bool) or not isinstance(given, (int, np.integer)) or given <= 0:
+            raise ValueError(f"frame_step must be a positive int, got {given!r}")
+        off = (frames - uniq[0]) % given != 0
+        if off.any():
+            i = int(np.argmax(off))
+            raise ValueError(
+                f"{source}:{lines[i]}: frame {frames[i]} is not on the grid of frame_step {given} "
+                f"starting at frame {uniq[0]}"
+            )
+        return int(given)
+    if uniq.size < 2:
+        return 1
+    return int(np.gcd.reduce(np.diff(uniq)))
+
+
+# Frame numbers beyond this are refused: differences of frames then always fit in int64.
+_MAX_FRAME = 2**53
+
+
+def assemble(
+    *,
+    frames: Sequence[int] | np.ndarray,
+    ids: list[str],
+    xy: Sequence[tuple[float, float]] | np.ndarray,
+    lines: Sequence[int] | np.ndarray,
+    source: str,
+    fps: float,
+    frame_step: int | None,
+    kinds: Mapping[str, str] | None = None,
+    name: str = "",
+    meta: dict[str, Any] | None = None,
+    what: str = "line",
+) -> Scene:
+    """Records (frame, id, x, y) -> Scene on the full frame grid; columns in natural id order.
+
+    ``frames``, ``xy`` and ``lines`` are lists of the parsed records (or arrays)."""
+    if len(frames) == 0:
+        raise ValueError(f"{source}: no track records found (empty file?)")
+    lines = np.asarray(lines, dtype=np.int64)
+    values = frames.tolist() if isinstance(frames, np.ndarray) else list(frames)
+    out_of_range = [i for i, f in enumerate(values) if abs(f) > _MAX_FRAME]
+    if out_of_range:
+        i = out_of_range[0]
+        raise ValueError(
+            f"{source}:{lines[i]}: field 'frame' is {frames[i]}, outside +-2**53 (a frame number)"
+        )
+    frames = np.asarray(frames, dtype=np.int64)
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    bad = ~np.isfinite(xy)
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        raise ValueError(
+            f"{source}:{lines[r]}: field {'xy'[c]!r} is {float(xy[r, c])}; coordinates "
+            "must be finite numbers (metres)"
+        )
+    step = _frame_step(frames, frame_step, source, lines)
+    f0 = int(frames.min())
+    rows = (frames - f0) // step
+    order = sorted_columns(dict.fromkeys(ids))
+    cols = np.fromiter((order[i] for i in ids), dtype=np.int64, count=len(ids))
+    t = int(rows.max()) + 1
+    n = len(order)
+    key = rows * n + cols
+    uniq, first_idx, counts = np.unique(key, return_index=True, return_counts=True)
+    if (counts > 1).any():
+        k = uniq[np.argmax(counts > 1)]
+        where = np.flatnonzero(key == k)
+        raise ValueError(
+            f"{source}: agent id {ids[where[0]]!r} appears twice in frame {frames[where[0]]} "
+            f"({what}s {lines[where[0]]} and {lines[where[1]]}); one position per agent per frame"
+        )
+    tracks = np.full((t, n, 2), np.nan)
+    tracks[rows, cols] = xy
+    frame_rate = float(fps)
+    grid = f0 + step * np.arange(t)
+    timestamps = grid / (step * frame_rate)
+    id_arr = np.array(list(order), dtype=str)
+    kind_arr = (
+        np.array([(kinds or {}).get(i, "person") for i in order], dtype=str)
+        if n
+        else np.array([], dtype=str)
+    )
+    m = dict(meta or {})
+    m.update({"first_frame": f0, "frame_step": step})
+    return Scene(
+        tracks=tracks,
+        ids=id_arr,
+        kinds=kind_arr,
+        fps=frame_rate,
+        timestamps=timestamps,
+        name=name,
+        source=source,
+        objects=_objects(source, tracks, id_arr, kind_arr),
+        meta=m,
+    )
+
+
+def _objects(
+    source: str, tracks: np.ndarray, ids: np.ndarray, kinds: np.ndarray
+) -> dict[str, tuple[float, float]]:
+    """The position of every column of kind "object" (present, unmoving, at every frame)."""
+    objects: dict[str, tuple[float, float]] = {}
+    for j in np.flatnonzero(kinds == "object"):
+        col_xy = tracks[:, j]
+        if np.isnan(col_xy).any() or not (col_xy == col_xy[0]).all():
+            raise ValueError(
+                f"{source}: object {str(ids[j])!r} must be present at every frame at one position"
+            )
+        objects[str(ids[j])] = (float(col_xy[0, 0]), float(col_xy[0, 1]))
+    return objects
+
+
+def check_fps(fps: Any, name: str = "fps") -> float:
+    """A frame rate: a finite number > 0."""
+    return positive(fps, name, "frames per second")
+
+
+def read_text(path: Path) -> str:
+    """The UTF-8 text of a file; ValueError naming the file when it cannot be read."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ValueError(f"{path}: cannot read: {err}") from None
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: not UTF-8 text: {err}") from None
