@@ -1,5 +1,5 @@
-"""Adversarial inputs found in review: each of these once reached a Rust panic, an abort or a
-silently wrong value; now each must raise a clear ValueError/TypeError/MemoryError."""
+"""Adversarial inputs: each must raise a clear ValueError/TypeError/MemoryError, never reach a
+Rust panic, an abort or a silently wrong value."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def _with(s: mf.Samples, **changes) -> mf.Samples:
     return mf.Samples(**fields)
 
 
-# start + window used to wrap around i64 and pass the bounds check, then index out of bounds.
+# start + window must not wrap around i64 (passing the bounds check, then reading outside).
 @pytest.mark.parametrize("start", [I64_MAX, I64_MAX - 2, 3, -1, -(2**63)])
 @pytest.mark.parametrize("fn", [mf.coord_windows, mf.qtc_windows])
 def test_start_out_of_range_or_overflowing(scene, fn, start):
@@ -49,7 +49,7 @@ def test_start_at_the_last_window_is_accepted(scene):
     assert mf.coord_windows(tracks, last).shape == (len(s), 4, 1 + s.n_members, 2)
 
 
-# history + future used to overflow usize (wrapping to a small window, then a bad anchor).
+# history + future must not overflow usize (a small window, then a bad anchor).
 @pytest.mark.parametrize(
     ("history", "future"), [(2**64 - 1, 2), (2**63, 2**63), (I64_MAX, I64_MAX)]
 )
@@ -91,13 +91,13 @@ def test_huge_max_members_is_a_memory_error(scene, n_star):
 
 def test_huge_broadcast_coords_do_not_abort():
     # 8 PiB as one zero-stride view: beyond any address space, so numpy's contiguous copy
-    # raises MemoryError before Rust sees it (Rust's own copy used to abort the process).
+    # raises MemoryError before Rust sees it (a copy made by Rust would abort the process).
     huge = np.broadcast_to(np.zeros(1), (2**20, 2**20, 2**9, 2))
     with pytest.raises((ValueError, MemoryError)):
         mf.qtc_from_coords(huge, "c1", 1.0)
 
 
-# uint64 values above int64 max used to wrap to negative numbers: -1 is a *fake member*.
+# uint64 values above int64 max must not wrap to negative numbers: -1 is a *fake member*.
 def test_uint64_beyond_int64_is_refused(scene):
     tracks, s = scene
     members = s.members.astype(np.uint64)
@@ -147,8 +147,8 @@ def test_read_only_and_negative_stride_inputs(scene):
     np.testing.assert_array_equal(mf.qtc_windows(rev, s), mf.qtc_windows(tracks, s))
 
 
-# Frame numbers beyond int64 raised OverflowError without the file name; two within int64 but
-# 2**63 apart wrapped around in `frames - first_frame` (a wrong frame grid).
+# Frame numbers beyond int64 must be named with the file and line (not a bare OverflowError),
+# and two within int64 but 2**63 apart must not wrap around in `frames - first_frame`.
 @pytest.mark.parametrize(
     ("loader", "name", "text", "line"),
     [

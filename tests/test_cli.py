@@ -329,7 +329,7 @@ def test_demo_numbers_are_finite_and_consistent(quick_demo):
     names = {e["framework"] for e in results}
     assert {"QTC-4", "QTC-6", "ts,1", "ts,2", "cv,1", "cv,2", "persist,1", "persist,2"} <= names
     for e in results:
-        # The fields issue 6 asks of every entry.
+        # The fields every entry must have.
         for key in (
             "framework",
             "horizon_s",

@@ -18,9 +18,8 @@ from .qtc import (
     qtc_symbols,
 )
 
-# --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
-
-# --- clusters and samples (issue: clusters) ------------------------------------------------
+# The frame transforms and the clusters / windows are the modules ``reference.transform`` and
+# ``reference.cluster`` (imported by name: their functions share names with masi_fast's).
 
 __all__ = [
     "DistanceStats",
