@@ -598,11 +598,15 @@ impl<'a> SampleArrays<'a> {
         rows.iter().map(|&i| self.row(i)).collect()
     }
 
-    /// Check every sample without collecting them.
+    /// Check every sample without collecting them (in parallel; the error names the first bad
+    /// sample).
     ///
     /// # Errors
     /// The first bad sample's error.
     pub fn check_all(&self) -> KernelResult<()> {
+        if (0..self.len()).into_par_iter().all(|i| self.row(i).is_ok()) {
+            return Ok(());
+        }
         (0..self.len()).try_for_each(|i| self.row(i).map(|_| ()))
     }
 }
