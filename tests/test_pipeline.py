@@ -188,3 +188,42 @@ def test_trajnet_and_npz_sources_and_no_baselines(tmp_path, excerpts):
     # The same data, seed and budget through two loaders: the same scores.
     a, b = (_results(runs[s]) for s in ("npz", "trajnet"))
     assert [e["d_qtc_mean"] for e in a] == [e["d_qtc_mean"] for e in b]
+
+
+def test_experiments_are_planned_once_and_read_back(tmp_path, monkeypatch):
+    """With n* = the largest cluster (samples.max_members = 0), preprocess works T_h, T_f and
+    n* out and saves them; train, evaluate and report read them back."""
+    from masi_model.pipeline import samples as smp
+    from masi_model.pipeline.experiments import Experiment
+
+    _walk(tmp_path / "a.csv", 250, seed=3)
+    cfg = _config(
+        tmp_path,
+        "[scene]\nsource = 'csv'\npath = 'a.csv'\n"
+        "[samples]\nradii = [1.5]\nhorizons_s = [1.0]\nstride = 3\nmax_members = 0\n"
+        "[evaluate]\nmax_samples = 16\n" + TINY + "frameworks = ['ts']\n",
+    )
+    out = tmp_path / "run"
+    pipeline.preprocess(cfg, out)
+    pre = json.loads((out / "preprocess.json").read_text())
+    scene = masi_fast.load_csv(tmp_path / "a.csv")
+    (entry,) = pre["experiments"]
+    largest = masi_fast.build_samples(scene.tracks, 1.5, 5, 10, stride=3).n_members
+    assert (entry["history"], entry["future"], entry["n_members"]) == (5, 10, largest)
+    exp = Experiment.from_record(entry)
+    assert exp.planned and dict(exp.record(), samples=entry["samples"]) == entry
+    assert largest > 1  # the real largest cluster, not the floor of 1
+
+    def recomputed(*args, **kwargs):
+        raise AssertionError("n* worked out again after preprocess")
+
+    monkeypatch.setattr(smp, "n_members", recomputed)
+    pipeline.train(cfg, out)
+    pipeline.evaluate(cfg, out)
+    pipeline.report(cfg, out)
+    trained = json.loads((out / "train" / "ts_R1.5_T1" / "config.json").read_text())
+    assert trained["model"]["n_series"] == 1 + largest
+    # Other samples settings than preprocess's: worked out afresh, not read back.
+    changed = dict(cfg, samples=dict(cfg["samples"], stride=4))
+    with pytest.raises(AssertionError, match="worked out again"):
+        pipeline.train(changed, out)

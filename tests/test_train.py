@@ -10,7 +10,7 @@ import torch
 
 from masi_model.evaluate import evaluate
 from masi_model.synthetic import SyntheticClusters
-from masi_model.train import TrainConfig, fit, load_checkpoint, load_model
+from masi_model.train import ResumeMismatch, TrainConfig, fit, load_checkpoint, load_model
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -155,13 +155,19 @@ def test_deterministic_for_a_seed(tmp_path):
 def test_resume_refuses_other_config(tmp_path):
     ds = SyntheticClusters(6, "qtc4", history=3, future=2, n_members=2)
     fit(TrainConfig(framework="QTC-4", batch_size=3, epochs=1, **SMALL), ds, None, tmp_path)
-    with pytest.raises(ValueError, match="lr"):
+    with pytest.raises(ResumeMismatch, match="lr") as err:
         fit(
             TrainConfig(framework="QTC-4", batch_size=3, epochs=1, lr=0.1, **SMALL),
             ds,
             None,
             tmp_path,
         )
+    assert isinstance(err.value, ValueError) and err.value.fields == ("lr",)
+    assert err.value.path == tmp_path / "checkpoints" / "last.pt"
+    other = TrainConfig(framework="QTC-4", batch_size=2, epochs=3, **dict(SMALL, hidden=8))
+    with pytest.raises(ResumeMismatch) as err:
+        fit(other, ds, None, tmp_path)
+    assert err.value.fields == ("batch_size", "hidden")  # epochs may differ: a larger budget
     # resume=False starts over
     r = fit(
         TrainConfig(framework="QTC-4", batch_size=3, epochs=1, lr=0.1, **SMALL),
