@@ -374,7 +374,7 @@ def test_bad_tracks(tracks, exc, match):
 @pytest.mark.parametrize(
     ("kw", "exc", "match"),
     [
-        ({"variant": "c3"}, ValueError, "variant must be one of 'b', 'c1', 'c2'; got 'c3'"),
+        ({"variant": "c3"}, ValueError, "variant must be one of 'b', 'c1', 'c2', 'bc'; got 'c3'"),
         ({"variant": 4}, TypeError, "variant must be a string"),
         ({"definition": "qtcc"}, ValueError, "definition must be one of 'paper', 'qsrlib'"),
         ({"threshold": -0.1}, ValueError, "threshold must be a finite number >= 0, got -0.1"),

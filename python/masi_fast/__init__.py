@@ -1,7 +1,8 @@
 """masi_fast: Rust-accelerated qualitative spatial interactions (QTC) for crowded scenes.
 
-The public API: QTC encoding and dictionaries (:mod:`masi_fast.qtc`), scenes, loaders and frame
-transforms, radial clusters and training samples. ``masi_fast.reference`` holds a plain
+The public API: QTC encoding and dictionaries (:mod:`masi_fast.qtc`), QSRlib-style state chains
+(:mod:`masi_fast.chains`), scenes, loaders and frame transforms, radial clusters and training
+samples. ``masi_fast.reference`` holds a plain
 Python/numpy implementation of every kernel, used as the oracle of the tests.
 """
 
@@ -9,8 +10,10 @@ from __future__ import annotations
 
 # --- qtc -----------------------------------------------------------------------------------
 from .qtc import (
+    BC_DISTANCE_THRESHOLD,
     DEFINITIONS,
     IMPOSSIBLE,
+    NO_SYMBOL,
     VARIANTS,
     DistanceStats,
     conceptual_distance,
@@ -22,6 +25,18 @@ from .qtc import (
     impossible_index,
     qtc_index,
     qtc_symbols,
+)
+
+# --- chains (QSRlib-style: validated, collapsed) ------------------------------------------
+# isort: split
+from .chains import (
+    Chains,
+    chain_records,
+    is_valid_chain,
+    legal_transitions,
+    qtc_chains,
+    state_strings,
+    write_chains,
 )
 
 # --- scenes, loaders, transforms (issue: scenes) -------------------------------------------
@@ -39,8 +54,10 @@ from .samples import Samples, build_samples, coord_windows, qtc_from_coords, qtc
 __version__ = "0.1.0"
 
 __all__ = [
+    "BC_DISTANCE_THRESHOLD",
     "DEFINITIONS",
     "IMPOSSIBLE",
+    "NO_SYMBOL",
     "VARIANTS",
     "DistanceStats",
     "conceptual_distance",
@@ -52,6 +69,14 @@ __all__ = [
     "impossible_index",
     "qtc_index",
     "qtc_symbols",
+    # --- chains
+    "Chains",
+    "chain_records",
+    "is_valid_chain",
+    "legal_transitions",
+    "qtc_chains",
+    "state_strings",
+    "write_chains",
     # --- clusters
     "Samples",
     "build_samples",

@@ -3,6 +3,7 @@ import numpy as np
 import numpy.typing as npt
 
 IMPOSSIBLE: int
+NO_SYMBOL: int
 
 # --- qtc -----------------------------------------------------------------------------------
 def encode_all(
@@ -35,11 +36,37 @@ def encode_pairs_indices(
     threshold: float,
     angle_threshold: float,
 ) -> npt.NDArray[np.uint16]: ...
-def qtc_index(symbols: npt.NDArray[np.int8]) -> npt.NDArray[np.uint16]: ...
+def qtc_index(
+    symbols: npt.NDArray[np.int8], variant: str | None = None
+) -> npt.NDArray[np.uint16]: ...
 def qtc_symbols(indices: npt.NDArray[np.int64], variant: str) -> npt.NDArray[np.int8]: ...
 def conceptual_distance(
     a: npt.NDArray[np.uint16], b: npt.NDArray[np.uint16], variant: str, masked: bool
 ) -> npt.NDArray[np.uint16]: ...
+
+# --- QTC_BC and chains ----------------------------------------------------------------------
+def encode_bc_indices(
+    tracks: npt.NDArray[np.float64],
+    pairs: npt.NDArray[np.int64] | None,
+    definition: str,
+    threshold: float,
+    angle_threshold: float,
+    distance_threshold: float,
+) -> npt.NDArray[np.uint16]: ...
+def encode_bc(
+    tracks: npt.NDArray[np.float64],
+    pairs: npt.NDArray[np.int64] | None,
+    definition: str,
+    threshold: float,
+    angle_threshold: float,
+    distance_threshold: float,
+) -> npt.NDArray[np.int8]: ...
+def qtc_chains(
+    indices: npt.NDArray[np.uint16], variant: str, validate: bool, collapse: bool
+) -> tuple[
+    npt.NDArray[np.uint16], npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]
+]: ...
+def legal_transitions(variant: str) -> npt.NDArray[np.bool_]: ...
 
 # --- transform (issue: scenes) -------------------------------------------------------------
 def to_world(

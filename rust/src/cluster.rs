@@ -678,6 +678,7 @@ mod tests {
             definition: Definition::Paper,
             threshold: 0.0,
             angle_threshold: 0.0,
+            distance_threshold: 0.0,
         };
         let n_star = out.members.dim().1;
         let q = qtc_windows(tracks.view(), &smp, 2, 1, n_star, 2.0, &p).unwrap();

@@ -1,6 +1,8 @@
-//! masi's Rust core. Domain kernels (`qtc`, `transform`, `cluster`) are plain Rust on ndarray
+//! masi's Rust core. Domain kernels (`qtc`, `bc`, `chain`, `transform`, `cluster`) are plain Rust on ndarray
 //! views; `bindings` is the only module that knows about Python.
 
+pub mod bc;
+pub mod chain;
 pub mod cluster;
 pub mod qtc;
 pub mod transform;

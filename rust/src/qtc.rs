@@ -1,4 +1,5 @@
-//! QTC_C double-cross relations (QTC_B, QTC_C1, QTC_C2) between pairs of 2-D tracks.
+//! QTC_C double-cross relations (QTC_B, QTC_C1, QTC_C2, and QTC_BC through [`crate::bc`])
+//! between pairs of 2-D tracks.
 //!
 //! Every kernel works on ndarray views of shape (T, N, 2) and knows nothing of Python.
 //! Geometry follows the definitions in the README ("QTC definitions"); norms use
@@ -13,12 +14,14 @@ use rayon::prelude::*;
 /// Symbol value of the "impossible" state (the paper's choice: a value outside {-1, 0, +1}).
 pub const IMPOSSIBLE: i8 = 10;
 
-/// Which QTC calculus: the first 2, 4 or 6 symbols.
+/// Which QTC calculus: the first 2, 4 or 6 symbols, or QTC_BC (see [`crate::bc`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Variant {
     B,
     C1,
     C2,
+    /// C1 states within `distance_threshold`, their B part beyond (QSRlib's `qtcbcs`).
+    BC,
 }
 
 impl Variant {
@@ -26,14 +29,17 @@ impl Variant {
     pub fn symbols(self) -> usize {
         match self {
             Variant::B => 2,
-            Variant::C1 => 4,
+            Variant::C1 | Variant::BC => 4,
             Variant::C2 => 6,
         }
     }
 
-    /// Number of real states, 3^m (the impossible state has this index).
+    /// Number of real states, 3^m (9 + 81 for BC); the impossible state has this index.
     pub fn real_states(self) -> u16 {
-        3u16.pow(self.symbols() as u32)
+        match self {
+            Variant::BC => crate::bc::IMPOSSIBLE_INDEX,
+            _ => 3u16.pow(self.symbols() as u32),
+        }
     }
 
     /// Dictionary size: 3^m real states plus the impossible one.
@@ -69,6 +75,8 @@ pub struct QtcParams {
     pub threshold: f64,
     /// Angle differences (radians) within this count as 0 in q6.
     pub angle_threshold: f64,
+    /// QTC_BC only: pairs farther apart than this at t get their QTC_B state.
+    pub distance_threshold: f64,
 }
 
 #[inline(always)]
@@ -353,10 +361,14 @@ pub fn pair_state(
     let idx = match (p.variant, p.definition) {
         (Variant::B, Definition::Paper) => settled::<2, true>(&k, &l, p),
         (Variant::B, Definition::Qsrlib) => settled::<2, false>(&k, &l, p),
-        (Variant::C1, Definition::Paper) => settled::<4, true>(&k, &l, p),
-        (Variant::C1, Definition::Qsrlib) => settled::<4, false>(&k, &l, p),
+        (Variant::C1 | Variant::BC, Definition::Paper) => settled::<4, true>(&k, &l, p),
+        (Variant::C1 | Variant::BC, Definition::Qsrlib) => settled::<4, false>(&k, &l, p),
         (Variant::C2, Definition::Paper) => settled::<6, true>(&k, &l, p),
         (Variant::C2, Definition::Qsrlib) => settled::<6, false>(&k, &l, p),
+    };
+    let idx = match p.variant {
+        Variant::BC => crate::bc::from_c1(idx, crate::bc::is_far(k1, l1, p.distance_threshold)),
+        _ => idx,
     };
     // Every index the kernel produces is in the dictionary.
     let _ = index_to_symbols(idx as i64, p.variant, out);
@@ -782,6 +794,8 @@ macro_rules! dispatch {
             (Variant::C1, Definition::Qsrlib) => $f::<4, false>($($arg),*),
             (Variant::C2, Definition::Paper) => $f::<6, true>($($arg),*),
             (Variant::C2, Definition::Qsrlib) => $f::<6, false>($($arg),*),
+            // The public encoders hand BC to crate::bc before dispatching.
+            (Variant::BC, _) => unreachable!("QTC_BC is encoded by crate::bc from C1 states"),
         }
     };
 }
@@ -818,6 +832,9 @@ pub fn encode_all_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut [i8]) {
         t_len * n * n * p.variant.symbols(),
         "output length"
     );
+    if p.variant == Variant::BC {
+        return crate::bc::encode_all_into(tracks, p, out);
+    }
     let soa = Soa::new(tracks);
     dispatch!(p, all_symbols, &soa, p, out);
 }
@@ -838,6 +855,9 @@ pub fn encode_all_indices(tracks: ArrayView3<f64>, p: &QtcParams) -> Array3<u16>
 pub fn encode_all_indices_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut [u16]) {
     let (t_len, n, _) = tracks.dim();
     assert_eq!(out.len(), t_len * n * n, "output length");
+    if p.variant == Variant::BC {
+        return crate::bc::encode_all_indices_into(tracks, p, out);
+    }
     let soa = Soa::new(tracks);
     dispatch!(p, all_indices, &soa, p, out);
 }
@@ -916,6 +936,9 @@ pub fn encode_pairs_indices_into(
     out: &mut [u16],
 ) {
     assert_eq!(out.len(), tracks.dim().0 * pairs.dim().0, "output length");
+    if p.variant == Variant::BC {
+        return crate::bc::encode_pairs_indices_into(tracks, pairs, p, out);
+    }
     let (soa, list) = (Soa::new(tracks), pair_list(pairs));
     dispatch!(p, pairs_indices, &soa, &list, p, out);
 }
@@ -945,6 +968,9 @@ pub fn encode_pairs_into(
 ) {
     let len = tracks.dim().0 * pairs.dim().0 * p.variant.symbols();
     assert_eq!(out.len(), len, "output length");
+    if p.variant == Variant::BC {
+        return crate::bc::encode_pairs_into(tracks, pairs, p, out);
+    }
     let (soa, list) = (Soa::new(tracks), pair_list(pairs));
     dispatch!(p, pairs_symbols, &soa, &list, p, out);
 }
@@ -970,6 +996,9 @@ pub fn state_index(symbols: ArrayView1<i8>) -> Option<u16> {
 /// Symbols of one dictionary index (inverse of [`state_index`]), or `None` if out of range.
 #[inline]
 pub fn index_to_symbols(index: i64, variant: Variant, out: &mut [i8]) -> Option<()> {
+    if variant == Variant::BC {
+        return crate::bc::index_to_symbols(index, out);
+    }
     let real = variant.real_states() as i64;
     if index == real {
         out.fill(IMPOSSIBLE);
@@ -986,15 +1015,19 @@ pub fn index_to_symbols(index: i64, variant: Variant, out: &mut [i8]) -> Option<
     Some(())
 }
 
-/// Indices of a symbol array whose last axis is the m symbols. Returns the position (flat,
-/// over the leading axes) of the first invalid state on error.
-pub fn indices_of(symbols: ArrayViewD<i8>) -> Result<ArrayD<u16>, usize> {
+/// Indices of a symbol array whose last axis is the m = `variant.symbols()` symbols. Returns
+/// the position (flat, over the leading axes) of the first invalid state on error.
+pub fn indices_of(symbols: ArrayViewD<i8>, variant: Variant) -> Result<ArrayD<u16>, usize> {
     let lead: Vec<usize> = symbols.shape()[..symbols.ndim() - 1].to_vec();
     let lanes = symbols.lanes(Axis(symbols.ndim() - 1));
     let mut out = ArrayD::<u16>::zeros(lead);
     let mut bad: Option<usize> = None;
     for (pos, (o, lane)) in out.iter_mut().zip(lanes).enumerate() {
-        match state_index(lane) {
+        let index = match variant {
+            Variant::BC => crate::bc::state_index(lane),
+            _ => state_index(lane),
+        };
+        match index {
             Some(i) => *o = i,
             None => {
                 bad.get_or_insert(pos);
@@ -1035,7 +1068,8 @@ pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> Result<ArrayD<i
 }
 
 /// Conceptual distance between two states given by index: sum over symbols of |q_a - q_b|,
-/// impossible symbols taken literally as 10 (the paper's arithmetic).
+/// impossible symbols taken literally as 10 (the paper's arithmetic); a symbol that only one
+/// of the two states has (q3, q4 of a QTC_BC state in B mode) counts 1.
 #[inline]
 pub fn index_distance(a: u16, b: u16, variant: Variant) -> u16 {
     let m = variant.symbols();
@@ -1046,7 +1080,13 @@ pub fn index_distance(a: u16, b: u16, variant: Variant) -> u16 {
     sa[..m]
         .iter()
         .zip(&sb[..m])
-        .map(|(&x, &y)| (x as i16 - y as i16).unsigned_abs())
+        .map(|(&x, &y)| {
+            if x == crate::bc::NO_SYMBOL || y == crate::bc::NO_SYMBOL {
+                u16::from(x != y)
+            } else {
+                (x as i16 - y as i16).unsigned_abs()
+            }
+        })
         .sum()
 }
 
@@ -1092,6 +1132,7 @@ mod tests {
             definition,
             threshold: 0.0,
             angle_threshold: 0.0,
+            distance_threshold: 0.0,
         }
     }
 
@@ -1225,6 +1266,7 @@ mod tests {
                         definition,
                         threshold,
                         angle_threshold,
+                        distance_threshold: 0.0,
                     });
                 }
             }

@@ -6,7 +6,7 @@ Readable rather than fast: the oracle that the Rust kernels are tested against.
 from __future__ import annotations
 
 # --- qtc -----------------------------------------------------------------------------------
-from . import qtc
+from . import chains, qtc
 from .qtc import (
     DistanceStats,
     conceptual_distance,
@@ -24,6 +24,7 @@ from .qtc import (
 
 __all__ = [
     "DistanceStats",
+    "chains",
     "conceptual_distance",
     "distance_stats",
     "encode_qtc",

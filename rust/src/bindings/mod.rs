@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod chain;
 mod cluster;
 mod qtc;
 mod transform;
@@ -12,5 +13,6 @@ fn _masi_fast(m: &Bound<'_, PyModule>) -> PyResult<()> {
     qtc::register(m)?;
     transform::register(m)?;
     cluster::register(m)?;
+    chain::register(m)?;
     Ok(())
 }

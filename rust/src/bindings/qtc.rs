@@ -22,6 +22,17 @@ pub fn parse_variant(name: &str) -> PyResult<Variant> {
     }
 }
 
+/// A dictionary name: the encoder variants and "bc" (QTC_BC, see `bindings::chain`).
+pub fn parse_dictionary(name: &str) -> PyResult<Variant> {
+    match name {
+        "bc" => Ok(Variant::BC),
+        "b" | "c1" | "c2" => parse_variant(name),
+        other => Err(PyValueError::new_err(format!(
+            "variant must be one of 'b', 'c1', 'c2', 'bc', got {other:?}"
+        ))),
+    }
+}
+
 fn parse_definition(name: &str) -> PyResult<Definition> {
     match name {
         "paper" => Ok(Definition::Paper),
@@ -53,6 +64,7 @@ pub fn params(
         definition: parse_definition(definition)?,
         threshold,
         angle_threshold,
+        distance_threshold: 0.0, // QTC_BC only
     })
 }
 
@@ -89,7 +101,7 @@ fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
 
 /// A new zeroed numpy array of `shape`, filled by `fill` on its flat (C-order) buffer with
 /// the GIL released.
-fn filled_by<'py, A, D>(
+pub(super) fn filled_by<'py, A, D>(
     py: Python<'py>,
     shape: impl pyo3::IntoPyObject<'py>,
     dtype: &str,
@@ -150,7 +162,10 @@ fn encode_all_indices<'py>(
 }
 
 /// Validated (P, 2) agent columns of `pairs`.
-fn check_pairs(pairs: ndarray::ArrayView2<i64>, n_agents: usize) -> PyResult<Array2<usize>> {
+pub(super) fn check_pairs(
+    pairs: ndarray::ArrayView2<i64>,
+    n_agents: usize,
+) -> PyResult<Array2<usize>> {
     if pairs.dim().1 != 2 {
         return Err(PyValueError::new_err(format!(
             "pairs must have shape (P, 2), got {:?}",
@@ -214,25 +229,49 @@ fn encode_pairs_indices<'py>(
     })
 }
 
-/// Dictionary indices of symbols whose last axis holds the m symbols.
+/// Dictionary indices of symbols whose last axis holds the m symbols (the variant read from
+/// m unless given).
 #[pyfunction]
+#[pyo3(signature = (symbols, variant=None))]
 fn qtc_index<'py>(
     py: Python<'py>,
     symbols: PyReadonlyArrayDyn<'py, i8>,
+    variant: Option<&str>,
 ) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
     let view = symbols.as_array();
-    if view.ndim() == 0 || Variant::from_symbols(*view.shape().last().unwrap_or(&0)).is_none() {
+    let m = if view.ndim() == 0 {
+        0
+    } else {
+        view.shape()[view.ndim() - 1]
+    };
+    let variant = match variant {
+        Some(name) => parse_dictionary(name)?,
+        None => Variant::from_symbols(m).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "symbols must have a last axis of 2, 4 or 6 (b, c1, c2), got shape {:?}",
+                view.shape()
+            ))
+        })?,
+    };
+    if view.ndim() == 0 || m != variant.symbols() {
         return Err(PyValueError::new_err(format!(
-            "symbols must have a last axis of 2, 4 or 6 (b, c1, c2), got shape {:?}",
+            "symbols of variant {:?} must have a last axis of {}, got shape {:?}",
+            variant_name(variant),
+            variant.symbols(),
             view.shape()
         )));
     }
-    match py.detach(|| qtc::indices_of(view)) {
+    match py.detach(|| qtc::indices_of(view, variant)) {
         Ok(out) => Ok(out.into_pyarray(py)),
         Err(pos) => Err(PyValueError::new_err(format!(
             "symbols hold an invalid state at flat position {pos}: each symbol must be -1, 0 or +1, \
-             or all symbols {} (impossible)",
-            qtc::IMPOSSIBLE
+             or all symbols {} (impossible){}",
+            qtc::IMPOSSIBLE,
+            if variant == Variant::BC {
+                format!(", with q3 = q4 = {} for a far (B) state", crate::bc::NO_SYMBOL)
+            } else {
+                String::new()
+            }
         ))),
     }
 }
@@ -244,7 +283,7 @@ fn qtc_symbols<'py>(
     indices: PyReadonlyArrayDyn<'py, i64>,
     variant: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
-    let variant = parse_variant(variant)?;
+    let variant = parse_dictionary(variant)?;
     let view = indices.as_array();
     let out = py.detach(|| qtc::symbols_of(view, variant));
     match out {
@@ -259,11 +298,12 @@ fn qtc_symbols<'py>(
     }
 }
 
-fn variant_name(variant: Variant) -> &'static str {
+pub(super) fn variant_name(variant: Variant) -> &'static str {
     match variant {
         Variant::B => "b",
         Variant::C1 => "c1",
         Variant::C2 => "c2",
+        Variant::BC => "bc",
     }
 }
 
@@ -277,7 +317,7 @@ fn conceptual_distance<'py>(
     variant: &str,
     masked: bool,
 ) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
-    let variant = parse_variant(variant)?;
+    let variant = parse_dictionary(variant)?;
     let (a, b) = (a.as_array(), b.as_array());
     if a.shape() != b.shape() {
         return Err(PyValueError::new_err(format!(
