@@ -58,9 +58,7 @@ def test_every_file_is_covered(tests_dir: Path) -> None:
         assert match is not None and match[3] in MODES, name
 
 
-def masi_lines(
-    world: Path, qsr: str, mode: str
-) -> tuple[list[str], dict[tuple[str, str], int]]:
+def masi_lines(world: Path, qsr: str, mode: str) -> tuple[list[str], dict[tuple[str, str], int]]:
     """The file QSRlib would write, rebuilt from masi's chains; and the chain length per pair."""
     threshold, validate, collapse, only = MODES[mode]
     names, tracks = load_world(world)

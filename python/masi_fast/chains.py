@@ -125,9 +125,7 @@ def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]
         top = impossible_index(variant)
         if arr.size and (arr.min() < 0 or arr.max() > top):
             bad = arr[(arr < 0) | (arr > top)].flat[0]
-            raise ValueError(
-                f"indices hold {bad}, outside 0..{top} of the {variant} dictionary"
-            )
+            raise ValueError(f"indices hold {bad}, outside 0..{top} of the {variant} dictionary")
         arr = arr.astype(np.uint16)
     if arr.ndim == 0:
         raise ValueError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
@@ -166,9 +164,7 @@ def qtc_chains(
             raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
     arr, pair_shape = _indices_2d(indices, variant)
     states, first, last, offsets = _rs.qtc_chains(arr, variant, bool(validate), bool(collapse))
-    return Chains(
-        variant, states, first, last, offsets, pair_shape, bool(validate), bool(collapse)
-    )
+    return Chains(variant, states, first, last, offsets, pair_shape, bool(validate), bool(collapse))
 
 
 def legal_transitions(variant: str) -> np.ndarray:

@@ -79,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
             "Encode every ordered pair of a scene. SCENE is a masi .npz, a CSV "
             "(frame,agent_id,x,y), a TrajNet++ .ndjson or an ETH/UCY .txt. The output suffix "
             "chooses the format: .npz (indices (T, N, N), ids, fps) or .csv (one row per pair "
-            "and step where the state is not impossible)."
+            "and step where the state is not impossible). With --chains, the QSRlib-style state "
+            "chain of every pair goes next to it: OUT.chains.csv for a .csv, OUT.chains.json "
+            "for a .npz."
         ),
     )
     enc.add_argument("scene", help="scene file")
@@ -87,8 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     enc.add_argument(
         "--variant",
         default="c1",
-        choices=("b", "c1", "c2"),
-        help="QTC_B (2 symbols), QTC_C1 (4) or QTC_C2 (6); default c1",
+        choices=("b", "c1", "c2", "bc"),
+        help="QTC_B (2 symbols), QTC_C1 (4), QTC_C2 (6) or QTC_BC (C1 within "
+        "--distance-threshold, else B); default c1",
     )
     enc.add_argument(
         "--definition",
@@ -97,6 +100,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="the paper's q1/q2 rule or STRANDS QSRlib's qtccs (see README); default paper",
     )
     enc.add_argument("--threshold", type=float, default=0.0, help="metres counted as 0 (default 0)")
+    enc.add_argument(
+        "--distance-threshold",
+        type=float,
+        default=1.22,
+        help="bc: pairs farther apart than this (metres) get QTC_B (default 1.22, QSRlib's)",
+    )
+    enc.add_argument(
+        "--chains", action="store_true", help="also write the state chain of every pair"
+    )
+    enc.add_argument(
+        "--validate",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="chains: insert the intermediate state of every illegal transition (default on)",
+    )
+    enc.add_argument(
+        "--no-collapse",
+        action="store_true",
+        help="chains: keep one state per step instead of merging repeated states",
+    )
 
     sim = sub.add_parser(
         "simulate",
@@ -135,7 +158,17 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "encode":
         from .tools import encode_scene
 
-        encode_scene(args.scene, args.output, args.variant, args.definition, args.threshold)
+        encode_scene(
+            args.scene,
+            args.output,
+            args.variant,
+            args.definition,
+            args.threshold,
+            distance_threshold=args.distance_threshold,
+            chains=args.chains,
+            validate=args.validate,
+            collapse=not args.no_collapse,
+        )
         return 0
     if args.command == "simulate":
         from .tools import simulate_scene

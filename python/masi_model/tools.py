@@ -34,18 +34,28 @@ def load_scene_file(path: str | Path) -> Any:
 
 
 def encode_scene(
-    scene_path: str | Path, output: str | Path, variant: str, definition: str, threshold: float
+    scene_path: str | Path,
+    output: str | Path,
+    variant: str,
+    definition: str,
+    threshold: float,
+    *,
+    distance_threshold: float = masi_fast.BC_DISTANCE_THRESHOLD,
+    chains: bool = False,
+    validate: bool = True,
+    collapse: bool = True,
 ) -> Path:
-    """Encode every ordered pair of a scene and write indices (.npz) or states (.csv)."""
+    """Encode every ordered pair of a scene and write indices (.npz) or states (.csv); with
+    ``chains``, also each pair's state chain (OUT.chains.csv or OUT.chains.json)."""
     scene = load_scene_file(scene_path)
     out = Path(output)
     suffix = out.suffix.lower()
     if suffix not in (".npz", ".csv"):
         raise ValueError(f"output {out} must end in .npz or .csv")
+    kw = {"definition": definition, "threshold": threshold}
+    kw["distance_threshold"] = distance_threshold
     if suffix == ".npz":
-        idx = masi_fast.encode_qtc_indices(
-            scene.tracks, variant, definition=definition, threshold=threshold
-        )
+        idx = masi_fast.encode_qtc_indices(scene.tracks, variant, **kw)
 
         def write(f: Any) -> None:
             np.savez_compressed(
@@ -57,13 +67,13 @@ def encode_scene(
                 variant=np.str_(variant),
                 definition=np.str_(definition),
                 threshold=np.float64(threshold),
+                distance_threshold=np.float64(distance_threshold),
             )
 
         atomic_write(out, write, binary=True)
     else:
-        sym = masi_fast.encode_qtc(
-            scene.tracks, variant, definition=definition, threshold=threshold
-        )
+        sym = masi_fast.encode_qtc(scene.tracks, variant, **kw)
+        idx = masi_fast.qtc_index(sym, variant)
         m = sym.shape[-1]
         t, k, l = np.nonzero(sym[..., 0] != masi_fast.IMPOSSIBLE)
         ids = np.asarray(scene.ids).astype(str)
@@ -72,9 +82,16 @@ def encode_scene(
         times = np.asarray(scene.timestamps, dtype=float)
         rows = sym[t, k, l]
         for ti, ki, li, row in zip(t, k, l, rows):
-            buf.write(f"{ti},{times[ti]:.6f},{ids[ki]},{ids[li]}," + ",".join(map(str, row)) + "\n")
+            # QTC_BC far pairs have no q3, q4: empty cells.
+            q = ",".join("" if v == masi_fast.NO_SYMBOL else str(v) for v in row)
+            buf.write(f"{ti},{times[ti]:.6f},{ids[ki]},{ids[li]},{q}\n")
         write_text(out, buf.getvalue())
     print(f"encoded {scene.tracks.shape[1]} agents x {scene.tracks.shape[0]} steps -> {out}")
+    if chains:
+        path = out.with_name(f"{out.stem}.chains" + (".csv" if suffix == ".csv" else ".json"))
+        ch = masi_fast.qtc_chains(idx, variant, validate=validate, collapse=collapse)
+        masi_fast.write_chains(path, ch, ids=scene.ids, timestamps=scene.timestamps)
+        print(f"chains of {int((ch.lengths > 0).sum())} pairs ({len(ch.states)} states) -> {path}")
     return out
 
 
