@@ -175,141 +175,244 @@ pub struct Chain {
     pub last: Vec<i64>,
 }
 
-impl Chain {
-    fn push(&mut self, state: u16, first: i64, last: i64) {
-        self.states.push(state);
-        self.first.push(first);
-        self.last.push(last);
-    }
-
-    fn truncate(&mut self, len: usize) {
-        self.states.truncate(len);
-        self.first.truncate(len);
-        self.last.truncate(len);
-    }
+/// Where a scan of a block of pairs puts chain entry `i` of its column `j`.
+trait Sink {
+    fn put(&mut self, j: usize, i: usize, state: u16, first: i64, last: i64);
+    fn set_last(&mut self, j: usize, i: usize, last: i64);
 }
 
-/// A chain built one step at a time.
-struct Builder {
-    chain: Chain,
-    /// The last state read (before validation), once the chain has started.
-    prev: Option<u16>,
-    /// Length of the chain up to its last real state (trailing impossible states go).
-    keep: usize,
-}
+/// The counting pass: entries go nowhere.
+struct Count;
 
-impl Builder {
-    fn new() -> Builder {
-        Builder {
-            chain: Chain::default(),
-            prev: None,
-            keep: 0,
-        }
-    }
-
+impl Sink for Count {
     #[inline(always)]
-    fn push(&mut self, s: u16, t: i64, tr: &Transitions, opts: ChainOptions) {
-        let imp = tr.impossible;
-        match self.prev {
-            None if s == imp => return, // not started: leading impossible steps are left out
-            None => {}
-            Some(prev) if opts.collapse && s == prev => {
-                if let Some(last) = self.chain.last.last_mut() {
-                    *last = t;
-                }
-                return;
-            }
-            Some(prev) if opts.validate => {
-                let ins = tr.insert(prev, s);
-                if ins != LEGAL {
-                    self.chain.push(ins, t, t - 1);
-                }
-            }
-            Some(_) => {}
-        }
-        self.chain.push(s, t, t);
-        if s != imp {
-            self.keep = self.chain.states.len();
-        }
-        self.prev = Some(s);
-    }
+    fn put(&mut self, _: usize, _: usize, _: u16, _: i64, _: i64) {}
+    #[inline(always)]
+    fn set_last(&mut self, _: usize, _: usize, _: i64) {}
+}
 
-    fn finish(mut self) -> Chain {
-        self.chain.truncate(self.keep);
-        self.chain
+/// The filling pass: the block's part of the flat outputs, column j's chain at
+/// `start[j]..start[j] + len[j]` (entries past its length are trailing impossible states).
+struct Fill<'a> {
+    states: &'a mut [u16],
+    first: &'a mut [i64],
+    last: &'a mut [i64],
+    start: Vec<usize>,
+    len: Vec<usize>,
+}
+
+impl Sink for Fill<'_> {
+    #[inline(always)]
+    fn put(&mut self, j: usize, i: usize, state: u16, first: i64, last: i64) {
+        if i < self.len[j] {
+            let at = self.start[j] + i;
+            self.states[at] = state;
+            self.first[at] = first;
+            self.last[at] = last;
+        }
+    }
+    #[inline(always)]
+    fn set_last(&mut self, j: usize, i: usize, last: i64) {
+        if i < self.len[j] {
+            self.last[self.start[j] + i] = last;
+        }
     }
 }
 
-/// Pairs (columns) read together, one short contiguous run of each row at a time.
-const BLOCK: usize = 128;
+/// Pairs (columns) read together, one contiguous run of each row at a time.
+const BLOCK: usize = 512;
 
-/// The chain of every column of `indices` (T, P): column p holds pair p's state at each
-/// step. Every index must be in `variant`'s dictionary (see [`first_outside`]).
-pub fn chains(indices: ArrayView2<u16>, variant: Variant, opts: ChainOptions) -> Vec<Chain> {
-    let n_pairs = indices.dim().1;
+/// The first index outside the dictionary: position (t, p) and value.
+pub type Outside = ((usize, usize), u16);
+
+/// One pass over the columns `cols` of `indices`, the chain entries sent to `sink`; returns
+/// each column's chain length. Collapsing, a step without change costs one comparison (with
+/// a small array of last states): a run's last step is written when the next run starts.
+fn scan<const VALIDATE: bool, const COLLAPSE: bool>(
+    indices: ArrayView2<u16>,
+    cols: std::ops::Range<usize>,
+    tr: &Transitions,
+    sink: &mut impl Sink,
+) -> Result<Vec<usize>, Outside> {
+    let top = tr.impossible;
+    let width = cols.len();
+    // Per column: the last state read (impossible before the chain starts), the entries so
+    // far, and how many of them end with the last real state (trailing impossible ones go).
+    let (mut prev, mut len, mut keep) = (vec![top; width], vec![0usize; width], vec![0; width]);
+    let mut buf = Vec::with_capacity(width);
+    for (t, row) in indices.slice(s![.., cols.clone()]).outer_iter().enumerate() {
+        let row = match row.as_slice() {
+            Some(contiguous) => contiguous,
+            None => {
+                buf.clear();
+                buf.extend(row.iter().copied());
+                &buf[..]
+            }
+        };
+        let t = t as i64;
+        for (j, (p, &s)) in prev.iter_mut().zip(row).enumerate() {
+            if COLLAPSE && s == *p {
+                continue;
+            }
+            if s > top {
+                return Err(((t as usize, cols.start + j), s));
+            }
+            let mut n = len[j];
+            if n == 0 {
+                if s == top {
+                    continue; // not started: leading impossible steps are left out
+                }
+            } else {
+                if COLLAPSE {
+                    sink.set_last(j, n - 1, t - 1); // the run of `p` ended at t - 1
+                }
+                if VALIDATE {
+                    let ins = tr.insert(*p, s);
+                    if ins != LEGAL {
+                        sink.put(j, n, ins, t, t - 1);
+                        n += 1;
+                    }
+                }
+            }
+            sink.put(j, n, s, t, t);
+            n += 1;
+            if s != top {
+                keep[j] = n;
+            }
+            len[j] = n;
+            *p = s;
+        }
+    }
+    if COLLAPSE {
+        // A chain that ends with a real state: its last run goes to the last step.
+        let t_end = indices.dim().0 as i64 - 1;
+        for j in 0..width {
+            if keep[j] > 0 && keep[j] == len[j] {
+                sink.set_last(j, keep[j] - 1, t_end);
+            }
+        }
+    }
+    Ok(keep)
+}
+
+/// `scan` for the options.
+fn scan_with(
+    opts: ChainOptions,
+    indices: ArrayView2<u16>,
+    cols: std::ops::Range<usize>,
+    tr: &Transitions,
+    sink: &mut impl Sink,
+) -> Result<Vec<usize>, Outside> {
+    match (opts.validate, opts.collapse) {
+        (true, true) => scan::<true, true>(indices, cols, tr, sink),
+        (true, false) => scan::<true, false>(indices, cols, tr, sink),
+        (false, true) => scan::<false, true>(indices, cols, tr, sink),
+        (false, false) => scan::<false, false>(indices, cols, tr, sink),
+    }
+}
+
+fn blocks(n_pairs: usize) -> impl IndexedParallelIterator<Item = std::ops::Range<usize>> {
+    (0..n_pairs.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(move |b| b * BLOCK..((b + 1) * BLOCK).min(n_pairs))
+}
+
+/// Chain length of every column of `indices` (T, P), column p holding pair p's state at each
+/// step. An index outside `variant`'s dictionary gives its position (t, p) and value (of
+/// those found, the first in (t, p) order).
+pub fn chain_lengths(
+    indices: ArrayView2<u16>,
+    variant: Variant,
+    opts: ChainOptions,
+) -> Result<Vec<usize>, Outside> {
     let tr = Transitions::of(variant);
-    let blocks: Vec<Vec<Chain>> = (0..n_pairs.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let cols = b * BLOCK..((b + 1) * BLOCK).min(n_pairs);
-            let mut builders: Vec<Builder> = cols.clone().map(|_| Builder::new()).collect();
-            for (t, row) in indices.slice(s![.., cols]).outer_iter().enumerate() {
-                for (builder, &state) in builders.iter_mut().zip(row.iter()) {
-                    builder.push(state, t as i64, tr, opts);
-                }
-            }
-            builders.into_iter().map(Builder::finish).collect()
-        })
+    let parts: Vec<Result<Vec<usize>, Outside>> = blocks(indices.dim().1)
+        .map(|cols| scan_with(opts, indices, cols, tr, &mut Count))
         .collect();
-    blocks.into_iter().flatten().collect()
-}
-
-/// Position (t, p) and value of the first index outside `variant`'s dictionary, if any.
-pub fn first_outside(indices: ArrayView2<u16>, variant: Variant) -> Option<((usize, usize), u16)> {
-    let top = variant.real_states();
-    indices
-        .outer_iter()
-        .into_par_iter()
-        .enumerate()
-        .find_first(|(_, row)| row.iter().any(|&v| v > top))
-        .and_then(|(t, row)| {
-            row.iter()
-                .enumerate()
-                .find(|(_, &v)| v > top)
-                .map(|(p, &v)| ((t, p), v))
-        })
-}
-
-/// Offsets (P + 1) of the chains laid end to end.
-pub fn offsets(chains: &[Chain]) -> Vec<i64> {
-    let mut out = Vec::with_capacity(chains.len() + 1);
-    let mut total = 0i64;
-    out.push(0);
-    for c in chains {
-        total += c.states.len() as i64;
-        out.push(total);
+    let mut out = Vec::with_capacity(indices.dim().1);
+    let mut bad: Option<Outside> = None;
+    for part in parts {
+        match part {
+            Ok(lengths) => out.extend(lengths),
+            Err(e) => bad = Some(bad.map_or(e, |b| b.min(e))),
+        }
     }
-    out
+    bad.map_or(Ok(out), Err)
 }
 
-/// The chains laid end to end into `states`, `first` and `last` (each of length
-/// `offsets.last()`), in parallel.
-pub fn flatten_into(chains: &[Chain], states: &mut [u16], first: &mut [i64], last: &mut [i64]) {
-    let mut parts = Vec::with_capacity(chains.len());
+/// Offsets (P + 1) of chains of these lengths laid end to end.
+pub fn offsets(lengths: &[usize]) -> Vec<i64> {
+    std::iter::once(0)
+        .chain(lengths.iter().scan(0i64, |total, &n| {
+            *total += n as i64;
+            Some(*total)
+        }))
+        .collect()
+}
+
+/// The chains of [`chain_lengths`] laid end to end into `states`, `first` and `last` (each
+/// of length `offsets[P]`): the second pass, over the same `indices`, `variant` and `opts`.
+pub fn chains_into(
+    indices: ArrayView2<u16>,
+    variant: Variant,
+    opts: ChainOptions,
+    offsets: &[i64],
+    states: &mut [u16],
+    first: &mut [i64],
+    last: &mut [i64],
+) {
+    let tr = Transitions::of(variant);
+    let n_pairs = indices.dim().1;
+    // Each block's columns are consecutive pairs: its entries are one contiguous part.
+    let mut parts = Vec::new();
     let (mut s, mut f, mut l) = (states, first, last);
-    for c in chains {
-        let n = c.states.len();
-        let (s0, s1) = std::mem::take(&mut s).split_at_mut(n);
-        let (f0, f1) = std::mem::take(&mut f).split_at_mut(n);
-        let (l0, l1) = std::mem::take(&mut l).split_at_mut(n);
-        parts.push((c, s0, f0, l0));
+    for b in 0..n_pairs.div_ceil(BLOCK) {
+        let cols = b * BLOCK..((b + 1) * BLOCK).min(n_pairs);
+        let (lo, hi) = (offsets[cols.start] as usize, offsets[cols.end] as usize);
+        let (s0, s1) = std::mem::take(&mut s).split_at_mut(hi - lo);
+        let (f0, f1) = std::mem::take(&mut f).split_at_mut(hi - lo);
+        let (l0, l1) = std::mem::take(&mut l).split_at_mut(hi - lo);
+        let fill = Fill {
+            states: s0,
+            first: f0,
+            last: l0,
+            start: cols.clone().map(|p| offsets[p] as usize - lo).collect(),
+            len: cols
+                .clone()
+                .map(|p| (offsets[p + 1] - offsets[p]) as usize)
+                .collect(),
+        };
+        parts.push((cols, fill));
         (s, f, l) = (s1, f1, l1);
     }
-    parts.into_par_iter().for_each(|(c, s, f, l)| {
-        s.copy_from_slice(&c.states);
-        f.copy_from_slice(&c.first);
-        l.copy_from_slice(&c.last);
+    parts.into_par_iter().for_each(|(cols, mut fill)| {
+        // The first pass found every index in the dictionary.
+        let _ = scan_with(opts, indices, cols, tr, &mut fill);
     });
+}
+
+/// Every column's chain as its own [`Chain`] (both passes).
+pub fn chains(
+    indices: ArrayView2<u16>,
+    variant: Variant,
+    opts: ChainOptions,
+) -> Result<Vec<Chain>, Outside> {
+    let lengths = chain_lengths(indices, variant, opts)?;
+    let off = offsets(&lengths);
+    let total = off[lengths.len()] as usize;
+    let (mut s, mut f, mut l) = (vec![0u16; total], vec![0i64; total], vec![0i64; total]);
+    chains_into(indices, variant, opts, &off, &mut s, &mut f, &mut l);
+    Ok(off
+        .windows(2)
+        .map(|w| {
+            let r = w[0] as usize..w[1] as usize;
+            Chain {
+                states: s[r.clone()].to_vec(),
+                first: f[r.clone()].to_vec(),
+                last: l[r].to_vec(),
+            }
+        })
+        .collect())
 }
 
 #[cfg(test)]
@@ -377,6 +480,7 @@ mod tests {
     fn run(col: &[u16], variant: Variant, validate: bool, collapse: bool) -> Chain {
         let a = Array2::from_shape_vec((col.len(), 1), col.to_vec()).unwrap();
         chains(a.view(), variant, ChainOptions { validate, collapse })
+            .unwrap()
             .pop()
             .unwrap()
     }
@@ -407,26 +511,34 @@ mod tests {
     }
 
     #[test]
-    fn flatten_and_range_check() {
+    fn two_passes_and_range_check() {
         let a = Array2::from_shape_vec((3, 2), vec![9u16, 0, 0, 0, 8, 9]).unwrap();
-        let cs = chains(
-            a.view(),
-            Variant::B,
-            ChainOptions {
-                validate: false,
-                collapse: true,
-            },
-        );
-        let off = offsets(&cs);
+        let opts = ChainOptions {
+            validate: false,
+            collapse: true,
+        };
+        let lengths = chain_lengths(a.view(), Variant::B, opts).unwrap();
+        assert_eq!(lengths, vec![2, 1]);
+        let off = offsets(&lengths);
         assert_eq!(off, vec![0, 2, 3]);
-        let n = *off.last().unwrap() as usize;
-        let (mut s, mut f, mut l) = (vec![0u16; n], vec![0i64; n], vec![0i64; n]);
-        flatten_into(&cs, &mut s, &mut f, &mut l);
+        let (mut s, mut f, mut l) = (vec![0u16; 3], vec![0i64; 3], vec![0i64; 3]);
+        chains_into(a.view(), Variant::B, opts, &off, &mut s, &mut f, &mut l);
         assert_eq!(s, vec![0, 8, 0]);
         assert_eq!(f, vec![1, 2, 0]);
         assert_eq!(l, vec![1, 2, 1]);
-        assert_eq!(first_outside(a.view(), Variant::B), None);
-        let bad = Array2::from_shape_vec((2, 2), vec![0u16, 1, 2, 10]).unwrap();
-        assert_eq!(first_outside(bad.view(), Variant::B), Some(((1, 1), 10)));
+        let bad = Array2::from_shape_vec((3, 2), vec![0u16, 1, 2, 10, 11, 0]).unwrap();
+        assert_eq!(chains(bad.view(), Variant::B, opts), Err(((1, 1), 10)));
+        // Many blocks of pairs, a strided view: each column alone gives the same chain.
+        let wide =
+            Array2::from_shape_fn((7, 3 * BLOCK + 5), |(t, p)| ((t * 7 + p * 3) % 10) as u16);
+        let view = wide.slice(s![.., ..;2]);
+        for (validate, collapse) in [(true, true), (true, false), (false, true), (false, false)] {
+            let opts = ChainOptions { validate, collapse };
+            let all = chains(view, Variant::B, opts).unwrap();
+            for (p, c) in all.iter().enumerate().step_by(97) {
+                let col = view.column(p).to_vec();
+                assert_eq!(*c, run(&col, Variant::B, validate, collapse));
+            }
+        }
     }
 }

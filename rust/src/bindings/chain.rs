@@ -111,26 +111,25 @@ fn qtc_chains<'py>(
     let variant = parse_dictionary(variant)?;
     let view = indices.as_array();
     let opts = ChainOptions { validate, collapse };
-    let built = py.detach(|| match chain::first_outside(view, variant) {
-        Some(bad) => Err(bad),
-        None => Ok(chain::chains(view, variant, opts)),
-    });
-    let chains = built.map_err(|((t, p), v)| {
-        PyValueError::new_err(format!(
-            "indices[{t}, {p}] = {v} is outside the {} dictionary (0..={})",
-            variant_name(variant),
-            variant.real_states()
-        ))
-    })?;
-    let offsets = chain::offsets(&chains);
-    let total = offsets.last().copied().unwrap_or(0) as usize;
+    let lengths = py
+        .detach(|| chain::chain_lengths(view, variant, opts))
+        .map_err(|((t, p), v)| {
+            PyValueError::new_err(format!(
+                "indices[{t}, {p}] = {v} is outside the {} dictionary (0..={})",
+                variant_name(variant),
+                variant.real_states()
+            ))
+        })?;
+    let offsets = chain::offsets(&lengths);
+    let total = offsets[lengths.len()] as usize;
+    // Zeroed numpy outputs, filled by the second pass with the GIL released.
     let states: Bound<'py, PyArray1<u16>> = filled_by(py, total, "uint16", |_| {})?;
     let first: Bound<'py, PyArray1<i64>> = filled_by(py, total, "int64", |_| {})?;
     let last: Bound<'py, PyArray1<i64>> = filled_by(py, total, "int64", |_| {})?;
     {
         let (mut s, mut f, mut l) = (states.readwrite(), first.readwrite(), last.readwrite());
         let (s, f, l) = (s.as_slice_mut()?, f.as_slice_mut()?, l.as_slice_mut()?);
-        py.detach(|| chain::flatten_into(&chains, s, f, l));
+        py.detach(|| chain::chains_into(view, variant, opts, &offsets, s, f, l));
     }
     let n_offsets = offsets.len();
     let offsets = filled_by(py, n_offsets, "int64", |cells: &mut [i64]| {
