@@ -490,3 +490,30 @@ def test_encode_command_writes_chains(tmp_path, capsys):
         c1.chain(1, 0).tolist(),
     ]
     assert doc["chains"][0]["first_time_s"][0] == pytest.approx(0.4)
+
+
+# --- exact ties (README, "State chains") -------------------------------------------------------
+
+
+def test_exact_ties_from_the_readme():
+    encoders = [
+        lambda tr, **kw: masi_fast.encode_qtc(tr, "c1", definition="qsrlib", **kw),
+        # QTC_BC within its distance threshold is the C1 state.
+        lambda tr, **kw: masi_fast.encode_qtc(
+            tr, "bc", definition="qsrlib", distance_threshold=5.0, **kw
+        ),
+        lambda tr, **kw: ref.encode_qtc(tr, "c1", definition="qsrlib", **kw),
+        lambda tr, **kw: rc.encode_bc(tr, definition="qsrlib", distance_threshold=5.0, **kw),
+    ]
+    # 1. Both agents stand still, threshold 0: v = 0 exactly, so every symbol is 0.
+    still = np.array([[[0.1, 0.1], [0.2, 0.2]], [[0.1, 0.1], [0.2, 0.2]]])
+    for encode in encoders:
+        sym = encode(still)
+        assert sym[1, 0, 1].tolist() == sym[1, 1, 0].tolist() == [0, 0, 0, 0]
+    # 2. k moves (0, 0) -> (1, 2), l stands at (4, 3): along the line (1*4 + 2*3) / 5 = 2
+    # exactly, sideways (1*3 - 2*4) / 5 = -1. At threshold 2 neither is beyond it.
+    step = np.array([[[0.0, 0.0], [4.0, 3.0]], [[1.0, 2.0], [4.0, 3.0]]])
+    for encode in encoders:
+        assert encode(step, threshold=2.0)[1, 0, 1].tolist() == [0, 0, 0, 0]
+        assert encode(step, threshold=1.999)[1, 0, 1].tolist() == [-1, 0, 0, 0]
+        assert encode(step, threshold=0.999)[1, 0, 1].tolist() == [-1, 0, -1, 0]

@@ -220,7 +220,7 @@ impl Sink for Fill<'_> {
 }
 
 /// Pairs (columns) read together, one contiguous run of each row at a time.
-const BLOCK: usize = 512;
+const BLOCK: usize = 1024;
 
 /// The first index outside the dictionary: position (t, p) and value.
 pub type Outside = ((usize, usize), u16);
@@ -250,24 +250,21 @@ fn scan<const VALIDATE: bool, const COLLAPSE: bool>(
             }
         };
         let t = t as i64;
-        for (j, (p, &s)) in prev.iter_mut().zip(row).enumerate() {
-            if COLLAPSE && s == *p {
-                continue;
-            }
+        let mut step = |j: usize, p: u16, s: u16| -> Result<(), Outside> {
             if s > top {
                 return Err(((t as usize, cols.start + j), s));
             }
             let mut n = len[j];
             if n == 0 {
                 if s == top {
-                    continue; // not started: leading impossible steps are left out
+                    return Ok(()); // not started: leading impossible steps are left out
                 }
             } else {
                 if COLLAPSE {
                     sink.set_last(j, n - 1, t - 1); // the run of `p` ended at t - 1
                 }
                 if VALIDATE {
-                    let ins = tr.insert(*p, s);
+                    let ins = tr.insert(p, s);
                     if ins != LEGAL {
                         sink.put(j, n, ins, t, t - 1);
                         n += 1;
@@ -280,7 +277,27 @@ fn scan<const VALIDATE: bool, const COLLAPSE: bool>(
                 keep[j] = n;
             }
             len[j] = n;
-            *p = s;
+            Ok(())
+        };
+        if COLLAPSE {
+            // Runs of 32 pairs: one (vectorised) comparison finds the few whose state changed.
+            for (c, (r, p)) in row.chunks(32).zip(prev.chunks_mut(32)).enumerate() {
+                let mut changed = 0u32;
+                for (i, (a, b)) in r.iter().zip(p.iter()).enumerate() {
+                    changed |= u32::from(a != b) << i;
+                }
+                while changed != 0 {
+                    let i = changed.trailing_zeros() as usize;
+                    changed &= changed - 1;
+                    step(c * 32 + i, p[i], r[i])?;
+                    p[i] = r[i];
+                }
+            }
+        } else {
+            for (j, (p, &s)) in prev.iter_mut().zip(row).enumerate() {
+                step(j, *p, s)?;
+                *p = s;
+            }
         }
     }
     if COLLAPSE {
