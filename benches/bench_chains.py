@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 
 import numpy as np
@@ -81,12 +82,18 @@ def qsrlib_style_chain(q: np.ndarray, validate: bool, collapse: bool) -> np.ndar
     return np.array(out)
 
 
-def best_of(fn, repeat: int) -> float:
-    best = float("inf")
+def cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def best_of(fn, repeat: int) -> tuple[float, float]:
+    """Best wall time and the CPU time (all threads) of that run."""
+    best = (float("inf"), 0.0)
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), cpu_seconds()
         fn()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, (time.perf_counter() - start, cpu_seconds() - cpu))
     return best
 
 
@@ -106,22 +113,30 @@ def main() -> None:
         f"T = {args.t}, N = {args.n} ({pairs} ordered pairs), {variant}, qsrlib definition; "
         f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}"
     )
-    t_enc = best_of(
+    t_enc, cpu_enc = best_of(
         lambda: masi_fast.encode_qtc_indices(tracks, variant, definition="qsrlib"), args.repeat
     )
     idx = masi_fast.encode_qtc_indices(tracks, variant, definition="qsrlib")
     real = int((idx != masi_fast.impossible_index(variant)).sum())
-    print(f"encode_qtc_indices: {t_enc * 1e3:.0f} ms ({real / 1e6:.1f} M real pair-steps)")
+    print(
+        f"encode_qtc_indices: {t_enc * 1e3:.0f} ms (CPU {cpu_enc * 1e3:.0f} ms; "
+        f"{real / 1e6:.1f} M real pair-steps)"
+    )
 
     rng = np.random.default_rng(1)
     live = np.flatnonzero((idx != masi_fast.impossible_index(variant)).any(axis=0).ravel())
     sample = rng.choice(live, size=min(args.sample, live.size), replace=False)
     cols = idx.reshape(args.t, -1)[:, sample]
     symbols = masi_fast.qtc_symbols(cols, variant)  # (T, S, m)
-    print(f"{'validate':>8} {'collapse':>8} {'states':>10} {'masi':>9} {'python':>9} {'ratio':>8}")
+    print(
+        f"{'validate':>8} {'collapse':>8} {'states':>10} {'masi':>8} {'(CPU)':>8} "
+        f"{'python':>9} {'ratio':>7}"
+    )
     for validate, collapse in [(True, True), (True, False), (False, True), (False, False)]:
         kw = {"validate": validate, "collapse": collapse}
-        t_masi = best_of(lambda kw=kw: masi_fast.qtc_chains(idx, variant, **kw), args.repeat)
+        t_masi, cpu_masi = best_of(
+            lambda kw=kw: masi_fast.qtc_chains(idx, variant, **kw), args.repeat
+        )
         chains = masi_fast.qtc_chains(idx, variant, **kw)
         start = time.perf_counter()
         py = [qsrlib_style_chain(symbols[:, j], validate, collapse) for j in range(len(sample))]
@@ -131,11 +146,12 @@ def main() -> None:
             assert np.array_equal(py[j], want), f"pair {p} differs"
         print(
             f"{validate!s:>8} {collapse!s:>8} {len(chains.states):>10} "
-            f"{t_masi * 1e3:>7.0f}ms {t_py:>8.1f}s {t_py / t_masi:>7.0f}x"
+            f"{t_masi * 1e3:>6.0f}ms {cpu_masi * 1e3:>6.0f}ms {t_py:>8.1f}s {t_py / t_masi:>6.0f}x"
         )
     print(
         f"python timed on {len(sample)} pairs and scaled to {pairs}; masi: best of "
-        f"{args.repeat}, chains from the per-step indices (encoding above not included)"
+        f"{args.repeat} (CPU: all threads), chains from the per-step indices (the encoding "
+        "above not included); ratio of wall times"
     )
 
 

@@ -113,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--validate",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="chains: insert the intermediate state of every illegal transition (default on)",
+        help="chains: insert the intermediate state of every illegal transition (on by default)",
     )
     enc.add_argument(
         "--no-collapse",
