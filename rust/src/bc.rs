@@ -150,8 +150,8 @@ pub fn encode_pairs_indices_into(
         });
 }
 
-/// Symbols of BC indices into `out` (4 per index).
-fn symbols_into(indices: &[u16], out: &mut [i8]) {
+/// Symbols of BC indices (each at most [`IMPOSSIBLE_INDEX`]) into `out` (4 per index).
+pub fn symbols_into(indices: &[u16], out: &mut [i8]) {
     let table: Vec<[i8; 4]> = (0..=IMPOSSIBLE_INDEX)
         .map(|i| {
             let mut q = [IMPOSSIBLE; 4];

@@ -1,11 +1,15 @@
 //! Bindings of what QSRlib users expect beyond per-step states: QTC_BC encoding, state chains
 //! (validated and/or collapsed) and the legal transitions of a dictionary.
 
-use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::qtc::{check_pairs, check_tracks, filled_by, params, parse_dictionary, variant_name};
+use crate::bc;
 use crate::chain::{self, ChainOptions};
 use crate::qtc::{self, QtcParams, Variant};
 
@@ -28,11 +32,34 @@ fn bc_params(
     })
 }
 
+/// QTC_BC indices into a new numpy array: (T, N, N) for every ordered pair, or (T, P) for
+/// the (P, 2) `pairs`.
+fn bc_indices<'py>(
+    py: Python<'py>,
+    tracks: &PyReadonlyArray3<'py, f64>,
+    pairs: Option<PyReadonlyArray2<'py, i64>>,
+    p: &QtcParams,
+) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    let (t_len, n, _) = view.dim();
+    match pairs {
+        None => filled_by(py, vec![t_len, n, n], "uint16", |cells| {
+            qtc::encode_all_indices_into(view, p, cells)
+        }),
+        Some(pairs) => {
+            let checked = check_pairs(pairs.as_array(), n)?;
+            filled_by(py, vec![t_len, checked.dim().0], "uint16", |cells| {
+                qtc::encode_pairs_indices_into(view, checked.view(), p, cells)
+            })
+        }
+    }
+}
+
 /// QTC_BC dictionary indices (uint16): (T, N, N) for every ordered pair, or (T, P) for the
 /// (P, 2) `pairs`.
 #[pyfunction]
 #[pyo3(signature = (tracks, pairs, definition, threshold, angle_threshold, distance_threshold))]
-#[allow(clippy::too_many_arguments)]
 fn encode_bc_indices<'py>(
     py: Python<'py>,
     tracks: PyReadonlyArray3<'py, f64>,
@@ -43,27 +70,14 @@ fn encode_bc_indices<'py>(
     distance_threshold: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
     let p = bc_params(definition, threshold, angle_threshold, distance_threshold)?;
-    let view = tracks.as_array();
-    check_tracks(&view)?;
-    let (t_len, n, _) = view.dim();
-    match pairs {
-        None => filled_by(py, vec![t_len, n, n], "uint16", |cells| {
-            qtc::encode_all_indices_into(view, &p, cells)
-        }),
-        Some(pairs) => {
-            let checked = check_pairs(pairs.as_array(), n)?;
-            filled_by(py, vec![t_len, checked.dim().0], "uint16", |cells| {
-                qtc::encode_pairs_indices_into(view, checked.view(), &p, cells)
-            })
-        }
-    }
+    bc_indices(py, &tracks, pairs, &p)
 }
 
 /// QTC_BC symbols (int8, 4 per state, q3 = q4 = NO_SYMBOL in B mode): (T, N, N, 4) or
-/// (T, P, 4).
+/// (T, P, 4). The indices come first, in a numpy array too (so that a scene too large for
+/// memory raises MemoryError).
 #[pyfunction]
 #[pyo3(signature = (tracks, pairs, definition, threshold, angle_threshold, distance_threshold))]
-#[allow(clippy::too_many_arguments)]
 fn encode_bc<'py>(
     py: Python<'py>,
     tracks: PyReadonlyArray3<'py, f64>,
@@ -74,20 +88,12 @@ fn encode_bc<'py>(
     distance_threshold: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
     let p = bc_params(definition, threshold, angle_threshold, distance_threshold)?;
-    let view = tracks.as_array();
-    check_tracks(&view)?;
-    let (t_len, n, _) = view.dim();
-    match pairs {
-        None => filled_by(py, vec![t_len, n, n, 4], "int8", |cells| {
-            qtc::encode_all_into(view, &p, cells)
-        }),
-        Some(pairs) => {
-            let checked = check_pairs(pairs.as_array(), n)?;
-            filled_by(py, vec![t_len, checked.dim().0, 4], "int8", |cells| {
-                qtc::encode_pairs_into(view, checked.view(), &p, cells)
-            })
-        }
-    }
+    let indices = bc_indices(py, &tracks, pairs, &p)?;
+    let mut shape = indices.shape().to_vec();
+    shape.push(4);
+    let indices = indices.readonly();
+    let flat = indices.as_slice()?;
+    filled_by(py, shape, "int8", |cells| bc::symbols_into(flat, cells))
 }
 
 type ChainArrays<'py> = (
