@@ -29,7 +29,9 @@ impl std::error::Error for KernelError {}
 
 /// A vector of `len` copies of `fill`, or a [`KernelError::Size`] naming the output when `len`
 /// overflows or the memory is not available (a huge request then raises `MemoryError` in
-/// Python instead of aborting the process).
+/// Python instead of aborting the process). This is for outputs a kernel allocates itself;
+/// an output the bindings allocate in numpy for a kernel to fill in place goes through
+/// `bindings::qtc::filled_by`, where numpy raises the `MemoryError`.
 pub fn filled<T: Clone>(len: Option<usize>, fill: T, what: &str) -> KernelResult<Vec<T>> {
     let bytes = len.and_then(|l| l.checked_mul(std::mem::size_of::<T>()));
     let (Some(len), Some(bytes)) = (len, bytes) else {

@@ -1,7 +1,9 @@
-//! masi's Rust core. Domain kernels (`qtc`, `transform`, `cluster`) are plain Rust on ndarray
-//! views and return [`error::KernelResult`]; `bindings` is the only module that knows about
-//! Python.
+//! masi's Rust core. Domain kernels (`qtc`, `bc`, `chain`, `transform`, `cluster`) are plain
+//! Rust on ndarray views and return [`error::KernelResult`]; `bindings` is the only module that
+//! knows about Python.
 
+pub mod bc;
+pub mod chain;
 pub mod cluster;
 pub mod error;
 pub mod qtc;

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 
 use crate::error::KernelError;
 
+mod chain;
 mod cluster;
 mod qtc;
 mod transform;
@@ -27,5 +28,6 @@ fn _masi_fast(m: &Bound<'_, PyModule>) -> PyResult<()> {
     qtc::register(m)?;
     transform::register(m)?;
     cluster::register(m)?;
+    chain::register(m)?;
     Ok(())
 }

@@ -12,15 +12,29 @@ use pyo3::prelude::*;
 use crate::error::KernelError;
 use crate::qtc::{self, Definition, QtcParams, Variant};
 
+/// The variant named `name` among `among`, or a `ValueError` listing their names.
+fn parse_among(name: &str, among: &[Variant]) -> PyResult<Variant> {
+    among
+        .iter()
+        .copied()
+        .find(|v| v.name() == name)
+        .ok_or_else(|| {
+            let names: Vec<String> = among.iter().map(|v| format!("'{}'", v.name())).collect();
+            PyValueError::new_err(format!(
+                "variant must be one of {}, got {name:?}",
+                names.join(", ")
+            ))
+        })
+}
+
+/// An encoder variant: "b", "c1" or "c2" (QTC_BC has its own bindings in `bindings::chain`).
 pub fn parse_variant(name: &str) -> PyResult<Variant> {
-    match name {
-        "b" => Ok(Variant::B),
-        "c1" => Ok(Variant::C1),
-        "c2" => Ok(Variant::C2),
-        other => Err(PyValueError::new_err(format!(
-            "variant must be one of 'b', 'c1', 'c2', got {other:?}"
-        ))),
-    }
+    parse_among(name, &[Variant::B, Variant::C1, Variant::C2])
+}
+
+/// A dictionary name: the encoder variants and "bc" (QTC_BC, see `bindings::chain`).
+pub fn parse_dictionary(name: &str) -> PyResult<Variant> {
+    parse_among(name, &[Variant::B, Variant::C1, Variant::C2, Variant::BC])
 }
 
 fn parse_definition(name: &str) -> PyResult<Definition> {
@@ -54,6 +68,7 @@ pub fn params(
         definition: parse_definition(definition)?,
         threshold,
         angle_threshold,
+        distance_threshold: 0.0, // QTC_BC only
     })
 }
 
@@ -76,7 +91,7 @@ pub fn check_tracks(tracks: &ndarray::ArrayView3<f64>) -> PyResult<()> {
 /// A zeroed output from `numpy.zeros`: large ones get transparent huge pages (far fewer page
 /// faults than a fresh Rust allocation), and a request too large for memory raises
 /// `MemoryError` instead of aborting.
-fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
+pub(super) fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
     py: Python<'py>,
     shape: impl pyo3::IntoPyObject<'py>,
     dtype: &str,
@@ -90,7 +105,7 @@ fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
 
 /// A new zeroed numpy array of `shape`, filled by `fill` on its flat (C-order) buffer with
 /// the GIL released.
-fn filled_by<'py, A, D>(
+pub(super) fn filled_by<'py, A, D>(
     py: Python<'py>,
     shape: impl pyo3::IntoPyObject<'py>,
     dtype: &str,
@@ -151,7 +166,10 @@ fn encode_all_indices<'py>(
 }
 
 /// Validated (P, 2) agent columns of `pairs`.
-fn check_pairs(pairs: ndarray::ArrayView2<i64>, n_agents: usize) -> PyResult<Array2<usize>> {
+pub(super) fn check_pairs(
+    pairs: ndarray::ArrayView2<i64>,
+    n_agents: usize,
+) -> PyResult<Array2<usize>> {
     if pairs.dim().1 != 2 {
         return Err(PyValueError::new_err(format!(
             "pairs must have shape (P, 2), got {:?}",
@@ -215,20 +233,41 @@ fn encode_pairs_indices<'py>(
     })
 }
 
-/// Dictionary indices of symbols whose last axis holds the m symbols.
+/// Dictionary indices of symbols whose last axis holds the m symbols (the variant read from
+/// m unless given).
 #[pyfunction]
+#[pyo3(signature = (symbols, variant=None))]
 fn qtc_index<'py>(
     py: Python<'py>,
     symbols: PyReadonlyArrayDyn<'py, i8>,
+    variant: Option<&str>,
 ) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
     let view = symbols.as_array();
-    if view.ndim() == 0 || Variant::from_symbols(*view.shape().last().unwrap_or(&0)).is_none() {
+    let m = if view.ndim() == 0 {
+        0
+    } else {
+        view.shape()[view.ndim() - 1]
+    };
+    let variant = match variant {
+        Some(name) => parse_dictionary(name)?,
+        None => Variant::from_symbols(m).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "symbols must have a last axis of 2, 4 or 6 (b, c1, c2), got shape {:?}",
+                view.shape()
+            ))
+        })?,
+    };
+    if view.ndim() == 0 || m != variant.symbols() {
         return Err(PyValueError::new_err(format!(
-            "symbols must have a last axis of 2, 4 or 6 (b, c1, c2), got shape {:?}",
+            "symbols of variant {:?} must have a last axis of {}, got shape {:?}",
+            variant.name(),
+            variant.symbols(),
             view.shape()
         )));
     }
-    Ok(py.detach(|| qtc::indices_of(view))?.into_pyarray(py))
+    Ok(py
+        .detach(|| qtc::indices_of(view, variant))?
+        .into_pyarray(py))
 }
 
 /// Symbols (..., m) of dictionary indices.
@@ -238,7 +277,7 @@ fn qtc_symbols<'py>(
     indices: PyReadonlyArrayDyn<'py, i64>,
     variant: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
-    let variant = parse_variant(variant)?;
+    let variant = parse_dictionary(variant)?;
     let view = indices.as_array();
     Ok(py
         .detach(|| qtc::symbols_of(view, variant))?
@@ -255,7 +294,7 @@ fn conceptual_distance<'py>(
     variant: &str,
     masked: bool,
 ) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
-    let variant = parse_variant(variant)?;
+    let variant = parse_dictionary(variant)?;
     let (a, b) = (a.as_array(), b.as_array());
     if a.shape() != b.shape() {
         return Err(PyValueError::new_err(format!(
