@@ -19,6 +19,7 @@ forward pass or the baseline's extrapolation), per batch and per sample.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -54,6 +55,94 @@ def coords_to_labels(
     return qtc_from_coords(np.concatenate([a[:, None], p], axis=1), variant, radius)
 
 
+@dataclass
+class BatchPrediction:
+    """What one predictor says about one batch (see :func:`predict_batch`).
+
+    Attributes:
+        labels: result name ("QTC-4", "ts,1", "cv,2", "persist,1", ...) -> predicted QTC
+            indices (B, T_f, n*) int64.
+        truth: the same names -> the batch key holding their true labels ("y", "y_qtc1", ...).
+        coords: predicted coordinates (B, T_f, 1 + n*, 2) float64 in the batch's frame
+            (relative to the ego's last observed position), for F^ts and constant velocity.
+        probs: the categorical models' softmax (B, T_f, n*, classes) float32, when asked for.
+        seconds: wall time of the prediction itself (forward pass or extrapolation).
+    """
+
+    labels: dict[str, np.ndarray]
+    truth: dict[str, str]
+    coords: np.ndarray | None = None
+    probs: np.ndarray | None = None
+    seconds: float = 0.0
+
+
+def predict_batch(
+    predictor: Any,
+    batch: dict[str, torch.Tensor],
+    *,
+    framework: str,
+    radius: float,
+    future: int,
+    device: torch.device | None = None,
+    with_probs: bool = False,
+) -> BatchPrediction:
+    """Predict one batch of a ``ClusterDataset`` (the dict of its batched tensors).
+
+    The one place where a model or a baseline turns inputs into predicted labels (and
+    coordinates): :func:`evaluate`, :func:`predict` and online prediction all call it, so they
+    agree exactly. ``framework`` is the dataset's key ("qtc4", "qtc6", "ts"), ``radius`` and
+    ``future`` its R and T_f.
+    """
+    spec = BY_KEY[framework]
+    if isinstance(predictor, DARNN):
+        dev = device or torch.device("cpu")
+        x = batch["x"].to(dev)
+        sync(dev)
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            out = predictor(x)
+        sync(dev)
+        seconds = time.perf_counter() - t0
+        out = out.float().cpu()
+        if not spec.categorical:
+            return _from_coords("ts", out.numpy(), batch, radius, seconds)
+        probs = torch.softmax(out, dim=-1).numpy() if with_probs else None
+        pred = out.argmax(dim=-1).numpy()
+        return BatchPrediction({spec.name: pred}, {spec.name: "y"}, probs=probs, seconds=seconds)
+    if isinstance(predictor, ConstantVelocity):
+        t0 = time.perf_counter()
+        pred = predictor.predict_coords(batch["x"], batch["x_mask"], future)
+        return _from_coords("cv", pred, batch, radius, time.perf_counter() - t0)
+    t0 = time.perf_counter()  # Persistence
+    if spec.categorical:
+        name = f"persist,{spec.variant[1]}"
+        pred = Persistence.from_indices(batch["x"], future)
+        return BatchPrediction({name: pred}, {name: "y"}, seconds=time.perf_counter() - t0)
+    labels, truth = {}, {}
+    for variant in ("c1", "c2"):
+        name = f"persist,{variant[1]}"
+        labels[name] = Persistence.from_coords(batch["x"], batch["x_mask"], future, variant, radius)
+        truth[name] = f"y_qtc{variant[1]}"
+    return BatchPrediction(labels, truth, seconds=time.perf_counter() - t0)
+
+
+def _from_coords(
+    prefix: str, pred: np.ndarray, batch: dict[str, torch.Tensor], radius: float, seconds: float
+) -> BatchPrediction:
+    """Coordinates (F^ts or constant velocity) -> labels with the true labels' rule."""
+    labels, truth = {}, {}
+    xm = batch["x_mask"].numpy()
+    for variant in ("c1", "c2"):
+        name = f"{prefix},{variant[1]}"
+        labels[name] = coords_to_labels(
+            batch["anchor"].numpy(), batch["anchor_mask"].numpy(), pred, xm, variant, radius
+        )
+        truth[name] = f"y_qtc{variant[1]}"
+    return BatchPrediction(
+        labels, truth, coords=np.asarray(pred, dtype=np.float64), seconds=seconds
+    )
+
+
 class _Collector:
     def __init__(self) -> None:
         self.labels: dict[str, tuple[list, list]] = {}
@@ -62,10 +151,18 @@ class _Collector:
         self.batches = 0
         self.samples = 0
 
-    def add_labels(self, name: str, true: Any, pred: Any) -> None:
-        t, p = self.labels.setdefault(name, ([], []))
-        t.append(np.asarray(true, dtype=np.int64))
-        p.append(np.asarray(pred, dtype=np.int64))
+    def add(self, batch: dict[str, torch.Tensor], pred: BatchPrediction) -> None:
+        self.batches += 1
+        self.samples += int(batch["x"].shape[0])
+        self.time_s += pred.seconds
+        for name, labels in pred.labels.items():
+            t, p = self.labels.setdefault(name, ([], []))
+            t.append(np.asarray(batch[pred.truth[name]], dtype=np.int64))
+            p.append(np.asarray(labels, dtype=np.int64))
+        if pred.coords is not None:
+            self.coords[0].append(pred.coords)
+            self.coords[1].append(batch["y"].numpy())
+            self.coords[2].append(batch["y_mask"].numpy())
 
 
 def _run(
@@ -78,7 +175,6 @@ def _run(
     progress: bool,
 ) -> _Collector:
     col = _Collector()
-    spec = BY_KEY[key]
     it = loader
     if progress:
         try:
@@ -88,54 +184,10 @@ def _run(
         except ImportError:  # pragma: no cover
             pass
     for batch in it:
-        b = batch["x"].shape[0]
-        col.batches += 1
-        col.samples += b
-        if isinstance(predictor, DARNN):
-            x = batch["x"].to(device)
-            sync(device)
-            t0 = time.perf_counter()
-            with torch.no_grad():
-                out = predictor(x)
-            sync(device)
-            col.time_s += time.perf_counter() - t0
-            out = out.float().cpu()
-            if spec.categorical:
-                col.add_labels(spec.name, batch["y"].numpy(), out.argmax(dim=-1).numpy())
-                continue
-            pred = out.numpy()
-        elif isinstance(predictor, ConstantVelocity):
-            t0 = time.perf_counter()
-            pred = predictor.predict_coords(batch["x"], batch["x_mask"], future)
-            col.time_s += time.perf_counter() - t0
-        else:  # Persistence
-            t0 = time.perf_counter()
-            if spec.categorical:
-                variant = spec.variant
-                pred_idx = Persistence.from_indices(batch["x"], future)
-                col.time_s += time.perf_counter() - t0
-                col.add_labels(f"persist,{variant[1]}", batch["y"].numpy(), pred_idx)
-            else:
-                for variant in ("c1", "c2"):
-                    pred_idx = Persistence.from_coords(
-                        batch["x"], batch["x_mask"], future, variant, radius
-                    )
-                    col.add_labels(
-                        f"persist,{variant[1]}", batch[f"y_qtc{variant[1]}"].numpy(), pred_idx
-                    )
-                col.time_s += time.perf_counter() - t0
-            continue
-        # coordinates (F^ts or constant velocity) -> labels with the true labels' rule
-        prefix = "ts" if isinstance(predictor, DARNN) else "cv"
-        xm = batch["x_mask"].numpy()
-        for variant in ("c1", "c2"):
-            lab = coords_to_labels(
-                batch["anchor"].numpy(), batch["anchor_mask"].numpy(), pred, xm, variant, radius
-            )
-            col.add_labels(f"{prefix},{variant[1]}", batch[f"y_qtc{variant[1]}"].numpy(), lab)
-        col.coords[0].append(np.asarray(pred, dtype=np.float64))
-        col.coords[1].append(batch["y"].numpy())
-        col.coords[2].append(batch["y_mask"].numpy())
+        pred = predict_batch(
+            predictor, batch, framework=key, radius=radius, future=future, device=device
+        )
+        col.add(batch, pred)
     return col
 
 
@@ -313,4 +365,11 @@ def compare_to_baselines(
     return out
 
 
-__all__ = ["compare_to_baselines", "coords_to_labels", "evaluate", "predict"]
+__all__ = [
+    "BatchPrediction",
+    "compare_to_baselines",
+    "coords_to_labels",
+    "evaluate",
+    "predict",
+    "predict_batch",
+]
