@@ -9,13 +9,41 @@ import pytest
 from masi_model import config
 
 
-def test_defaults_are_the_papers():
+def test_defaults_are_the_papers_samples_and_masis_training():
     cfg = config.resolve()
     assert cfg["samples"]["radii"] == [1.2, 3.7]
     assert cfg["samples"]["horizons_s"] == [3.2, 4.8]
     assert cfg["samples"]["history_qtc"] == 10 and cfg["samples"]["history_ts"] == 5
-    assert cfg["train"]["hidden"] == 256 and cfg["train"]["lr"] == 1e-3
     assert cfg["split"]["how"] == "chronological"
+    t = cfg["train"]
+    assert t["preset"] == "masi" and t["hidden"] == 64 and t["lr"] == 2e-3
+    assert t["residual"] == "velocity" and t["decode"] == "min_distance" and t["mask_fake"]
+
+
+def test_paper_preset_fills_the_keys_a_config_leaves_out():
+    cfg = config.resolve({"train": {"preset": "paper", "hidden": 128}})
+    t = cfg["train"]
+    assert t["hidden"] == 128  # set by the config
+    for key, value in config.PAPER_TRAIN.items():
+        if key != "hidden":
+            assert t[key] == value, key
+    assert t["epochs"] == 0 and t["batch_size"] == 0  # the paper's per framework
+    with pytest.raises(config.ConfigError, match="train.preset must be one of masi, paper"):
+        config.resolve({"train": {"preset": "fast"}})
+
+
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("residual", "cv", "train.residual must be one of none, position, velocity"),
+        ("decode", "greedy", "train.decode must be one of argmax, min_distance"),
+        ("membership_tau", 0.0, "train.membership_tau must be > 0"),
+        ("grad_clip", -1.0, "train.grad_clip must be >= 0"),
+    ],
+)
+def test_new_train_keys_are_checked(key, value, match):
+    with pytest.raises(config.ConfigError, match=match):
+        config.resolve({"train": {key: value}})
 
 
 def test_unknown_key_names_key_and_valid_ones(tmp_path):
@@ -99,7 +127,7 @@ def test_round_trip_and_relative_paths(tmp_path):
     )
     cfg = config.load(path)
     assert cfg["scene"]["path"] == str((tmp_path / "data/scene.csv").resolve())
-    assert cfg["train"]["epochs"] == 4 and cfg["train"]["hidden"] == 256
+    assert cfg["train"]["epochs"] == 4 and cfg["train"]["hidden"] == 64
     again = tmp_path / "again.toml"
     again.write_text(config.dumps_toml(cfg))
     assert config.load(again) == cfg

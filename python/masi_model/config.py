@@ -20,6 +20,7 @@ else:  # pragma: no cover - Python 3.10
 
 from .checks import is_positive_number
 from .frameworks import FRAMEWORKS
+from .train_config import CHOICES
 
 SOURCES = ("simulate", "jrdb", "ethucy", "trajnet", "csv", "npz")
 SPLITS = ("chronological", "random", "folders")
@@ -59,17 +60,39 @@ DEFAULTS: dict[str, Any] = {
         "fractions": [0.8, 0.1, 0.1],
     },
     "train": {
+        # "masi" (recommended, the defaults below) or "paper" (the paper's settings for every
+        # key of this table the config does not set: see PAPER_TRAIN).
+        "preset": "masi",
         "frameworks": list(FRAMEWORKS),
-        "epochs": 0,  # 0 = the paper's (120 QTC, 80 ts)
-        "batch_size": 0,  # 0 = the paper's (10 QTC, 5 ts)
-        "hidden": 256,
-        "embedding_dim": 32,
-        "lr": 1e-3,
+        "epochs": 0,  # 0 = the preset's (masi 15; paper 120 QTC, 80 ts)
+        "batch_size": 0,  # 0 = the preset's (masi 256; paper 10 QTC, 5 ts)
+        "hidden": 64,
+        "embedding_dim": 16,
+        "lr": 2e-3,
+        "lr_schedule": "cosine",  # constant | cosine (one-epoch warm-up, decay to 0)
+        "weight_decay": 0.0,
+        "grad_clip": 1.0,  # clip the gradient norm; 0 = off
         "max_batches_per_epoch": 0,  # 0 = no limit (a budget for quick runs)
+        "max_time_s": 0.0,  # stop a training after this many seconds; 0 = no limit
         "max_val_samples": 0,  # validate on a fixed random subset of this size; 0 = all
         "patience": 0,  # early stopping on validation loss; 0 = off
-        "mask_fake": False,  # leave fake series out of the loss (off = the paper)
+        "mask_fake": True,  # leave fake series out of the loss
+        "augment_mirror": True,  # mirror half the samples (QTC labels relabelled)
         "teacher_forcing": 0.0,
+        # F^ts: output rule (none | position | velocity), input features (position |
+        # motion), the ego's heading frame, random rotations, loss (rmse | l2) and the
+        # cluster-membership term (weight, softness in metres; weight 0 = off)
+        "residual": "velocity",
+        "coord_features": "motion",
+        "heading_frame": True,
+        "augment_rotate": True,
+        "ts_loss": "l2",
+        "membership_weight": 1.0,
+        "membership_tau": 0.3,
+        # F^QTC: logits start from "the last state persists"; decoding argmax | min_distance
+        "persistence_skip": True,
+        "decode": "min_distance",
+        "num_threads": 0,  # torch CPU threads while training; 0 = masi's default
         "device": "auto",  # auto (CUDA when present) | cpu | cuda | cuda:N
     },
     "report": {
@@ -83,6 +106,29 @@ DEFAULTS: dict[str, Any] = {
         "max_samples": 0,  # 0 = the whole test split
     },
 }
+
+
+#: The paper's training settings (Sec. IV): what ``train.preset = "paper"`` puts in every key
+#: of the ``train`` table that the config leaves out (epochs and batch 0 = the paper's values
+#: per framework, 120 / 80 epochs and batch 10 / 5).
+PAPER_TRAIN: dict[str, Any] = {
+    "hidden": 256,
+    "embedding_dim": 32,
+    "lr": 1e-3,
+    "lr_schedule": "constant",
+    "grad_clip": 0.0,
+    "mask_fake": False,
+    "augment_mirror": False,
+    "residual": "none",
+    "coord_features": "position",
+    "heading_frame": False,
+    "augment_rotate": False,
+    "ts_loss": "rmse",
+    "membership_weight": 0.0,
+    "persistence_skip": False,
+    "decode": "argmax",
+}
+PRESETS = ("masi", "paper")
 
 
 class ConfigError(ValueError):
@@ -186,6 +232,14 @@ def _check(cfg: dict[str, Any]) -> None:
     for key in ("hidden", "embedding_dim"):
         if t[key] < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {t[key]}")
+    for key in ("weight_decay", "grad_clip", "max_time_s", "membership_weight", "num_threads"):
+        if t[key] < 0:
+            raise ConfigError(f"train.{key} must be >= 0 (0 = off / default), got {t[key]}")
+    if not is_positive_number(t["membership_tau"]):
+        raise ConfigError(f"train.membership_tau must be > 0 (metres), got {t['membership_tau']}")
+    for key, options in CHOICES.items():
+        if t[key] not in options:
+            raise ConfigError(f"train.{key} must be one of {', '.join(options)}; got {t[key]!r}")
     if not is_positive_number(t["lr"]):
         raise ConfigError(f"train.lr must be > 0, got {t['lr']}")
     if not 0.0 <= t["teacher_forcing"] <= 1.0:
@@ -202,8 +256,18 @@ def _check(cfg: dict[str, Any]) -> None:
 
 
 def resolve(overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The defaults updated with ``overrides`` (a nested dict), validated."""
-    cfg = _merge(DEFAULTS, overrides or {}, "")
+    """The defaults (of ``train.preset``) updated with ``overrides`` (a nested dict),
+    validated."""
+    overrides = overrides or {}
+    base = DEFAULTS
+    train = overrides.get("train")
+    preset = train.get("preset", "masi") if isinstance(train, dict) else "masi"
+    if preset not in PRESETS:
+        raise ConfigError(f"train.preset must be one of {', '.join(PRESETS)}; got {preset!r}")
+    if preset == "paper":
+        base = copy.deepcopy(DEFAULTS)
+        base["train"].update(PAPER_TRAIN)
+    cfg = _merge(base, overrides, "")
     _check(cfg)
     return cfg
 

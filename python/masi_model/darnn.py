@@ -40,6 +40,8 @@ from typing import Any
 import torch
 from torch import nn
 
+from . import decoding, motion
+
 
 class InputAttention(nn.Module):
     """Qin et al. eqs. 8-9: a distribution over the n series from the encoder state."""
@@ -86,13 +88,23 @@ class DARNN(nn.Module):
         n_classes: dictionary size (82 / 730) for QTC indices; None for coordinates.
         hidden: LSTM size of encoder and decoder (the paper: 256).
         embedding_dim: size of the learned embedding of QTC indices (categorical only).
-        coord_dim: features per series and step for coordinates (2).
+        coord_dim: coordinates per point (2).
         input_attn_dim: size of the input attention (default: T_h, as Qin et al.).
         temporal_attn_dim: size of the temporal attention (default: ``hidden``).
-        residual: coordinates only: the output layer predicts the displacement from the
-            previous position (the last observation, then the previous prediction) instead of
-            the position itself. Off by default (the paper); a zero output layer is then the
-            "stand still" forecast.
+        residual: coordinates only, how the output layer becomes the next position (see
+            :mod:`masi_model.motion`): "none" (the position itself, the paper), "position"
+            (a displacement: a zero output is "stand still"; True means this) or "velocity"
+            (a change of the series' last velocity: a zero output is constant velocity). The
+            output layer starts at zero for the residual rules.
+        coord_features: coordinates only, the per-step inputs: "position" (x, y, the paper) or
+            "motion" (x, y, velocity, present flag).
+        heading_frame: coordinates only, predict in the frame where the ego's last velocity
+            points along +x (outputs are rotated back).
+        persistence_skip: QTC only, add ``skip_weight * onehot(last observed state)`` to the
+            logits of every future step (``skip_weight`` learned, starting at 3): the network
+            learns the changes from "nothing changes".
+        decode: QTC only, how logits become states (:mod:`masi_model.decoding`): "argmax"
+            (the paper) or "min_distance" (the least expected d_QTC).
     """
 
     def __init__(
@@ -107,7 +119,11 @@ class DARNN(nn.Module):
         coord_dim: int = 2,
         input_attn_dim: int | None = None,
         temporal_attn_dim: int | None = None,
-        residual: bool = False,
+        residual: bool | str = False,
+        coord_features: str = "position",
+        heading_frame: bool = False,
+        persistence_skip: bool = False,
+        decode: str = "argmax",
     ) -> None:
         super().__init__()
         for name, value, low in (
@@ -128,13 +144,23 @@ class DARNN(nn.Module):
                 "(always 1.0), i.e. switched off",
                 stacklevel=2,
             )
-        if residual and n_classes is not None:
-            raise ValueError("residual=True is for coordinates (n_classes=None) only")
-        self.residual = bool(residual)
+        self.categorical = n_classes is not None
+        self.residual = _residual_rule(residual)
+        _check_options(
+            self.categorical,
+            self.residual,
+            coord_features,
+            heading_frame,
+            persistence_skip,
+            decode,
+            coord_dim,
+        )
         self.n_series, self.history, self.future = n_series, history, future
         self.n_classes, self.hidden = n_classes, hidden
-        self.categorical = n_classes is not None
-        self.features = embedding_dim if self.categorical else coord_dim
+        self.coord_dim, self.coord_features = coord_dim, coord_features
+        self.heading_frame, self.persistence_skip = bool(heading_frame), bool(persistence_skip)
+        self.decode_rule = decode
+        self.features = embedding_dim if self.categorical else motion.FEATURES[coord_features]
         self.embedding = nn.Embedding(n_classes, embedding_dim) if self.categorical else None
         f = self.features
         self.input_attention = InputAttention(hidden, history * f, input_attn_dim or history)
@@ -146,6 +172,13 @@ class DARNN(nn.Module):
         out_per_series = n_classes if self.categorical else coord_dim
         self.v_y = nn.Linear(hidden, n_series * out_per_series)
         self.out_per_series = out_per_series
+        if self.residual != "none":
+            nn.init.zeros_(self.v_y.weight)
+            nn.init.zeros_(self.v_y.bias)
+        self.skip_weight = nn.Parameter(torch.tensor(3.0)) if self.persistence_skip else None
+        self._factors = None
+        if self.categorical and decode == "min_distance":
+            self._factors = decoding.distance_factors(decoding.variant_of(n_classes))
 
     # -- construction arguments (saved with checkpoints) -------------------------------------
     @property
@@ -158,33 +191,60 @@ class DARNN(nn.Module):
             "n_classes": self.n_classes,
             "hidden": self.hidden,
             "embedding_dim": self.embedding.embedding_dim if self.embedding is not None else 32,
-            "coord_dim": self.features if not self.categorical else 2,
+            "coord_dim": self.coord_dim,
             "input_attn_dim": self.input_attention.u_e.out_features,
             "temporal_attn_dim": self.temporal_attention.u_d.out_features,
             "residual": self.residual,
+            "coord_features": self.coord_features,
+            "heading_frame": self.heading_frame,
+            "persistence_skip": self.persistence_skip,
+            "decode": self.decode_rule,
         }
 
-    def _features(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, T, n) indices -> (B, T, n, E); coordinates pass through as float."""
-        if self.categorical:
-            if x.dtype not in (torch.int64, torch.int32, torch.int16, torch.uint8):
-                raise TypeError(f"x must hold integer QTC indices, got dtype {x.dtype}")
-            return self.embedding(x.long())
-        if not x.is_floating_point():
-            raise TypeError(f"x must hold float coordinates, got dtype {x.dtype}")
-        return x
+    def decode(self, logits: torch.Tensor) -> torch.Tensor:
+        """Predicted QTC indices (B, T_f, n) of this model's logits, by its ``decode`` rule."""
+        if not self.categorical:
+            raise TypeError("decode() is for the categorical (QTC) frameworks")
+        return decoding.decode(logits, self.decode_rule, self._factors)
 
-    def _check(self, x: torch.Tensor) -> None:
-        want = (self.history, self.n_series) + (() if self.categorical else (self.features,))
+    def _check(self, x: torch.Tensor, x_mask: torch.Tensor | None) -> None:
+        want = (self.history, self.n_series) + (() if self.categorical else (self.coord_dim,))
         if x.dim() != len(want) + 1 or tuple(x.shape[1:]) != want:
             raise ValueError(
                 f"x must have shape (B, {', '.join(map(str, want))}), got {tuple(x.shape)}"
             )
+        if self.categorical:
+            if x.dtype not in (torch.int64, torch.int32, torch.int16, torch.uint8):
+                raise TypeError(f"x must hold integer QTC indices, got dtype {x.dtype}")
+        elif not x.is_floating_point():
+            raise TypeError(f"x must hold float coordinates, got dtype {x.dtype}")
+        if x_mask is not None and tuple(x_mask.shape) != tuple(x.shape[:3]):
+            raise ValueError(
+                f"x_mask must have shape {tuple(x.shape[:3])} (B, T_h, n), got "
+                f"{tuple(x_mask.shape)}"
+            )
+
+    def _encode(self, feats: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """Encoder states (B, T_h, H) and the input attention of every step."""
+        b = feats.shape[0]
+        series = feats.permute(0, 2, 1, 3).reshape(b, self.n_series, -1)  # x^k: (B, n, T_h*F)
+        ux = self.input_attention.precompute(series)
+        h = feats.new_zeros(b, self.hidden)
+        s = feats.new_zeros(b, self.hidden)
+        enc_states, alphas = [], []
+        for t in range(self.history):
+            alpha = self.input_attention(h, s, ux)  # (B, n)
+            x_tilde = (alpha.unsqueeze(2) * feats[:, t]).reshape(b, -1)
+            h, s = self.encoder(x_tilde, (h, s))
+            enc_states.append(h)
+            alphas.append(alpha)
+        return torch.stack(enc_states, dim=1), alphas
 
     def forward(
         self,
         x: torch.Tensor,
         *,
+        x_mask: torch.Tensor | None = None,
         y: torch.Tensor | None = None,
         teacher_forcing: float = 0.0,
         generator: torch.Generator | None = None,
@@ -194,6 +254,9 @@ class DARNN(nn.Module):
 
         Args:
             x: (B, T_h, n) int64 indices or (B, T_h, n, 2) float coordinates.
+            x_mask: coordinates only, (B, T_h, n) bool, True where a point is real (default:
+                all real); read by the "motion" features, the heading frame and the residual
+                rules (which start from each series' last seen position).
             y: true future (B, T_f, n[, 2]); only read when ``teacher_forcing`` > 0.
             teacher_forcing: probability, per future step, of feeding the true previous value
                 to the decoder instead of the prediction (0 = off, the default).
@@ -203,60 +266,130 @@ class DARNN(nn.Module):
         Returns:
             logits (B, T_f, n, n_classes) or coordinates (B, T_f, n, 2) [, attention].
         """
-        self._check(x)
+        self._check(x, x_mask)
         if teacher_forcing > 0:
             if y is None:
                 raise ValueError("teacher_forcing > 0 needs the true future y")
             want_y = (x.shape[0], self.future) + tuple(x.shape[2:])
             if tuple(y.shape) != want_y:
                 raise ValueError(f"y must have shape {want_y}, got {tuple(y.shape)}")
-        feats = self._features(x)  # (B, T_h, n, F)
-        b = feats.shape[0]
-        hidden = self.hidden
-        series = feats.permute(0, 2, 1, 3).reshape(b, self.n_series, -1)  # x^k: (B, n, T_h*F)
-        ux = self.input_attention.precompute(series)
-        h = feats.new_zeros(b, hidden)
-        s = feats.new_zeros(b, hidden)
-        enc_states, alphas = [], []
-        for t in range(self.history):
-            alpha = self.input_attention(h, s, ux)  # (B, n)
-            x_tilde = (alpha.unsqueeze(2) * feats[:, t]).reshape(b, -1)
-            h, s = self.encoder(x_tilde, (h, s))
-            enc_states.append(h)
-            alphas.append(alpha)
-        enc = torch.stack(enc_states, dim=1)  # (B, T_h, H)
-        uh = self.temporal_attention.u_d(enc)
-
-        prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
-        true_feats = self._features(y) if (teacher_forcing > 0 and y is not None) else None
-        d = feats.new_zeros(b, hidden)
-        sd = feats.new_zeros(b, hidden)
-        outputs, betas = [], []
-        for t in range(self.future):
-            beta = self.temporal_attention(d, sd, uh)  # (B, T_h)
-            context = torch.bmm(beta.unsqueeze(1), enc).squeeze(1)  # (B, H)
-            d, sd = self.decoder(self.dec_in(torch.cat([prev, context], dim=1)), (d, sd))
-            out = self.v_y(self.w_y(torch.cat([d, context], dim=1)))
-            out = out.view(b, self.n_series, self.out_per_series)
-            if self.residual:
-                out = out + prev.view(b, self.n_series, self.out_per_series)
-            outputs.append(out)
-            betas.append(beta)
-            if t + 1 < self.future:
-                use_true = (
-                    true_feats is not None
-                    and torch.rand((), generator=generator).item() < teacher_forcing
-                )
-                if use_true:
-                    prev = true_feats[:, t].reshape(b, -1)
-                elif self.categorical:
-                    prev = (torch.softmax(out, dim=2) @ self.embedding.weight).reshape(b, -1)
-                else:
-                    prev = out.reshape(b, -1)
-        pred = torch.stack(outputs, dim=1)  # (B, T_f, n, C) or (B, T_f, n, 2)
+        if self.categorical:
+            pred, alphas, betas = self._forward_qtc(x, y, teacher_forcing, generator)
+        else:
+            pred, alphas, betas = self._forward_coords(x, x_mask, y, teacher_forcing, generator)
         if return_attention:
             return pred, {"input": torch.stack(alphas, 1), "temporal": torch.stack(betas, 1)}
         return pred
+
+    def _decoder_step(
+        self, prev: torch.Tensor, state: tuple, enc: torch.Tensor, uh: torch.Tensor
+    ) -> tuple[torch.Tensor, tuple, torch.Tensor]:
+        """One decoder step: (output layer (B, n, out), new state, temporal attention)."""
+        d, sd = state
+        beta = self.temporal_attention(d, sd, uh)  # (B, T_h)
+        context = torch.bmm(beta.unsqueeze(1), enc).squeeze(1)  # (B, H)
+        d, sd = self.decoder(self.dec_in(torch.cat([prev, context], dim=1)), (d, sd))
+        out = self.v_y(self.w_y(torch.cat([d, context], dim=1)))
+        return out.view(prev.shape[0], self.n_series, self.out_per_series), (d, sd), beta
+
+    def _use_true(self, t: int, rate: float, generator: torch.Generator | None) -> bool:
+        return (
+            rate > 0 and t + 1 < self.future and (torch.rand((), generator=generator).item() < rate)
+        )
+
+    def _forward_qtc(self, x, y, teacher_forcing, generator):
+        feats = self.embedding(x.long())  # (B, T_h, n, E)
+        b = feats.shape[0]
+        enc, alphas = self._encode(feats)
+        uh = self.temporal_attention.u_d(enc)
+        skip = None
+        if self.skip_weight is not None:
+            skip = self.skip_weight * nn.functional.one_hot(x[:, -1].long(), self.n_classes)
+        prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
+        state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
+        outputs, betas = [], []
+        for t in range(self.future):
+            out, state, beta = self._decoder_step(prev, state, enc, uh)
+            if skip is not None:
+                out = out + skip
+            outputs.append(out)
+            betas.append(beta)
+            if self._use_true(t, teacher_forcing, generator):
+                prev = self.embedding(y[:, t].long()).reshape(b, -1)
+            else:
+                prev = (torch.softmax(out, dim=2) @ self.embedding.weight).reshape(b, -1)
+        return torch.stack(outputs, dim=1), alphas, betas
+
+    def _forward_coords(self, x, x_mask, y, teacher_forcing, generator):
+        mask = torch.ones(x.shape[:3], dtype=torch.bool, device=x.device)
+        if x_mask is not None:
+            mask = x_mask.to(x.device).bool()
+        angle = motion.heading(x, mask) if self.heading_frame else None
+        if angle is not None:
+            x = motion.rotate(x, -angle)
+            if y is not None:
+                y = motion.rotate(y, -angle)
+        feats = motion.features(x, mask, self.coord_features)  # (B, T_h, n, F)
+        b = feats.shape[0]
+        enc, alphas = self._encode(feats)
+        uh = self.temporal_attention.u_d(enc)
+        pos, last_velocity = motion.last_state(x, mask)
+        if self.residual == "none":
+            pos = x[:, -1]
+        prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
+        state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
+        outputs, betas = [], []
+        for t in range(self.future):
+            out, state, beta = self._decoder_step(prev, state, enc, uh)
+            new = motion.step(self.residual, out, pos, last_velocity)
+            outputs.append(new)
+            betas.append(beta)
+            if self._use_true(t, teacher_forcing, generator):
+                new = y[:, t]
+            prev = motion.feedback(new, pos, self.coord_features).reshape(b, -1)
+            pos = new
+        pred = torch.stack(outputs, dim=1)
+        if angle is not None:
+            pred = motion.rotate(pred, angle)
+        return pred, alphas, betas
+
+
+def _residual_rule(residual: bool | str) -> str:
+    if isinstance(residual, bool):
+        return "position" if residual else "none"
+    if residual not in motion.RESIDUALS:
+        raise ValueError(
+            f"residual must be one of {motion.RESIDUALS} (or a bool), got {residual!r}"
+        )
+    return residual
+
+
+def _check_options(
+    categorical: bool,
+    residual: str,
+    coord_features: str,
+    heading_frame: bool,
+    persistence_skip: bool,
+    decode: str,
+    coord_dim: int,
+) -> None:
+    if coord_features not in motion.FEATURES:
+        raise ValueError(
+            f"coord_features must be one of {tuple(motion.FEATURES)}, got {coord_features!r}"
+        )
+    if decode not in decoding.RULES:
+        raise ValueError(f"decode must be one of {decoding.RULES}, got {decode!r}")
+    if categorical:
+        if residual != "none" or heading_frame or coord_features != "position":
+            raise ValueError(
+                "residual, heading_frame and coord_features are for coordinates "
+                "(n_classes=None) only"
+            )
+        return
+    if persistence_skip or decode != "argmax":
+        raise ValueError("persistence_skip and decode are for QTC indices (n_classes set) only")
+    if coord_dim != 2 and (residual == "velocity" or heading_frame or coord_features != "position"):
+        raise ValueError("the motion features, heading frame and velocity rule need coord_dim=2")
 
 
 __all__ = ["DARNN", "InputAttention", "TemporalAttention"]

@@ -97,17 +97,18 @@ def predict_batch(
     if isinstance(predictor, DARNN):
         dev = device or torch.device("cpu")
         x = batch["x"].to(dev)
+        extra = {} if spec.categorical else {"x_mask": batch["x_mask"].to(dev)}
         sync(dev)
         t0 = time.perf_counter()
         with torch.no_grad():
-            out = predictor(x)
+            out = predictor(x, **extra)
+            pred = predictor.decode(out).cpu().numpy() if spec.categorical else None
         sync(dev)
         seconds = time.perf_counter() - t0
         out = out.float().cpu()
         if not spec.categorical:
             return _from_coords("ts", out.numpy(), batch, radius, seconds)
         probs = torch.softmax(out, dim=-1).numpy() if with_probs else None
-        pred = out.argmax(dim=-1).numpy()
         return BatchPrediction({spec.name: pred}, {spec.name: "y"}, probs=probs, seconds=seconds)
     if isinstance(predictor, ConstantVelocity):
         t0 = time.perf_counter()

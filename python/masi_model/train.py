@@ -36,6 +36,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 from torch.utils.data.distributed import DistributedSampler
 
+from .augment import augment
 from .checkpoints import (
     Progress,
     ResumeMismatch,
@@ -47,7 +48,7 @@ from .checkpoints import (
 )
 from .darnn import DARNN
 from .files import write_json
-from .losses import batch_loss, loss_terms, validation_loss
+from .losses import loss_terms, objective, validation_loss
 from .train_config import TrainConfig
 from .utils import dataset_attr, resolve_device
 
@@ -112,10 +113,19 @@ def _check_dataset(cfg: TrainConfig, ds: Dataset, name: str) -> tuple[int, int, 
 
 
 def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
-    """A fresh DA-RNN for ``cfg`` shaped after ``ds`` (seeded with ``cfg.seed``)."""
+    """A fresh DA-RNN for ``cfg`` shaped after ``ds`` (seeded with ``cfg.seed``); the options
+    of the other kind of framework (coordinates vs QTC indices) are not used."""
     fw = cfg.spec
     n_series, history, future = _check_dataset(cfg, ds, "the dataset")
     torch.manual_seed(cfg.seed)
+    if fw.categorical:
+        options = {"persistence_skip": cfg.persistence_skip, "decode": cfg.decode}
+    else:
+        options = {
+            "residual": cfg.residual,
+            "coord_features": cfg.coord_features,
+            "heading_frame": cfg.heading_frame,
+        }
     return DARNN(
         n_series,
         history,
@@ -123,8 +133,27 @@ def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
         n_classes=fw.n_classes,
         hidden=cfg.hidden,
         embedding_dim=cfg.embedding_dim,
-        residual=cfg.residual and not fw.categorical,
+        **options,
     )
+
+
+def learning_rate(cfg: TrainConfig, epoch: int, batch: int, batches: int) -> float:
+    """The learning rate of batch ``batch`` (of ``batches``) of epoch ``epoch`` (0-based):
+    ``cfg.lr`` ("constant"), or a linear warm-up over the first epoch and a cosine decay to 0
+    at the end of ``cfg.epochs`` ("cosine"). A function of the position only, so a resumed
+    run follows the uninterrupted run's schedule."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    total = max(cfg.epochs * batches, 1)
+    step = epoch * batches + batch
+    warm = min(1.0, (step + 1) / max(batches, 1))
+    return cfg.lr * warm * 0.5 * (1.0 + math.cos(math.pi * min(step, total) / total))
+
+
+def _base(ds: Any) -> Any:
+    while isinstance(ds, Subset):
+        ds = ds.dataset
+    return ds
 
 
 def _tqdm(iterable: Any, enabled: bool, **kw: Any) -> Any:
@@ -222,7 +251,7 @@ def _fit(
     if not resume and rank == 0:
         for stale in (last_path, best_path):  # a fresh start never resumes an older run
             stale.unlink(missing_ok=True)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     progress = Progress()
     if resume and last_path.is_file():
         ck = load_checkpoint(last_path, device)
@@ -341,7 +370,7 @@ def _train_epoch(
     t0: float,
 ) -> torch.Tensor:
     """One pass over the training batches (within the budgets); the (loss sum, batches,
-    samples) of all processes."""
+    samples) of all processes and the last learning rate."""
     import torch.distributed as dist
 
     spec = cfg.spec
@@ -354,17 +383,18 @@ def _train_epoch(
         n_planned = min(n_planned, cfg.max_batches_per_epoch)  # the bar ends where we stop
     desc = f"{spec.name} epoch {epoch + 1}/{cfg.epochs}"
     bar = _tqdm(loader, show, desc=desc, leave=False, total=n_planned)
+    radius = getattr(_base(loader.dataset), "radius", None)
     for batch in bar:
-        total, count = loss_terms(
-            net,
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(cfg, epoch, n_batches, n_planned)
+        batch = augment(
             batch,
-            spec,
-            mask_fake=cfg.mask_fake,
-            teacher_forcing=cfg.teacher_forcing,
+            spec.key,
+            mirror=cfg.augment_mirror,
+            rotate=cfg.augment_rotate and not spec.categorical,
             generator=gen,
-            device=device,
         )
-        loss = batch_loss(total, count, spec)
+        loss, _ = objective(net, batch, cfg, radius=radius, generator=gen, device=device)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.grad_clip is not None:
@@ -387,7 +417,8 @@ def _train_epoch(
     stats = torch.tensor([loss_sum, float(n_batches), float(n_samples)], dtype=torch.float64)
     if world > 1:
         dist.all_reduce(stats)
-    return stats
+    last_lr = float(opt.param_groups[0]["lr"])
+    return torch.cat([stats, torch.tensor([last_lr], dtype=torch.float64)])
 
 
 def _end_epoch(
@@ -411,7 +442,7 @@ def _end_epoch(
             "epoch": epoch + 1,
             "train_loss": float(stats[0] / max(float(stats[1]), 1.0)),
             "val_loss": val_loss,
-            "lr": cfg.lr,
+            "lr": float(stats[3]),
             "batches": int(stats[1]),
             "samples": int(stats[2]),
             "epoch_time_s": dt,

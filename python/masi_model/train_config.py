@@ -52,8 +52,26 @@ class TrainConfig:
         eval_batch_size: batch size of the validation pass.
         num_threads: torch CPU threads while training (None = leave torch's setting). On a
             small shared CPU, 1 is often much faster than oversubscribed cores.
-        residual: F^ts only: predict per-step displacements added to the previous position
-            (see :class:`~masi_model.darnn.DARNN`); off = the paper's direct coordinates.
+        residual: F^ts only, how the output becomes the next position (see
+            :mod:`masi_model.motion`): "none" (the paper's direct coordinates), "position"
+            (displacements; ``True`` means this) or "velocity" (changes of the last velocity:
+            an untrained network is constant velocity).
+        coord_features: F^ts only: "position" (the paper) or "motion" (+ velocity, presence).
+        heading_frame: F^ts only: predict in the ego's heading frame.
+        ts_loss: F^ts only: "rmse" (the paper) or "l2" (the mean Euclidean error of the real
+            positions, the quantity ADE measures).
+        membership_weight, membership_tau: F^ts only: weight (0 = off) and softness in metres
+            of a logistic loss on whether each member is inside the cluster radius (and
+            present) at every future step -- what the QTC labels of F^ts depend on (a member
+            outside R, or gone, is "impossible"). The ego's position is held fixed in it.
+        persistence_skip: F^QTC only: logits start from "the last observed state persists".
+        decode: F^QTC only: "argmax" (the paper) or "min_distance" (the least expected d_QTC).
+        augment_mirror: mirror half the training samples (QTC labels relabelled, q3/q4
+            swapped in sign).
+        augment_rotate: F^ts only: rotate every training sample by a random angle.
+        lr_schedule: "constant" (the paper) or "cosine" (a one-epoch warm-up, then cosine decay
+            to 0 over ``epochs``).
+        weight_decay: Adam's L2 weight decay.
         deterministic: turn on torch's deterministic algorithms while training.
         progress: tqdm progress bars (rank 0).
     """
@@ -78,13 +96,27 @@ class TrainConfig:
     grad_clip: float | None = None
     eval_batch_size: int = 64
     num_threads: int | None = None
-    residual: bool = False
+    residual: str = "none"
+    coord_features: str = "position"
+    heading_frame: bool = False
+    ts_loss: str = "rmse"
+    membership_weight: float = 0.0
+    membership_tau: float = 0.3
+    persistence_skip: bool = False
+    decode: str = "argmax"
+    augment_mirror: bool = False
+    augment_rotate: bool = False
+    lr_schedule: str = "constant"
+    weight_decay: float = 0.0
     deterministic: bool = True
     progress: bool = True
 
     def __post_init__(self) -> None:
         fw = get_framework(self.framework)
         self.framework = fw.name
+        if isinstance(self.residual, bool):
+            self.residual = "position" if self.residual else "none"
+        self._check_choices(fw)
         ints = {
             "hidden": 1,
             "embedding_dim": 1,
@@ -119,6 +151,21 @@ class TrainConfig:
         if not isinstance(self.seed, int):
             raise ValueError(f"TrainConfig.seed must be an integer, got {self.seed!r}")
 
+    def _check_choices(self, fw: Framework) -> None:
+        for name, options in CHOICES.items():
+            if getattr(self, name) not in options:
+                raise ValueError(
+                    f"TrainConfig.{name} must be one of {options}, got {getattr(self, name)!r}"
+                )
+        for name in ("membership_weight", "weight_decay"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
+                raise ValueError(f"TrainConfig.{name} must be a number >= 0, got {v!r}")
+        if not is_positive_number(self.membership_tau):
+            raise ValueError(
+                f"TrainConfig.membership_tau must be a number > 0, got {self.membership_tau!r}"
+            )
+
     @property
     def spec(self) -> Framework:
         """The :class:`~masi_model.frameworks.Framework` of this run."""
@@ -140,12 +187,29 @@ class TrainConfig:
             "hidden": 256,
             "lr": 1e-3,
         }
-        unknown = set(overrides) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ValueError(
-                f"unknown TrainConfig field(s) {sorted(unknown)}; valid: "
-                f"{', '.join(f.name for f in fields(cls))}"
-            )
+        _check_fields(cls, overrides)
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def recommended(cls, framework: str, **overrides: Any) -> TrainConfig:
+        """masi's recommended settings for ``framework`` (the ``train`` defaults of a run
+        config; see README "Training"), with ``overrides``.
+
+        Both: batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
+        series left out of the loss, mirror augmentation, hidden 64. F^ts: the "velocity"
+        residual rule, motion features, the ego's heading frame, random rotations, the L2
+        loss and the cluster-membership term (weight 1). F^QTC: the persistence skip and
+        min-distance decoding.
+        """
+        fw = get_framework(framework)
+        base: dict[str, Any] = {
+            "framework": fw.name,
+            "history": fw.history,
+            **RECOMMENDED_COMMON,
+            **(RECOMMENDED_QTC if fw.categorical else RECOMMENDED_TS),
+        }
+        _check_fields(cls, overrides)
         base.update(overrides)
         return cls(**base)
 
@@ -170,3 +234,44 @@ class TrainConfig:
                 f"unknown TrainConfig key(s) {sorted(unknown)}; valid: {sorted(valid)}"
             )
         return cls(**d)
+
+
+def _check_fields(cls: type, overrides: dict[str, Any]) -> None:
+    unknown = set(overrides) - {f.name for f in fields(cls)}
+    if unknown:
+        raise ValueError(
+            f"unknown TrainConfig field(s) {sorted(unknown)}; valid: "
+            f"{', '.join(f.name for f in fields(cls))}"
+        )
+
+
+#: The string options of TrainConfig and their values.
+CHOICES: dict[str, tuple[str, ...]] = {
+    "residual": ("none", "position", "velocity"),
+    "coord_features": ("position", "motion"),
+    "ts_loss": ("rmse", "l2"),
+    "decode": ("argmax", "min_distance"),
+    "lr_schedule": ("constant", "cosine"),
+}
+
+#: masi's recommended settings (see :meth:`TrainConfig.recommended`).
+RECOMMENDED_COMMON: dict[str, Any] = {
+    "batch_size": 256,
+    "epochs": 15,
+    "hidden": 64,
+    "embedding_dim": 16,
+    "lr": 2e-3,
+    "lr_schedule": "cosine",
+    "grad_clip": 1.0,
+    "mask_fake": True,
+    "augment_mirror": True,
+}
+RECOMMENDED_TS: dict[str, Any] = {
+    "residual": "velocity",
+    "coord_features": "motion",
+    "heading_frame": True,
+    "augment_rotate": True,
+    "ts_loss": "l2",
+    "membership_weight": 1.0,
+}
+RECOMMENDED_QTC: dict[str, Any] = {"persistence_skip": True, "decode": "min_distance"}

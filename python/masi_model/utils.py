@@ -41,3 +41,10 @@ def dataset_attr(ds: Any, name: str, what: str = "the dataset") -> Any:
     if not hasattr(base, name):
         raise TypeError(f"{what} must be a ClusterDataset-like dataset with .{name}")
     return getattr(base, name)
+
+
+def default_threads() -> int:
+    """torch CPU threads for training when the config leaves it open: 1, because the small
+    batches of the DA-RNN gain little from a second thread and lose much when another
+    process shares the cores."""
+    return 1

@@ -27,6 +27,7 @@ def evaluate(cfg: dict, out: Path) -> list[dict]:
     e = cfg["evaluate"]
     results: list[dict] = []
     baseline_done: set[tuple] = set()
+    fps = smp.run_fps(roles)
     for exp in planned(cfg, roles, run.preprocess_record()):
         ds = datasets(cfg, roles, exp)
         run.check_training_data(cfg, exp.key, record=False)
@@ -38,19 +39,23 @@ def evaluate(cfg: dict, out: Path) -> list[dict]:
             if test is None:
                 continue
             test = limit(test, int(e["max_samples"]), int(cfg["seed"]))
-            entries = ev.evaluate(model, test, batch_size=int(e["batch_size"]), progress=True)
+            entries = ev.evaluate(
+                model, test, batch_size=int(e["batch_size"]), progress=True, fps=fps
+            )
             for entry in entries:
                 entry["train_time_s"] = train_time
             if e["baselines"]:
-                entries += _baselines(exp, test, int(e["batch_size"]), baseline_done, test_on)
+                entries += _baselines(exp, test, int(e["batch_size"]), baseline_done, test_on, fps)
             for entry in entries:
                 entry.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on=test_on)
             results.extend(entries)
-    write_metrics(out, results, config_name=cfg["name"], fps=smp.run_fps(roles))
+    write_metrics(out, results, config_name=cfg["name"], fps=fps)
     return results
 
 
-def _baselines(exp: Experiment, test: Any, batch_size: int, done: set, test_on: str) -> list[dict]:
+def _baselines(
+    exp: Experiment, test: Any, batch_size: int, done: set, test_on: str, fps: float
+) -> list[dict]:
     """The baselines of ``exp``'s framework not yet scored at its radius, horizon and test set."""
     from .. import evaluate as ev
     from ..baselines import ConstantVelocity, Persistence
@@ -62,7 +67,9 @@ def _baselines(exp: Experiment, test: Any, batch_size: int, done: set, test_on: 
         return []
     predictor = ConstantVelocity() if exp.framework == "ts" else Persistence()
     entries = [
-        b for b in ev.evaluate(predictor, test, batch_size=batch_size) if b["framework"] in todo
+        b
+        for b in ev.evaluate(predictor, test, batch_size=batch_size, fps=fps)
+        if b["framework"] in todo
     ]
     done.update((b["framework"], exp.radius, exp.horizon_s, test_on) for b in entries)
     return entries

@@ -10,32 +10,48 @@ from .datasets import datasets, limit
 from .experiments import Experiment, planned
 from .rundir import RunDir
 
+#: ``train`` keys passed to :class:`~masi_model.train.TrainConfig` as they are.
+_PASSED = (
+    "hidden",
+    "embedding_dim",
+    "lr",
+    "lr_schedule",
+    "weight_decay",
+    "mask_fake",
+    "augment_mirror",
+    "augment_rotate",
+    "teacher_forcing",
+    "residual",
+    "coord_features",
+    "heading_frame",
+    "ts_loss",
+    "membership_weight",
+    "membership_tau",
+    "persistence_skip",
+    "decode",
+    "device",
+)
+
 
 def train_config(cfg: dict, exp: Experiment) -> Any:
     """The :class:`~masi_model.train.TrainConfig` of one experiment under a run config: the
-    paper's hyper-parameters of its framework, changed by the ``train`` table."""
+    ``train`` table on top of its preset's settings for the framework (masi's recommended
+    ones, or the paper's)."""
     from ..train import TrainConfig
+    from ..utils import default_threads
 
     t = cfg["train"]
-    changes: dict[str, Any] = {
-        "history": int(exp.history),
-        "future": int(exp.future),
-        "hidden": int(t["hidden"]),
-        "embedding_dim": int(t["embedding_dim"]),
-        "lr": float(t["lr"]),
-        "seed": int(cfg["seed"]),
-        "device": t["device"],
-        "mask_fake": bool(t["mask_fake"]),
-        "teacher_forcing": float(t["teacher_forcing"]),
-    }
-    # 0 in the config means "the paper's value" (epochs, batch) or "off" (budgets, patience).
-    for key in ("epochs", "batch_size"):
+    changes: dict[str, Any] = {key: t[key] for key in _PASSED}
+    changes.update(history=int(exp.history), future=int(exp.future), seed=int(cfg["seed"]))
+    # 0 means "the preset's value" (epochs, batch, threads) or "off" (budgets, clipping).
+    for key in ("epochs", "batch_size", "patience", "max_batches_per_epoch"):
         if int(t[key]) > 0:
             changes[key] = int(t[key])
-    for key in ("patience", "max_batches_per_epoch"):
-        if int(t[key]) > 0:
-            changes[key] = int(t[key])
-    return TrainConfig.paper(exp.framework, **changes)
+    for key in ("grad_clip", "max_time_s"):
+        changes[key] = float(t[key]) if t[key] > 0 else None
+    changes["num_threads"] = int(t["num_threads"]) or default_threads()
+    make = TrainConfig.paper if t["preset"] == "paper" else TrainConfig.recommended
+    return make(exp.framework, **changes)
 
 
 def check_device(cfg: dict) -> None:
