@@ -196,7 +196,8 @@ class TrainConfig:
         """masi's recommended settings for ``framework`` (the ``train`` defaults of a run
         config; see README "Training"), with ``overrides``.
 
-        Both: batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
+        Both: 12 epochs (F^ts), 8 (F^QTC-4) or 4 (F^QTC-6, whose 730-way output costs the
+        most), batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
         series left out of the loss, mirror augmentation, hidden 64. F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
         loss and the cluster-membership term (weight 1). F^QTC: the persistence skip and
@@ -206,6 +207,7 @@ class TrainConfig:
         base: dict[str, Any] = {
             "framework": fw.name,
             "history": fw.history,
+            "epochs": RECOMMENDED_EPOCHS[fw.name],
             **RECOMMENDED_COMMON,
             **(RECOMMENDED_QTC if fw.categorical else RECOMMENDED_TS),
         }
@@ -255,9 +257,9 @@ CHOICES: dict[str, tuple[str, ...]] = {
 }
 
 #: masi's recommended settings (see :meth:`TrainConfig.recommended`).
+RECOMMENDED_EPOCHS: dict[str, int] = {"QTC-4": 8, "QTC-6": 4, "ts": 12}
 RECOMMENDED_COMMON: dict[str, Any] = {
     "batch_size": 256,
-    "epochs": 15,
     "hidden": 64,
     "embedding_dim": 16,
     "lr": 2e-3,
