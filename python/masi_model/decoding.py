@@ -9,9 +9,9 @@ distribution, i.e. the minimum-risk choice for the metric the frameworks are sco
 d_QTC is a sum over symbols of |q_i(c) - q_i(j)| (the impossible state's symbols taken as 10),
 so the (C, C) distance matrix factorises as M @ A with M (C, 4m) the one-hot symbol values of
 each state and A (4m, C) the per-symbol distances; the expected cost of every candidate is
-(p @ M) @ A, cheap even for the 730 states of QTC_C2. When unsure between "+" and "-" the
-rule answers "0"; when unsure whether a member stays in the cluster it weighs the large
-distance of the impossible state against the others.
+(p @ M) @ A, cheap even for the 730 states of QTC_C2. When "+" and "-" are about equally
+likely it answers "0", which is near both; when unsure whether a member stays in the cluster
+it weighs the large distance of the impossible state against the others.
 """
 
 from __future__ import annotations
