@@ -240,3 +240,42 @@ def test_options_of_the_other_kind_are_refused():
         DARNN(3, 4, 5, decode="min_distance")
     with pytest.raises(ValueError, match="TrainConfig.decode must be one of"):
         TrainConfig(framework="QTC-4", decode="beam")
+
+
+@pytest.mark.parametrize("variant", ["c1", "c2"])
+def test_factored_head_is_a_softmax_over_the_whole_dictionary(variant):
+    from masi_model.qtc_head import FactoredHead
+
+    head = FactoredHead(variant, 5)
+    c = head.n_classes
+    assert c == masi_fast.dictionary_size(variant)
+    g = torch.Generator().manual_seed(3)
+    scores = torch.randn(7, head.n_scores, generator=g) * 2
+    target = torch.randint(0, c, (7,), generator=g)
+    target[0] = c - 1  # the impossible state
+    logits = head.logits(scores)
+    ce = torch.nn.functional.cross_entropy(logits, target, reduction="none")
+    assert torch.allclose(head.nll(scores, target), ce, atol=1e-4)
+    table = head.embed(torch.arange(c))  # (C, E): one vector per state
+    want = torch.softmax(logits, dim=-1) @ table
+    assert torch.allclose(head.expected_embedding(scores), want, atol=1e-5)
+    sym = masi_fast.dictionary(variant)
+    i, j = 5, 11  # a state's vector is the sum of its symbols' vectors
+    same = (sym[i] == sym[j]).sum()
+    diff = table[i] - table[j]
+    assert (same == sym.shape[1]) == bool(torch.allclose(diff, torch.zeros_like(diff)))
+
+
+def test_factored_and_dictionary_outputs_have_the_same_interface():
+    x = torch.randint(0, 730, (4, 5, 3), generator=torch.Generator().manual_seed(4))
+    for output in ("dictionary", "factored"):
+        model = DARNN(
+            3, 5, 6, n_classes=730, hidden=8, embedding_dim=4, output=output, persistence_skip=True
+        )
+        with torch.no_grad():
+            logits = model(x)
+            probs = torch.softmax(logits, dim=-1)
+        assert logits.shape == (4, 6, 3, 730)
+        # the persistence skip starts near "no change": the last state is the most likely
+        assert torch.equal(probs.argmax(dim=-1), x[:, -1:].expand(-1, 6, -1)), output
+    assert model(x, raw=True).shape == (4, 6, 3, 19)

@@ -89,7 +89,9 @@ DEFAULTS: dict[str, Any] = {
         "ts_loss": "l2",
         "membership_weight": 1.0,
         "membership_tau": 0.3,
-        # F^QTC: logits start from "the last state persists"; decoding argmax | min_distance
+        # F^QTC: output layer dictionary | factored, logits start from "the last state
+        # persists", decoding argmax | min_distance
+        "output": "factored",
         "persistence_skip": True,
         "decode": "min_distance",
         "num_threads": 0,  # torch CPU threads while training; 0 = masi's default
@@ -127,6 +129,7 @@ PAPER_TRAIN: dict[str, Any] = {
     "membership_weight": 0.0,
     "persistence_skip": False,
     "decode": "argmax",
+    "output": "dictionary",
 }
 PRESETS = ("masi", "paper")
 

@@ -34,13 +34,14 @@ the defaults.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
 import torch
 from torch import nn
 
-from . import decoding, motion
+from . import decoding, motion, qtc_head
 
 
 class InputAttention(nn.Module):
@@ -101,8 +102,14 @@ class DARNN(nn.Module):
         heading_frame: coordinates only, predict in the frame where the ego's last velocity
             points along +x (outputs are rotated back).
         persistence_skip: QTC only, add ``skip_weight * onehot(last observed state)`` to the
-            logits of every future step (``skip_weight`` learned, starting at 3): the network
-            learns the changes from "nothing changes".
+            logits of every future step (``skip_weight`` learned, starting where the last
+            state has about 90 % of the probability): the network learns the changes from
+            "nothing changes". With the factored output the skip raises each symbol's last
+            value (and "impossible" when the last state was impossible).
+        output: QTC only, the embedding and output layer (:mod:`masi_model.qtc_head`):
+            "dictionary" (a free vector / logit per state, the paper) or "factored" (through
+            the states' symbol values; the same softmax over the dictionary, far cheaper for
+            the 730 states of QTC_C2).
         decode: QTC only, how logits become states (:mod:`masi_model.decoding`): "argmax"
             (the paper) or "min_distance" (the least expected d_QTC).
     """
@@ -124,6 +131,7 @@ class DARNN(nn.Module):
         heading_frame: bool = False,
         persistence_skip: bool = False,
         decode: str = "argmax",
+        output: str = "dictionary",
     ) -> None:
         super().__init__()
         for name, value, low in (
@@ -146,6 +154,8 @@ class DARNN(nn.Module):
             )
         self.categorical = n_classes is not None
         self.residual = _residual_rule(residual)
+        if output not in qtc_head.OUTPUTS or (output != "dictionary" and not self.categorical):
+            raise ValueError(f"output must be one of {qtc_head.OUTPUTS} (QTC only), got {output!r}")
         _check_options(
             self.categorical,
             self.residual,
@@ -161,7 +171,13 @@ class DARNN(nn.Module):
         self.heading_frame, self.persistence_skip = bool(heading_frame), bool(persistence_skip)
         self.decode_rule = decode
         self.features = embedding_dim if self.categorical else motion.FEATURES[coord_features]
-        self.embedding = nn.Embedding(n_classes, embedding_dim) if self.categorical else None
+        self.output, self.embedding_dim = output, embedding_dim
+        self.embedding = None
+        self.head = None
+        if output == "factored":
+            self.head = qtc_head.FactoredHead(decoding.variant_of(n_classes), embedding_dim)
+        elif self.categorical:
+            self.embedding = nn.Embedding(n_classes, embedding_dim)
         f = self.features
         self.input_attention = InputAttention(hidden, history * f, input_attn_dim or history)
         self.encoder = nn.LSTMCell(n_series * f, hidden)
@@ -170,12 +186,21 @@ class DARNN(nn.Module):
         self.decoder = nn.LSTMCell(hidden, hidden)
         self.w_y = nn.Linear(2 * hidden, hidden)
         out_per_series = n_classes if self.categorical else coord_dim
+        if self.head is not None:
+            out_per_series = self.head.n_scores
         self.v_y = nn.Linear(hidden, n_series * out_per_series)
         self.out_per_series = out_per_series
         if self.residual != "none":
             nn.init.zeros_(self.v_y.weight)
             nn.init.zeros_(self.v_y.bias)
-        self.skip_weight = nn.Parameter(torch.tensor(3.0)) if self.persistence_skip else None
+        self.skip_weight = self.skip_impossible = None
+        if self.persistence_skip:
+            # the last state starts with ~90 % (per symbol, for the factored output)
+            self.skip_weight = nn.Parameter(
+                torch.tensor(math.log(9.0 * (2 if self.head is not None else n_classes - 1)))
+            )
+            if self.head is not None:
+                self.skip_impossible = nn.Parameter(torch.tensor(math.log(9.0 * (n_classes - 1))))
         self._factors = None
         if self.categorical and decode == "min_distance":
             self._factors = decoding.distance_factors(decoding.variant_of(n_classes))
@@ -190,7 +215,7 @@ class DARNN(nn.Module):
             "future": self.future,
             "n_classes": self.n_classes,
             "hidden": self.hidden,
-            "embedding_dim": self.embedding.embedding_dim if self.embedding is not None else 32,
+            "embedding_dim": self.embedding_dim if self.categorical else 32,
             "coord_dim": self.coord_dim,
             "input_attn_dim": self.input_attention.u_e.out_features,
             "temporal_attn_dim": self.temporal_attention.u_d.out_features,
@@ -199,6 +224,7 @@ class DARNN(nn.Module):
             "heading_frame": self.heading_frame,
             "persistence_skip": self.persistence_skip,
             "decode": self.decode_rule,
+            "output": self.output,
         }
 
     def decode(self, logits: torch.Tensor) -> torch.Tensor:
@@ -249,6 +275,7 @@ class DARNN(nn.Module):
         teacher_forcing: float = 0.0,
         generator: torch.Generator | None = None,
         return_attention: bool = False,
+        raw: bool = False,
     ) -> torch.Tensor | tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Predict T_f steps of every series.
 
@@ -262,6 +289,8 @@ class DARNN(nn.Module):
                 to the decoder instead of the prediction (0 = off, the default).
             generator: torch generator for the teacher-forcing draws (reproducible).
             return_attention: also return {"input": (B, T_h, n), "temporal": (B, T_f, T_h)}.
+            raw: the factored output's symbol scores (B, T_f, n, 3m + 1) instead of the
+                logits (what the training loss reads; see :mod:`masi_model.qtc_head`).
 
         Returns:
             logits (B, T_f, n, n_classes) or coordinates (B, T_f, n, 2) [, attention].
@@ -274,7 +303,7 @@ class DARNN(nn.Module):
             if tuple(y.shape) != want_y:
                 raise ValueError(f"y must have shape {want_y}, got {tuple(y.shape)}")
         if self.categorical:
-            pred, alphas, betas = self._forward_qtc(x, y, teacher_forcing, generator)
+            pred, alphas, betas = self._forward_qtc(x, y, teacher_forcing, generator, raw)
         else:
             pred, alphas, betas = self._forward_coords(x, x_mask, y, teacher_forcing, generator)
         if return_attention:
@@ -297,14 +326,29 @@ class DARNN(nn.Module):
             rate > 0 and t + 1 < self.future and (torch.rand((), generator=generator).item() < rate)
         )
 
-    def _forward_qtc(self, x, y, teacher_forcing, generator):
-        feats = self.embedding(x.long())  # (B, T_h, n, E)
+    def _embed(self, indices: torch.Tensor) -> torch.Tensor:
+        if self.head is not None:
+            return self.head.embed(indices)
+        return self.embedding(indices.long())
+
+    def _skip(self, last: torch.Tensor) -> torch.Tensor | None:
+        """What the persistence skip adds to the output layer, (B, n, out) or None."""
+        if self.skip_weight is None:
+            return None
+        if self.head is None:
+            return self.skip_weight * nn.functional.one_hot(last.long(), self.n_classes)
+        hot = self.head.skip(last)
+        weights = torch.cat(
+            [self.skip_weight.expand(hot.shape[-1] - 1), self.skip_impossible[None]]
+        )
+        return hot * weights
+
+    def _forward_qtc(self, x, y, teacher_forcing, generator, raw):
+        feats = self._embed(x)  # (B, T_h, n, E)
         b = feats.shape[0]
         enc, alphas = self._encode(feats)
         uh = self.temporal_attention.u_d(enc)
-        skip = None
-        if self.skip_weight is not None:
-            skip = self.skip_weight * nn.functional.one_hot(x[:, -1].long(), self.n_classes)
+        skip = self._skip(x[:, -1])
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
         outputs, betas = [], []
@@ -315,10 +359,15 @@ class DARNN(nn.Module):
             outputs.append(out)
             betas.append(beta)
             if self._use_true(t, teacher_forcing, generator):
-                prev = self.embedding(y[:, t].long()).reshape(b, -1)
+                prev = self._embed(y[:, t]).reshape(b, -1)
+            elif self.head is not None:
+                prev = self.head.expected_embedding(out).reshape(b, -1)
             else:
                 prev = (torch.softmax(out, dim=2) @ self.embedding.weight).reshape(b, -1)
-        return torch.stack(outputs, dim=1), alphas, betas
+        pred = torch.stack(outputs, dim=1)
+        if self.head is not None and not raw:
+            pred = self.head.logits(pred)
+        return pred, alphas, betas
 
     def _forward_coords(self, x, x_mask, y, teacher_forcing, generator):
         mask = torch.ones(x.shape[:3], dtype=torch.bool, device=x.device)

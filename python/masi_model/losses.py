@@ -28,7 +28,14 @@ def _outputs(
     extra: dict[str, Any] = {}
     if not spec.categorical and "x_mask" in batch:
         extra["x_mask"] = batch["x_mask"].to(dev)
+    if _head(model) is not None:
+        extra["raw"] = True  # symbol scores: the loss needs no dictionary-wide softmax
     return model(x, y=y, teacher_forcing=teacher_forcing, generator=generator, **extra)
+
+
+def _head(model: torch.nn.Module) -> Any:
+    """The factored QTC head of a (possibly DDP-wrapped) DA-RNN, or None."""
+    return getattr(getattr(model, "module", model), "head", None)
 
 
 def _main_terms(
@@ -38,12 +45,17 @@ def _main_terms(
     mask_fake: bool,
     ts_loss: str,
     dev: torch.device,
+    head: Any = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     x = batch["x"].to(dev)
     y = batch["y"].to(dev)
     if spec.categorical:
-        c = out.shape[-1]
-        ce = F.cross_entropy(out.reshape(-1, c), y.reshape(-1), reduction="none").view(y.shape)
+        if head is not None:
+            ce = head.nll(out, y)
+        else:
+            c = out.shape[-1]
+            ce = F.cross_entropy(out.reshape(-1, c), y.reshape(-1), reduction="none")
+            ce = ce.view(y.shape)
         if mask_fake:
             imp = spec.n_classes - 1
             real = ~((x == imp).all(dim=1) & (y == imp).all(dim=1))  # (B, n)
@@ -103,7 +115,7 @@ def loss_terms(
     """
     dev = device or torch.device("cpu")
     out = _outputs(model, batch, spec, teacher_forcing, generator, dev)
-    return _main_terms(out, batch, spec, mask_fake, ts_loss, dev)
+    return _main_terms(out, batch, spec, mask_fake, ts_loss, dev, _head(model))
 
 
 def objective(
@@ -121,7 +133,7 @@ def objective(
     spec = cfg.spec
     dev = device or torch.device("cpu")
     out = _outputs(model, batch, spec, cfg.teacher_forcing, generator, dev)
-    total, count = _main_terms(out, batch, spec, cfg.mask_fake, cfg.ts_loss, dev)
+    total, count = _main_terms(out, batch, spec, cfg.mask_fake, cfg.ts_loss, dev, _head(model))
     main = batch_loss(total, count, spec, cfg.ts_loss)
     loss = main
     if not spec.categorical and cfg.membership_weight > 0:

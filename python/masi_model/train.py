@@ -119,7 +119,11 @@ def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
     n_series, history, future = _check_dataset(cfg, ds, "the dataset")
     torch.manual_seed(cfg.seed)
     if fw.categorical:
-        options = {"persistence_skip": cfg.persistence_skip, "decode": cfg.decode}
+        options = {
+            "persistence_skip": cfg.persistence_skip,
+            "decode": cfg.decode,
+            "output": cfg.output,
+        }
     else:
         options = {
             "residual": cfg.residual,

@@ -66,6 +66,8 @@ class TrainConfig:
             outside R, or gone, is "impossible"). The ego's position is held fixed in it.
         persistence_skip: F^QTC only: logits start from "the last observed state persists".
         decode: F^QTC only: "argmax" (the paper) or "min_distance" (the least expected d_QTC).
+        output: F^QTC only: "dictionary" (the paper's embedding and output layer) or
+            "factored" (through the states' symbols, :mod:`masi_model.qtc_head`).
         augment_mirror: mirror half the training samples (QTC labels relabelled, q3/q4
             swapped in sign).
         augment_rotate: F^ts only: rotate every training sample by a random angle.
@@ -104,6 +106,7 @@ class TrainConfig:
     membership_tau: float = 0.3
     persistence_skip: bool = False
     decode: str = "argmax"
+    output: str = "dictionary"
     augment_mirror: bool = False
     augment_rotate: bool = False
     lr_schedule: str = "constant"
@@ -200,8 +203,8 @@ class TrainConfig:
         most), batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
         series left out of the loss, mirror augmentation, hidden 64. F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
-        loss and the cluster-membership term (weight 1). F^QTC: the persistence skip and
-        min-distance decoding.
+        loss and the cluster-membership term (weight 1). F^QTC: the factored output, the
+        persistence skip and min-distance decoding.
         """
         fw = get_framework(framework)
         base: dict[str, Any] = {
@@ -253,6 +256,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "coord_features": ("position", "motion"),
     "ts_loss": ("rmse", "l2"),
     "decode": ("argmax", "min_distance"),
+    "output": ("dictionary", "factored"),
     "lr_schedule": ("constant", "cosine"),
 }
 
@@ -276,4 +280,8 @@ RECOMMENDED_TS: dict[str, Any] = {
     "ts_loss": "l2",
     "membership_weight": 1.0,
 }
-RECOMMENDED_QTC: dict[str, Any] = {"persistence_skip": True, "decode": "min_distance"}
+RECOMMENDED_QTC: dict[str, Any] = {
+    "persistence_skip": True,
+    "decode": "min_distance",
+    "output": "factored",
+}

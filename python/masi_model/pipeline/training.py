@@ -29,6 +29,7 @@ _PASSED = (
     "membership_tau",
     "persistence_skip",
     "decode",
+    "output",
     "device",
 )
 
