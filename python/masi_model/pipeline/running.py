@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..files import write_json
 from .evaluation import evaluate
 from .preprocessing import preprocess
 from .reporting import report
@@ -19,20 +20,36 @@ def run_all(cfg: dict, out: Path) -> Path:
     t0 = time.perf_counter()
     print(f"masi: {cfg['name']} -> {out}")
     check_device(cfg)  # before the preprocessing, not after it
-    print("[1/4] preprocess")
-    preprocess(cfg, out)
-    print("[2/4] train")
-    train(cfg, out)
-    print("[3/4] evaluate")
-    results = evaluate(cfg, out)
+    seconds: dict[str, float] = {}
+    for i, (name, step) in enumerate(
+        (("preprocess", preprocess), ("train", train), ("evaluate", evaluate)), 1
+    ):
+        print(f"[{i}/4] {name}")
+        start = time.perf_counter()
+        results = step(cfg, out)
+        seconds[f"{name}_s"] = time.perf_counter() - start
     print("[4/4] report")
+    start = time.perf_counter()
     path = report(cfg, out)
+    seconds["report_s"] = time.perf_counter() - start
+    seconds["total_s"] = time.perf_counter() - t0
+    write_json(out / "timing.json", seconds)
     print()
     print(markdown_table(results, paper_table=cfg["report"]["paper_table"]))
-    print(f"report: {path}  ({time.perf_counter() - t0:.0f} s)")
-    print(
-        "scale up: a longer, busier scene and the paper's budgets with "
-        "'masi demo --config configs/cafe_demo_full.toml' (or edit "
-        f"{out / 'config.toml'} and run 'masi run --config FILE --out DIR')"
-    )
+    print(f"report: {path}  ({seconds['total_s']:.0f} s)")
+    print(next_steps(cfg, out))
     return path
+
+
+def next_steps(cfg: dict, out: Path) -> str:
+    """The closing hint of a run: how to scale it up."""
+    if cfg["scene"]["source"] == "simulate":
+        return (
+            "scale up: a longer, busier scene and larger budgets with "
+            "'masi demo --config configs/cafe_demo_full.toml' (or edit "
+            f"{out / 'config.toml'} and run 'masi run --config FILE --out DIR')"
+        )
+    return (
+        f"next: edit {out / 'config.toml'} (e.g. train.epochs, train.hidden, or train.preset = "
+        "\"paper\" for the paper's settings) and run 'masi run --config FILE --out NEW_DIR'"
+    )
