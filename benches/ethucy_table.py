@@ -1,6 +1,8 @@
 """The README's ETH/UCY table, made from the run directories of ``configs/ethucy_*.toml``.
 
-    for s in eth hotel univ zara1 zara2; do masi run -c configs/ethucy_$s.toml -o runs/ethucy_$s; done
+    for s in eth hotel univ zara1 zara2; do
+        masi run -c configs/ethucy_$s.toml -o runs/ethucy_$s
+    done
     python benches/ethucy_table.py runs/ethucy_eth runs/ethucy_hotel runs/ethucy_univ \\
         runs/ethucy_zara1 runs/ethucy_zara2
 
