@@ -279,3 +279,22 @@ def test_factored_and_dictionary_outputs_have_the_same_interface():
         # the persistence skip starts near "no change": the last state is the most likely
         assert torch.equal(probs.argmax(dim=-1), x[:, -1:].expand(-1, 6, -1)), output
     assert model(x, raw=True).shape == (4, 6, 3, 19)
+
+
+def test_a_series_gone_at_the_last_step_is_predicted_absent():
+    from masi_model.evaluate import coords_to_labels
+
+    batch = _ts_batch()
+    batch["x_mask"][0, -1, 2] = False  # member 1 of sample 0 has left
+    batch["anchor_mask"][0, 2] = False
+    pred = batch["y"].double().numpy()  # a predictor that still writes positions for it
+    lab = coords_to_labels(
+        batch["anchor"].numpy(),
+        batch["anchor_mask"].numpy(),
+        pred,
+        batch["x_mask"].numpy(),
+        "c1",
+        50.0,
+    )
+    assert (lab[0, :, 1] == masi_fast.impossible_index("c1")).all()
+    assert (lab[0, :, 0] != masi_fast.impossible_index("c1")).all()  # the others are scored

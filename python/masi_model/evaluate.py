@@ -11,9 +11,11 @@ latency_ms_per_sample, latency_ms_per_batch, batch_size, device``
 
 (ADE/FDE are None for the label-only results). For F^ts and constant velocity the predicted
 coordinates become labels through ``qtc_from_coords(concat(anchor, prediction))``, with NaN
-where the anchor is missing and for fake series (``x_mask`` all False): the rule of the true
-labels ``y_qtc1`` / ``y_qtc2``. Latency is the wall time of the prediction itself (the network's
-forward pass or the baseline's extrapolation), per batch and per sample.
+for every series missing at the last observed step (fake series, agents that have left): the
+rule of the true labels ``y_qtc1`` / ``y_qtc2``, for which such a series is impossible at the
+first future step (on the ETH/UCY test sets no such agent came back within 4.8 s). Latency
+is the wall time of the prediction itself (the network's forward pass or the baseline's
+extrapolation), per batch and per sample.
 """
 
 from __future__ import annotations
@@ -47,11 +49,16 @@ def coords_to_labels(
     variant: str,
     radius: float,
 ) -> np.ndarray:
-    """Labels (B, T_f, n*) of predicted coordinates (B, T_f, 1+n*, 2), the true labels' rule."""
+    """Labels (B, T_f, n*) of predicted coordinates (B, T_f, 1+n*, 2), the true labels' rule.
+
+    A series with no position at the last observed step (a fake series, or an agent that has
+    left the scene or the tracker) is predicted absent over the whole horizon: its labels are
+    impossible, whatever coordinates the predictor wrote for it.
+    """
     a = np.where(anchor_mask[..., None], anchor.astype(np.float64), np.nan)
     p = pred.astype(np.float64).copy()
-    fake = ~x_mask.any(axis=1)  # (B, 1+n*)
-    p[np.broadcast_to(fake[:, None, :], p.shape[:-1])] = np.nan
+    gone = ~anchor_mask.astype(bool) | ~x_mask.any(axis=1)  # (B, 1+n*)
+    p[np.broadcast_to(gone[:, None, :], p.shape[:-1])] = np.nan
     return qtc_from_coords(np.concatenate([a[:, None], p], axis=1), variant, radius)
 
 
