@@ -156,7 +156,7 @@ def test_cafe_table1():
     assert cfg["test_scene"] == {}
     assert cfg["samples"] == dict(config.DEFAULTS["samples"], max_members=0)
     assert cfg["split"] == {"how": "random", "fractions": [0.8, 0.1, 0.1]}
-    assert cfg["train"] == config.DEFAULTS["train"]  # the paper's budgets
+    assert cfg["train"] == dict(config.DEFAULTS["train"], **config.PAPER_TRAIN, preset="paper")
     assert cfg["report"] == {"paper_table": "table1"}
     assert cfg["evaluate"] == config.DEFAULTS["evaluate"]
 
@@ -176,7 +176,7 @@ def test_poster_domain_shift():
         config.DEFAULTS["samples"], radii=[1.2], horizons_s=[3.2, 4.8], max_members=0
     )
     assert cfg["split"]["how"] == "random" and cfg["report"]["paper_table"] == "table2"
-    assert cfg["train"] == config.DEFAULTS["train"]
+    assert cfg["train"] == dict(config.DEFAULTS["train"], **config.PAPER_TRAIN, preset="paper")
 
 
 ETHUCY_SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
@@ -193,9 +193,7 @@ def test_ethucy_leave_one_out(split):
         config.DEFAULTS["samples"], horizons_s=[4.8], history_qtc=8, history_ts=8, max_members=8
     )
     assert cfg["split"]["how"] == "folders"
-    assert cfg["train"] == dict(
-        config.DEFAULTS["train"], epochs=20, batch_size=64, hidden=128, max_val_samples=2000
-    )
+    assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=2000)
     assert cfg["report"]["paper_table"] == "" and cfg["evaluate"] == config.DEFAULTS["evaluate"]
 
 
@@ -205,9 +203,7 @@ def test_cafe_demo_full_scales_the_demo_up():
     cfg = pipeline.demo_config(overrides=str(CONFIGS / "cafe_demo_full.toml"))
     demo = pipeline.demo_config()
     assert cfg["scene"] == dict(demo["scene"], duration_s=600.0, people=80)
-    assert cfg["train"] == dict(
-        demo["train"], epochs=0, batch_size=0, hidden=256, max_batches_per_epoch=0
-    )
+    assert cfg["train"] == dict(demo["train"], epochs=0, hidden=256, max_batches_per_epoch=0)
     for key in ("name", "samples", "split", "evaluate", "report", "test_scene"):
         assert cfg[key] == demo[key], key
 
@@ -224,13 +220,7 @@ def test_demo_config_values():
         config.DEFAULTS["samples"], radii=[1.2, 3.7], horizons_s=[3.2, 4.8], max_members=8, stride=5
     )
     assert demo["train"] == dict(
-        config.DEFAULTS["train"],
-        epochs=3,
-        batch_size=64,
-        hidden=64,
-        embedding_dim=16,
-        max_batches_per_epoch=40,
-        max_val_samples=1000,
+        config.DEFAULTS["train"], epochs=2, max_batches_per_epoch=16, max_val_samples=1000
     )
     assert demo["evaluate"] == dict(config.DEFAULTS["evaluate"], batch_size=128, max_samples=2000)
     quick = pipeline.demo_config(quick=True)
@@ -278,3 +268,14 @@ def test_demo_overrides_relative_paths_and_values(tmp_path):
     for key in ("hidden", "batch_size", "max_batches_per_epoch"):
         assert cfg["train"][key] == base["train"][key]
     assert base["train"]["epochs"] != 7
+
+
+def test_demo_overrides_with_the_paper_preset_keep_the_demo_budgets(tmp_path):
+    from masi_model import pipeline
+
+    over = tmp_path / "paper.toml"
+    over.write_text('[train]\npreset = "paper"\n')
+    cfg = pipeline.demo_config(overrides=str(over))
+    t = cfg["train"]
+    assert t["preset"] == "paper" and t["hidden"] == 256 and t["residual"] == "none"
+    assert (t["epochs"], t["max_batches_per_epoch"]) == (2, 16)  # the demo's budget stays

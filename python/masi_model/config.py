@@ -87,7 +87,7 @@ DEFAULTS: dict[str, Any] = {
         "heading_frame": True,
         "augment_rotate": True,
         "ts_loss": "l2",
-        "membership_weight": 1.0,
+        "membership_weight": 0.3,
         "membership_tau": 0.3,
         # F^QTC: output layer dictionary | factored, logits start from "the last state
         # persists", decoding argmax | min_distance

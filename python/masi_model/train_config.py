@@ -203,7 +203,7 @@ class TrainConfig:
         most), batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
         series left out of the loss, mirror augmentation, hidden 64. F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
-        loss and the cluster-membership term (weight 1). F^QTC: the factored output, the
+        loss and the cluster-membership term (weight 0.3). F^QTC: the factored output, the
         persistence skip and min-distance decoding.
         """
         fw = get_framework(framework)
@@ -278,7 +278,7 @@ RECOMMENDED_TS: dict[str, Any] = {
     "heading_frame": True,
     "augment_rotate": True,
     "ts_loss": "l2",
-    "membership_weight": 1.0,
+    "membership_weight": 0.3,
 }
 RECOMMENDED_QTC: dict[str, Any] = {
     "persistence_skip": True,

@@ -21,14 +21,8 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
             "max_members": 8,
             "stride": 5,
         },
-        "train": {
-            "epochs": 3,
-            "batch_size": 64,
-            "hidden": 64,
-            "embedding_dim": 16,
-            "max_batches_per_epoch": 40,
-            "max_val_samples": 1000,
-        },
+        # masi's recommended training, cut to 2 x 16 batches of 256 per model (12 models).
+        "train": {"epochs": 2, "max_batches_per_epoch": 16, "max_val_samples": 1000},
         "evaluate": {"batch_size": 128, "max_samples": 2000},
     }
     if quick:
@@ -43,12 +37,12 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
             max_val_samples=64,
         )
         demo["evaluate"].update(batch_size=64, max_samples=128)
-    cfg = cfgmod.resolve(demo)
-    if overrides:
-        user = cfgmod.read(overrides)
-        cfg = cfgmod.resolve(_deep_update(cfg, user))
-        cfgmod.with_absolute_paths(cfg, Path(overrides).parent)
-    return cfg
+    if not overrides:
+        return cfgmod.resolve(demo)
+    # The user's table on top of the demo's own (not of its resolved defaults), so that a
+    # train.preset there fills every train key neither of them sets.
+    cfg = cfgmod.resolve(_deep_update(demo, cfgmod.read(overrides)))
+    return cfgmod.with_absolute_paths(cfg, Path(overrides).parent)
 
 
 def _deep_update(base: dict, update: dict) -> dict:
