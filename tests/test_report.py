@@ -42,3 +42,31 @@ def test_metrics_files_agree(tmp_path):
     text = path.read_text()
     assert "# T" in text and "- n1" in text and "![a](plots/a.png)" in text
     assert "R = 3.7 m" in text
+
+
+def test_notes_say_beats_ties_or_not_and_why():
+    from masi_model import config
+    from masi_model.pipeline.reporting import notes
+
+    def entry(fw, mu, **kw):
+        base = {"framework": fw, "radius_m": 1.2, "horizon_s": 3.2, "test_on": "split"}
+        return {**base, "d_qtc_mean": mu, "accuracy": 0.5, "labels": 100, **kw}
+
+    results = [
+        entry("ts,1", 1.0, ade_ego=0.3, fde_ego=0.6, d_qtc_masked_mean=2.0),
+        entry("cv,1", 1.5, ade_ego=0.4, fde_ego=0.8, d_qtc_masked_mean=2.5),
+        entry("ts,2", 2.0, d_qtc_masked_mean=3.0),
+        entry("cv,2", 1.9, d_qtc_masked_mean=2.0),
+        entry("QTC-4", 2.0),
+        entry("persist,1", 2.0, accuracy=0.91),
+    ]
+    cfg = config.resolve({"train": {"epochs": 2}})
+    lines = notes(cfg, results)
+    assert lines[0].startswith("ts,1 beats the cv,1 baseline") and "ego ADE / FDE 0.300" in lines[0]
+    assert (
+        lines[1].startswith("ts,2 does NOT beat the cv,2") and "masked μ 3.000 vs 2.000" in lines[1]
+    )
+    assert lines[2].startswith("QTC-4 ties with the persist,1") and "91% of the 100" in lines[2]
+    assert lines[-1] == (
+        "Training: preset masi; epochs 2, batch of the preset, hidden 64, max batches/epoch all."
+    )

@@ -37,36 +37,75 @@ def report(cfg: dict, out: Path) -> Path:
 
 
 def notes(cfg: dict, results: list[dict]) -> list[str]:
-    """One line per model result: whether it beats its baseline; then the training budget."""
+    """One line per model result: whether it beats its baseline (and, when it does not, the
+    evidence of why); then the training budget."""
     lines = []
     for fw, base in RIVALS:
         for e in results:
-            if e["framework"] != fw:
+            b = _rival(results, e, base) if e["framework"] == fw else None
+            if b is None:
                 continue
-            match = [
-                b
-                for b in results
-                if b["framework"] == base
-                and b["radius_m"] == e["radius_m"]
-                and b["horizon_s"] == e["horizon_s"]
-                and b.get("test_on") == e.get("test_on")
-            ]
-            if (
-                match
-                and is_finite_number(e["d_qtc_mean"])
-                and is_finite_number(match[0]["d_qtc_mean"])
-            ):
-                b = match[0]
-                verdict = "beats" if e["d_qtc_mean"] < b["d_qtc_mean"] else "does NOT beat"
-                lines.append(
-                    f"{fw} {verdict} the {base} baseline at R = {e['radius_m']:g} m, "
-                    f"T_f = {e['horizon_s']:g} s ({e.get('test_on')}): μ {e['d_qtc_mean']:.3f} vs "
-                    f"{b['d_qtc_mean']:.3f}"
+            diff = e["d_qtc_mean"] - b["d_qtc_mean"]
+            verdict = (
+                "beats" if diff < -1e-12 else ("ties with" if diff <= 1e-12 else "does NOT beat")
+            )
+            line = (
+                f"{fw} {verdict} the {base} baseline at R = {e['radius_m']:g} m, "
+                f"T_f = {e['horizon_s']:g} s ({e.get('test_on')}): μ {e['d_qtc_mean']:.3f} vs "
+                f"{b['d_qtc_mean']:.3f}"
+            )
+            if verdict != "beats":
+                line += _why(e, b)
+            if fw == "ts,1" and is_finite_number(e.get("ade_ego")):
+                line += (
+                    f"; ego ADE / FDE {e['ade_ego']:.3f} / {e['fde_ego']:.3f} m vs "
+                    f"{b['ade_ego']:.3f} / {b['fde_ego']:.3f} m"
                 )
-    t = cfg["train"]
-    lines.append(
-        f"Budget: epochs {t['epochs'] or 'paper'}, batch {t['batch_size'] or 'paper'}, hidden "
-        f"{t['hidden']}, max batches/epoch {t['max_batches_per_epoch'] or 'all'}; scale up with "
-        "the config (configs/cafe_demo_full.toml)."
-    )
+            lines.append(line)
+    lines.append(_budget(cfg))
     return lines
+
+
+def _rival(results: list[dict], e: dict, base: str) -> dict | None:
+    """The ``base`` entry of the same radius, horizon and test set as ``e`` (scores finite)."""
+    for b in results:
+        if (
+            b["framework"] == base
+            and b["radius_m"] == e["radius_m"]
+            and b["horizon_s"] == e["horizon_s"]
+            and b.get("test_on") == e.get("test_on")
+            and is_finite_number(e["d_qtc_mean"])
+            and is_finite_number(b["d_qtc_mean"])
+        ):
+            return b
+    return None
+
+
+def _why(e: dict, b: dict) -> str:
+    """The evidence behind a model that does not beat its baseline."""
+    if b["framework"].startswith("persist") and is_finite_number(b.get("accuracy")):
+        return (
+            f" -- the last observed state is still the true one for {b['accuracy']:.0%} of the "
+            f"{b['labels']} test labels, and the network ({e['accuracy']:.0%} exact) has not "
+            "learned to call the changes better than 'no change' within this budget"
+        )
+    if is_finite_number(e.get("d_qtc_masked_mean")) and is_finite_number(
+        b.get("d_qtc_masked_mean")
+    ):
+        return (
+            f" -- masked μ {e['d_qtc_masked_mean']:.3f} vs {b['d_qtc_masked_mean']:.3f} (only "
+            "where the true member is inside the cluster)"
+        )
+    return ""
+
+
+def _budget(cfg: dict) -> str:
+    t = cfg["train"]
+    line = (
+        f"Training: preset {t['preset']}; epochs {t['epochs'] or 'of the preset'}, batch "
+        f"{t['batch_size'] or 'of the preset'}, hidden {t['hidden']}, max batches/epoch "
+        f"{t['max_batches_per_epoch'] or 'all'}"
+    )
+    if cfg["scene"]["source"] == "simulate":
+        line += "; scale up with configs/cafe_demo_full.toml"
+    return line + "."
