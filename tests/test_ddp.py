@@ -6,11 +6,14 @@ import json
 import os
 import socket
 
+import numpy as np
 import pytest
 import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
+import masi_fast
+from masi_model.data import ClusterDataset
 from masi_model.synthetic import SyntheticClusters
 from masi_model.train import TrainConfig, fit, load_checkpoint
 
@@ -26,8 +29,14 @@ CFG = {
 
 
 def _data():
+    """Training samples of a random scene (fed as whole batches), synthetic validation
+    samples (collated item by item): both loader paths run under DDP."""
+    rng = np.random.default_rng(1)
+    tracks = np.cumsum(rng.normal(0, 0.3, (40, 5, 2)), axis=0)
+    samples = masi_fast.build_samples(tracks, 2.0, 3, 3, max_members=2)
+    train = ClusterDataset(tracks, samples, "qtc4", rows=np.arange(12))
     kw = {"history": 3, "future": 3, "n_members": 2}
-    return SyntheticClusters(12, "qtc4", seed=1, **kw), SyntheticClusters(5, "qtc4", seed=2, **kw)
+    return train, SyntheticClusters(5, "qtc4", seed=2, **kw)
 
 
 def _worker(rank: int, world: int, port: int, out_dir: str) -> None:

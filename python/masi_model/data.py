@@ -10,6 +10,9 @@ re-stacking is faster still::
     sampler = BatchSampler(RandomSampler(ds, generator=g), batch_size=256, drop_last=False)
     loader = DataLoader(ds, sampler=sampler, batch_size=None)  # ds[list] -> batched dict
 
+:class:`ClusterConcat` joins the datasets of several scenes with the same batched access (one
+kernel call per scene in a batch); torch's ``ConcatDataset`` would fetch item by item.
+
 Conventions of the ``ts`` framework: coordinates are relative to the ego's position at the last
 history step (the *anchor*, so the ego is at the origin there); slot 0 is the ego, slot 1 + j
 member j. Missing points (agent absent, fake member) are replaced by ``fill`` and flagged False
@@ -41,7 +44,42 @@ torch = require_torch()
 ROW_SPLITS = ("chronological", "random")
 
 
-class ClusterDataset(torch.utils.data.Dataset):
+def _positions(idxs: Sequence[int] | np.ndarray, n: int) -> np.ndarray:
+    """Dataset positions as int64 in 0..n-1 (negative ones counted from the end)."""
+    arr = np.asarray(idxs)
+    if arr.dtype.kind not in "iu" and arr.size:
+        raise TypeError(f"dataset indices must be integers, got dtype {arr.dtype}")
+    arr = arr.astype(np.int64).reshape(-1)
+    if arr.size and (arr.min() < -n or arr.max() >= n):
+        raise IndexError(f"dataset index out of range for a dataset of {n} samples")
+    return np.where(arr < 0, arr + n, arr)
+
+
+class _BatchedItems(torch.utils.data.Dataset):
+    """Item access on top of ``get_batch``: ``ds[i]``, ``ds[list]`` and ``__getitems__``."""
+
+    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
+        raise NotImplementedError
+
+    def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
+        """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
+        if isinstance(i, (list, tuple, np.ndarray, torch.Tensor)):
+            return self.get_batch(np.asarray(i))
+        try:
+            pos = operator.index(i)
+        except TypeError:
+            raise TypeError(f"dataset index must be an integer, got {type(i).__name__}") from None
+        return {k: v[0] for k, v in self.get_batch([pos]).items()}
+
+    def __getitems__(self, idxs: Sequence[int]) -> list[dict[str, torch.Tensor]]:
+        """Batched fast path used by ``DataLoader``: one kernel call for the whole batch."""
+        batch = self.get_batch(list(idxs))
+        keys = list(batch)
+        columns = [torch.unbind(batch[k]) for k in keys]
+        return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+
+
+class ClusterDataset(_BatchedItems):
     """Samples of one scene for one framework, materialised lazily.
 
     Args:
@@ -106,14 +144,7 @@ class ClusterDataset(torch.utils.data.Dataset):
         return int(self.rows.shape[0])
 
     def _sample_rows(self, idxs: Sequence[int] | np.ndarray) -> np.ndarray:
-        arr = np.asarray(idxs)
-        if arr.dtype.kind not in "iu" and arr.size:
-            raise TypeError(f"dataset indices must be integers, got dtype {arr.dtype}")
-        arr = arr.astype(np.int64).reshape(-1)
-        n = len(self)
-        if arr.size and (arr.min() < -n or arr.max() >= n):
-            raise IndexError(f"dataset index out of range for a dataset of {n} samples")
-        return self.rows[arr]
+        return self.rows[_positions(idxs, len(self))]
 
     def _qtc_options(self) -> dict[str, Any]:
         return {
@@ -154,22 +185,69 @@ class ClusterDataset(torch.utils.data.Dataset):
             **labels,
         }
 
-    def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
-        """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
-        if isinstance(i, (list, tuple, np.ndarray, torch.Tensor)):
-            return self.get_batch(np.asarray(i))
-        try:
-            pos = operator.index(i)
-        except TypeError:
-            raise TypeError(f"dataset index must be an integer, got {type(i).__name__}") from None
-        return {k: v[0] for k, v in self.get_batch([pos]).items()}
 
-    def __getitems__(self, idxs: Sequence[int]) -> list[dict[str, torch.Tensor]]:
-        """Batched fast path used by ``DataLoader``: one kernel call for the whole batch."""
-        batch = self.get_batch(list(idxs))
-        keys = list(batch)
-        columns = [torch.unbind(batch[k]) for k in keys]
-        return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+#: What the parts of a :class:`ClusterConcat` must share (their batches stack into one).
+SHARED_ATTRS = ("framework", "history", "future", "radius", "n_members", "n_series", "n_classes")
+
+
+class ClusterConcat(_BatchedItems):
+    """Several :class:`ClusterDataset` parts (e.g. one per scene) as one dataset, batched.
+
+    Positions run through the parts in order (like ``torch.utils.data.ConcatDataset``), but a
+    batch costs one kernel call per part it touches, not one per item: the positions are mapped
+    to their parts with ``searchsorted``, each part fetches its share with
+    :meth:`ClusterDataset.get_batch`, and the rows are put back in the requested order.
+
+    Args:
+        parts: ClusterDatasets (or ClusterConcats) sharing ``framework``, ``history``,
+            ``future``, ``radius``, ``n_members``, ``n_series`` and ``n_classes``, which the
+            concatenation exposes too; each keeps its own QTC options and ``fill``.
+    """
+
+    def __init__(self, parts: Sequence[ClusterDataset | ClusterConcat]) -> None:
+        if isinstance(parts, (ClusterDataset, ClusterConcat)) or not isinstance(parts, Sequence):
+            raise TypeError("parts must be a list of ClusterDatasets")
+        self.parts = list(parts)
+        if not self.parts:
+            raise ValueError("parts must hold at least one ClusterDataset")
+        for i, part in enumerate(self.parts):
+            if not isinstance(part, (ClusterDataset, ClusterConcat)):
+                raise TypeError(f"parts[{i}] must be a ClusterDataset, got {type(part).__name__}")
+        first = self.parts[0]
+        for name in SHARED_ATTRS:
+            want = getattr(first, name)
+            for i, part in enumerate(self.parts[1:], start=1):
+                if getattr(part, name) != want:
+                    raise ValueError(
+                        f"parts[{i}].{name} = {getattr(part, name)!r} but parts[0].{name} = "
+                        f"{want!r}: the parts of one ClusterConcat must share {name}"
+                    )
+            setattr(self, name, want)
+        sizes = np.array([len(p) for p in self.parts], dtype=np.int64)
+        self.ends = np.cumsum(sizes)  # part k covers positions ends[k] - sizes[k] .. ends[k] - 1
+        self.starts = self.ends - sizes
+
+    def __len__(self) -> int:
+        return int(self.ends[-1])
+
+    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
+        """The items ``idxs`` (positions in the concatenation) as one dict of batched tensors."""
+        pos = _positions(idxs, len(self))
+        part_of = np.searchsorted(self.ends, pos, side="right")
+        touched = np.unique(part_of)
+        if touched.size <= 1:  # one part (or an empty batch): its batch is already in order
+            k = int(touched[0]) if touched.size else 0
+            return self.parts[k].get_batch(pos - self.starts[k])
+        out: dict[str, torch.Tensor] = {}
+        for k in touched.tolist():
+            where = np.flatnonzero(part_of == k)
+            got = self.parts[k].get_batch(pos[where] - self.starts[k])
+            rows = torch.from_numpy(where)
+            for key, value in got.items():
+                if key not in out:
+                    out[key] = value.new_empty((pos.size, *value.shape[1:]))
+                out[key][rows] = value
+        return out
 
 
 def _check_rows(rows: Any, count: int) -> np.ndarray:

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torch.utils.data import DataLoader, Dataset, Subset
+from torch.utils.data import BatchSampler, DataLoader, Dataset, Subset
 from torch.utils.data.distributed import DistributedSampler
 
 from .checkpoints import (
@@ -307,24 +307,48 @@ def _loaders(
     world: int,
     device: torch.device,
 ) -> tuple[DistributedSampler, DataLoader, DataLoader | None]:
-    """The seeded sampler (the same order in one process and under DDP) and both loaders."""
+    """The seeded sampler (the same order in one process and under DDP) and both loaders.
+
+    Datasets with ``get_batch`` (ClusterDataset, ClusterConcat, Subsets of them) are fed whole
+    batches: a ``BatchSampler`` hands the list of a batch's positions to ``ds[list]``, one
+    kernel call instead of split items and a re-stack. Others are collated item by item. Both
+    group the sampler's order into the same batches, so the batches are the same.
+    """
     sampler = DistributedSampler(
         train_ds, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed, drop_last=False
     )
-    loader = DataLoader(
-        train_ds,
-        batch_size=cfg.batch_size // world,
-        sampler=sampler,
-        num_workers=cfg.num_workers,
-        pin_memory=device.type == "cuda",
-    )
+    pin = device.type == "cuda"
+    loader = _batch_loader(train_ds, sampler, cfg.batch_size // world, cfg.num_workers, pin)
     val_loader = None
     if val_ds is not None and len(val_ds) > 0:
-        part = Subset(val_ds, list(range(rank, len(val_ds), world)))
-        val_loader = DataLoader(
-            part, batch_size=cfg.eval_batch_size, shuffle=False, num_workers=cfg.num_workers
-        )
+        mine = range(rank, len(val_ds), world)
+        val_loader = _batch_loader(val_ds, mine, cfg.eval_batch_size, cfg.num_workers, False)
     return sampler, loader, val_loader
+
+
+def _batch_loader(
+    ds: Dataset, order: Any, batch_size: int, num_workers: int, pin_memory: bool
+) -> DataLoader:
+    """A loader of ``ds`` in the batches of ``order`` (a sampler or a sequence of positions)."""
+    if _fetches_batches(ds):
+        batches = BatchSampler(order, batch_size, drop_last=False)
+        return DataLoader(
+            ds, sampler=batches, batch_size=None, num_workers=num_workers, pin_memory=pin_memory
+        )
+    return DataLoader(
+        ds,
+        batch_size=batch_size,
+        sampler=order,
+        num_workers=num_workers,
+        pin_memory=pin_memory,
+    )
+
+
+def _fetches_batches(ds: Dataset) -> bool:
+    """Whether ``ds[list]`` gives a batched dict (its class, or a Subset's base, has get_batch)."""
+    while isinstance(ds, Subset):
+        ds = ds.dataset
+    return callable(getattr(type(ds), "get_batch", None))
 
 
 def _train_epoch(

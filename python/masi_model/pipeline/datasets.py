@@ -2,7 +2,8 @@
 
 Every scene's samples become ``ClusterDataset`` parts: a scene of role "all" is split by
 ``split.how`` (by time or at random), the folder roles and the domain-shift scene are used
-whole. Parts of several scenes are concatenated.
+whole. Parts of several scenes are joined in a :class:`masi_model.data.ClusterConcat`, which
+fetches a batch with one kernel call per scene.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from ..frameworks import get_framework
 from . import samples as smp
 from .experiments import Experiment, plan
 
-# What training and evaluation read off a dataset; copied onto ConcatDataset / Subset wrappers.
+# What training and evaluation read off a dataset; copied onto Subset wrappers.
 DS_ATTRS = ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius")
 PARTS = ("train", "val", "test", "shift")
 
@@ -67,13 +68,9 @@ def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str,
 
 
 def _joined(dss: list[Any]) -> Any:
-    from torch.utils.data import ConcatDataset
+    from ..data import ClusterConcat
 
-    ds = dss[0] if len(dss) == 1 else ConcatDataset(dss)
-    for attr in DS_ATTRS:
-        if not hasattr(ds, attr):
-            setattr(ds, attr, getattr(dss[0], attr))
-    return ds
+    return dss[0] if len(dss) == 1 else ClusterConcat(dss)
 
 
 def _no_samples(cfg: dict, roles: dict[str, list[Any]], exp: Experiment, name: str) -> str:
@@ -102,7 +99,11 @@ def _no_samples(cfg: dict, roles: dict[str, list[Any]], exp: Experiment, name: s
 
 
 def limit(ds: Any, max_samples: int, seed: int) -> Any:
-    """A fixed random subset of ``max_samples`` items (all of them when 0 or fewer)."""
+    """A fixed random subset of ``max_samples`` items (all of them when 0 or fewer).
+
+    A ``Subset`` that keeps the batched access: ``sub[list]`` and ``__getitems__`` forward the
+    whole list to the dataset (one kernel call per scene).
+    """
     if max_samples <= 0 or len(ds) <= max_samples:
         return ds
     from torch.utils.data import Subset
