@@ -98,12 +98,27 @@ def test_limit_keeps_the_batched_path(scenes):
     _assert_same(torch.utils.data.default_collate(sub.__getitems__([5, 99, 0, 42])), want)
 
 
-def test_a_batch_costs_one_kernel_call_per_part(scenes, monkeypatch):
-    parts = _parts(scenes, "qtc6")
+class CountingIndex:
+    """A part's SampleIndex that records which part called its window kernels."""
+
+    def __init__(self, index, part, calls):
+        self.index, self.part, self.calls = index, part, calls
+
+    def qtc_windows(self, *args, **kwargs):
+        self.calls.append(self.part)
+        return self.index.qtc_windows(*args, **kwargs)
+
+    def coord_windows(self, *args, **kwargs):
+        self.calls.append(self.part)
+        return self.index.coord_windows(*args, **kwargs)
+
+
+@pytest.mark.parametrize("framework", ["qtc6", "ts"])
+def test_a_batch_costs_one_kernel_call_per_part(scenes, framework):
+    parts = _parts(scenes, framework)
     calls = []
     for i, part in enumerate(parts):
-        fetch = part.get_batch
-        monkeypatch.setattr(part, "get_batch", lambda idx, f=fetch, i=i: calls.append(i) or f(idx))
+        part.index = CountingIndex(part.index, i, calls)
     cat = ClusterConcat(parts)
     pos = np.random.default_rng(1).permutation(len(cat))[:200]
     cat.get_batch(pos)
@@ -141,6 +156,10 @@ def test_bad_parts_and_indices(scenes):
         ClusterConcat([ds, torch.utils.data.TensorDataset(torch.zeros(3))])
     with pytest.raises(ValueError, match=r"parts\[1\]\.framework"):
         ClusterConcat([ds, ClusterDataset(tracks, s, "qtc4")])
+    with pytest.raises(ValueError, match=r"parts\[1\]\.fill = -1\.0 but parts\[0\]\.fill = 0\.0"):
+        ClusterConcat([ds, ClusterDataset(tracks, s, "ts", fill=-1.0)])
+    with pytest.raises(ValueError, match=r"parts\[1\]\.threshold"):
+        ClusterConcat([ds, ClusterDataset(tracks, s, "ts", threshold=0.1)])
     other = masi_fast.build_samples(zara, RADIUS, HISTORY - 1, FUTURE, max_members=N_STAR)
     with pytest.raises(ValueError, match=r"parts\[1\]\.history = 7 but parts\[0\]\.history = 8"):
         ClusterConcat([ds, ClusterDataset(zara, other, "ts")])
@@ -171,11 +190,11 @@ SMALL_SCENES = [_random_scene(seed, 30 + 7 * seed, 6) for seed in range(3)]
 @st.composite
 def concat_case(draw):
     framework = draw(st.sampled_from(FRAMEWORKS))
+    fill = draw(st.sampled_from([0.0, -1.0]))
     parts = []
     for _ in range(draw(st.integers(1, 5))):
         tracks, s = SMALL_SCENES[draw(st.integers(0, len(SMALL_SCENES) - 1))]
         rows = draw(st.lists(st.integers(0, len(s) - 1), max_size=12))
-        fill = draw(st.sampled_from([0.0, -1.0]))
         parts.append(ClusterDataset(tracks, s, framework, rows=rows, fill=fill))
     total = sum(len(p) for p in parts)
     if total == 0:
@@ -197,7 +216,7 @@ def test_random_concatenations_equal_the_items(case):
     n = len(cat)
     _assert_same(got, _stacked_items(parts, [p % n for p in positions]))
     # One part made of the same rows in one scene gives the same batch in one kernel call.
-    if len({id(p.tracks) for p in parts}) == 1 and len({p.fill for p in parts}) == 1:
+    if len({id(p.tracks) for p in parts}) == 1:
         first = parts[0]
         rows = np.concatenate([p.rows for p in parts])
         one = ClusterDataset(

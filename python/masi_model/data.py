@@ -56,10 +56,60 @@ def _positions(idxs: Sequence[int] | np.ndarray, n: int) -> np.ndarray:
 
 
 class _BatchedItems(torch.utils.data.Dataset):
-    """Item access on top of ``get_batch``: ``ds[i]``, ``ds[list]`` and ``__getitems__``."""
+    """Batches and items of radial-cluster samples, made from raw windows.
+
+    Subclasses give ``_windows(positions)`` (QTC windows or coordinate windows of the samples at
+    checked positions) and the attributes the items are made with (``framework``, ``history``,
+    ``radius``, ``fill`` and the QTC options).
+    """
+
+    framework: str
+    history: int
+    radius: float
+    fill: float
+    definition: str
+    threshold: float
+    angle_threshold: float
+
+    def _windows(self, pos: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _qtc_options(self) -> dict[str, Any]:
+        return {
+            "definition": self.definition,
+            "threshold": self.threshold,
+            "angle_threshold": self.angle_threshold,
+        }
 
     def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
-        raise NotImplementedError
+        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
+        windows = self._windows(_positions(idxs, len(self)))
+        h = self.history
+        if BY_KEY[self.framework].variant is not None:
+            q = windows.astype(np.int64)
+            return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
+        # The kernel writes absent points as NaN in both coordinates: x alone decides.
+        mask = ~np.isnan(windows[..., 0])
+        tail = windows[:, h - 1 :]
+        labels = {
+            name: torch.from_numpy(
+                masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(
+                    np.int64
+                )
+            )
+            for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
+        }
+        filled = windows.astype(np.float32)
+        np.copyto(filled, np.float32(self.fill), where=~mask[..., None])
+        return {
+            "x": torch.from_numpy(filled[:, :h].copy()),
+            "x_mask": torch.from_numpy(mask[:, :h].copy()),
+            "y": torch.from_numpy(filled[:, h:].copy()),
+            "y_mask": torch.from_numpy(mask[:, h:].copy()),
+            "anchor": torch.from_numpy(filled[:, h - 1].copy()),
+            "anchor_mask": torch.from_numpy(mask[:, h - 1].copy()),
+            **labels,
+        }
 
     def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
         """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
@@ -143,65 +193,45 @@ class ClusterDataset(_BatchedItems):
     def __len__(self) -> int:
         return int(self.rows.shape[0])
 
-    def _sample_rows(self, idxs: Sequence[int] | np.ndarray) -> np.ndarray:
-        return self.rows[_positions(idxs, len(self))]
-
-    def _qtc_options(self) -> dict[str, Any]:
-        return {
-            "definition": self.definition,
-            "threshold": self.threshold,
-            "angle_threshold": self.angle_threshold,
-        }
-
-    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
-        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
-        sel = self._sample_rows(idxs)
-        h = self.history
+    def _windows(self, pos: np.ndarray) -> np.ndarray:
+        sel = self.rows[pos]
         variant = BY_KEY[self.framework].variant
         if variant is not None:
-            q = self.index.qtc_windows(variant, rows=sel, **self._qtc_options()).astype(np.int64)
-            return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
-        coords = self.index.coord_windows(sel)
-        # The kernel writes absent points as NaN in both coordinates: x alone decides.
-        mask = ~np.isnan(coords[..., 0])
-        tail = coords[:, h - 1 :]
-        labels = {
-            name: torch.from_numpy(
-                masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(
-                    np.int64
-                )
-            )
-            for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
-        }
-        filled = coords.astype(np.float32)
-        np.copyto(filled, np.float32(self.fill), where=~mask[..., None])
-        return {
-            "x": torch.from_numpy(filled[:, :h].copy()),
-            "x_mask": torch.from_numpy(mask[:, :h].copy()),
-            "y": torch.from_numpy(filled[:, h:].copy()),
-            "y_mask": torch.from_numpy(mask[:, h:].copy()),
-            "anchor": torch.from_numpy(filled[:, h - 1].copy()),
-            "anchor_mask": torch.from_numpy(mask[:, h - 1].copy()),
-            **labels,
-        }
+            return self.index.qtc_windows(variant, rows=sel, **self._qtc_options())
+        return self.index.coord_windows(sel)
 
 
-#: What the parts of a :class:`ClusterConcat` must share (their batches stack into one).
-SHARED_ATTRS = ("framework", "history", "future", "radius", "n_members", "n_series", "n_classes")
+#: What the parts of a :class:`ClusterConcat` must share: their windows stack into one batch,
+#: whose items are made in one go.
+SHARED_ATTRS = (
+    "framework",
+    "history",
+    "future",
+    "radius",
+    "n_members",
+    "n_series",
+    "n_classes",
+    "fill",
+    "definition",
+    "threshold",
+    "angle_threshold",
+)
 
 
 class ClusterConcat(_BatchedItems):
     """Several :class:`ClusterDataset` parts (e.g. one per scene) as one dataset, batched.
 
     Positions run through the parts in order (like ``torch.utils.data.ConcatDataset``), but a
-    batch costs one kernel call per part it touches, not one per item: the positions are mapped
-    to their parts with ``searchsorted``, each part fetches its share with
-    :meth:`ClusterDataset.get_batch`, and the rows are put back in the requested order.
+    batch costs one window-kernel call per part it touches, not one per item: the positions are
+    mapped to their parts with ``searchsorted``, each part gathers the windows of its share,
+    which are put back in the requested order, and the items are made from them in one go
+    (masks, fill, true labels), exactly as one :class:`ClusterDataset` makes them.
 
     Args:
         parts: ClusterDatasets (or ClusterConcats) sharing ``framework``, ``history``,
-            ``future``, ``radius``, ``n_members``, ``n_series`` and ``n_classes``, which the
-            concatenation exposes too; each keeps its own QTC options and ``fill``.
+            ``future``, ``radius``, ``n_members``, ``n_series``, ``n_classes``, ``fill`` and
+            the QTC options (``definition``, ``threshold``, ``angle_threshold``), which the
+            concatenation exposes too.
     """
 
     def __init__(self, parts: Sequence[ClusterDataset | ClusterConcat]) -> None:
@@ -230,23 +260,19 @@ class ClusterConcat(_BatchedItems):
     def __len__(self) -> int:
         return int(self.ends[-1])
 
-    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
-        """The items ``idxs`` (positions in the concatenation) as one dict of batched tensors."""
-        pos = _positions(idxs, len(self))
+    def _windows(self, pos: np.ndarray) -> np.ndarray:
         part_of = np.searchsorted(self.ends, pos, side="right")
         touched = np.unique(part_of)
-        if touched.size <= 1:  # one part (or an empty batch): its batch is already in order
+        if touched.size <= 1:  # one part (or an empty batch): its windows are already in order
             k = int(touched[0]) if touched.size else 0
-            return self.parts[k].get_batch(pos - self.starts[k])
-        out: dict[str, torch.Tensor] = {}
+            return self.parts[k]._windows(pos - self.starts[k])
+        out = None
         for k in touched.tolist():
             where = np.flatnonzero(part_of == k)
-            got = self.parts[k].get_batch(pos[where] - self.starts[k])
-            rows = torch.from_numpy(where)
-            for key, value in got.items():
-                if key not in out:
-                    out[key] = value.new_empty((pos.size, *value.shape[1:]))
-                out[key][rows] = value
+            got = self.parts[k]._windows(pos[where] - self.starts[k])
+            if out is None:
+                out = np.empty((pos.size, *got.shape[1:]), dtype=got.dtype)
+            out[where] = got
         return out
 
 
