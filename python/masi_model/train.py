@@ -49,7 +49,7 @@ from .darnn import DARNN
 from .files import write_json
 from .losses import batch_loss, loss_terms, validation_loss
 from .train_config import TrainConfig
-from .utils import dataset_attr, resolve_device
+from .utils import dataset_attr, resolve_device, starvation_warning
 
 
 @dataclass
@@ -135,6 +135,16 @@ def _tqdm(iterable: Any, enabled: bool, **kw: Any) -> Any:
     except ImportError:  # pragma: no cover
         return iterable
     return tqdm(iterable, **kw)
+
+
+def _write(line: str) -> None:
+    """A line beside the progress bars (which it does not break)."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover
+        print(line, flush=True)
+        return
+    tqdm.write(line)
 
 
 # --- the loop ------------------------------------------------------------------------------
@@ -370,6 +380,7 @@ def _train_epoch(
 
     spec = cfg.spec
     show = cfg.progress and rank == 0
+    cpu0, wall0 = time.process_time(), time.perf_counter()
     gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch)
     net.train()
     loss_sum, n_batches, n_samples = 0.0, 0, 0
@@ -408,6 +419,12 @@ def _train_epoch(
         ):
             progress.stopped, progress.reason = True, "time"
             break
+    if show and device.type == "cpu" and cfg.num_workers == 0:  # workers' CPU is not counted
+        warning = starvation_warning(
+            time.perf_counter() - wall0, time.process_time() - cpu0, torch.get_num_threads()
+        )
+        if warning:
+            _write(f"{desc}: {warning}")
     stats = torch.tensor([loss_sum, float(n_batches), float(n_samples)], dtype=torch.float64)
     if world > 1:
         dist.all_reduce(stats)

@@ -1,8 +1,10 @@
-"""Small helpers shared by training and evaluation: device choice, GPU sync, dataset attributes
-(atomic writes live in :mod:`masi_model.files`)."""
+"""Small helpers shared by training and evaluation: device choice, GPU sync, dataset attributes,
+the CPU thread default and the starvation check (atomic writes live in
+:mod:`masi_model.files`)."""
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import torch
@@ -41,3 +43,78 @@ def dataset_attr(ds: Any, name: str, what: str = "the dataset") -> Any:
     if not hasattr(base, name):
         raise TypeError(f"{what} must be a ClusterDataset-like dataset with .{name}")
     return getattr(base, name)
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+def default_threads(cores: int | None = None) -> int:
+    """torch CPU threads for training: half the usable cores (at least 1, at most 4).
+
+    The DA-RNN's small per-step matrix products gain little from a second thread, and torch's
+    threads spin-wait for each other: when another process takes one of the cores, a run with
+    a thread per core stalls several-fold (benches/bench_model.py --threads-study: on 2 cores,
+    2 threads beside a busy process ran ~3-6x slower than 1). Leaving half the cores free
+    keeps the loss small when they are idle and avoids the collapse when they are not. (Measured
+    on 2 cores only; the cap of 4 is a guess for larger machines, where the small network
+    scales poorly anyway.)
+
+    Args:
+        cores: the cores to plan for (default: :func:`usable_cores`).
+    """
+    n = usable_cores() if cores is None else int(cores)
+    if n < 1:
+        raise ValueError(f"cores must be >= 1, got {cores!r}")
+    return min(4, max(1, n // 2))
+
+
+def starvation_warning(
+    wall_s: float,
+    cpu_s: float,
+    threads: int,
+    *,
+    min_share: float = 0.6,
+    min_wall_s: float = 1.0,
+    cores: int | None = None,
+) -> str | None:
+    """A one-line warning when a process got much less CPU than its threads could use, else None.
+
+    Args:
+        wall_s: wall time of the stretch (e.g. an epoch), seconds.
+        cpu_s: CPU time of the process over it (difference of ``time.process_time()``).
+        threads: torch threads it ran with.
+        min_share: warn below this share of ``threads`` cores' time (cpu_s / (wall_s *
+            threads)); a busy run alone gets close to 1.
+        min_wall_s: shorter stretches say nothing (too noisy).
+        cores: usable cores (default: :func:`usable_cores`); more threads than cores starve
+            themselves.
+    """
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads!r}")
+    if not wall_s >= min_wall_s or cpu_s < 0:
+        return None
+    share = cpu_s / (wall_s * threads)
+    if share >= min_share:
+        return None
+    n_cores = usable_cores() if cores is None else int(cores)
+    whose = "threads'" if threads > 1 else "thread's"
+    got = f"this process got {share:.2f} of its {threads} {whose} time"
+    if threads > n_cores:
+        return (
+            f"training is CPU-starved: {got}: {threads} threads on {n_cores} cores; set "
+            f"train.num_threads = {default_threads(n_cores)}"
+        )
+    if threads > 1:
+        return (
+            f"training is CPU-starved: {got} -- another process shares the cores; set "
+            f"train.num_threads = {max(1, threads // 2)} or stop it"
+        )
+    return (
+        f"training is CPU-starved: {got} -- other processes share the cores; stop them or "
+        "expect slower epochs"
+    )
