@@ -30,6 +30,11 @@ Options:            --threads-study (1 vs 2 torch threads, alone and beside a bu
    - and, as the yardstick measured in the same run, the constant-velocity baseline's
      prediction time per sample at batch 64.
 
+``--compile`` times training steps at batch 256 eager and under ``torch.compile`` on the same
+batches. On the 2-core CPU it did not pay: F^ts ran 0.69x as fast compiled (136 s to compile),
+F^QTC-6 1.21x (103 s to compile, more than it saves in a 15-minute budget), so training does
+not use it.
+
 Seeded; prints tables. Times are medians over ``--repeats`` runs after a warm-up, with
 ``--threads`` torch threads (default: ``masi_model.utils.default_threads()``, 1 on 2 cores:
 oversubscribed torch threads can be many times slower).

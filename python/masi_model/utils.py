@@ -56,13 +56,14 @@ def usable_cores() -> int:
 def default_threads(cores: int | None = None) -> int:
     """torch CPU threads for training: half the usable cores (at least 1, at most 4).
 
-    The DA-RNN's small per-step matrix products gain little from a second thread, and torch's
-    threads spin-wait for each other: when another process takes one of the cores, a run with
-    a thread per core stalls several-fold (benches/bench_model.py --threads-study: on 2 cores,
-    2 threads beside a busy process ran ~3-6x slower than 1). Leaving half the cores free
-    keeps the loss small when they are idle and avoids the collapse when they are not. (Measured
-    on 2 cores only; the cap of 4 is a guess for larger machines, where the small network
-    scales poorly anyway.)
+    torch's threads wait for each other at every operation: when another process takes one of
+    the cores, a run with a thread per core stalls. Measured on the 2-core machine with one
+    other CPU-bound process running (benches/bench_model.py --threads-study, batch 256, hidden
+    64): F^ts 3,327 samples/s at 1 thread vs 702 at 2, F^QTC-6 371 vs 33; with a second busy
+    process beside it 1,412 vs 93 and 210 vs 41. Leaving half the cores free avoids the
+    collapse; what the second thread would gain on idle cores was not measured (the machine
+    was never idle), nor were larger machines: the cap of 4 is a guess, the small network
+    scales poorly anyway.
 
     Args:
         cores: the cores to plan for (default: :func:`usable_cores`).
