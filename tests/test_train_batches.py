@@ -120,3 +120,13 @@ def test_resume_with_whole_batches_equals_uninterrupted(tmp_path, excerpts):
     assert load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")["epoch"] == 0
     again = fit(cfg, ClusterConcat(train_parts), ClusterConcat(val_parts), tmp_path / "cut")
     _same_runs(full, again)
+
+
+def test_loader_workers_give_the_same_run(tmp_path, excerpts):
+    # Workers must not be forked from a process that ran the Rust kernels (they would hang).
+    train_parts, _ = _parts(excerpts, "qtc4")
+    cfg = TrainConfig(framework="QTC-4", batch_size=64, epochs=2, **SMALL)
+    one = fit(cfg, ClusterConcat(train_parts), None, tmp_path / "one")
+    workers = TrainConfig(**dict(cfg.to_dict(), num_workers=1))
+    two = fit(workers, ClusterConcat(train_parts), None, tmp_path / "two")
+    _same_runs(one, two)

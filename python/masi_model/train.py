@@ -339,19 +339,19 @@ def _loaders(
 def _batch_loader(
     ds: Dataset, order: Any, batch_size: int, num_workers: int, pin_memory: bool
 ) -> DataLoader:
-    """A loader of ``ds`` in the batches of ``order`` (a sampler or a sequence of positions)."""
+    """A loader of ``ds`` in the batches of ``order`` (a sampler or a sequence of positions).
+
+    Workers are spawned, not forked: a process forked after the Rust kernels ran (rayon's
+    thread pool) hangs at its first kernel call. They persist across epochs, so the start-up
+    is paid once.
+    """
+    workers: dict[str, Any] = {"num_workers": num_workers, "pin_memory": pin_memory}
+    if num_workers > 0:
+        workers.update(multiprocessing_context="spawn", persistent_workers=True)
     if _fetches_batches(ds):
         batches = BatchSampler(order, batch_size, drop_last=False)
-        return DataLoader(
-            ds, sampler=batches, batch_size=None, num_workers=num_workers, pin_memory=pin_memory
-        )
-    return DataLoader(
-        ds,
-        batch_size=batch_size,
-        sampler=order,
-        num_workers=num_workers,
-        pin_memory=pin_memory,
-    )
+        return DataLoader(ds, sampler=batches, batch_size=None, **workers)
+    return DataLoader(ds, batch_size=batch_size, sampler=order, **workers)
 
 
 def _fetches_batches(ds: Dataset) -> bool:
