@@ -61,7 +61,7 @@ from masi_model.baselines import ConstantVelocity
 from masi_model.darnn import DARNN
 from masi_model.data import ClusterConcat, ClusterDataset
 from masi_model.frameworks import get_framework
-from masi_model.losses import batch_loss
+from masi_model.losses import objective
 from masi_model.pipeline.datasets import DS_ATTRS
 from masi_model.train import TrainConfig, build_model, fit, loss_terms
 from masi_model.utils import default_threads, resolve_device, sync
@@ -346,9 +346,8 @@ def compile_rows(args: argparse.Namespace) -> None:
             opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
             it = iter(batches * (args.repeats + 2))
 
-            def step(net=net, opt=opt, it=it, spec=spec) -> None:
-                total, count = loss_terms(net, next(it), spec, device=CPU)
-                loss = batch_loss(total, count, spec)
+            def step(net=net, opt=opt, it=it, cfg=cfg, radius=ds.radius) -> None:
+                loss, _ = objective(net, next(it), cfg, radius=radius, device=CPU)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()

@@ -9,13 +9,41 @@ import pytest
 from masi_model import config
 
 
-def test_defaults_are_the_papers():
+def test_defaults_are_the_papers_samples_and_masis_training():
     cfg = config.resolve()
     assert cfg["samples"]["radii"] == [1.2, 3.7]
     assert cfg["samples"]["horizons_s"] == [3.2, 4.8]
     assert cfg["samples"]["history_qtc"] == 10 and cfg["samples"]["history_ts"] == 5
-    assert cfg["train"]["hidden"] == 256 and cfg["train"]["lr"] == 1e-3
     assert cfg["split"]["how"] == "chronological"
+    t = cfg["train"]
+    assert t["preset"] == "masi" and t["hidden"] == 64 and t["lr"] == 2e-3
+    assert t["residual"] == "velocity" and t["decode"] == "min_distance" and t["mask_fake"]
+
+
+def test_paper_preset_fills_the_keys_a_config_leaves_out():
+    cfg = config.resolve({"train": {"preset": "paper", "hidden": 128}})
+    t = cfg["train"]
+    assert t["hidden"] == 128  # set by the config
+    for key, value in config.PAPER_TRAIN.items():
+        if key != "hidden":
+            assert t[key] == value, key
+    assert t["epochs"] == 0 and t["batch_size"] == 0  # the paper's per framework
+    with pytest.raises(config.ConfigError, match="train.preset must be one of masi, paper"):
+        config.resolve({"train": {"preset": "fast"}})
+
+
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("residual", "cv", "train.residual must be one of none, position, velocity"),
+        ("decode", "greedy", "train.decode must be one of argmax, min_distance"),
+        ("membership_tau", 0.0, "train.membership_tau must be > 0"),
+        ("grad_clip", -1.0, "train.grad_clip must be >= 0"),
+    ],
+)
+def test_new_train_keys_are_checked(key, value, match):
+    with pytest.raises(config.ConfigError, match=match):
+        config.resolve({"train": {key: value}})
 
 
 def test_unknown_key_names_key_and_valid_ones(tmp_path):
@@ -99,7 +127,7 @@ def test_round_trip_and_relative_paths(tmp_path):
     )
     cfg = config.load(path)
     assert cfg["scene"]["path"] == str((tmp_path / "data/scene.csv").resolve())
-    assert cfg["train"]["epochs"] == 4 and cfg["train"]["hidden"] == 256
+    assert cfg["train"]["epochs"] == 4 and cfg["train"]["hidden"] == 64
     again = tmp_path / "again.toml"
     again.write_text(config.dumps_toml(cfg))
     assert config.load(again) == cfg
@@ -128,7 +156,7 @@ def test_cafe_table1():
     assert cfg["test_scene"] == {}
     assert cfg["samples"] == dict(config.DEFAULTS["samples"], max_members=0)
     assert cfg["split"] == {"how": "random", "fractions": [0.8, 0.1, 0.1]}
-    assert cfg["train"] == config.DEFAULTS["train"]  # the paper's budgets
+    assert cfg["train"] == dict(config.DEFAULTS["train"], **config.PAPER_TRAIN, preset="paper")
     assert cfg["report"] == {"paper_table": "table1"}
     assert cfg["evaluate"] == config.DEFAULTS["evaluate"]
 
@@ -148,7 +176,7 @@ def test_poster_domain_shift():
         config.DEFAULTS["samples"], radii=[1.2], horizons_s=[3.2, 4.8], max_members=0
     )
     assert cfg["split"]["how"] == "random" and cfg["report"]["paper_table"] == "table2"
-    assert cfg["train"] == config.DEFAULTS["train"]
+    assert cfg["train"] == dict(config.DEFAULTS["train"], **config.PAPER_TRAIN, preset="paper")
 
 
 ETHUCY_SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
@@ -165,9 +193,7 @@ def test_ethucy_leave_one_out(split):
         config.DEFAULTS["samples"], horizons_s=[4.8], history_qtc=8, history_ts=8, max_members=8
     )
     assert cfg["split"]["how"] == "folders"
-    assert cfg["train"] == dict(
-        config.DEFAULTS["train"], epochs=20, batch_size=64, hidden=128, max_val_samples=2000
-    )
+    assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=2000)
     assert cfg["report"]["paper_table"] == "" and cfg["evaluate"] == config.DEFAULTS["evaluate"]
 
 
@@ -177,9 +203,7 @@ def test_cafe_demo_full_scales_the_demo_up():
     cfg = pipeline.demo_config(overrides=str(CONFIGS / "cafe_demo_full.toml"))
     demo = pipeline.demo_config()
     assert cfg["scene"] == dict(demo["scene"], duration_s=600.0, people=80)
-    assert cfg["train"] == dict(
-        demo["train"], epochs=0, batch_size=0, hidden=256, max_batches_per_epoch=0
-    )
+    assert cfg["train"] == dict(demo["train"], epochs=0, hidden=256, max_batches_per_epoch=0)
     for key in ("name", "samples", "split", "evaluate", "report", "test_scene"):
         assert cfg[key] == demo[key], key
 
@@ -196,13 +220,7 @@ def test_demo_config_values():
         config.DEFAULTS["samples"], radii=[1.2, 3.7], horizons_s=[3.2, 4.8], max_members=8, stride=5
     )
     assert demo["train"] == dict(
-        config.DEFAULTS["train"],
-        epochs=3,
-        batch_size=64,
-        hidden=64,
-        embedding_dim=16,
-        max_batches_per_epoch=40,
-        max_val_samples=1000,
+        config.DEFAULTS["train"], epochs=2, max_batches_per_epoch=16, max_val_samples=1000
     )
     assert demo["evaluate"] == dict(config.DEFAULTS["evaluate"], batch_size=128, max_samples=2000)
     quick = pipeline.demo_config(quick=True)
@@ -250,3 +268,14 @@ def test_demo_overrides_relative_paths_and_values(tmp_path):
     for key in ("hidden", "batch_size", "max_batches_per_epoch"):
         assert cfg["train"][key] == base["train"][key]
     assert base["train"]["epochs"] != 7
+
+
+def test_demo_overrides_with_the_paper_preset_keep_the_demo_budgets(tmp_path):
+    from masi_model import pipeline
+
+    over = tmp_path / "paper.toml"
+    over.write_text('[train]\npreset = "paper"\n')
+    cfg = pipeline.demo_config(overrides=str(over))
+    t = cfg["train"]
+    assert t["preset"] == "paper" and t["hidden"] == 256 and t["residual"] == "none"
+    assert (t["epochs"], t["max_batches_per_epoch"]) == (2, 16)  # the demo's budget stays
