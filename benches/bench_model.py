@@ -16,6 +16,8 @@ Options:            --threads-study (1 vs 2 torch threads, alone and beside a bu
      pipeline had it) at the paper's batch size (10 for QTC, 5 for ts);
    - after, paper batch: a ``ClusterConcat`` fed whole batches, same batch size;
    - after: the same at the recommended batch (``--batch-size``, 256);
+   - after, masi settings: ``TrainConfig.recommended`` (factored QTC output, augmentation,
+     motion features, ...) at the same sizes and batch;
    - before, torch threads: "before" with torch's own thread count (one per core), which main
      left in place, when that differs from ``--threads``;
 
@@ -236,44 +238,55 @@ def train_rows(args: argparse.Namespace) -> None:
         if name == args.frameworks[0]:
             print(f"{sum(len(p) for p in parts)} samples in {len(parts)} scenes; per-batch fetch:")
             print("\n".join(fetch_times(parts, args.repeats)))
-        base = TrainConfig(
-            framework=name,
-            hidden=args.train_hidden,
-            epochs=1,
-            progress=False,
-            device="cpu",
-            num_threads=args.threads,
-            max_time_s=args.seconds,
+        common = {
+            "framework": name,
+            "hidden": args.train_hidden,
+            "epochs": 1,
+            "progress": False,
+            "device": "cpu",
+            "num_threads": args.threads,
+            "max_time_s": args.seconds,
+        }
+        paper = TrainConfig(**common)  # the paper's network and loss, the loop's defaults
+        masi = TrainConfig.recommended(
+            history=args.train_history,
+            future=args.train_future,
+            batch_size=args.batch_size,
+            **common,
         )
-        runs = {  # label: (dataset, batch size, torch threads)
-            "before": (_old_concat(parts), spec.batch_size, args.threads),
-            "after, paper batch": (ClusterConcat(parts), spec.batch_size, args.threads),
-            "after": (ClusterConcat(parts), args.batch_size, args.threads),
+        old, new = _old_concat(parts), ClusterConcat(parts)
+        runs = {  # label: (dataset, config)
+            "before": (old, dataclasses.replace(paper, batch_size=spec.batch_size)),
+            "after, paper batch": (new, dataclasses.replace(paper, batch_size=spec.batch_size)),
+            "after": (new, dataclasses.replace(paper, batch_size=args.batch_size)),
+            "after, masi settings": (new, masi),
         }
         if args.torch_threads != args.threads:  # main left torch's own thread count
             runs["before, torch threads"] = (
-                _old_concat(parts),
-                spec.batch_size,
-                args.torch_threads,
+                old,
+                dataclasses.replace(paper, batch_size=spec.batch_size, num_threads=None),
             )
         rates: dict[str, list[float]] = {k: [] for k in runs}
         shares: dict[str, list[float]] = {k: [] for k in runs}
         for _ in range(args.rounds):  # interleaved, so that load changes hit all alike
-            for label, (ds, b, n) in runs.items():
-                cfg = dataclasses.replace(base, batch_size=b, num_threads=n)
+            for label, (ds, cfg) in runs.items():
+                torch.set_num_threads(args.torch_threads)  # what a run that sets nothing gets
                 r, share = _fit_rate(cfg, ds, args.seconds)
                 rates[label].append(r)
                 shares[label].append(share)
+        torch.set_num_threads(args.threads)
         med = {k: statistics.median(v) for k, v in rates.items()}
-        for label, (_, b, n) in runs.items():
+        for label, (_, cfg) in runs.items():
+            n = cfg.num_threads or args.torch_threads
             print(
-                f"{name:6s} {label:21s} batch {b:3d}, {n} thread{'s' * (n > 1)}: "
+                f"{name:6s} {label:21s} batch {cfg.batch_size:3d}, {n} thread{'s' * (n > 1)}: "
                 f"{med[label]:8.1f} samples/s (runs {', '.join(f'{r:.0f}' for r in rates[label])}"
                 f"; CPU share {statistics.median(shares[label]):.2f})"
             )
         print(
-            f"{name:6s} after / before: {med['after'] / med['before']:.1f}x "
-            f"(data path alone, paper batch: {med['after, paper batch'] / med['before']:.2f}x)"
+            f"{name:6s} after / before: {med['after'] / med['before']:.1f}x, with masi's "
+            f"settings {med['after, masi settings'] / med['before']:.1f}x (data path alone, "
+            f"paper batch: {med['after, paper batch'] / med['before']:.2f}x)"
             + (
                 f"; after / before with torch's {args.torch_threads} threads: "
                 f"{med['after'] / med['before, torch threads']:.1f}x"
