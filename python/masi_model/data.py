@@ -10,6 +10,9 @@ re-stacking is faster still::
     sampler = BatchSampler(RandomSampler(ds, generator=g), batch_size=256, drop_last=False)
     loader = DataLoader(ds, sampler=sampler, batch_size=None)  # ds[list] -> batched dict
 
+:class:`ClusterConcat` joins the datasets of several scenes with the same batched access (one
+kernel call per scene in a batch); torch's ``ConcatDataset`` would fetch item by item.
+
 Conventions of the ``ts`` framework: coordinates are relative to the ego's position at the last
 history step (the *anchor*, so the ego is at the origin there); slot 0 is the ego, slot 1 + j
 member j. Missing points (agent absent, fake member) are replaced by ``fill`` and flagged False
@@ -41,7 +44,92 @@ torch = require_torch()
 ROW_SPLITS = ("chronological", "random")
 
 
-class ClusterDataset(torch.utils.data.Dataset):
+def _positions(idxs: Sequence[int] | np.ndarray, n: int) -> np.ndarray:
+    """Dataset positions as int64 in 0..n-1 (negative ones counted from the end)."""
+    arr = np.asarray(idxs)
+    if arr.dtype.kind not in "iu" and arr.size:
+        raise TypeError(f"dataset indices must be integers, got dtype {arr.dtype}")
+    arr = arr.astype(np.int64).reshape(-1)
+    if arr.size and (arr.min() < -n or arr.max() >= n):
+        raise IndexError(f"dataset index out of range for a dataset of {n} samples")
+    return np.where(arr < 0, arr + n, arr)
+
+
+class _BatchedItems(torch.utils.data.Dataset):
+    """Batches and items of radial-cluster samples, made from raw windows.
+
+    Subclasses give ``_windows(positions)`` (QTC windows or coordinate windows of the samples at
+    checked positions) and the attributes the items are made with (``framework``, ``history``,
+    ``radius``, ``fill`` and the QTC options).
+    """
+
+    framework: str
+    history: int
+    radius: float
+    fill: float
+    definition: str
+    threshold: float
+    angle_threshold: float
+
+    def _windows(self, pos: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _qtc_options(self) -> dict[str, Any]:
+        return {
+            "definition": self.definition,
+            "threshold": self.threshold,
+            "angle_threshold": self.angle_threshold,
+        }
+
+    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
+        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
+        windows = self._windows(_positions(idxs, len(self)))
+        h = self.history
+        if BY_KEY[self.framework].variant is not None:
+            q = windows.astype(np.int64)
+            return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
+        # The kernel writes absent points as NaN in both coordinates: x alone decides.
+        mask = ~np.isnan(windows[..., 0])
+        tail = windows[:, h - 1 :]
+        labels = {
+            name: torch.from_numpy(
+                masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(
+                    np.int64
+                )
+            )
+            for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
+        }
+        filled = windows.astype(np.float32)
+        np.copyto(filled, np.float32(self.fill), where=~mask[..., None])
+        return {
+            "x": torch.from_numpy(filled[:, :h].copy()),
+            "x_mask": torch.from_numpy(mask[:, :h].copy()),
+            "y": torch.from_numpy(filled[:, h:].copy()),
+            "y_mask": torch.from_numpy(mask[:, h:].copy()),
+            "anchor": torch.from_numpy(filled[:, h - 1].copy()),
+            "anchor_mask": torch.from_numpy(mask[:, h - 1].copy()),
+            **labels,
+        }
+
+    def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
+        """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
+        if isinstance(i, (list, tuple, np.ndarray, torch.Tensor)):
+            return self.get_batch(np.asarray(i))
+        try:
+            pos = operator.index(i)
+        except TypeError:
+            raise TypeError(f"dataset index must be an integer, got {type(i).__name__}") from None
+        return {k: v[0] for k, v in self.get_batch([pos]).items()}
+
+    def __getitems__(self, idxs: Sequence[int]) -> list[dict[str, torch.Tensor]]:
+        """Batched fast path used by ``DataLoader``: one kernel call for the whole batch."""
+        batch = self.get_batch(list(idxs))
+        keys = list(batch)
+        columns = [torch.unbind(batch[k]) for k in keys]
+        return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+
+
+class ClusterDataset(_BatchedItems):
     """Samples of one scene for one framework, materialised lazily.
 
     Args:
@@ -105,71 +193,87 @@ class ClusterDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return int(self.rows.shape[0])
 
-    def _sample_rows(self, idxs: Sequence[int] | np.ndarray) -> np.ndarray:
-        arr = np.asarray(idxs)
-        if arr.dtype.kind not in "iu" and arr.size:
-            raise TypeError(f"dataset indices must be integers, got dtype {arr.dtype}")
-        arr = arr.astype(np.int64).reshape(-1)
-        n = len(self)
-        if arr.size and (arr.min() < -n or arr.max() >= n):
-            raise IndexError(f"dataset index out of range for a dataset of {n} samples")
-        return self.rows[arr]
-
-    def _qtc_options(self) -> dict[str, Any]:
-        return {
-            "definition": self.definition,
-            "threshold": self.threshold,
-            "angle_threshold": self.angle_threshold,
-        }
-
-    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
-        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
-        sel = self._sample_rows(idxs)
-        h = self.history
+    def _windows(self, pos: np.ndarray) -> np.ndarray:
+        sel = self.rows[pos]
         variant = BY_KEY[self.framework].variant
         if variant is not None:
-            q = self.index.qtc_windows(variant, rows=sel, **self._qtc_options()).astype(np.int64)
-            return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
-        coords = self.index.coord_windows(sel)
-        # The kernel writes absent points as NaN in both coordinates: x alone decides.
-        mask = ~np.isnan(coords[..., 0])
-        tail = coords[:, h - 1 :]
-        labels = {
-            name: torch.from_numpy(
-                masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(
-                    np.int64
-                )
-            )
-            for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
-        }
-        filled = coords.astype(np.float32)
-        np.copyto(filled, np.float32(self.fill), where=~mask[..., None])
-        return {
-            "x": torch.from_numpy(filled[:, :h].copy()),
-            "x_mask": torch.from_numpy(mask[:, :h].copy()),
-            "y": torch.from_numpy(filled[:, h:].copy()),
-            "y_mask": torch.from_numpy(mask[:, h:].copy()),
-            "anchor": torch.from_numpy(filled[:, h - 1].copy()),
-            "anchor_mask": torch.from_numpy(mask[:, h - 1].copy()),
-            **labels,
-        }
+            return self.index.qtc_windows(variant, rows=sel, **self._qtc_options())
+        return self.index.coord_windows(sel)
 
-    def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
-        """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
-        if isinstance(i, (list, tuple, np.ndarray, torch.Tensor)):
-            return self.get_batch(np.asarray(i))
-        try:
-            pos = operator.index(i)
-        except TypeError:
-            raise TypeError(f"dataset index must be an integer, got {type(i).__name__}") from None
-        return {k: v[0] for k, v in self.get_batch([pos]).items()}
 
-    def __getitems__(self, idxs: Sequence[int]) -> list[dict[str, torch.Tensor]]:
-        """Batched fast path used by ``DataLoader``: one kernel call for the whole batch."""
-        batch = self.get_batch(list(idxs))
-        keys = list(batch)
-        columns = [torch.unbind(batch[k]) for k in keys]
-        return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+#: What the parts of a :class:`ClusterConcat` must share: their windows stack into one batch,
+#: whose items are made in one go.
+SHARED_ATTRS = (
+    "framework",
+    "history",
+    "future",
+    "radius",
+    "n_members",
+    "n_series",
+    "n_classes",
+    "fill",
+    "definition",
+    "threshold",
+    "angle_threshold",
+)
+
+
+class ClusterConcat(_BatchedItems):
+    """Several :class:`ClusterDataset` parts (e.g. one per scene) as one dataset, batched.
+
+    Positions run through the parts in order (like ``torch.utils.data.ConcatDataset``), but a
+    batch costs one window-kernel call per part it touches, not one per item: the positions are
+    mapped to their parts with ``searchsorted``, each part gathers the windows of its share,
+    which are put back in the requested order, and the items are made from them in one go
+    (masks, fill, true labels), exactly as one :class:`ClusterDataset` makes them.
+
+    Args:
+        parts: ClusterDatasets (or ClusterConcats) sharing ``framework``, ``history``,
+            ``future``, ``radius``, ``n_members``, ``n_series``, ``n_classes``, ``fill`` and
+            the QTC options (``definition``, ``threshold``, ``angle_threshold``), which the
+            concatenation exposes too.
+    """
+
+    def __init__(self, parts: Sequence[ClusterDataset | ClusterConcat]) -> None:
+        if isinstance(parts, (ClusterDataset, ClusterConcat)) or not isinstance(parts, Sequence):
+            raise TypeError("parts must be a list of ClusterDatasets")
+        self.parts = list(parts)
+        if not self.parts:
+            raise ValueError("parts must hold at least one ClusterDataset")
+        for i, part in enumerate(self.parts):
+            if not isinstance(part, (ClusterDataset, ClusterConcat)):
+                raise TypeError(f"parts[{i}] must be a ClusterDataset, got {type(part).__name__}")
+        first = self.parts[0]
+        for name in SHARED_ATTRS:
+            want = getattr(first, name)
+            for i, part in enumerate(self.parts[1:], start=1):
+                if getattr(part, name) != want:
+                    raise ValueError(
+                        f"parts[{i}].{name} = {getattr(part, name)!r} but parts[0].{name} = "
+                        f"{want!r}: the parts of one ClusterConcat must share {name}"
+                    )
+            setattr(self, name, want)
+        sizes = np.array([len(p) for p in self.parts], dtype=np.int64)
+        self.ends = np.cumsum(sizes)  # part k covers positions ends[k] - sizes[k] .. ends[k] - 1
+        self.starts = self.ends - sizes
+
+    def __len__(self) -> int:
+        return int(self.ends[-1])
+
+    def _windows(self, pos: np.ndarray) -> np.ndarray:
+        part_of = np.searchsorted(self.ends, pos, side="right")
+        touched = np.unique(part_of)
+        if touched.size <= 1:  # one part (or an empty batch): its windows are already in order
+            k = int(touched[0]) if touched.size else 0
+            return self.parts[k]._windows(pos - self.starts[k])
+        out = None
+        for k in touched.tolist():
+            where = np.flatnonzero(part_of == k)
+            got = self.parts[k]._windows(pos[where] - self.starts[k])
+            if out is None:
+                out = np.empty((pos.size, *got.shape[1:]), dtype=got.dtype)
+            out[where] = got
+        return out
 
 
 def _check_rows(rows: Any, count: int) -> np.ndarray:

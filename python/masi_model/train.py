@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torch.utils.data import DataLoader, Dataset, Subset
+from torch.utils.data import BatchSampler, DataLoader, Dataset, Subset
 from torch.utils.data.distributed import DistributedSampler
 
 from .augment import augment
@@ -50,7 +50,7 @@ from .darnn import DARNN
 from .files import write_json
 from .losses import loss_terms, objective, validation_loss
 from .train_config import TrainConfig
-from .utils import dataset_attr, resolve_device
+from .utils import dataset_attr, resolve_device, starvation_warning
 
 
 @dataclass
@@ -168,6 +168,16 @@ def _tqdm(iterable: Any, enabled: bool, **kw: Any) -> Any:
     except ImportError:  # pragma: no cover
         return iterable
     return tqdm(iterable, **kw)
+
+
+def _write(line: str) -> None:
+    """A line beside the progress bars (which it does not break)."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover
+        print(line, flush=True)
+        return
+    tqdm.write(line)
 
 
 # --- the loop ------------------------------------------------------------------------------
@@ -340,24 +350,46 @@ def _loaders(
     world: int,
     device: torch.device,
 ) -> tuple[DistributedSampler, DataLoader, DataLoader | None]:
-    """The seeded sampler (the same order in one process and under DDP) and both loaders."""
+    """The seeded sampler (the same order in one process and under DDP) and both loaders.
+
+    Datasets with ``get_batch`` (ClusterDataset, ClusterConcat, Subsets of them) are fed whole
+    batches: a ``BatchSampler`` hands the list of a batch's positions to ``ds[list]``, one
+    kernel call instead of split items and a re-stack. Others are collated item by item. Both
+    group the sampler's order into the same batches, so the batches are the same.
+    """
     sampler = DistributedSampler(
         train_ds, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed, drop_last=False
     )
-    loader = DataLoader(
-        train_ds,
-        batch_size=cfg.batch_size // world,
-        sampler=sampler,
-        num_workers=cfg.num_workers,
-        pin_memory=device.type == "cuda",
-    )
+    pin = device.type == "cuda"
+    loader = _batch_loader(train_ds, sampler, cfg.batch_size // world, cfg.num_workers, pin)
     val_loader = None
     if val_ds is not None and len(val_ds) > 0:
-        part = Subset(val_ds, list(range(rank, len(val_ds), world)))
-        val_loader = DataLoader(
-            part, batch_size=cfg.eval_batch_size, shuffle=False, num_workers=cfg.num_workers
-        )
+        mine = range(rank, len(val_ds), world)
+        val_loader = _batch_loader(val_ds, mine, cfg.eval_batch_size, cfg.num_workers, False)
     return sampler, loader, val_loader
+
+
+def _batch_loader(
+    ds: Dataset, order: Any, batch_size: int, num_workers: int, pin_memory: bool
+) -> DataLoader:
+    """A loader of ``ds`` in the batches of ``order`` (a sampler or a sequence of positions).
+
+    Workers are spawned, not forked: a process forked after the Rust kernels ran (rayon's
+    thread pool) hangs at its first kernel call. They persist across epochs, so the start-up
+    is paid once.
+    """
+    workers: dict[str, Any] = {"num_workers": num_workers, "pin_memory": pin_memory}
+    if num_workers > 0:
+        workers.update(multiprocessing_context="spawn", persistent_workers=True)
+    if _fetches_batches(ds):
+        batches = BatchSampler(order, batch_size, drop_last=False)
+        return DataLoader(ds, sampler=batches, batch_size=None, **workers)
+    return DataLoader(ds, batch_size=batch_size, sampler=order, **workers)
+
+
+def _fetches_batches(ds: Dataset) -> bool:
+    """Whether ``ds[list]`` gives a batched dict (its class, or a Subset's base, has get_batch)."""
+    return callable(getattr(type(_base(ds)), "get_batch", None))
 
 
 def _train_epoch(
@@ -379,6 +411,7 @@ def _train_epoch(
 
     spec = cfg.spec
     show = cfg.progress and rank == 0
+    cpu0, wall0 = time.process_time(), time.perf_counter()
     gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch)
     net.train()
     loss_sum, n_batches, n_samples = 0.0, 0, 0
@@ -418,6 +451,12 @@ def _train_epoch(
         ):
             progress.stopped, progress.reason = True, "time"
             break
+    if show and device.type == "cpu" and cfg.num_workers == 0:  # workers' CPU is not counted
+        warning = starvation_warning(
+            time.perf_counter() - wall0, time.process_time() - cpu0, torch.get_num_threads()
+        )
+        if warning:
+            _write(f"{desc}: {warning}")
     stats = torch.tensor([loss_sum, float(n_batches), float(n_samples)], dtype=torch.float64)
     if world > 1:
         dist.all_reduce(stats)
