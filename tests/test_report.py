@@ -68,5 +68,6 @@ def test_notes_say_beats_ties_or_not_and_why():
     )
     assert lines[2].startswith("QTC-4 ties with the persist,1") and "91% of the 100" in lines[2]
     assert lines[-1] == (
-        "Training: preset masi; epochs 2, batch of the preset, hidden 64, max batches/epoch all."
+        "Training: preset masi; epochs 2, batch of the preset, hidden 64, max batches/epoch "
+        "all; scale up with configs/cafe_demo_full.toml."  # the simulated café (the default)
     )
