@@ -54,6 +54,7 @@ from .samples import (
     Samples,
     build_samples,
     coord_windows,
+    frame_samples,
     qtc_from_coords,
     qtc_windows,
 )
@@ -89,6 +90,7 @@ __all__ = [
     "Samples",
     "build_samples",
     "coord_windows",
+    "frame_samples",
     "qtc_from_coords",
     "qtc_windows",
     # --- scenes

@@ -89,6 +89,14 @@ def build_samples(
     membership: str,
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
 
+def frame_samples(
+    tracks: npt.NDArray[np.float64],
+    can_be_ego: npt.NDArray[np.bool_],
+    radius: float,
+    history: int,
+    max_members: int | None,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
+
 class SampleIndex:
     def __new__(
         cls,

@@ -24,6 +24,10 @@ coordinate window (true or predicted) into QTC indices with exactly the same rul
 ``qtc_windows(...)[:, history:] == qtc_from_coords(coord_windows(...)[:, history - 1:])``.
 :class:`SampleIndex` checks a scene and its samples once and then answers many such calls (the
 batches of a training loop) checking only the rows each one reads.
+
+:func:`frame_samples` is the causal, online case: the samples of the one window that ends at the
+last step of a buffer, with no future steps (``future = 0``); the window functions take them as
+they take :func:`build_samples`' and give the history part only.
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ class Samples:
         members: (S, n*) int64 agent columns of the members, -1 for a fake member.
         radius: the cluster radius R in metres.
         history: T_h, steps of the window that are network inputs.
-        future: T_f, steps of the window that are labels.
+        future: T_f, steps of the window that are labels (0 for :func:`frame_samples`).
         stride: window starts are multiples of this.
         membership: "history" or "window" (see the module docs).
         n_steps: number of steps T of the scene the samples were built from (None if unknown).
@@ -164,6 +168,61 @@ def build_samples(
     return Samples(ego, start, members, r, t_h, t_f, step, membership, int(arr.shape[0]))
 
 
+def _ego_flags(egos: Any, static: np.ndarray, n_agents: int) -> np.ndarray:
+    if egos is None:
+        return np.ascontiguousarray(~static)
+    arr = np.asarray(egos)
+    if arr.dtype.kind != "b":
+        raise TypeError(f"egos must be a bool array of shape (N,), got dtype {arr.dtype}")
+    if arr.shape != (n_agents,):
+        raise ValueError(
+            f"egos must have shape (N,) = ({n_agents},), one flag per agent column, got {arr.shape}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def frame_samples(
+    tracks: Any,
+    radius: float,
+    history: int,
+    *,
+    max_members: int | None = None,
+    static: Any = None,
+    egos: Any = None,
+) -> Samples:
+    """The samples of the window of ``history`` steps that ends at the last step of ``tracks``.
+
+    The online case of :func:`build_samples`: nothing after the last step is known, so the
+    samples have no future steps (``future = 0``, ``start = T - history`` for all) and their
+    members follow the ``membership="history"`` rule: for the same window and n* they are
+    exactly the members :func:`build_samples` gives that window. An ego is present at every
+    step of the window (not necessarily afterwards, as :func:`build_samples` also requires).
+
+    Args:
+        tracks: (T, N, 2) positions, NaN where absent; T >= history (a buffer of the latest
+            steps; steps before a stream began are NaN rows).
+        radius, max_members, static: as for :func:`build_samples` (n* = ``max_members``,
+            default the largest cluster of this window, at least 1).
+        egos: optional bool (N,): the columns that may be egos (default: every column not
+            ``static``; a static column named here is an ego too).
+
+    Returns:
+        :class:`Samples` with ``future = 0``, ordered by ego; :class:`SampleIndex`,
+        :func:`coord_windows` and :func:`qtc_windows` give their (B, history, ...) windows.
+    """
+    arr = as_tracks(tracks)
+    r = _radius(radius)
+    t_h = _count(history, "history")
+    n_star = None if max_members is None else _count(max_members, "max_members")
+    if t_h > arr.shape[0]:
+        raise ValueError(
+            f"history = {t_h} steps is longer than the buffer (tracks has T = {arr.shape[0]} steps)"
+        )
+    flags = _ego_flags(egos, _static(static, arr.shape[1]), arr.shape[1])
+    ego, start, members = _rs.frame_samples(arr, flags, r, t_h, n_star)
+    return Samples(ego, start, members, r, t_h, 0, 1, "history", int(arr.shape[0]))
+
+
 def _check_samples(samples: Any) -> Samples:
     if not isinstance(samples, Samples):
         raise TypeError(
@@ -187,7 +246,7 @@ def _rows(rows: Any, count: int) -> np.ndarray:
 def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # A Samples can be built by hand: check its scalars too, not only build_samples' output.
     _count(samples.history, "samples.history")
-    _count(samples.future, "samples.future")
+    _count(samples.future, "samples.future", minimum=0)  # 0: frame_samples
     _radius(samples.radius)
     ego = as_int_array(samples.ego, "samples.ego")
     start = as_int_array(samples.start, "samples.start")

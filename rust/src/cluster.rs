@@ -5,7 +5,8 @@
 //! radius R of r (distance <= R, both present) at any step of the membership span (the history,
 //! or the whole window), ordered by distance to r at the last history step (absent ones after
 //! the present ones, ties and absentees by column index), capped and padded to n* with fake
-//! members (-1).
+//! members (-1). [`frame_samples`] builds the same clusters for the one window that ends at the
+//! last step of a buffer, with no future steps: the causal, online case.
 //!
 //! The neighbour search uses a uniform grid with cell = R (sorted cell keys, 3 x 3 cells per
 //! agent), parallel over time steps; samples are built in parallel over window starts. The
@@ -158,16 +159,75 @@ pub fn build_samples(
     is_static: ArrayView1<bool>,
     spec: &SampleSpec,
 ) -> KernelResult<SampleSet> {
-    let (t_len, n, _) = tracks.dim();
+    let t_len = tracks.dim().0;
     let w = spec.history + spec.future;
-    let span = match spec.membership {
-        Membership::History => spec.history,
-        Membership::Window => w,
-    };
     let starts: Vec<usize> = if spec.history == 0 || w > t_len {
         Vec::new()
     } else {
         (0..=t_len - w).step_by(spec.stride.max(1)).collect()
+    };
+    let can_be_ego: Vec<bool> = is_static.iter().map(|&s| !s).collect();
+    samples_at(tracks, &can_be_ego, spec, &starts)
+}
+
+/// The samples of the one window of `history` steps that ends at the last step of `tracks`,
+/// with no future steps: what an online predictor can build at that step. The members follow
+/// the history rule of [`build_samples`] (found over the window, ordered at its last step,
+/// capped and padded to n*), so for the same window and n* they are those of
+/// `build_samples(.., Membership::History)`; an ego is any agent with `can_be_ego` that is
+/// present at every step of the window. No samples when `history` is 0 or exceeds T.
+///
+/// # Errors
+/// [`KernelError::Size`] when the (S, n*) member array does not fit in memory.
+pub fn frame_samples(
+    tracks: ArrayView3<f64>,
+    can_be_ego: ArrayView1<bool>,
+    radius: f64,
+    history: usize,
+    max_members: Option<usize>,
+) -> KernelResult<SampleSet> {
+    let t_len = tracks.dim().0;
+    let spec = SampleSpec {
+        radius,
+        history,
+        future: 0,
+        stride: 1,
+        max_members,
+        membership: Membership::History,
+    };
+    let starts: Vec<usize> = if history == 0 || history > t_len {
+        Vec::new()
+    } else {
+        vec![t_len - history]
+    };
+    let flags: Vec<bool> = can_be_ego.iter().copied().collect();
+    samples_at(tracks, &flags, &spec, &starts)
+}
+
+/// The samples of the windows starting at `starts` (each inside the scene): egos are the
+/// agents with `can_be_ego` present for the whole window, members as in the module docs.
+fn samples_at(
+    tracks: ArrayView3<f64>,
+    can_be_ego: &[bool],
+    spec: &SampleSpec,
+    starts: &[usize],
+) -> KernelResult<SampleSet> {
+    let (t_len, n, _) = tracks.dim();
+    if can_be_ego.len() != n {
+        return Err(KernelError::Shape(format!(
+            "one ego flag per agent column expected (N = {n}), got {}",
+            can_be_ego.len()
+        )));
+    }
+    let w = spec.history + spec.future;
+    if starts.iter().any(|&s0| s0 + w > t_len) {
+        return Err(KernelError::Value(format!(
+            "a window of {w} steps does not fit in tracks of T = {t_len}"
+        )));
+    }
+    let span = match spec.membership {
+        Membership::History => spec.history,
+        Membership::Window => w,
     };
 
     // Presence prefix counts per agent: present for the whole window iff count == w.
@@ -181,7 +241,7 @@ pub fn build_samples(
 
     // Neighbour lists of the steps some membership span covers.
     let mut needed = vec![false; t_len];
-    for &s0 in &starts {
+    for &s0 in starts {
         needed[s0..s0 + span].iter_mut().for_each(|x| *x = true);
     }
     let neighbours: Vec<StepNeighbours> = (0..t_len)
@@ -206,7 +266,7 @@ pub fn build_samples(
                     ..Default::default()
                 };
                 for r in 0..n {
-                    if is_static[r] || count[(s0 + w) * n + r] - count[s0 * n + r] != w as u32 {
+                    if !can_be_ego[r] || count[(s0 + w) * n + r] - count[s0 * n + r] != w as u32 {
                         continue;
                     }
                     cand.clear();
@@ -253,7 +313,7 @@ pub fn build_samples(
     )?;
     let mut members: Array2<i64> = shaped((total, n_star), cells, "build_samples members")?;
     let mut row = 0;
-    for (p, &s0) in per_start.iter().zip(&starts) {
+    for (p, &s0) in per_start.iter().zip(starts) {
         for (i, &r) in p.egos.iter().enumerate() {
             ego.push(r as i64);
             start.push(s0 as i64);
@@ -653,6 +713,40 @@ mod tests {
         // Agent 1 sees 0 (d = 1) and 2 (d = 2) -> ordered by distance.
         assert_eq!(out.members.row(1).to_vec(), vec![0, 2]);
         assert_eq!(out.members.row(2).to_vec(), vec![1, -1]);
+    }
+
+    #[test]
+    fn frame_samples_are_the_history_rule_at_the_last_step() {
+        let tracks = scene();
+        let stat = ndarray::Array1::from_elem(3, false);
+        let mut spec3 = spec(2.0, 2, 1);
+        spec3.max_members = Some(2);
+        let all = build_samples(tracks.view(), stat.view(), &spec3).unwrap();
+        // The window of steps 0..2 (start 0) ends at step 1: the first two steps.
+        let head = tracks.slice(s![..2, .., ..]);
+        let ego_ok = ndarray::Array1::from_elem(3, true);
+        let online = frame_samples(head, ego_ok.view(), 2.0, 2, Some(2)).unwrap();
+        assert_eq!(online.start, vec![0, 0, 0]);
+        assert_eq!(online.ego, vec![0, 1, 2]);
+        for (i, &e) in online.ego.iter().enumerate() {
+            let row = (0..all.ego.len())
+                .find(|&j| all.ego[j] == e && all.start[j] == 0)
+                .unwrap();
+            assert_eq!(online.members.row(i), all.members.row(row));
+        }
+        // Agent 2 is absent at step 3: no ego of the window 2..4; ego flags are obeyed.
+        let mut flags = ndarray::Array1::from_elem(3, true);
+        flags[0] = false;
+        let late = frame_samples(tracks.view(), flags.view(), 2.0, 2, Some(2)).unwrap();
+        assert_eq!(late.ego, vec![1]);
+        assert_eq!(late.start, vec![2]);
+        assert_eq!(late.members.row(0).to_vec(), vec![0, 2]);
+        // A window longer than the buffer has no samples; a wrong flag count is refused.
+        let none = frame_samples(head, ego_ok.view(), 2.0, 3, None).unwrap();
+        assert!(none.ego.is_empty() && none.members.dim() == (0, 1));
+        let short = ndarray::Array1::from_elem(2, true);
+        let err = frame_samples(head, short.view(), 2.0, 2, None).unwrap_err();
+        assert!(matches!(err, KernelError::Shape(_)));
     }
 
     #[test]

@@ -98,6 +98,57 @@ def build_samples(
     )
 
 
+def frame_samples(
+    tracks: Any,
+    radius: float,
+    history: int,
+    *,
+    max_members: int | None = None,
+    static: Any = None,
+    egos: Any = None,
+) -> Samples:
+    """Reference of :func:`masi_fast.frame_samples` (no argument checks): the window of
+    ``history`` steps ending at the last step, members over those steps, no future."""
+    tracks = np.asarray(tracks, dtype=np.float64)
+    n_steps, n = tracks.shape[:2]
+    is_static = np.zeros(n, bool) if static is None else np.asarray(static, bool)
+    may_lead = ~is_static if egos is None else np.asarray(egos, bool)
+    s = n_steps - history
+    last = n_steps - 1
+    near = [neighbours(tracks, t, radius) for t in range(s, n_steps)]
+    egos_out, lists = [], []
+    for r in range(n):
+        if not may_lead[r] or not all(_present(tracks[t, r]) for t in range(s, n_steps)):
+            continue
+        found: set[int] = set()
+        for step in near:
+            found |= step[r]
+
+        def key(h: int, r: int = r) -> tuple:
+            if _present(tracks[last, h]):
+                return (0, _distance(tracks[last, r], tracks[last, h]), h)
+            return (1, 0.0, h)
+
+        egos_out.append(r)
+        lists.append(sorted(found, key=key))
+    n_star = max_members if max_members is not None else max([1] + [len(m) for m in lists])
+    members = np.full((len(lists), n_star), -1, dtype=np.int64)
+    for i, m in enumerate(lists):
+        kept = m[:n_star]
+        members[i, : len(kept)] = kept
+    return Samples(
+        np.array(egos_out, dtype=np.int64),
+        np.full(len(lists), s, dtype=np.int64),
+        members,
+        float(radius),
+        history,
+        0,
+        1,
+        "history",
+        n_steps,
+    )
+
+
 def _relative(tracks: np.ndarray, ego: int, members: np.ndarray, steps: range, anchor: int):
     slots = [ego, *members.tolist()]
     out = np.full((len(steps), len(slots), 2), np.nan)

@@ -1,7 +1,7 @@
-//! Bindings of the cluster / sample kernels: `build_samples`, `qtc_from_coords` and the
-//! `SampleIndex` class behind the window kernels. The Python wrapper (`masi_fast/samples.py`)
-//! converts dtypes and checks arguments first; these bindings still refuse anything that
-//! would make a kernel index out of bounds.
+//! Bindings of the cluster / sample kernels: `build_samples`, `frame_samples`,
+//! `qtc_from_coords` and the `SampleIndex` class behind the window kernels. The Python wrapper
+//! (`masi_fast/samples.py`) converts dtypes and checks arguments first; these bindings still
+//! refuse anything that would make a kernel index out of bounds.
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1,
@@ -22,11 +22,13 @@ fn check_radius(radius: f64) -> PyResult<()> {
     Ok(())
 }
 
-/// history >= 1, future >= 1 and their sum (the window) without overflow; returns the window.
-fn check_lengths(history: usize, future: usize) -> PyResult<usize> {
-    if history < 1 || future < 1 {
+/// history >= 1, future >= `min_future` and their sum (the window) without overflow; returns
+/// the window.
+fn check_lengths(history: usize, future: usize, min_future: usize) -> PyResult<usize> {
+    if history < 1 || future < min_future {
         return Err(PyValueError::new_err(format!(
-            "history and future must be >= 1 step, got history={history}, future={future}"
+            "history must be >= 1 and future >= {min_future} steps, got history={history}, \
+             future={future}"
         )));
     }
     history.checked_add(future).ok_or_else(|| {
@@ -58,7 +60,7 @@ fn build_samples<'py>(
     let view = tracks.as_array();
     check_tracks(&view)?;
     check_radius(radius)?;
-    let window = check_lengths(history, future)?;
+    let window = check_lengths(history, future, 1)?;
     let (t_len, n, _) = view.dim();
     if window > t_len {
         return Err(PyValueError::new_err(format!(
@@ -96,6 +98,49 @@ fn build_samples<'py>(
         membership,
     };
     let out = py.detach(|| cluster::build_samples(view, is_static, &spec))?;
+    Ok((
+        out.ego.into_pyarray(py),
+        out.start.into_pyarray(py),
+        out.members.into_pyarray(py),
+    ))
+}
+
+/// (ego, start, members) of the window of `history` steps ending at the last step of `tracks`.
+#[pyfunction]
+#[pyo3(signature = (tracks, can_be_ego, radius, history, max_members))]
+#[allow(clippy::type_complexity)]
+fn frame_samples<'py>(
+    py: Python<'py>,
+    tracks: PyReadonlyArray3<'py, f64>,
+    can_be_ego: PyReadonlyArray1<'py, bool>,
+    radius: f64,
+    history: usize,
+    max_members: Option<usize>,
+) -> PyResult<(
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<i64>>,
+)> {
+    let view = tracks.as_array();
+    check_tracks(&view)?;
+    check_radius(radius)?;
+    let (t_len, n, _) = view.dim();
+    if history < 1 || history > t_len {
+        return Err(PyValueError::new_err(format!(
+            "history must be >= 1 step and at most the T = {t_len} steps of tracks, got {history}"
+        )));
+    }
+    if max_members == Some(0) {
+        return Err(PyValueError::new_err("max_members (n*) must be >= 1"));
+    }
+    let flags = can_be_ego.as_array();
+    if flags.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "egos must have shape (N,) = ({n},), got ({},)",
+            flags.len()
+        )));
+    }
+    let out = py.detach(|| cluster::frame_samples(view, flags, radius, history, max_members))?;
     Ok((
         out.ego.into_pyarray(py),
         out.start.into_pyarray(py),
@@ -178,7 +223,8 @@ impl SampleIndex {
         radius: f64,
     ) -> PyResult<Self> {
         check_radius(radius)?;
-        check_lengths(history, future)?;
+        // future = 0: the samples of a frame (frame_samples), inputs only.
+        check_lengths(history, future, 0)?;
         if !tracks.is_c_contiguous() {
             return Err(PyValueError::new_err("tracks must be C-contiguous"));
         }
@@ -319,6 +365,7 @@ fn qtc_from_coords<'py>(
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_samples, m)?)?;
+    m.add_function(wrap_pyfunction!(frame_samples, m)?)?;
     m.add_class::<SampleIndex>()?;
     m.add_function(wrap_pyfunction!(qtc_from_coords, m)?)?;
     Ok(())
