@@ -88,7 +88,6 @@ def build_samples(
     max_members: int | None,
     membership: str,
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
-
 def frame_samples(
     tracks: npt.NDArray[np.float64],
     can_be_ego: npt.NDArray[np.bool_],

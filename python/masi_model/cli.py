@@ -32,6 +32,28 @@ def _add_run_args(p: argparse.ArgumentParser, *, config_required: bool) -> None:
     p.add_argument("--out", "-o", required=True, help="run directory (created if missing)")
 
 
+def _add_model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--model",
+        "-m",
+        required=True,
+        help="a run directory, a checkpoint (train/<experiment>/checkpoints/best.pt) or 'cv' "
+        "(constant velocity, no model: give --fps and --radius)",
+    )
+    p.add_argument(
+        "--framework",
+        choices=("ts", "QTC-4", "QTC-6", "cv", "persist"),
+        help="which of the run's models (default: F^ts when trained, else the first); cv and "
+        "persist are the baselines with the run's window",
+    )
+    p.add_argument("--radius", type=float, help="choose the experiment by its R (m)")
+    p.add_argument("--horizon", type=float, help="choose the experiment by its T_f (s)")
+    p.add_argument("--fps", type=float, help="frame rate: for --model cv or a bare checkpoint")
+    p.add_argument(
+        "--threads", type=int, default=1, help="torch threads (default 1: steadiest latency)"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``masi`` (exposed for tests and docs)."""
     parser = argparse.ArgumentParser(
@@ -121,6 +143,62 @@ def build_parser() -> argparse.ArgumentParser:
         help="chains: keep one state per step instead of merging repeated states",
     )
 
+    stream = sub.add_parser(
+        "stream",
+        help="online prediction: tracker frames as JSON lines on stdin, predictions on stdout",
+        description=(
+            'Read one frame per line on stdin, {"t": seconds, "agents": [{"id": .., "x": .., '
+            '"y": .., "kind": "person"}], "pose": [x, y, yaw]} ("kind" and "pose" optional; '
+            "with a pose, x and y are robot-local), and write one JSON line per frame on "
+            'stdout: {"t", "step", "time", "egos": [{"id", "members", "labels", "coords", '
+            '"prob"}], "summary", "latency_ms"}. A frame that cannot be used (malformed, a '
+            'repeated or earlier "t") gets {"t", "error"} and changes nothing. See '
+            "examples/ros2_bridge.py for a ROS 2 node that drives it."
+        ),
+    )
+    _add_model_args(stream)
+    stream.add_argument(
+        "--egos", nargs="+", metavar="ID", help="predict for these ids only (default: every agent)"
+    )
+    stream.add_argument(
+        "--max-gap",
+        type=float,
+        default=0.5,
+        help="longest gap between two observations of an agent that is interpolated, in "
+        "seconds (default 0.5)",
+    )
+    stream.add_argument(
+        "--strict", action="store_true", help="stop at the first frame that cannot be used"
+    )
+
+    replay = sub.add_parser(
+        "replay",
+        help="an animation of a scene with one ego's clusters and predictions (gif/mp4/html)",
+        description=(
+            "Replay a scene frame by frame through the online predictor: agents and key "
+            "objects, the radial cluster of one ego, its true and predicted QTC_C1 relations "
+            "and the predicted paths of F^ts and constant velocity. The suffix of --out "
+            "chooses the format: .gif (matplotlib + Pillow), .mp4 (needs ffmpeg) or .html (a "
+            "self-contained player with a time slider)."
+        ),
+    )
+    replay.add_argument("scene", help="scene file (.npz, .csv, .ndjson, .txt)")
+    _add_model_args(replay)
+    replay.add_argument("--out", "-o", required=True, help="output .gif, .mp4 or .html")
+    replay.add_argument("--ego", help="the ego to follow (default: the busiest moving agent)")
+    replay.add_argument(
+        "--start", type=float, default=0.0, help="seconds from the scene's start (default 0.0)"
+    )
+    replay.add_argument(
+        "--duration", type=float, default=60.0, help="seconds to replay (default 60.0)"
+    )
+    replay.add_argument(
+        "--every",
+        type=int,
+        default=3,
+        help="draw every N-th step of the model (default 3: 5 pictures a second at 15 fps)",
+    )
+
     sim = sub.add_parser(
         "simulate",
         help="simulate the café scene to a .npz file (needs the 'sim' extra)",
@@ -175,6 +253,8 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         simulate_scene(args.output, seed=args.seed, duration_s=args.duration, people=args.people)
         return 0
+    if args.command in ("stream", "replay"):
+        return _online(args)
 
     from . import config as cfgmod
     from . import pipeline, require_torch
@@ -195,6 +275,62 @@ def _dispatch(args: argparse.Namespace) -> int:
         "run": pipeline.run_all,
     }
     steps[args.command](cfg, out)
+    return 0
+
+
+def _predictor(args: argparse.Namespace, **options: object) -> object:
+    """The predictor ``--model`` and its options name."""
+    import torch
+
+    from .stream import Predictor
+
+    if args.threads < 1:
+        raise ValueError(f"--threads must be >= 1, got {args.threads}")
+    torch.set_num_threads(args.threads)
+    if args.model == "cv":
+        if args.fps is None or args.radius is None:
+            raise ValueError("--model cv needs --fps and --radius (no run to read them from)")
+        return Predictor.constant_velocity(
+            fps=args.fps, radius=args.radius, horizon_s=args.horizon or 3.2, **options
+        )
+    return Predictor.load(
+        args.model,
+        framework=args.framework,
+        radius=args.radius,
+        horizon_s=args.horizon,
+        fps=args.fps,
+        **options,
+    )
+
+
+def _online(args: argparse.Namespace) -> int:
+    from . import require_torch
+
+    require_torch()
+    if args.command == "replay":
+        from .pipeline.scenes import load_scene_file
+        from .replay import replay
+
+        scene = load_scene_file(args.scene)
+        models = [_predictor(args)]
+        if models[0].framework != "cv":
+            models.append(_predictor(argparse.Namespace(**{**vars(args), "framework": "cv"})))
+        out = replay(
+            scene,
+            models,
+            args.out,
+            ego=args.ego,
+            start_s=args.start,
+            duration_s=args.duration,
+            every=args.every,
+        )
+        print(f"replay: {out.path} ({out.frames} frames, ego {out.ego})", file=sys.stderr)
+        return 0
+    from .stream import stream_lines
+
+    predictor = _predictor(args, egos=args.egos, max_gap_s=args.max_gap)
+    print(f"stream: {predictor!r}; reading frames on stdin", file=sys.stderr)
+    stream_lines(predictor, sys.stdin, sys.stdout, strict=args.strict)
     return 0
 
 

@@ -48,11 +48,18 @@ def coords_to_labels(
     radius: float,
 ) -> np.ndarray:
     """Labels (B, T_f, n*) of predicted coordinates (B, T_f, 1+n*, 2), the true labels' rule."""
+    return qtc_from_coords(_label_window(anchor, anchor_mask, pred, x_mask), variant, radius)
+
+
+def _label_window(
+    anchor: np.ndarray, anchor_mask: np.ndarray, pred: np.ndarray, x_mask: np.ndarray
+) -> np.ndarray:
+    """(B, 1 + T_f, 1+n*, 2): the anchor (NaN where missing) then the prediction, with NaN
+    for fake series (``x_mask`` all False)."""
     a = np.where(anchor_mask[..., None], anchor.astype(np.float64), np.nan)
-    p = pred.astype(np.float64).copy()
     fake = ~x_mask.any(axis=1)  # (B, 1+n*)
-    p[np.broadcast_to(fake[:, None, :], p.shape[:-1])] = np.nan
-    return qtc_from_coords(np.concatenate([a[:, None], p], axis=1), variant, radius)
+    p = np.where(fake[:, None, :, None], np.nan, pred.astype(np.float64))
+    return np.concatenate([a[:, None], p], axis=1)
 
 
 @dataclass
@@ -131,12 +138,12 @@ def _from_coords(
 ) -> BatchPrediction:
     """Coordinates (F^ts or constant velocity) -> labels with the true labels' rule."""
     labels, truth = {}, {}
-    xm = batch["x_mask"].numpy()
+    window = _label_window(
+        batch["anchor"].numpy(), batch["anchor_mask"].numpy(), pred, batch["x_mask"].numpy()
+    )
     for variant in ("c1", "c2"):
         name = f"{prefix},{variant[1]}"
-        labels[name] = coords_to_labels(
-            batch["anchor"].numpy(), batch["anchor_mask"].numpy(), pred, xm, variant, radius
-        )
+        labels[name] = qtc_from_coords(window, variant, radius)
         truth[name] = f"y_qtc{variant[1]}"
     return BatchPrediction(
         labels, truth, coords=np.asarray(pred, dtype=np.float64), seconds=seconds

@@ -36,7 +36,7 @@ def id_str(value: Any) -> str:
     return text
 
 
-def _natural_key(text: str) -> tuple:
+def natural_key(text: str) -> tuple:
     """Sort key that orders "pedestrian:9" before "pedestrian:10" and "2" before "10"."""
     parts = re.split(r"(\d+)", text)
     return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in parts if p)
@@ -44,7 +44,7 @@ def _natural_key(text: str) -> tuple:
 
 def sorted_columns(first_seen: Iterable[str]) -> dict[str, int]:
     """Column index of each id: ids in natural order (numeric parts compared as numbers)."""
-    return {k: j for j, k in enumerate(sorted(first_seen, key=_natural_key))}
+    return {k: j for j, k in enumerate(sorted(first_seen, key=natural_key))}
 
 
 def _frame_step(frames: np.ndarray, given: int | None, source: str, lines: np.ndarray) -> int:

@@ -34,8 +34,17 @@ def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[st
     return out
 
 
+def cluster_dataset(cfg: dict, kind: str, tracks: Any, samples: Any, rows: Any = None) -> Any:
+    """The ``ClusterDataset`` of a run's settings: every dataset the pipeline makes, and the
+    online predictor's batch of a frame (:mod:`masi_model.stream`), comes from here, so that a
+    model sees its inputs built by one rule."""
+    from ..data import ClusterDataset
+
+    return ClusterDataset(tracks, samples, kind, rows=rows)
+
+
 def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, list[Any]]:
-    from ..data import ClusterDataset, split_rows
+    from ..data import split_rows
 
     fps = smp.run_fps(roles)
     kind = get_framework(exp.framework).key
@@ -51,7 +60,7 @@ def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str,
             if found is None or len(found) == 0:
                 continue
             if role != "all":
-                parts[role].append(ClusterDataset(sc.tracks, found, kind))
+                parts[role].append(cluster_dataset(cfg, kind, sc.tracks, found))
                 continue
             rows = split_rows(
                 found,
@@ -62,7 +71,7 @@ def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str,
             )
             for name, r in zip(("train", "val", "test"), rows):
                 if len(r):
-                    parts[name].append(ClusterDataset(sc.tracks, found, kind, rows=r))
+                    parts[name].append(cluster_dataset(cfg, kind, sc.tracks, found, rows=r))
     return parts
 
 
