@@ -291,6 +291,31 @@ def test_summary_says_who_approaches_and_when():
     assert not [e for e in out.events if e["ego"] == "pedestrian:12"]
 
 
+def test_summary_of_an_approach_to_a_key_object_and_of_persistence():
+    """Walking to a key object: the person approaches it (objects never approach: the
+    network's drift of a static series is no motion). QTC persistence has no coordinates: an
+    approach is told with how long it lasts (all of T_f = 1 s here)."""
+    cv = Predictor.constant_velocity(
+        fps=10.0, radius=5.0, history=3, horizon_s=4.0, n_members=2, objects={"bin": (0.0, 0.0)}
+    )
+    persist = Predictor(
+        Persistence(),
+        framework="persist",
+        radius=5.0,
+        history=3,
+        future=10,
+        n_members=2,
+        fps=10.0,
+        objects={"bin": (0.0, 0.0)},
+    )
+    for f in range(3):
+        a = cv.update(f / 10, ["p1"], [[0.0, 0.1 * f - 4.05]])
+        b = persist.update(f / 10, ["p1"], [[0.0, 0.1 * f - 4.05]])
+    assert a.summary == ["p1 approaches bin, reaches < 1.2 m in about 2.7 s"]
+    assert b.summary == ["p1 approaches bin (for the next 1.0 s; now 3.8 m away)"]
+    assert b.coords is None and set(b.labels) == {"persist,1", "persist,2"}
+
+
 def test_json_lines_round_trip():
     scene = _scene(2)
     lines = []

@@ -185,7 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("scene", help="scene file (.npz, .csv, .ndjson, .txt)")
     _add_model_args(replay)
     replay.add_argument("--out", "-o", required=True, help="output .gif, .mp4 or .html")
-    replay.add_argument("--ego", help="the ego to follow (default: the busiest moving agent)")
+    replay.add_argument(
+        "--ego", help="the ego to follow (default: the robot, else the busiest walking agent)"
+    )
     replay.add_argument(
         "--start", type=float, default=0.0, help="seconds from the scene's start (default 0.0)"
     )
@@ -303,6 +305,14 @@ def _predictor(args: argparse.Namespace, **options: object) -> object:
     )
 
 
+def _largest_radius(run_dir: Path) -> float | None:
+    from .pipeline.rundir import RunDir
+
+    record = RunDir(run_dir).preprocess_record()
+    radii = [float(e["radius_m"]) for e in (record or {}).get("experiments", [])]
+    return max(radii) if radii else None
+
+
 def _online(args: argparse.Namespace) -> int:
     from . import require_torch
 
@@ -312,6 +322,8 @@ def _online(args: argparse.Namespace) -> int:
         from .replay import replay
 
         scene = load_scene_file(args.scene)
+        if args.radius is None and Path(args.model).is_dir():
+            args.radius = _largest_radius(Path(args.model))  # the bigger clusters show more
         models = [_predictor(args)]
         if models[0].framework != "cv":
             models.append(_predictor(argparse.Namespace(**{**vars(args), "framework": "cv"})))

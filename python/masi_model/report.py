@@ -197,8 +197,10 @@ def write_report(
     paper_table: str = "",
     notes: Sequence[str] = (),
     plots: Sequence[str] = (),
+    replays: Sequence[str] = (),
 ) -> Path:
-    """Write ``report.md``: the main table, the detail table, notes and the plots."""
+    """Write ``report.md``: the main table, the detail table, notes, the plots and the
+    replays (a ``.gif`` is shown, other files are linked)."""
     parts = [f"# {title}\n"]
     parts.append(
         "Normalised mean (μ) and standard deviation (σ) of the conceptual QTC distance d_QTC over "
@@ -214,4 +216,18 @@ def write_report(
         parts.append("## Notes\n\n" + "\n".join(f"- {n}" for n in notes) + "\n")
     if plots:
         parts.append("## Plots\n\n" + "\n".join(f"![{Path(p).stem}]({p})" for p in plots) + "\n")
+    if replays:
+        lines = [
+            "The test split's first minutes replayed through the online predictor "
+            "(`masi replay`): one ego's radial cluster, its predicted and true QTC relations "
+            "and the predicted paths.",
+            "",
+        ]
+        for p in sorted(replays, key=lambda p: not p.endswith(".gif")):
+            if p.endswith(".gif"):
+                lines.append(f"![replay (preview)]({p})")
+            else:
+                lines.append("")
+                lines.append(f"[{Path(p).name}]({p}): the player with a time slider (a browser)")
+        parts.append("## Replay\n\n" + "\n".join(lines) + "\n")
     return write_text(Path(out_dir) / "report.md", "\n".join(parts))

@@ -303,8 +303,10 @@ class FramePrediction:
         probs: (E, T_f, n*, classes) float32 softmax of F^QTC-4 / F^QTC-6, else None.
         coords: (E, T_f, 1 + n*, 2) float64 predicted world positions (slot 0 the ego) for
             F^ts and constant velocity, else None.
-        events: one dict per predicted approach (``ego``, ``member``, ``relation``,
-            ``distance_m`` now, ``eta_s`` until within ``near_m`` or None, ``for_s``).
+        events: one dict per predicted approach: ``ego``, ``member`` (the cluster),
+            ``agent`` approaches ``target`` (one is the ego, the other the member),
+            ``distance_m`` now, ``eta_s`` until within ``near_m`` (predicted coordinates) or
+            ``for_s`` of predicted approach (QTC frameworks), the other None.
         summary: the events as sentences.
         inputs: the batch the model was given (the ClusterDataset layout, no future keys).
         seconds: wall time of the update (history, clusters, prediction, summary).
@@ -625,6 +627,22 @@ class Predictor:
         position) raises ValueError / TypeError and leaves the predictor as it was.
         """
         t_start = time.perf_counter()
+        self.observe(timestamp, ids, positions, kinds=kinds, pose=pose)
+        out = self.predict()
+        out.seconds = time.perf_counter() - t_start
+        return out
+
+    def observe(
+        self,
+        timestamp: float,
+        ids: Sequence[Any],
+        positions: Any,
+        *,
+        kinds: Sequence[str] | str | None = None,
+        pose: Sequence[float] | None = None,
+    ) -> int:
+        """Add one frame without predicting (e.g. to predict at a lower rate than the tracker
+        runs); the current step. Arguments and errors as :meth:`update`."""
         t = _timestamp(timestamp)
         names = _ids(ids)
         xy = _positions(positions, len(names))
@@ -641,13 +659,21 @@ class Predictor:
                 names.append(name)
                 xy = np.concatenate([xy, pos[None]])
                 kind.append("object")
-        step = self.tracks.add(t, names, xy, kind)
-        out = self._predict(t, step)
+        return self.tracks.add(t, names, xy, kind)
+
+    def predict(self) -> FramePrediction:
+        """The prediction for the current step (the last frame's); empty before any frame."""
+        t_start = time.perf_counter()
+        step = -1 if self.tracks.step is None else self.tracks.step
+        last = math.nan if self.tracks.last_t is None else self.tracks.last_t
+        out = self._predict(last, step)
         out.seconds = time.perf_counter() - t_start
         return out
 
     def _predict(self, t: float, step: int) -> FramePrediction:
         tracks, ids, kinds = self.tracks.window()
+        if step < 0:
+            tracks = np.full((self.history + 1, 0, 2), np.nan)
         ids_arr = np.array(ids, dtype=str)
         static = np.array([k == "object" for k in kinds], dtype=bool)
         egos = ~static if self.egos is None else np.isin(ids_arr, list(self.egos))
@@ -692,7 +718,7 @@ class Predictor:
             coords=coords,
             inputs=batch,
         )
-        out.events = self._events(out, tracks, samples)
+        out.events = self._events(out, tracks, samples, static)
         out.summary = [_sentence(e, self.near_m) for e in out.events]
         return out
 
@@ -702,56 +728,60 @@ class Predictor:
         return cluster_dataset(self.config or {}, self.key, tracks, samples)
 
     def _events(
-        self, out: FramePrediction, tracks: np.ndarray, samples: masi_fast.Samples
+        self, out: FramePrediction, tracks: np.ndarray, samples: masi_fast.Samples, static: Any
     ) -> list[dict[str, Any]]:
-        """Predicted approaches: members moving towards their ego (q2 = -, QTC_C1) at the first
-        predicted step, that come within ``near_m`` (coordinates) or keep approaching for at
-        least a second (QTC frameworks)."""
+        """Predicted approaches in each ego's cluster, from the QTC_C1 states (C2 for
+        F^QTC-6): a member moving towards the ego (q2 = -) at the first predicted step, or the
+        ego moving towards a member that is not an ego itself (q1 = -; a key object, say), so
+        that no approach is told twice; reported when they come within ``near_m`` (predicted
+        coordinates) or keep approaching for at least a second (the QTC frameworks). A key
+        object never approaches: the network's drift of a static series is not motion."""
         c1 = next((v for k, v in out.labels.items() if RESULT_VARIANT[k] == "c1"), None)
         c2 = next((v for k, v in out.labels.items() if RESULT_VARIANT[k] == "c2"), None)
         states, variant = (c1, "c1") if c1 is not None else (c2, "c2")
         if states is None:
             return []
-        impossible = masi_fast.impossible_index(variant)
-        ego_now = tracks[-1, samples.ego]
         mem = samples.members
-        now = np.where(mem[..., None] >= 0, tracks[-1, np.maximum(mem, 0)], np.nan)
+        real = mem >= 0
+        col = np.maximum(mem, 0)
+        sym = masi_fast.qtc_symbols(states, variant)  # (E, T_f, n*, m); impossible: 10
+        member_moves = (sym[..., 1] == -1) & ~static[col][:, None]  # l towards k
+        is_ego = np.isin(col, samples.ego) & real
+        ego_moves = (sym[..., 0] == -1) & ~is_ego[:, None]  # k towards l, l not an ego
+        member_first = member_moves[:, 0]
+        ego_now = tracks[-1, samples.ego]
+        now = np.where(real[..., None], tracks[-1, col], np.nan)
         dist_now = np.sqrt(((now - ego_now[:, None]) ** 2).sum(axis=-1))  # (E, n*)
-        events = []
         if out.coords is not None:
-            first_states = states[:, 0]  # (E, n*)
-            q2 = masi_fast.qtc_symbols(first_states, variant)[..., 1]
-            towards = (q2 == -1) & (first_states != impossible)  # member l moving towards ego k
             diff = out.coords[:, :, 1:] - out.coords[:, :, :1]
             with np.errstate(invalid="ignore"):
                 close = (diff**2).sum(axis=-1) < self.near_m**2  # (E, T_f, n*)
-            hit = close.any(axis=1) & towards & (dist_now >= self.near_m)
-            first = close.argmax(axis=1)
-            for e, j in zip(*np.nonzero(hit)):
-                events.append(
-                    {
-                        "ego": str(out.egos[e]),
-                        "member": str(out.members[e, j]),
-                        "relation": "approaches",
-                        "distance_m": float(dist_now[e, j]),
-                        "eta_s": float((first[e, j] + 1) / self.fps),
-                        "for_s": None,
-                    }
-                )
-            return events
-        q2 = masi_fast.qtc_symbols(states, variant)[..., 1]
-        towards = (q2 == -1) & (states != impossible)  # (E, T_f, n*)
-        run = np.cumprod(towards, axis=1).sum(axis=1)  # leading steps of approach
-        hit = (run >= min(self.fps, self.future)) & (mem >= 0)
+                far_now = dist_now >= self.near_m
+            moving = member_first | ego_moves[:, 0]
+            hit = close.any(axis=1) & moving & far_now & real
+            eta = (close.argmax(axis=1) + 1) / self.fps
+            span = np.full(mem.shape, np.nan)
+        else:
+            run_member = np.cumprod(member_moves, axis=1).sum(axis=1)  # leading steps
+            run_ego = np.cumprod(ego_moves, axis=1).sum(axis=1)
+            member_first = run_member >= min(self.fps, self.future)
+            hit = (member_first | (run_ego >= min(self.fps, self.future))) & real
+            span = np.where(member_first, run_member, run_ego) / self.fps
+            eta = np.full(mem.shape, np.nan)
+        events = []
         for e, j in zip(*np.nonzero(hit)):
+            ego, member = str(out.egos[e]), str(out.members[e, j])
+            agent, target = (member, ego) if member_first[e, j] else (ego, member)
             events.append(
                 {
-                    "ego": str(out.egos[e]),
-                    "member": str(out.members[e, j]),
+                    "ego": ego,
+                    "member": member,
+                    "agent": agent,
+                    "target": target,
                     "relation": "approaches",
                     "distance_m": float(dist_now[e, j]),
-                    "eta_s": None,
-                    "for_s": float(run[e, j] / self.fps),
+                    "eta_s": None if np.isnan(eta[e, j]) else float(eta[e, j]),
+                    "for_s": None if np.isnan(span[e, j]) else float(span[e, j]),
                 }
             )
         return events
@@ -764,7 +794,7 @@ class Predictor:
 
 
 def _sentence(event: dict[str, Any], near_m: float) -> str:
-    who = f"{event['member']} {event['relation']} {event['ego']}"
+    who = f"{event['agent']} {event['relation']} {event['target']}"
     if event["eta_s"] is not None:
         return f"{who}, reaches < {near_m:g} m in about {event['eta_s']:.1f} s"
     return f"{who} (for the next {event['for_s']:.1f} s; now {event['distance_m']:.1f} m away)"

@@ -44,6 +44,61 @@ def figures(
     return made
 
 
+#: The report's replay: the test split's first minutes (player) and a preview (gif).
+REPLAY_S = {"html": 180.0, "gif": 30.0}
+
+
+def test_replay(
+    cfg: dict, run: RunDir, roles: dict[str, list[Any]], exps: list[Experiment]
+) -> list[Path]:
+    """The replay of the test split's first minutes through the F^ts model at the largest
+    radius and constant velocity: ``replay/test_replay.html`` (the first three minutes) and
+    ``replay/test_replay.gif`` (the first 30 s); [] when no experiment has a model to replay."""
+    from ..replay import replay
+    from ..stream import Predictor
+
+    scene, start = _test_part(cfg, roles)
+    if scene is None or not exps:
+        return []
+    ts = [e for e in exps if e.framework == "ts"]
+    exp = max(ts or exps, key=lambda e: (e.radius, -e.horizon_s))
+    models = [
+        Predictor.load(
+            run.path, framework=exp.framework, radius=exp.radius, horizon_s=exp.horizon_s
+        )
+    ]
+    if exp.framework == "ts":
+        models.append(
+            Predictor.load(run.path, framework="cv", radius=exp.radius, horizon_s=exp.horizon_s)
+        )
+    folder = run.path / "replay"
+    folder.mkdir(parents=True, exist_ok=True)
+    made = []
+    for kind, seconds in REPLAY_S.items():
+        out = replay(
+            scene, models, folder / f"test_replay.{kind}", start_s=start, duration_s=seconds
+        )
+        made.append(out.path)
+    return made
+
+
+def _test_part(cfg: dict, roles: dict[str, list[Any]]) -> tuple[Any, float]:
+    """The scene holding the test split and where the split starts (seconds from its first
+    frame): the last part of a scene split by time (or, split at random, the same span), the
+    first scene of a test/ folder."""
+    if roles.get("test"):
+        return roles["test"][0], 0.0
+    scenes = roles.get("all") or []
+    if not scenes:
+        return None, 0.0
+    scene = scenes[0]
+    f_train, f_val, _ = cfg["split"]["fractions"]
+    cut = int(np.floor(round((f_train + f_val) * scene.n_frames, 9)))  # as split_rows cuts
+    if cut >= scene.n_frames:
+        return None, 0.0
+    return scene, float(scene.timestamps[cut] - scene.timestamps[0])
+
+
 def snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
     """The busiest step of the first scene: up to four egos, their radius R, and the QTC_C1
     relations to the agents inside it."""
@@ -80,6 +135,7 @@ def snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
         labels,
         path,
         objects=dict(scene.objects),
+        ids=scene.ids.tolist(),
         title=f"{scene.name}: step {step}, R = {radius:g} m, QTC_C1",
     )
 

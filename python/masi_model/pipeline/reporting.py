@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..checks import is_finite_number
 from .experiments import planned
-from .figures import figures
+from .figures import figures, test_replay
 from .rundir import RunDir
 
 #: Each model's result and the baseline it must beat to be worth its training.
@@ -26,6 +26,7 @@ def report(cfg: dict, out: Path) -> Path:
     roles = run.load_scenes(cfg)
     exps = planned(cfg, roles, run.preprocess_record())
     plots = figures(cfg, run, roles, exps, results, float(metrics.get("fps") or 15.0))
+    replays = test_replay(cfg, run, roles, exps)
     return write_report(
         out,
         results,
@@ -33,6 +34,7 @@ def report(cfg: dict, out: Path) -> Path:
         paper_table=cfg["report"]["paper_table"],
         notes=notes(cfg, results),
         plots=[str(p.relative_to(run.path)) for p in plots],
+        replays=[str(p.relative_to(run.path)) for p in replays],
     )
 
 
