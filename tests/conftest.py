@@ -49,3 +49,13 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+@pytest.fixture(scope="session")
+def quick_demo(tmp_path_factory):
+    """A ``masi demo --quick`` run directory (trained once for the whole session)."""
+    from masi_model.cli import main
+
+    out = tmp_path_factory.mktemp("demo") / "run"
+    assert main(["demo", "--quick", "--out", str(out)]) == 0
+    return out

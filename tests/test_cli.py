@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,8 +15,20 @@ import numpy as np
 import pytest
 
 from masi_model.cli import build_parser, main
+from masi_model.stream import replay_frames as stream_frames
 
-COMMANDS = ("demo", "preprocess", "train", "evaluate", "report", "run", "encode", "simulate")
+COMMANDS = (
+    "demo",
+    "preprocess",
+    "train",
+    "evaluate",
+    "report",
+    "run",
+    "encode",
+    "stream",
+    "replay",
+    "simulate",
+)
 
 
 def test_help_lists_every_command(capsys):
@@ -284,19 +297,21 @@ def test_interrupted_preprocess_does_not_look_done(tmp_path, monkeypatch, capsys
     assert "has not been preprocessed" in capsys.readouterr().err
 
 
-@pytest.fixture(scope="module")
-def quick_demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo") / "run"
-    assert main(["demo", "--quick", "--out", str(out)]) == 0
-    return out
-
-
 def test_demo_quick_writes_the_report(quick_demo):
     out = quick_demo
     for name in ("config.toml", "metrics.json", "metrics.csv", "report.md", "preprocess.json"):
         assert (out / name).is_file(), name
     for plot in ("training_curves", "dqtc_per_step", "scene_snapshot", "tracks_ts_vs_cv"):
         assert (out / "plots" / f"{plot}.png").stat().st_size > 1000, plot
+    # The test split's replay, linked from the report (the gif shown, the player linked).
+    report = (out / "report.md").read_text()
+    assert "![replay (preview)](replay/test_replay.gif)" in report
+    assert "[test_replay.html](replay/test_replay.html)" in report
+    from PIL import Image
+
+    with Image.open(out / "replay" / "test_replay.gif") as gif:
+        assert gif.n_frames >= 10  # the quick demo's test split: 6 s, 5 pictures a second
+    assert "const D = " in (out / "replay" / "test_replay.html").read_text()
 
 
 def test_readme_run_directory_list_matches_the_demo(quick_demo):
@@ -455,6 +470,76 @@ def test_report_step_rewrites_the_report(quick_demo):
     assert main(["report", "--out", str(quick_demo)]) == 0
     assert (quick_demo / "report.md").read_text() == before
     assert sorted((quick_demo / "plots").glob("*.png")) == plots and len(plots) == 4
+
+
+def _scene_lines(scene, stop):
+    for t, ids, pos, kinds in stream_frames(scene, stop=stop):
+        agents = [
+            {"id": i, "x": x, "y": y, "kind": k} for i, (x, y), k in zip(ids, pos.tolist(), kinds)
+        ]
+        yield json.dumps({"t": t, "agents": agents})
+
+
+def test_stream_round_trips_a_recorded_scene(quick_demo, monkeypatch, capsys):
+    """The run's scene as JSON lines on stdin: one line per frame on stdout, the predictions
+    of the Python predictor for the same frames; a bad line gets its error line."""
+    import io
+
+    import torch
+
+    import masi_fast
+    from masi_model.stream import Predictor
+
+    scene = masi_fast.Scene.load(quick_demo / "scenes" / "all_0.npz")
+    lines = list(_scene_lines(scene, 40))
+    lines.insert(20, '{"t": "later", "agents": []}')
+    monkeypatch.setattr(sys, "stdin", io.StringIO("\n".join(lines) + "\n"))
+    threads = torch.get_num_threads()
+    try:
+        assert main(["stream", "--model", str(quick_demo), "--radius", "3.7"]) == 0
+    finally:
+        torch.set_num_threads(threads)
+    captured = capsys.readouterr()
+    assert "ts_R3.7_T3.2" in captured.err
+    out = [json.loads(line) for line in captured.out.splitlines()]
+    assert len(out) == 41 and out[20] == {
+        "t": None,
+        "line": 21,
+        "error": "timestamp must be a number of seconds, got str",
+    }
+    p = Predictor.load(quick_demo, radius=3.7)
+    for got, (t, ids, pos, kinds) in zip(out[:20] + out[21:], stream_frames(scene, stop=40)):
+        want = json.loads(json.dumps(p.update(t, ids, pos, kinds=kinds).record()))
+        assert got["egos"] == want["egos"] and got["step"] == want["step"]
+    assert any(len(r.get("egos", ())) for r in out)
+
+
+def test_stream_and_replay_refuse_what_they_cannot_use(tmp_path, capsys, quick_demo):
+    assert main(["stream", "--model", "cv"]) == 1
+    assert "--model cv needs --fps and --radius" in capsys.readouterr().err
+    assert main(["stream", "--model", str(tmp_path)]) == 1
+    assert "neither a checkpoint nor a run directory" in capsys.readouterr().err
+    assert (
+        main(["stream", "--model", str(quick_demo), "--framework", "QTC-4", "--horizon", "9"]) == 1
+    )
+    assert "has no experiment for framework='QTC-4'" in capsys.readouterr().err
+    scene = str(quick_demo / "scenes" / "all_0.npz")
+    out = str(tmp_path / "r.mp4")
+    if shutil.which("ffmpeg") is None:
+        assert main(["replay", scene, "--model", str(quick_demo), "--out", out]) == 1
+        assert "needs ffmpeg on the PATH" in capsys.readouterr().err
+
+
+def test_replay_command_writes_a_gif(quick_demo, tmp_path, capsys):
+    from PIL import Image
+
+    scene = quick_demo / "scenes" / "all_0.npz"
+    out = tmp_path / "r.gif"
+    args = ["replay", str(scene), "--model", str(quick_demo), "--out", str(out)]
+    assert main([*args, "--start", "30", "--duration", "2", "--every", "5", "--ego", "p003"]) == 0
+    assert "6 frames, ego p003" in capsys.readouterr().err
+    with Image.open(out) as gif:
+        assert gif.n_frames == 6
 
 
 def test_report_before_evaluate_says_evaluate_first(tmp_path, capsys):

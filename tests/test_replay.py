@@ -15,7 +15,7 @@ from PIL import Image
 
 import masi_fast
 from masi_model.darnn import DARNN
-from masi_model.replay import replay
+from masi_model.replay import replay, write_replay
 from masi_model.stream import Predictor
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -145,6 +145,11 @@ def test_html_player_draws_every_agent_of_every_frame(tmp_path):
         assert drawn["agents"] == _present(scene, pic.frame)
         assert set(frame["paths"]) == {"truth", "ts", "cv"}
     assert data["objects"] == [["bar", 3.0, 1.0]]
+    # The same pictures, the first second only, to a gif: no prediction runs again.
+    short = write_replay(out, tmp_path / "short.gif", duration_s=1.0, progress=False)
+    assert short.frames == 4 and [p.frame for p in short.pictures] == [10, 13, 16, 19]
+    with Image.open(short.path) as gif:
+        assert gif.n_frames == 4
     node = shutil.which("node")
     if node is None:
         pytest.skip("node is not installed: the player's drawing is not run")

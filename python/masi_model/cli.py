@@ -50,7 +50,7 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon", type=float, help="choose the experiment by its T_f (s)")
     p.add_argument("--fps", type=float, help="frame rate: for --model cv or a bare checkpoint")
     p.add_argument(
-        "--threads", type=int, default=1, help="torch threads (default 1: steadiest latency)"
+        "--threads", type=int, default=1, help="torch threads (default 1, the steadiest latency)"
     )
 
 
@@ -198,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--every",
         type=int,
         default=3,
-        help="draw every N-th step of the model (default 3: 5 pictures a second at 15 fps)",
+        help="draw every N-th step of the model (default 3, i.e. 5 pictures a second at 15 fps)",
     )
 
     sim = sub.add_parser(

@@ -36,8 +36,8 @@ def qtc_from_coords(
     arr = np.asarray(coords, dtype=np.float64)
     if arr.ndim != 4 or arr.shape[-1] != 2 or arr.shape[2] < 1:
         raise ValueError(f"coords must have shape (B, T, 1 + n*, 2), got {arr.shape}")
-    if not np.isfinite(arr[~np.isnan(arr)]).all():
-        arr = np.where(np.isfinite(arr), arr, np.nan)  # a diverged prediction: no position
+    if np.isinf(arr).any():
+        arr = np.where(np.isinf(arr), np.nan, arr)  # a diverged prediction: no position
     if variant not in ("c1", "c2"):
         raise ValueError(f"variant must be 'c1' or 'c2', got {variant!r}")
     return masi_fast.qtc_from_coords(

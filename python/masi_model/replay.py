@@ -21,7 +21,7 @@ import math
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -81,7 +81,8 @@ class Picture:
 
 @dataclass
 class Replay:
-    """The result of :func:`replay`: the file, the pictures and what each one drew."""
+    """The result of :func:`replay`: the pictures, the file they were written to, and what
+    each one drew (``drawn``: counts of agents, links and paths taken from the drawing)."""
 
     path: Path
     ego: str
@@ -90,6 +91,11 @@ class Replay:
     radius: float
     variant: str
     near_m: float
+    scene: Any
+    title: str
+    caption: str
+    fps: float
+    every: int
     drawn: list[dict[str, int]] = field(default_factory=list)
 
     @property
@@ -166,18 +172,53 @@ def replay(
     name = _relation_result(preds[0])
     variant = RESULT_VARIANT[name]
     pictures = _pictures(scene, preds, ego, warm, shown, every, lookahead, name, progress)
-    result = Replay(path, ego, pictures, _view(scene, shown), radius, variant, preds[0].near_m)
     names = " + ".join(p.name for p in preds)
     title = f"{scene.name or 'scene'}: ego {ego}; {names}"
     caption = (
         f"R = {radius:g} m; relations: QTC_{variant.upper()} of (ego, member) "
         f"{lookahead / fps:.1f} s ahead, predicted ({name}) | true"
     )
+    result = Replay(
+        path,
+        ego,
+        pictures,
+        _view(scene, shown),
+        radius,
+        variant,
+        preds[0].near_m,
+        scene,
+        title,
+        caption,
+        fps,
+        every,
+    )
+    return write_replay(result, path, progress=progress)
+
+
+def write_replay(
+    result: Replay,
+    out: str | os.PathLike,
+    *,
+    duration_s: float | None = None,
+    progress: bool = True,
+) -> Replay:
+    """Write the pictures of a :func:`replay` to another file (``.gif``, ``.mp4``, ``.html``),
+    all of them or those of its first ``duration_s`` seconds; the written :class:`Replay`."""
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"the replay's output must end in {', '.join(FORMATS)}; got {path.name}")
+    if suffix == ".mp4":
+        _require_ffmpeg()
+    pictures = result.pictures
+    if duration_s is not None and pictures:
+        pictures = [p for p in pictures if p.time - pictures[0].time < duration_s - 1e-9]
+    part = replace(result, path=path, pictures=pictures, drawn=[])
     if suffix == ".html":
-        _write_html(result, scene, title, caption, fps, every)
+        _write_html(part)
     else:
-        _write_movie(result, scene, title, caption, fps, every, suffix, progress)
-    return result
+        _write_movie(part, suffix, progress)
+    return part
 
 
 def _require_ffmpeg() -> None:
@@ -381,22 +422,20 @@ def _panel(pic: Picture, ego_name: str, near_m: float) -> str:
 
 
 # --- gif / mp4 -------------------------------------------------------------------------------
-def _write_movie(
-    result: Replay,
-    scene: Any,
-    title: str,
-    caption: str,
-    fps: float,
-    every: int,
-    suffix: str,
-    progress: bool,
-) -> None:
+def _write_movie(result: Replay, suffix: str, progress: bool) -> None:
     from .plots import _plt
 
     plt = _plt()
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
+    scene, title, caption, fps, every = (
+        result.scene,
+        result.title,
+        result.caption,
+        result.fps,
+        result.every,
+    )
     x0, x1, y0, y1 = result.view
     # The map keeps its aspect; the figure is as tall as the map needs (within limits).
     width, map_w = 11.0, 6.4
@@ -611,9 +650,14 @@ def _gif_frames(fig: Any, draw: Any, n: int, drawn: list, bar: Any) -> Any:
 
 
 # --- html ------------------------------------------------------------------------------------
-def _write_html(
-    result: Replay, scene: Any, title: str, caption: str, fps: float, every: int
-) -> None:
+def _write_html(result: Replay) -> None:
+    scene, title, caption, fps, every = (
+        result.scene,
+        result.title,
+        result.caption,
+        result.fps,
+        result.every,
+    )
     kinds = np.asarray(scene.kinds)
     objs = np.flatnonzero(kinds == "object")
 
@@ -668,4 +712,4 @@ def _write_html(
     )
 
 
-__all__ = ["FORMATS", "Link", "Picture", "Replay", "replay"]
+__all__ = ["FORMATS", "Link", "Picture", "Replay", "replay", "write_replay"]

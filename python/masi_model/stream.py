@@ -310,6 +310,8 @@ class FramePrediction:
         summary: the events as sentences.
         inputs: the batch the model was given (the ClusterDataset layout, no future keys).
         seconds: wall time of the update (history, clusters, prediction, summary).
+        model_seconds: the part of it the prediction itself took (the network's forward pass
+            or the baseline's extrapolation).
     """
 
     timestamp: float
@@ -324,6 +326,7 @@ class FramePrediction:
     summary: list[str] = field(default_factory=list)
     inputs: dict[str, Any] | None = None
     seconds: float = 0.0
+    model_seconds: float = 0.0
 
     def record(self, *, digits: int = 3) -> dict[str, Any]:
         """A JSON-able dict of the frame (the line ``masi stream`` writes): per ego its
@@ -717,6 +720,7 @@ class Predictor:
             probs=pred.probs,
             coords=coords,
             inputs=batch,
+            model_seconds=pred.seconds,
         )
         out.events = self._events(out, tracks, samples, static)
         out.summary = [_sentence(e, self.near_m) for e in out.events]
@@ -744,7 +748,9 @@ class Predictor:
         mem = samples.members
         real = mem >= 0
         col = np.maximum(mem, 0)
-        sym = masi_fast.qtc_symbols(states, variant)  # (E, T_f, n*, m); impossible: 10
+        if out.coords is not None:
+            states = states[:, :1]  # the first predicted step decides who moves
+        sym = masi_fast.qtc_symbols(states, variant)  # (E, T, n*, m); impossible: 10
         member_moves = (sym[..., 1] == -1) & ~static[col][:, None]  # l towards k
         is_ego = np.isin(col, samples.ego) & real
         ego_moves = (sym[..., 0] == -1) & ~is_ego[:, None]  # k towards l, l not an ego
@@ -753,13 +759,17 @@ class Predictor:
         now = np.where(real[..., None], tracks[-1, col], np.nan)
         dist_now = np.sqrt(((now - ego_now[:, None]) ** 2).sum(axis=-1))  # (E, n*)
         if out.coords is not None:
-            diff = out.coords[:, :, 1:] - out.coords[:, :, :1]
             with np.errstate(invalid="ignore"):
-                close = (diff**2).sum(axis=-1) < self.near_m**2  # (E, T_f, n*)
                 far_now = dist_now >= self.near_m
-            moving = member_first | ego_moves[:, 0]
-            hit = close.any(axis=1) & moving & far_now & real
-            eta = (close.argmax(axis=1) + 1) / self.fps
+            # Only the pairs that move closer now can be an approach: their predicted distances.
+            e_i, j_i = np.nonzero((member_first | ego_moves[:, 0]) & far_now & real)
+            diff = out.coords[e_i, :, 1 + j_i] - out.coords[e_i, :, 0]  # (K, T_f, 2)
+            with np.errstate(invalid="ignore"):
+                close = (diff**2).sum(axis=-1) < self.near_m**2  # (K, T_f)
+            hit = np.zeros(mem.shape, dtype=bool)
+            hit[e_i, j_i] = close.any(axis=1)
+            eta = np.full(mem.shape, np.nan)
+            eta[e_i, j_i] = (close.argmax(axis=1) + 1) / self.fps
             span = np.full(mem.shape, np.nan)
         else:
             run_member = np.cumprod(member_moves, axis=1).sum(axis=1)  # leading steps

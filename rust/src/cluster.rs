@@ -22,6 +22,12 @@ use rayon::prelude::*;
 use crate::error::{filled, shaped, KernelError, KernelResult};
 use crate::qtc::{self, is_present, QtcParams};
 
+// Below these sizes a kernel runs on the calling thread: waking the pool costs more than the
+// work (the online predictor's one window of a few steps and a few dozen samples; on a busy
+// machine a wake-up can take milliseconds).
+const MIN_STEPS: usize = 8;
+const MIN_SAMPLES: usize = 64;
+
 /// Which steps make an agent a member of a cluster.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Membership {
@@ -246,6 +252,7 @@ fn samples_at(
     }
     let neighbours: Vec<StepNeighbours> = (0..t_len)
         .into_par_iter()
+        .with_min_len(MIN_STEPS)
         .map(|t| {
             if needed[t] {
                 neighbours_at(tracks.index_axis(Axis(0), t), spec.radius)
@@ -468,6 +475,7 @@ pub fn coord_windows(
     if per > 0 {
         data.par_chunks_mut(per)
             .zip(samples.par_iter())
+            .with_min_len(MIN_SAMPLES)
             .for_each(|(o, &smp)| {
                 fill_relative(
                     &scene,
@@ -506,6 +514,7 @@ pub fn qtc_from_coords(
     if per_out > 0 {
         data.par_chunks_mut(per_out)
             .zip(flat.par_chunks(per_in))
+            .with_min_len(MIN_SAMPLES)
             .for_each(|(o, c)| labels_into(c, slots, None, radius, p, o));
     }
     shaped((b, t_out, members), data, "qtc_from_coords")
@@ -541,6 +550,7 @@ pub fn qtc_windows(
     if per > 0 {
         data.par_chunks_mut(per)
             .zip(samples.par_iter())
+            .with_min_len(MIN_SAMPLES)
             .for_each_init(
                 || vec![0.0f64; (w + 1) * (1 + n_star) * 2],
                 |buf, (o, &smp)| {
@@ -664,7 +674,11 @@ impl<'a> SampleArrays<'a> {
     /// # Errors
     /// The first bad sample's error.
     pub fn check_all(&self) -> KernelResult<()> {
-        if (0..self.len()).into_par_iter().all(|i| self.row(i).is_ok()) {
+        let all_ok = (0..self.len())
+            .into_par_iter()
+            .with_min_len(1024)
+            .all(|i| self.row(i).is_ok());
+        if all_ok {
             return Ok(());
         }
         (0..self.len()).try_for_each(|i| self.row(i).map(|_| ()))

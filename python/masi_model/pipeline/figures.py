@@ -54,7 +54,7 @@ def test_replay(
     """The replay of the test split's first minutes through the F^ts model at the largest
     radius and constant velocity: ``replay/test_replay.html`` (the first three minutes) and
     ``replay/test_replay.gif`` (the first 30 s); [] when no experiment has a model to replay."""
-    from ..replay import replay
+    from ..replay import replay, write_replay
     from ..stream import Predictor
 
     scene, start = _test_part(cfg, roles)
@@ -73,13 +73,11 @@ def test_replay(
         )
     folder = run.path / "replay"
     folder.mkdir(parents=True, exist_ok=True)
-    made = []
-    for kind, seconds in REPLAY_S.items():
-        out = replay(
-            scene, models, folder / f"test_replay.{kind}", start_s=start, duration_s=seconds
-        )
-        made.append(out.path)
-    return made
+    player = replay(
+        scene, models, folder / "test_replay.html", start_s=start, duration_s=REPLAY_S["html"]
+    )
+    preview = write_replay(player, folder / "test_replay.gif", duration_s=REPLAY_S["gif"])
+    return [player.path, preview.path]
 
 
 def _test_part(cfg: dict, roles: dict[str, list[Any]]) -> tuple[Any, float]:

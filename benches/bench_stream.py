@@ -1,0 +1,152 @@
+"""Online latency: one tracker frame in, every agent's predictions out (``Predictor.update``).
+
+Run:  python benches/bench_stream.py                      (the demo's F^ts architecture)
+      python benches/bench_stream.py --model runs/demo    (the demo's trained F^ts model)
+
+A synthetic café stream at 15 Hz: ``--agents`` people (default 60) walking in a 16 m x 10 m
+room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
+frame goes to two predictors in the same loop, in alternating order, so that both see the same
+machine load: F^ts at R = 3.7 m (the demo's: T_h = 5, T_f = 3.2 s = 48 steps, n* = 8, hidden
+64; random weights without ``--model``: the network's cost does not depend on its weights)
+and constant velocity with the same window, the yardstick. Each ``update`` is the whole
+online path: the frame's checks, resampling, the clusters of the current step for every agent
+(``masi_fast.frame_samples``), the batch (a ``ClusterDataset``), ``predict_batch``, the labels
+and the summary. Printed per predictor: median, 90th and 99th percentile and the largest
+latency, and the network's share; then the machine's load during the run: the load average
+and how many of the cores other processes kept busy (from /proc/stat, minus this process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+import torch
+
+from masi_model.stream import Predictor
+
+
+def _walkers(n: int, frames: int, fps: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, n, 2) positions in a 16 m x 10 m room and a (frames, n) mask of seen."""
+    rng = np.random.default_rng(seed)
+    size = np.array([16.0, 10.0])
+    pos = rng.uniform(0, 1, (n, 2)) * size
+    heading = rng.uniform(0, 2 * np.pi, n)
+    speed = rng.uniform(0.3, 1.3, n)
+    out = np.empty((frames, n, 2))
+    for f in range(frames):
+        heading += rng.normal(0, 0.15, n)
+        step = speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1) / fps
+        pos = pos + step
+        for d in range(2):  # bounce off the walls
+            low, high = pos[:, d] < 0, pos[:, d] > size[d]
+            pos[low, d] *= -1
+            pos[high, d] = 2 * size[d] - pos[high, d]
+            heading[low | high] = np.pi - heading[low | high] if d == 0 else -heading[low | high]
+        out[f] = pos
+    return out, rng.random((frames, n)) >= 0.02
+
+
+def _busy_jiffies() -> int | None:
+    try:
+        with open("/proc/stat") as fh:
+            fields = [int(v) for v in fh.readline().split()[1:]]
+    except OSError:  # not Linux
+        return None
+    return sum(fields) - fields[3] - fields[4]  # everything but idle and iowait
+
+
+def _predictors(args: argparse.Namespace) -> list[Predictor]:
+    if args.model:
+        ts = Predictor.load(args.model, framework="ts", radius=args.radius, horizon_s=args.horizon)
+        cv = Predictor.load(args.model, framework="cv", radius=args.radius, horizon_s=args.horizon)
+        return [ts, cv]
+    from masi_model.darnn import DARNN
+
+    fps, history, n_star = 15.0, 5, 8
+    future = int(round(args.horizon * fps))
+    torch.manual_seed(0)
+    model = DARNN(n_star + 1, history, future, hidden=64, embedding_dim=16)
+    common = {
+        "radius": args.radius,
+        "history": history,
+        "future": future,
+        "n_members": n_star,
+        "fps": fps,
+    }
+    ts = Predictor(model, framework="ts", **common)
+    cv = Predictor.constant_velocity(
+        fps=fps, radius=args.radius, history=history, horizon_s=args.horizon, n_members=n_star
+    )
+    return [ts, cv]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--model", help="a run directory with a trained F^ts (default: random weights)")
+    p.add_argument("--agents", type=int, default=60)
+    p.add_argument("--radius", type=float, default=3.7)
+    p.add_argument("--horizon", type=float, default=3.2, help="T_f in seconds")
+    p.add_argument("--frames", type=int, default=900, help="timed frames (default 60 s)")
+    p.add_argument("--warmup", type=int, default=30)
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    preds = _predictors(args)
+    fps = preds[0].fps
+    total = args.warmup + args.frames
+    tracks, seen = _walkers(args.agents, total, fps, args.seed)
+    ids = np.array([f"pedestrian:{i}" for i in range(args.agents)])
+    lat = {p.name: [] for p in preds}
+    net = {p.name: [] for p in preds}
+    egos = []
+    load0, busy0 = os.getloadavg(), _busy_jiffies()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for f in range(total):
+        order = preds if f % 2 == 0 else preds[::-1]
+        for p in order:
+            t0 = time.perf_counter()
+            out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
+            dt = time.perf_counter() - t0
+            if f >= args.warmup:
+                lat[p.name].append(dt)
+                net[p.name].append(out.model_seconds)
+        if f >= args.warmup:
+            egos.append(len(out.egos))
+    wall = time.perf_counter() - wall0
+    cpu = time.process_time() - cpu0
+    busy1, load1 = _busy_jiffies(), os.getloadavg()
+    print(
+        f"{args.agents} agents at {fps:g} Hz, R = {args.radius:g} m, T_f = {args.horizon:g} s, "
+        f"{args.frames} frames; egos per frame: median {int(np.median(egos))}, "
+        f"n* = {preds[0].n_members}; torch threads {args.threads}; "
+        f"{'trained model ' + args.model if args.model else 'random weights (demo sizes)'}"
+    )
+    print(f"{'predictor':>16} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8}   network share")
+    med = {}
+    for p in preds:
+        ms = 1e3 * np.array(lat[p.name])
+        med[p.name] = float(np.median(ms))
+        share = float(np.median(1e3 * np.array(net[p.name])))
+        print(
+            f"{p.name:>16} {np.median(ms):7.2f}ms {np.percentile(ms, 90):7.2f}ms "
+            f"{np.percentile(ms, 99):7.2f}ms {ms.max():7.2f}ms   {share:.2f} ms median"
+        )
+    ts, cv = preds[0].name, preds[1].name
+    print(f"F^ts / constant velocity (medians): {med[ts] / med[cv]:.1f}x")
+    budget = 1e3 / fps
+    print(f"frame budget at {fps:g} Hz: {budget:.1f} ms; F^ts median uses {med[ts] / budget:.0%}")
+    cores = os.cpu_count() or 1
+    line = f"machine: {cores} cores; load average {load0[0]:.2f} before, {load1[0]:.2f} after"
+    if busy0 is not None and busy1 is not None:
+        hz = os.sysconf("SC_CLK_TCK")
+        others = max(0.0, (busy1 - busy0) / hz - cpu) / wall
+        line += f"; other processes kept {others:.2f} of the {cores} cores busy on average"
+    print(line)
+
+
+if __name__ == "__main__":
+    main()
