@@ -112,7 +112,9 @@ def test_all_is_exactly_the_public_imports(module):
         assert hasattr(mod, name)
 
 
-@pytest.mark.parametrize("module", ["masi_fast", "masi_fast.reference"])
+@pytest.mark.parametrize(
+    "module", ["masi_fast", "masi_fast.reference", "masi_model.stream", "masi_model.replay"]
+)
 def test_every_public_callable_has_a_docstring(module):
     mod = importlib.import_module(module)
 

@@ -311,7 +311,16 @@ def test_demo_quick_writes_the_report(quick_demo):
 
     with Image.open(out / "replay" / "test_replay.gif") as gif:
         assert gif.n_frames >= 10  # the quick demo's test split: 6 s, 5 pictures a second
-    assert "const D = " in (out / "replay" / "test_replay.html").read_text()
+    # Every picture of the player draws the agents of the scene at its frame.
+    import masi_fast
+
+    page = (out / "replay" / "test_replay.html").read_text()
+    data = json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])
+    scene = masi_fast.Scene.load(out / "scenes" / "all_0.npz")
+    assert len(data["frames"]) >= 10 and len(data["objects"]) == int(scene.static.sum())
+    for frame in data["frames"]:
+        here = ~np.isnan(scene.tracks[frame["f"], :, 0]) & ~scene.static
+        assert sorted(a[0] for a in frame["agents"]) == sorted(scene.ids[here].tolist())
 
 
 def test_readme_run_directory_list_matches_the_demo(quick_demo):
@@ -512,6 +521,34 @@ def test_stream_round_trips_a_recorded_scene(quick_demo, monkeypatch, capsys):
         want = json.loads(json.dumps(p.update(t, ids, pos, kinds=kinds).record()))
         assert got["egos"] == want["egos"] and got["step"] == want["step"]
     assert any(len(r.get("egos", ())) for r in out)
+
+
+def test_predictor_from_a_checkpoint(quick_demo, tmp_path):
+    """A checkpoint inside its run directory is that run's experiment; elsewhere it needs the
+    radius and frame rate it was trained with."""
+    import masi_fast
+    from masi_model.stream import Predictor
+
+    best = quick_demo / "train" / "qtc4_R3.7_T3.2" / "checkpoints" / "best.pt"
+    a = Predictor.load(best)
+    b = Predictor.load(quick_demo, framework="QTC-4", radius=3.7)
+    assert (
+        (a.framework, a.radius, a.history, a.future, a.n_members, a.fps)
+        == (b.framework, b.radius, b.history, b.future, b.n_members, b.fps)
+        == ("QTC-4", 3.7, 10, 48, 4, 15.0)
+    )
+    alone = tmp_path / "best.pt"
+    alone.write_bytes(best.read_bytes())
+    with pytest.raises(ValueError, match="give radius= and fps="):
+        Predictor.load(alone)
+    c = Predictor.load(alone, radius=3.7, fps=15.0)
+    scene = masi_fast.Scene.load(quick_demo / "scenes" / "all_0.npz")
+    for t, ids, pos, kinds in stream_frames(scene, start=300, stop=320):
+        ra = a.update(t, ids, pos, kinds=kinds)
+        rc = c.update(t, ids, pos, kinds=kinds)
+    assert ra.probs.shape[-1] == 82 and len(ra.egos) > 0
+    np.testing.assert_array_equal(ra.labels["QTC-4"], rc.labels["QTC-4"])
+    np.testing.assert_array_equal(ra.probs, rc.probs)
 
 
 def test_stream_and_replay_refuse_what_they_cannot_use(tmp_path, capsys, quick_demo):

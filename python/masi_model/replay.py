@@ -121,24 +121,20 @@ def replay(
         scene: a :class:`masi_fast.Scene` (resampled to the predictors' frame rate first when
             it has another).
         predictors: one or more :class:`Predictor` (the first gives the QTC relations; e.g. the
-            F^ts model and constant velocity). They are reset and follow the ego only, and
-            resample with the scene's own rule (no gap of the scene is bridged), so what they
-            predict is what the offline pipeline computes for the same windows.
+            F^ts model and constant velocity). For the replay they follow the ego only and
+            resample with the scene's own rule (no gap of the scene is bridged), so that they
+            predict what the offline pipeline computes for the same windows; they are reset
+            before and after it.
         out: ``.gif``, ``.mp4`` (needs ffmpeg) or ``.html``.
         ego: the id to follow; default: the robot if the scene has one, else the moving agent
-            with the most frames with someone within R.
+            most often walking (> 0.3 m/s) with another moving agent within R.
         start_s, duration_s: the span replayed (seconds from the scene's first frame); the
             frames before it feed the predictors' history.
         every: draw every ``every``-th frame.
         lookahead_s: the relations shown are those this far ahead (at least one step).
         progress: a tqdm progress bar.
     """
-    path = Path(out)
-    suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        raise ValueError(f"the replay's output must end in {', '.join(FORMATS)}; got {path.name}")
-    if suffix == ".mp4":
-        _require_ffmpeg()
+    path, _ = _output(out)
     preds = [predictors] if isinstance(predictors, Predictor) else list(predictors)
     if not preds or not all(isinstance(p, Predictor) for p in preds):
         raise TypeError("predictors must be one Predictor or a list of them")
@@ -164,14 +160,20 @@ def replay(
     if ego not in set(scene.ids.tolist()):
         raise ValueError(f"ego {ego!r} is not an id of the scene {scene.name!r}")
     warm = max(0, int(shown[0]) - preds[0].history - 1)
-    for p in preds:
-        p.reset()
-        p.egos = {ego}
-        p.tracks.max_gap_s = 1.5 / fps  # the scene's own rule: no gap is bridged
     lookahead = max(1, min(int(round(lookahead_s * fps)), preds[0].future))
     name = _relation_result(preds[0])
     variant = RESULT_VARIANT[name]
-    pictures = _pictures(scene, preds, ego, warm, shown, every, lookahead, name, progress)
+    saved = [(p.egos, p.tracks.max_gap_s) for p in preds]
+    try:
+        for p in preds:
+            p.reset()
+            p.egos = {ego}
+            p.tracks.max_gap_s = 1.5 / fps  # the scene's own rule: no gap is bridged
+        pictures = _pictures(scene, preds, ego, warm, shown, every, lookahead, name, progress)
+    finally:
+        for p, (egos, gap) in zip(preds, saved):
+            p.reset()
+            p.egos, p.tracks.max_gap_s = egos, gap
     names = " + ".join(p.name for p in preds)
     title = f"{scene.name or 'scene'}: ego {ego}; {names}"
     caption = (
@@ -204,12 +206,7 @@ def write_replay(
 ) -> Replay:
     """Write the pictures of a :func:`replay` to another file (``.gif``, ``.mp4``, ``.html``),
     all of them or those of its first ``duration_s`` seconds; the written :class:`Replay`."""
-    path = Path(out)
-    suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        raise ValueError(f"the replay's output must end in {', '.join(FORMATS)}; got {path.name}")
-    if suffix == ".mp4":
-        _require_ffmpeg()
+    path, suffix = _output(out)
     pictures = result.pictures
     if duration_s is not None and pictures:
         pictures = [p for p in pictures if p.time - pictures[0].time < duration_s - 1e-9]
@@ -219,6 +216,17 @@ def write_replay(
     else:
         _write_movie(part, suffix, progress)
     return part
+
+
+def _output(out: str | os.PathLike) -> tuple[Path, str]:
+    """The output path and its format, refused before any work when it cannot be written."""
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"the replay's output must end in {', '.join(FORMATS)}; got {path.name}")
+    if suffix == ".mp4":
+        _require_ffmpeg()
+    return path, suffix
 
 
 def _require_ffmpeg() -> None:

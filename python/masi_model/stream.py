@@ -194,7 +194,14 @@ class TrackHistory:
                 )
 
     def add(self, timestamp: float, ids: list[str], xy: np.ndarray, kinds: list[str]) -> int:
-        """Add one checked frame (see :meth:`check`); the current step after it."""
+        """Add one frame (ids, (N, 2) world positions and kinds of the agents seen); the
+        current step after it. A frame :meth:`check` refuses changes nothing."""
+        xy = np.array(xy, dtype=np.float64).reshape(-1, 2)  # our own copy: kept for later
+        if not len(ids) == len(xy) == len(kinds):
+            raise ValueError(
+                f"one position and one kind per id: {len(ids)} ids, {len(xy)} positions, "
+                f"{len(kinds)} kinds"
+            )
         self.check(timestamp, ids, kinds)
         if self.t0 is None:
             self.t0 = timestamp
@@ -657,11 +664,11 @@ class Predictor:
                 names.append(self.robot_id)
                 xy = np.concatenate([xy, robot_pose[None, :2]])
                 kind.append("robot")
-        for name, pos in self.objects.items():
-            if name not in names:
-                names.append(name)
-                xy = np.concatenate([xy, pos[None]])
-                kind.append("object")
+        extra = [name for name in self.objects if name not in set(names)]
+        if extra:
+            xy = np.concatenate([xy, np.array([self.objects[n] for n in extra])])
+            names += extra
+            kind += ["object"] * len(extra)
         return self.tracks.add(t, names, xy, kind)
 
     def predict(self) -> FramePrediction:
