@@ -13,7 +13,10 @@ its summary ("pedestrian:12 approaches robot, reaches < 1.2 m in about 2.4 s"). 
 never imports torch: the model runs in the child, which answers every frame with exactly one
 line (an ``{"error": ...}`` line for a frame it cannot use), so the bridge reads one line per
 line it writes. With ``--local`` the positions are in the robot's frame (``base_link``) and the
-odometry pose moves them to the world (masi's ``to_world``).
+odometry pose moves them to the world (masi's ``to_world``). The answer comes back in the
+subscription's callback: with rclpy's single-threaded executor a message arriving meanwhile
+waits, so a tracker faster than the model should be throttled upstream (or predict for fewer
+egos).
 
 Run (a sourced ROS 2 workspace with the ``people_msgs`` package; masi installed with the
 ``model`` extra for the ``masi`` command):
@@ -99,7 +102,12 @@ class MasiStream:
 def main(argv: list[str] | None = None) -> None:  # pragma: no cover - needs ROS 2
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", required=True, help="masi run directory or checkpoint")
-    parser.add_argument("--egos", nargs="*", default=["robot"], help="ids to predict for")
+    parser.add_argument(
+        "--egos",
+        nargs="*",
+        default=["robot"],
+        help="ids to predict for (default: robot; --egos alone: every agent)",
+    )
     parser.add_argument("--people", default="/people", help="people_msgs/People topic")
     parser.add_argument("--odom", default="/odom", help="nav_msgs/Odometry topic ('' = none)")
     parser.add_argument("--local", action="store_true", help="people are in the robot's frame")

@@ -197,8 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument(
         "--every",
         type=int,
-        default=3,
-        help="draw every N-th step of the model (default 3, i.e. 5 pictures a second at 15 fps)",
+        help="draw every N-th step of the model (default: about 5 pictures a second)",
     )
 
     sim = sub.add_parser(

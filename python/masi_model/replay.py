@@ -37,6 +37,8 @@ from .stream import Predictor
 FORMATS = (".gif", ".mp4", ".html")
 #: Resolution of the gif / mp4 pictures (dots per inch; they are 11 inches wide).
 DPI = 90
+#: Pictures per second of scene time when ``every`` is not given.
+PICTURES_PER_S = 5.0
 #: How far back the trails reach (seconds).
 TRAIL_S = 2.0
 _SIGN = {-1: "-", 0: "0", 1: "+"}
@@ -111,7 +113,7 @@ def replay(
     ego: str | None = None,
     start_s: float = 0.0,
     duration_s: float = 60.0,
-    every: int = 3,
+    every: int | None = None,
     lookahead_s: float = 1.0,
     progress: bool = True,
 ) -> Replay:
@@ -130,7 +132,7 @@ def replay(
             most often walking (> 0.3 m/s) with another moving agent within R.
         start_s, duration_s: the span replayed (seconds from the scene's first frame); the
             frames before it feed the predictors' history.
-        every: draw every ``every``-th frame.
+        every: draw every ``every``-th frame (default: about 5 pictures a second).
         lookahead_s: the relations shown are those this far ahead (at least one step).
         progress: a tqdm progress bar.
     """
@@ -138,6 +140,8 @@ def replay(
     preds = [predictors] if isinstance(predictors, Predictor) else list(predictors)
     if not preds or not all(isinstance(p, Predictor) for p in preds):
         raise TypeError("predictors must be one Predictor or a list of them")
+    if every is None:
+        every = max(1, int(round(preds[0].fps / PICTURES_PER_S)))
     if not isinstance(every, int) or isinstance(every, bool) or every < 1:
         raise ValueError(f"every must be an integer >= 1, got {every!r}")
     for name, v in (("start_s", start_s), ("duration_s", duration_s), ("lookahead_s", lookahead_s)):
