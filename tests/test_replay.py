@@ -135,7 +135,13 @@ console.log(JSON.stringify(out));
 def test_html_player_draws_every_agent_of_every_frame(tmp_path):
     scene = _scene()
     out = replay(
-        scene, _predictors(scene), tmp_path / "r.html", start_s=1.0, duration_s=3.0, progress=False
+        scene,
+        _predictors(scene),
+        tmp_path / "r.html",
+        start_s=1.0,
+        duration_s=3.0,
+        every=3,
+        progress=False,
     )
     page = out.path.read_text()
     data = json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])

@@ -46,11 +46,19 @@ def _scene(seed: int = 0, steps: int = 60, people: int = 9) -> masi_fast.Scene:
     )
 
 
-def _model(framework: str) -> DARNN:
+def _model(framework: str, **options) -> DARNN:
     torch.manual_seed(0)
     if framework == "ts":
-        return DARNN(NSTAR + 1, H, F, hidden=8).eval()
-    return DARNN(NSTAR, H, F, n_classes=82, hidden=8, embedding_dim=4).eval()
+        return DARNN(NSTAR + 1, H, F, hidden=8, **options).eval()
+    classes = 82 if framework == "QTC-4" else 730
+    return DARNN(NSTAR, H, F, n_classes=classes, hidden=8, embedding_dim=4, **options).eval()
+
+
+# The model options that read more of the batch than x (the mask, the last state).
+OPTIONS = {
+    "ts": {"residual": "velocity", "coord_features": "motion", "heading_frame": True},
+    "QTC-6": {"output": "factored", "persistence_skip": True, "decode": "min_distance"},
+}
 
 
 def _predictor(model, framework: str, scene, **kw) -> Predictor:
@@ -73,15 +81,26 @@ def _movers(frame):
     return t, [i for i, k in zip(ids, keep) if k], pos[keep]
 
 
-@pytest.mark.parametrize("framework", ["ts", "QTC-4", "cv", "persist"])
-def test_replayed_scene_gives_the_offline_predictions(framework):
+@pytest.mark.parametrize(
+    "framework, options",
+    [
+        ("ts", False),
+        ("ts", True),
+        ("QTC-4", False),
+        ("QTC-6", True),
+        ("cv", False),
+        ("persist", False),
+    ],
+)
+def test_replayed_scene_gives_the_offline_predictions(framework, options):
     """Frame by frame, every offline sample of the window ending at the frame is an online
     ego with the same members and the same batch row; where the batches hold the same egos the
-    predictions are identical, elsewhere they differ only by float rounding."""
+    predictions are identical, elsewhere they differ only by float rounding. With the model
+    options that read the mask and the last states too."""
     scene = _scene()
-    key = "qtc4" if framework == "QTC-4" else "ts"
+    key = {"QTC-4": "qtc4", "QTC-6": "qtc6"}.get(framework, "ts")
     model = {"cv": ConstantVelocity(), "persist": Persistence()}.get(framework)
-    model = model or _model(framework)
+    model = model or _model(framework, **(OPTIONS[framework] if options else {}))
     samples = masi_fast.build_samples(scene.tracks, R, H, F, max_members=NSTAR, static=scene.static)
     offline = ClusterDataset(scene.tracks, samples, key)
     # Gaps in a recorded scene stay gaps with the scene's own resampling rule (consecutive
