@@ -34,6 +34,8 @@ def _save(fig: Any, path: Path) -> Path:
 def training_curves(histories: dict[str, list[dict[str, Any]]], path: Path) -> Path:
     """Training and validation loss per epoch, one panel per trained model."""
     plt = _plt()
+    from matplotlib.ticker import MaxNLocator
+
     names = sorted(histories)
     cols = min(3, max(1, len(names)))
     rows = max(1, -(-len(names) // cols))
@@ -47,6 +49,8 @@ def training_curves(histories: dict[str, list[dict[str, Any]]], path: Path) -> P
                 ax.plot(epochs, [np.nan if v is None else v for v in vals], style, label=key, ms=3)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("epoch")
+        ax.set_ylabel("loss", fontsize=8)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # epochs are whole
         ax.legend(fontsize=7)
     for ax in list(axes.flat)[len(names) :]:
         ax.axis("off")
@@ -262,10 +266,13 @@ def predicted_tracks(
     *,
     title: str = "",
 ) -> Path:
-    """True vs predicted future of a few samples. Arrays (S, T, series, 2), NaN where absent."""
+    """True vs predicted future of a few samples. Arrays (S, T, series, 2), NaN where absent,
+    relative to the ego's last observed position (the cross); one legend under the panels."""
     plt = _plt()
+    from matplotlib.lines import Line2D
+
     n = history.shape[0]
-    fig, axes = plt.subplots(1, n, figsize=(4.0 * n, 4.0), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.0 * n, 4.3), squeeze=False)
     styles = {"ts": ("tab:red", "-"), "cv": ("tab:purple", ":")}
     for s, ax in enumerate(axes.flat):
         for j in range(history.shape[2]):
@@ -277,14 +284,28 @@ def predicted_tracks(
             for name, pred in predictions.items():
                 color, ls = styles.get(name, ("tab:blue", "--"))
                 ax.plot(pred[s, :, j, 0], pred[s, :, j, 1], ls=ls, color=color, lw=1.0)
-        ax.plot([], [], "-", color="0.4", label="history")
-        ax.plot([], [], "-", color="tab:green", label="true future")
-        for name in predictions:
-            color, ls = styles.get(name, ("tab:blue", "--"))
-            ax.plot([], [], ls=ls, color=color, label=name)
+        ax.plot([0], [0], "k+", ms=9, mew=1.2, zorder=5)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"sample {s}", fontsize=9)
-        ax.legend(fontsize=7)
+        ax.set_xlabel("x from the ego (m)", fontsize=8)
+        ax.set_ylabel("y from the ego (m)", fontsize=8)
+        ax.grid(True, color="0.93", lw=0.6)
+    handles = [
+        Line2D([], [], color="0.4", label="history"),
+        Line2D([], [], color="tab:green", label="true future"),
+        *[
+            Line2D(
+                [],
+                [],
+                ls=styles.get(k, ("tab:blue", "--"))[1],
+                color=styles.get(k, ("tab:blue", "--"))[0],
+                label=k,
+            )
+            for k in predictions
+        ],
+        Line2D([], [], ls="", marker="+", color="k", label="ego, last observed"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(title or "F^ts and constant velocity: true vs predicted tracks", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return _save(fig, path)
