@@ -5,10 +5,12 @@ Run:  python benches/bench_stream.py                      (the demo's F^ts archi
 
 A synthetic café stream at 15 Hz: ``--agents`` people (default 60) walking in a 16 m x 10 m
 room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
-frame goes to two predictors in the same loop, in alternating order, so that both see the same
-machine load: F^ts at R = 3.7 m (the demo's: T_h = 5, T_f = 3.2 s = 48 steps, n* = 8, hidden
-64; random weights without ``--model``: the network's cost does not depend on its weights)
-and constant velocity with the same window, the yardstick. Each ``update`` is the whole
+frame goes to three predictors in the same loop, in alternating order, so that they see the
+same machine load: F^ts at R = 3.7 m (the demo's: T_h = 5, T_f = 3.2 s = 48 steps, n* = 8, hidden
+64, motion features, heading frame, velocity residual; random weights without ``--model``: the
+network's cost does not depend on its weights)
+and constant velocity with the same window, the yardstick, both predicting for every agent;
+and F^ts predicting for one agent only (a robot's own cluster). Each ``update`` is the whole
 online path: the frame's checks, resampling, the clusters of the current step for every agent
 (``masi_fast.frame_samples``), the batch (a ``ClusterDataset``), ``predict_batch``, the labels
 and the summary. Printed per predictor: median, 90th and 99th percentile and the largest
@@ -59,16 +61,30 @@ def _busy_jiffies() -> int | None:
 
 
 def _predictors(args: argparse.Namespace) -> list[Predictor]:
+    """F^ts and constant velocity for every agent, and F^ts for one agent only (the robot's
+    use: its own cluster)."""
     if args.model:
-        ts = Predictor.load(args.model, framework="ts", radius=args.radius, horizon_s=args.horizon)
-        cv = Predictor.load(args.model, framework="cv", radius=args.radius, horizon_s=args.horizon)
-        return [ts, cv]
+        sel = {"radius": args.radius, "horizon_s": args.horizon}
+        ts = Predictor.load(args.model, framework="ts", **sel)
+        cv = Predictor.load(args.model, framework="cv", **sel)
+        one = Predictor.load(args.model, framework="ts", egos=["pedestrian:0"], **sel)
+        one.name = "ts, one ego"
+        return [ts, cv, one]
     from masi_model.darnn import DARNN
 
     fps, history, n_star = 15.0, 5, 8
     future = int(round(args.horizon * fps))
     torch.manual_seed(0)
-    model = DARNN(n_star + 1, history, future, hidden=64, embedding_dim=16)
+    # The architecture of the demo's F^ts (masi's recommended training).
+    model = DARNN(
+        n_star + 1,
+        history,
+        future,
+        hidden=64,
+        residual="velocity",
+        coord_features="motion",
+        heading_frame=True,
+    )
     common = {
         "radius": args.radius,
         "history": history,
@@ -80,7 +96,9 @@ def _predictors(args: argparse.Namespace) -> list[Predictor]:
     cv = Predictor.constant_velocity(
         fps=fps, radius=args.radius, history=history, horizon_s=args.horizon, n_members=n_star
     )
-    return [ts, cv]
+    one = Predictor(model, framework="ts", egos=["pedestrian:0"], **common)
+    one.name = "ts, one ego"
+    return [ts, cv, one]
 
 
 def main() -> None:
@@ -106,7 +124,7 @@ def main() -> None:
     load0, busy0 = os.getloadavg(), _busy_jiffies()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     for f in range(total):
-        order = preds if f % 2 == 0 else preds[::-1]
+        order = preds if f % 2 == 0 else preds[::-1]  # the same load for every predictor
         for p in order:
             t0 = time.perf_counter()
             out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
@@ -114,8 +132,8 @@ def main() -> None:
             if f >= args.warmup:
                 lat[p.name].append(dt)
                 net[p.name].append(out.model_seconds)
-        if f >= args.warmup:
-            egos.append(len(out.egos))
+            if f >= args.warmup and p is preds[0]:
+                egos.append(len(out.egos))
     wall = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     busy1, load1 = _busy_jiffies(), os.getloadavg()
@@ -136,7 +154,7 @@ def main() -> None:
             f"{np.percentile(ms, 99):7.2f}ms {ms.max():7.2f}ms   {share:.2f} ms median"
         )
     ts, cv = preds[0].name, preds[1].name
-    print(f"F^ts / constant velocity (medians): {med[ts] / med[cv]:.1f}x")
+    print(f"F^ts / constant velocity, every agent (medians): {med[ts] / med[cv]:.1f}x")
     budget = 1e3 / fps
     print(f"frame budget at {fps:g} Hz: {budget:.1f} ms; F^ts median uses {med[ts] / budget:.0%}")
     cores = os.cpu_count() or 1

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 import masi_fast
 
@@ -46,7 +47,7 @@ _SIGN = {-1: "-", 0: "0", 1: "+"}
 _COLORS = {"good": "#1a9850", "close": "#e08214", "far": "#c51b7d", "none": "#9e9e9e"}
 _PATHS = {  # name: (colour, matplotlib style, dash pattern for the html player)
     "truth": ("#333333", "--", [6, 4]),
-    "ts": ("#d62728", "-", []),
+    "ts": ("#0b3d91", "-", []),
     "cv": ("#7b4fc9", ":", [2, 3]),
 }
 _PERSON, _ROBOT, _OBJECT, _EGO = "#1f77b4", "#d62728", "#8c564b", "#ff7f0e"
@@ -168,13 +169,17 @@ def replay(
     name = _relation_result(preds[0])
     variant = RESULT_VARIANT[name]
     saved = [(p.egos, p.tracks.max_gap_s) for p in preds]
+    threads = torch.get_num_threads()
     try:
+        # One ego at a time: a batch of one, where more threads only wait for each other.
+        torch.set_num_threads(1)
         for p in preds:
             p.reset()
             p.egos = {ego}
             p.tracks.max_gap_s = 1.5 / fps  # the scene's own rule: no gap is bridged
         pictures = _pictures(scene, preds, ego, warm, shown, every, lookahead, name, progress)
     finally:
+        torch.set_num_threads(threads)
         for p, (egos, gap) in zip(preds, saved):
             p.reset()
             p.egos, p.tracks.max_gap_s = egos, gap
@@ -415,10 +420,10 @@ def _outside(xy: np.ndarray, view: tuple[float, ...]) -> int:
 def _panel(pic: Picture, ego_name: str, near_m: float) -> str:
     if pic.ego is None:
         return f"{ego_name} is not in a full window\n(no prediction at this frame)"
-    lines = [f"cluster of {pic.ego}: {len(pic.links)} members", " #  member      pred | true"]
+    lines = [f"cluster of {pic.ego}: {len(pic.links)} members", " #  member         pred | true"]
     for ln in pic.links:
         d = "" if ln.distance is None else f"  d {ln.distance}"
-        lines.append(f"{ln.index:2d}  {ln.member[:11]:<11} {ln.predicted:>4} | {ln.true:<4}{d}")
+        lines.append(f"{ln.index:2d}  {ln.member[:14]:<14} {ln.predicted:>4} | {ln.true:<4}{d}")
     if pic.events:
         lines += ["", "predicted approaches:"]
         for ev in pic.events[:6]:
