@@ -489,12 +489,10 @@ def _scene_lines(scene, stop):
         yield json.dumps({"t": t, "agents": agents})
 
 
-def test_stream_round_trips_a_recorded_scene(quick_demo, monkeypatch, capsys):
+def test_stream_round_trips_a_recorded_scene(quick_demo, monkeypatch, capsys, one_torch_thread):
     """The run's scene as JSON lines on stdin: one line per frame on stdout, the predictions
     of the Python predictor for the same frames; a bad line gets its error line."""
     import io
-
-    import torch
 
     import masi_fast
     from masi_model.stream import Predictor
@@ -503,11 +501,7 @@ def test_stream_round_trips_a_recorded_scene(quick_demo, monkeypatch, capsys):
     lines = list(_scene_lines(scene, 40))
     lines.insert(20, '{"t": "later", "agents": []}')
     monkeypatch.setattr(sys, "stdin", io.StringIO("\n".join(lines) + "\n"))
-    threads = torch.get_num_threads()
-    try:
-        assert main(["stream", "--model", str(quick_demo), "--radius", "3.7"]) == 0
-    finally:
-        torch.set_num_threads(threads)
+    assert main(["stream", "--model", str(quick_demo), "--radius", "3.7"]) == 0  # one thread
     captured = capsys.readouterr()
     assert "ts_R3.7_T3.2" in captured.err
     out = [json.loads(line) for line in captured.out.splitlines()]
@@ -523,7 +517,7 @@ def test_stream_round_trips_a_recorded_scene(quick_demo, monkeypatch, capsys):
     assert any(len(r.get("egos", ())) for r in out)
 
 
-def test_predictor_from_a_checkpoint(quick_demo, tmp_path):
+def test_predictor_from_a_checkpoint(quick_demo, tmp_path, one_torch_thread):
     """A checkpoint inside its run directory is that run's experiment; elsewhere it needs the
     radius and frame rate it was trained with."""
     import masi_fast

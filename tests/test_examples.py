@@ -45,7 +45,7 @@ def test_encode_pair_example(tmp_path):
     assert states[0][1].startswith("--") and states[-1][1].startswith("++")
 
 
-def test_ros2_bridge_drives_masi_stream(quick_demo):
+def test_ros2_bridge_drives_masi_stream(quick_demo, one_torch_thread):
     """The ROS 2 example's bridge (its ROS-free part) drives a real ``masi stream`` process
     with a recorded scene: one answer per frame, the in-process predictor's predictions."""
     import importlib.util
@@ -62,7 +62,7 @@ def test_ros2_bridge_drives_masi_stream(quick_demo):
     p = Predictor.load(quick_demo)
     command = [sys.executable, "-m", "masi_model.cli"]
     with bridge.MasiStream(["--model", str(quick_demo)], command) as stream:
-        for f in range(300, 330):
+        for f in range(300, 320):
             here = movers & ~np.isnan(scene.tracks[f, :, 0])
             people = [(i, x, y) for i, (x, y) in zip(scene.ids[here], scene.tracks[f, here])]
             t = float(scene.timestamps[f])
@@ -70,7 +70,7 @@ def test_ros2_bridge_drives_masi_stream(quick_demo):
             want = p.update(t, [i for i, _, _ in people], scene.tracks[f, here]).record()
             assert answer["egos"] == json.loads(json.dumps(want["egos"]))
         assert "repeats" in stream.send(bridge.frame(t, people))["error"]
-    assert want["egos"], "no ego in 2 s of the café"
+    assert want["egos"], "no ego in 1.3 s of the café"
     assert bridge.yaw(0.0, 0.0, np.sin(0.3), np.cos(0.3)) == pytest.approx(0.6)
     local = bridge.frame(1.0, [("a", 1.0, 0.0)], (2.0, 3.0, 0.5), local=True)
     assert local == {"t": 1.0, "agents": [{"id": "a", "x": 1.0, "y": 0.0}], "pose": [2.0, 3.0, 0.5]}

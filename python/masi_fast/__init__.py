@@ -42,6 +42,7 @@ from .chains import (
 # --- scenes, loaders, transforms -----------------------------------------------------------
 # isort: split
 from .loaders import load_csv, load_ethucy, load_jrdb, load_trajnet
+from .loaders.records import natural_key
 from .objects import load_objects
 from .scene import Scene
 from .sim import simulate_cafe
@@ -100,6 +101,7 @@ __all__ = [
     "load_jrdb",
     "load_objects",
     "load_trajnet",
+    "natural_key",
     "simulate_cafe",
     "to_local",
     "to_world",

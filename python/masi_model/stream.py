@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 import masi_fast
-from masi_fast.loaders.records import natural_key
+from masi_fast import natural_key
 
 from . import require_torch
 
