@@ -42,6 +42,7 @@ from .chains import (
 # --- scenes, loaders, transforms -----------------------------------------------------------
 # isort: split
 from .loaders import load_csv, load_ethucy, load_jrdb, load_trajnet
+from .loaders.records import natural_key
 from .objects import load_objects
 from .scene import Scene
 from .sim import simulate_cafe
@@ -54,6 +55,7 @@ from .samples import (
     Samples,
     build_samples,
     coord_windows,
+    frame_samples,
     qtc_from_coords,
     qtc_windows,
 )
@@ -89,6 +91,7 @@ __all__ = [
     "Samples",
     "build_samples",
     "coord_windows",
+    "frame_samples",
     "qtc_from_coords",
     "qtc_windows",
     # --- scenes
@@ -98,6 +101,7 @@ __all__ = [
     "load_jrdb",
     "load_objects",
     "load_trajnet",
+    "natural_key",
     "simulate_cafe",
     "to_local",
     "to_world",
