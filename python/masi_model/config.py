@@ -64,7 +64,7 @@ DEFAULTS: dict[str, Any] = {
         # key of this table the config does not set: see PAPER_TRAIN).
         "preset": "masi",
         "frameworks": list(FRAMEWORKS),
-        "epochs": 0,  # 0 = the preset's (masi 8 QTC-4, 4 QTC-6, 12 ts; paper 120 QTC, 80 ts)
+        "epochs": 0,  # 0 = the preset's (masi 8 QTC, 12 ts; paper 120 QTC, 80 ts)
         "batch_size": 0,  # 0 = the preset's (masi 256; paper 10 QTC, 5 ts)
         "hidden": 64,
         "embedding_dim": 16,

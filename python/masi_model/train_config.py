@@ -199,8 +199,7 @@ class TrainConfig:
         """masi's recommended settings for ``framework`` (the ``train`` defaults of a run
         config; see README "Training"), with ``overrides``.
 
-        Both: 12 epochs (F^ts), 8 (F^QTC-4) or 4 (F^QTC-6, whose 730-way output costs the
-        most), batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
+        Both: 12 epochs (F^ts) or 8 (F^QTC-4, F^QTC-6), batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
         series left out of the loss, mirror augmentation, hidden 64. F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
         loss and the cluster-membership term (weight 0.3). F^QTC: the factored output, the
@@ -261,7 +260,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
 }
 
 #: masi's recommended settings (see :meth:`TrainConfig.recommended`).
-RECOMMENDED_EPOCHS: dict[str, int] = {"QTC-4": 8, "QTC-6": 4, "ts": 12}
+RECOMMENDED_EPOCHS: dict[str, int] = {"QTC-4": 8, "QTC-6": 8, "ts": 12}
 RECOMMENDED_COMMON: dict[str, Any] = {
     "batch_size": 256,
     "hidden": 64,
