@@ -199,8 +199,9 @@ class TrainConfig:
         """masi's recommended settings for ``framework`` (the ``train`` defaults of a run
         config; see README "Training"), with ``overrides``.
 
-        Both: 12 epochs (F^ts) or 8 (F^QTC-4, F^QTC-6), batch 256, Adam lr 0.002 with a cosine schedule, gradient clipping at 1, fake
-        series left out of the loss, mirror augmentation, hidden 64. F^ts: the "velocity"
+        Both: 12 epochs (F^ts) or 8 (F^QTC-4, F^QTC-6), batch 256, Adam lr 0.002 with a
+        cosine schedule, gradient clipping at 1, fake series left out of the loss, mirror
+        augmentation, hidden 64. F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
         loss and the cluster-membership term (weight 0.3). F^QTC: the factored output, the
         persistence skip and min-distance decoding.
