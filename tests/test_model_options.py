@@ -298,3 +298,17 @@ def test_a_series_gone_at_the_last_step_is_predicted_absent():
     )
     assert (lab[0, :, 1] == masi_fast.impossible_index("c1")).all()
     assert (lab[0, :, 0] != masi_fast.impossible_index("c1")).all()  # the others are scored
+
+
+@pytest.mark.parametrize("n_classes", [None, 82])
+def test_fused_output_layer_without_gradients_gives_the_same_predictions(n_classes):
+    torch.manual_seed(5)
+    model = DARNN(4, 5, 6, n_classes=n_classes, hidden=8, embedding_dim=4).eval()
+    if n_classes is None:
+        x = torch.randn(3, 5, 4, 2)
+    else:
+        x = torch.randint(0, n_classes, (3, 5, 4))
+    with torch.no_grad():
+        fused = model(x)
+    unfused = model(x).detach()  # gradients on: V_y and W_y applied one after the other
+    assert torch.allclose(fused, unfused, atol=1e-5)

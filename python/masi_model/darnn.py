@@ -311,15 +311,30 @@ class DARNN(nn.Module):
         return pred
 
     def _decoder_step(
-        self, prev: torch.Tensor, state: tuple, enc: torch.Tensor, uh: torch.Tensor
+        self,
+        prev: torch.Tensor,
+        state: tuple,
+        enc: torch.Tensor,
+        uh: torch.Tensor,
+        output: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, tuple, torch.Tensor]:
-        """One decoder step: (output layer (B, n, out), new state, temporal attention)."""
+        """One decoder step: (output layer (B, n, out), new state, temporal attention).
+        ``output``: V_y W_y fused into one (weight, bias) (see :meth:`_fused_output`)."""
         d, sd = state
         beta = self.temporal_attention(d, sd, uh)  # (B, T_h)
         context = torch.bmm(beta.unsqueeze(1), enc).squeeze(1)  # (B, H)
         d, sd = self.decoder(self.dec_in(torch.cat([prev, context], dim=1)), (d, sd))
-        out = self.v_y(self.w_y(torch.cat([d, context], dim=1)))
+        z = torch.cat([d, context], dim=1)
+        out = nn.functional.linear(z, *output) if output else self.v_y(self.w_y(z))
         return out.view(prev.shape[0], self.n_series, self.out_per_series), (d, sd), beta
+
+    def _fused_output(self) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """Without gradients, y = V_y (W_y z + b_w) + b_v is one linear map: (V_y W_y,
+        V_y b_w + b_v), one matrix product per step fewer. None while gradients are needed."""
+        if torch.is_grad_enabled():
+            return None
+        w, v = self.w_y, self.v_y
+        return v.weight @ w.weight, v.weight @ w.bias + v.bias
 
     def _use_true(self, t: int, rate: float, generator: torch.Generator | None) -> bool:
         return (
@@ -352,8 +367,9 @@ class DARNN(nn.Module):
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
         outputs, betas = [], []
+        output = self._fused_output()
         for t in range(self.future):
-            out, state, beta = self._decoder_step(prev, state, enc, uh)
+            out, state, beta = self._decoder_step(prev, state, enc, uh, output)
             if skip is not None:
                 out = out + skip
             outputs.append(out)
@@ -387,10 +403,11 @@ class DARNN(nn.Module):
             pos = x[:, -1]
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
+        output, rule = self._fused_output(), motion.Stepper(self.residual, last_velocity)
         outputs, betas = [], []
         for t in range(self.future):
-            out, state, beta = self._decoder_step(prev, state, enc, uh)
-            new = motion.step(self.residual, out, pos, last_velocity)
+            out, state, beta = self._decoder_step(prev, state, enc, uh, output)
+            new = rule(out, pos)
             outputs.append(new)
             betas.append(beta)
             if self._use_true(t, teacher_forcing, generator):

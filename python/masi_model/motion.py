@@ -80,13 +80,25 @@ def step(
     rule: str, out: torch.Tensor, prev: torch.Tensor, last_velocity: torch.Tensor
 ) -> torch.Tensor:
     """The next position (B, S, 2) from the output layer ``out`` (B, S, 2) by ``rule``."""
-    if rule == "none":
-        return out
-    if rule == "position":
-        return prev + out
-    v = last_velocity
-    perp = torch.stack([-v[..., 1], v[..., 0]], dim=-1)
-    return prev + v * (1.0 + out[..., :1]) + perp * out[..., 1:2]
+    return Stepper(rule, last_velocity)(out, prev)
+
+
+class Stepper:
+    """:func:`step` for one sequence of decoder steps, with what stays the same over the steps
+    (the last velocity and its perpendicular) computed once."""
+
+    def __init__(self, rule: str, last_velocity: torch.Tensor) -> None:
+        self.rule = rule
+        if rule == "velocity":
+            v = last_velocity
+            self.v, self.perp = v, torch.stack([-v[..., 1], v[..., 0]], dim=-1)
+
+    def __call__(self, out: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
+        if self.rule == "none":
+            return out
+        if self.rule == "position":
+            return prev + out
+        return prev + self.v * (1.0 + out[..., :1]) + self.perp * out[..., 1:2]
 
 
 __all__ = [
