@@ -1,0 +1,88 @@
+"""Checks of one tracker frame's fields: each raises TypeError / ValueError naming the field."""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+import masi_fast
+
+#: Kinds of agents a frame may name.
+KINDS = masi_fast.scene.KINDS
+
+
+def check_timestamp(value: Any) -> float:
+    """A frame's time: a finite real number of seconds."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise TypeError(f"timestamp must be a number of seconds, got {type(value).__name__}")
+    t = float(value)
+    if not math.isfinite(t):
+        raise ValueError(f"timestamp must be finite, got {value!r}")
+    return t
+
+
+def check_ids(values: Any) -> list[str]:
+    """A frame's ids as str: str or int ids, non-empty, unique within the frame."""
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise TypeError("ids must be a sequence of str or int ids (one per agent)")
+    out = []
+    for v in values:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (str, numbers.Integral)):
+            raise TypeError(f"ids must be str or int, got {v!r} ({type(v).__name__})")
+        text = str(v)
+        if not text:
+            raise ValueError("ids must not be empty strings")
+        out.append(text)
+    if len(set(out)) != len(out):
+        seen: set[str] = set()
+        dup = next(i for i in out if i in seen or seen.add(i))  # type: ignore[func-returns-value]
+        raise ValueError(f"ids must be unique within a frame, {dup!r} appears twice")
+    return out
+
+
+def check_positions(values: Any, count: int) -> np.ndarray:
+    """A frame's positions: (count, 2) finite reals, as float64."""
+    arr = np.asarray(values)
+    if count == 0 and arr.size == 0:  # an empty frame: [] or (0, 2)
+        return np.zeros((0, 2))
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(f"positions must be real numbers of shape (N, 2), got dtype {arr.dtype}")
+    if arr.shape != (count, 2):
+        raise ValueError(
+            f"positions must have shape (N, 2) = ({count}, 2), one (x, y) per id, got {arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        raise ValueError("positions must be finite (leave an agent out of the frame when unseen)")
+    return arr.astype(np.float64)
+
+
+def check_kinds(values: Any, count: int) -> list[str]:
+    """A frame's kinds: one of KINDS per id (one for all, or "person" when None)."""
+    if values is None:
+        return ["person"] * count
+    if isinstance(values, str):
+        values = [values] * count
+    out = [str(k) for k in values]
+    if len(out) != count:
+        raise ValueError(f"kinds must have one entry per id ({count}), got {len(out)}")
+    bad = [k for k in out if k not in KINDS]
+    if bad:
+        raise ValueError(f"kinds must be one of {KINDS}, got {bad[0]!r}")
+    return out
+
+
+def check_pose(value: Any) -> np.ndarray | None:
+    """The robot's finite (x, y, yaw) in the world as float64, or None."""
+    if value is None:
+        return None
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "fiu" or arr.shape != (3,) or not np.isfinite(arr).all():
+        raise ValueError(f"pose must be the robot's finite (x, y, yaw) in the world, got {value!r}")
+    return arr.astype(np.float64)
+
+
+__all__ = ["KINDS", "check_ids", "check_kinds", "check_pose", "check_positions", "check_timestamp"]

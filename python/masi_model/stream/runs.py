@@ -1,0 +1,54 @@
+"""What a trained run directory tells an online predictor: its experiments and key objects."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import masi_fast
+
+from ..frameworks import get_framework
+
+
+def find_experiment(
+    run: Any,
+    framework: str | None = None,
+    radius: float | None = None,
+    horizon_s: float | None = None,
+    *,
+    key: str | None = None,
+) -> tuple[dict, dict, dict]:
+    """The experiment record of a run that matches (its first; F^ts first when no framework
+    is asked for), the preprocess record and the run's config."""
+    record = run.preprocess_record()
+    cfg = run.saved_config()
+    exps = list(record["experiments"])
+    if key is not None:
+        found = [e for e in exps if e["experiment"] == key]
+    else:
+        want = None if framework in (None, "cv", "persist") else get_framework(framework).name
+        found = [
+            e
+            for e in exps
+            if (want is None or e["framework"] == want)
+            and (radius is None or abs(e["radius_m"] - float(radius)) < 1e-9)
+            and (horizon_s is None or abs(e["horizon_s"] - float(horizon_s)) < 1e-9)
+        ]
+        if framework is None or framework in ("cv", "persist"):
+            found.sort(key=lambda e: e["framework"] != "ts")  # stable: F^ts first
+    if not found:
+        have = ", ".join(e["experiment"] for e in exps)
+        raise ValueError(
+            f"{run.path} has no experiment for framework={framework!r}, radius={radius!r}, "
+            f"horizon_s={horizon_s!r}; it has: {have}"
+        )
+    return found[0], record, cfg
+
+
+def run_objects(run: Any) -> dict[str, tuple[float, float]]:
+    """The key objects of a run's first saved scene."""
+    for path in sorted(run.scenes_dir.glob("*.npz")):
+        return dict(masi_fast.Scene.load(path).objects)
+    return {}
+
+
+__all__ = ["find_experiment", "run_objects"]
