@@ -33,8 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torch.utils.data import BatchSampler, DataLoader, Dataset, Subset
-from torch.utils.data.distributed import DistributedSampler
+from torch.utils.data import DataLoader, Dataset
 
 from .augment import augment
 from .checkpoints import (
@@ -50,7 +49,8 @@ from .darnn import DARNN
 from .files import write_json
 from .losses import loss_terms, objective, validation_loss
 from .train_config import TrainConfig
-from .utils import dataset_attr, resolve_device, starvation_warning
+from .train_data import base_dataset, check_dataset, make_loaders
+from .utils import resolve_device, starvation_warning
 
 
 @dataclass
@@ -72,10 +72,6 @@ class TrainResult:
 # --- helpers -------------------------------------------------------------------------------
 
 
-def _attr(ds: Dataset, name: str) -> Any:
-    return dataset_attr(ds, name, "the dataset")
-
-
 def _dist() -> tuple[int, int, bool]:
     """(rank, world size, whether this call initialised the process group)."""
     import torch.distributed as dist
@@ -92,31 +88,11 @@ def _dist() -> tuple[int, int, bool]:
     return 0, 1, False
 
 
-def _check_dataset(cfg: TrainConfig, ds: Dataset, name: str) -> tuple[int, int, int]:
-    """(n_series, history, future) of ``ds`` after checking it fits ``cfg``."""
-    fw = cfg.spec
-    key = _attr(ds, "framework")
-    if key != fw.key:
-        raise ValueError(
-            f"TrainConfig.framework {fw.name!r} needs a {fw.key!r} dataset, {name} is {key!r}"
-        )
-    history, future = int(_attr(ds, "history")), int(_attr(ds, "future"))
-    for field_name, want, got in (
-        ("history", cfg.history, history),
-        ("future", cfg.future, future),
-    ):
-        if want is not None and want != got:
-            raise ValueError(
-                f"TrainConfig.{field_name} = {want} but {name} has {field_name} = {got}"
-            )
-    return int(_attr(ds, "n_series")), history, future
-
-
 def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
     """A fresh DA-RNN for ``cfg`` shaped after ``ds`` (seeded with ``cfg.seed``); the options
     of the other kind of framework (coordinates vs QTC indices) are not used."""
     fw = cfg.spec
-    n_series, history, future = _check_dataset(cfg, ds, "the dataset")
+    n_series, history, future = check_dataset(cfg, ds, "the dataset")
     torch.manual_seed(cfg.seed)
     if fw.categorical:
         options = {
@@ -152,12 +128,6 @@ def learning_rate(cfg: TrainConfig, epoch: int, batch: int, batches: int) -> flo
     step = epoch * batches + batch
     warm = min(1.0, (step + 1) / max(batches, 1))
     return cfg.lr * warm * 0.5 * (1.0 + math.cos(math.pi * min(step, total) / total))
-
-
-def _base(ds: Any) -> Any:
-    while isinstance(ds, Subset):
-        ds = ds.dataset
-    return ds
 
 
 def _tqdm(iterable: Any, enabled: bool, **kw: Any) -> Any:
@@ -255,7 +225,7 @@ def _fit(
     spec = cfg.spec
     last_path, best_path = out / "checkpoints" / "last.pt", out / "checkpoints" / "best.pt"
     if val_ds is not None:
-        shapes = (_check_dataset(cfg, train_ds, "train_ds"), _check_dataset(cfg, val_ds, "val_ds"))
+        shapes = (check_dataset(cfg, train_ds, "train_ds"), check_dataset(cfg, val_ds, "val_ds"))
         if shapes[0] != shapes[1]:
             raise ValueError(
                 f"train_ds and val_ds differ in (n_series, history, future): {shapes[0]} vs "
@@ -282,7 +252,7 @@ def _fit(
         net = DistributedDataParallel(
             model, device_ids=[device.index] if device.type == "cuda" else None
         )
-    sampler, loader, val_loader = _loaders(cfg, train_ds, val_ds, rank, world, device)
+    sampler, loader, val_loader = make_loaders(cfg, train_ds, val_ds, rank, world, device)
     for epoch in range(progress.start_epoch, cfg.epochs):
         if progress.stopped:
             break
@@ -342,56 +312,6 @@ def _write_run_config(
     )
 
 
-def _loaders(
-    cfg: TrainConfig,
-    train_ds: Dataset,
-    val_ds: Dataset | None,
-    rank: int,
-    world: int,
-    device: torch.device,
-) -> tuple[DistributedSampler, DataLoader, DataLoader | None]:
-    """The seeded sampler (the same order in one process and under DDP) and both loaders.
-
-    Datasets with ``get_batch`` (ClusterDataset, ClusterConcat, Subsets of them) are fed whole
-    batches: a ``BatchSampler`` hands the list of a batch's positions to ``ds[list]``, one
-    kernel call instead of split items and a re-stack. Others are collated item by item. Both
-    group the sampler's order into the same batches, so the batches are the same.
-    """
-    sampler = DistributedSampler(
-        train_ds, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed, drop_last=False
-    )
-    pin = device.type == "cuda"
-    loader = _batch_loader(train_ds, sampler, cfg.batch_size // world, cfg.num_workers, pin)
-    val_loader = None
-    if val_ds is not None and len(val_ds) > 0:
-        mine = range(rank, len(val_ds), world)
-        val_loader = _batch_loader(val_ds, mine, cfg.eval_batch_size, cfg.num_workers, False)
-    return sampler, loader, val_loader
-
-
-def _batch_loader(
-    ds: Dataset, order: Any, batch_size: int, num_workers: int, pin_memory: bool
-) -> DataLoader:
-    """A loader of ``ds`` in the batches of ``order`` (a sampler or a sequence of positions).
-
-    Workers are spawned, not forked: a process forked after the Rust kernels ran (rayon's
-    thread pool) hangs at its first kernel call. They persist across epochs, so the start-up
-    is paid once.
-    """
-    workers: dict[str, Any] = {"num_workers": num_workers, "pin_memory": pin_memory}
-    if num_workers > 0:
-        workers.update(multiprocessing_context="spawn", persistent_workers=True)
-    if _fetches_batches(ds):
-        batches = BatchSampler(order, batch_size, drop_last=False)
-        return DataLoader(ds, sampler=batches, batch_size=None, **workers)
-    return DataLoader(ds, batch_size=batch_size, sampler=order, **workers)
-
-
-def _fetches_batches(ds: Dataset) -> bool:
-    """Whether ``ds[list]`` gives a batched dict (its class, or a Subset's base, has get_batch)."""
-    return callable(getattr(type(_base(ds)), "get_batch", None))
-
-
 def _train_epoch(
     net: torch.nn.Module,
     model: DARNN,
@@ -420,7 +340,7 @@ def _train_epoch(
         n_planned = min(n_planned, cfg.max_batches_per_epoch)  # the bar ends where we stop
     desc = f"{spec.name} epoch {epoch + 1}/{cfg.epochs}"
     bar = _tqdm(loader, show, desc=desc, leave=False, total=n_planned)
-    radius = getattr(_base(loader.dataset), "radius", None)
+    radius = getattr(base_dataset(loader.dataset), "radius", None)
     for batch in bar:
         for group in opt.param_groups:
             group["lr"] = learning_rate(cfg, epoch, n_batches, n_planned)
