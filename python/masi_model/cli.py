@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 EPILOG_CONFIG = (
     "Configs for the paper's experiments ship in the repository's configs/ folder "
@@ -54,15 +55,8 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``masi`` (exposed for tests and docs)."""
-    parser = argparse.ArgumentParser(
-        prog="masi",
-        description="Qualitative prediction of multi-agent spatial interactions (QTC).",
-        epilog="Run 'masi CMD --help' for the options of a command.",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="CMD")
-
+def _add_demo(sub: Any) -> None:
+    """The ``masi demo`` command."""
     demo = sub.add_parser(
         "demo",
         help="simulate a café, train the three frameworks, evaluate, write the report",
@@ -80,20 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--config", "-c", help="TOML overrides of the demo's settings")
 
-    for name, text in (
-        ("preprocess", "load the scene(s) and build the radial-cluster samples"),
-        ("train", "train the configured frameworks (resumes an interrupted run)"),
-        ("evaluate", "score the trained models and the baselines on the test split"),
-        ("report", "write report.md, metrics.csv and the plots from metrics.json"),
-    ):
-        p = sub.add_parser(name, help=text, description=text + ". " + EPILOG_CONFIG)
-        _add_run_args(p, config_required=name == "preprocess")
 
-    run = sub.add_parser(
-        "run", help="preprocess, train, evaluate and report in one go", description=EPILOG_CONFIG
-    )
-    _add_run_args(run, config_required=True)
-
+def _add_encode(sub: Any) -> None:
+    """The ``masi encode`` command."""
     enc = sub.add_parser(
         "encode",
         help="QTC of a scene to a file (npz or CSV)",
@@ -143,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="chains: keep one state per step instead of merging repeated states",
     )
 
+
+def _add_stream(sub: Any) -> None:
+    """The ``masi stream`` command."""
     stream = sub.add_parser(
         "stream",
         help="online prediction: tracker frames as JSON lines on stdin, predictions on stdout",
@@ -171,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--strict", action="store_true", help="stop at the first frame that cannot be used"
     )
 
+
+def _add_replay(sub: Any) -> None:
+    """The ``masi replay`` command."""
     replay = sub.add_parser(
         "replay",
         help="an animation of a scene with one ego's clusters and predictions (gif/mp4/html)",
@@ -200,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw every N-th step of the model (default: about 5 pictures a second)",
     )
 
+
+def _add_simulate(sub: Any) -> None:
+    """The ``masi simulate`` command."""
     sim = sub.add_parser(
         "simulate",
         help="simulate the café scene to a .npz file (needs the 'sim' extra)",
@@ -209,6 +201,37 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     sim.add_argument("--duration", type=float, default=180.0, help="seconds (default 180)")
     sim.add_argument("--people", type=int, default=40, help="people arriving (default 40)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``masi`` (exposed for tests and docs)."""
+    parser = argparse.ArgumentParser(
+        prog="masi",
+        description="Qualitative prediction of multi-agent spatial interactions (QTC).",
+        epilog="Run 'masi CMD --help' for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="CMD")
+
+    _add_demo(sub)
+
+    for name, text in (
+        ("preprocess", "load the scene(s) and build the radial-cluster samples"),
+        ("train", "train the configured frameworks (resumes an interrupted run)"),
+        ("evaluate", "score the trained models and the baselines on the test split"),
+        ("report", "write report.md, metrics.csv and the plots from metrics.json"),
+    ):
+        p = sub.add_parser(name, help=text, description=text + ". " + EPILOG_CONFIG)
+        _add_run_args(p, config_required=name == "preprocess")
+
+    run = sub.add_parser(
+        "run", help="preprocess, train, evaluate and report in one go", description=EPILOG_CONFIG
+    )
+    _add_run_args(run, config_required=True)
+
+    _add_encode(sub)
+    _add_stream(sub)
+    _add_replay(sub)
+    _add_simulate(sub)
     return parser
 
 

@@ -178,18 +178,7 @@ def _numbers(cfg: dict[str, Any], section: str, key: str) -> None:
 def _check(cfg: dict[str, Any]) -> None:
     for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("split", "fractions")):
         _numbers(cfg, section, key)
-    for section in ("scene", "test_scene"):
-        src = cfg[section].get("source")
-        if cfg[section] and src not in SOURCES:
-            raise ConfigError(f"{section}.source must be one of {', '.join(SOURCES)}; got {src!r}")
-        spec = cfg[section]
-        for key in ("path", "sequence", "objects"):
-            if spec.get(key) is not None and not isinstance(spec[key], str):
-                raise ConfigError(f"{section}.{key} must be a string, got {spec[key]!r}")
-        for key in ("fps", "max_distance"):
-            v = spec.get(key)
-            if v is not None and not is_positive_number(v):
-                raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
+    _check_scenes(cfg)
     if not cfg["train"]["frameworks"]:
         raise ConfigError(f"train.frameworks is empty; valid frameworks: {', '.join(FRAMEWORKS)}")
     for fw in cfg["train"]["frameworks"]:
@@ -228,6 +217,32 @@ def _check(cfg: dict[str, Any]) -> None:
         raise ConfigError(
             f"samples.max_members must be >= 0 (0 = largest cluster), got {s['max_members']}"
         )
+    _check_train(cfg)
+    e = cfg["evaluate"]
+    if e["batch_size"] < 1:
+        raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")
+    if e["max_samples"] < 0:
+        raise ConfigError(f"evaluate.max_samples must be >= 0 (0 = all), got {e['max_samples']}")
+
+
+def _check_scenes(cfg: dict[str, Any]) -> None:
+    """The [scene] and [test_scene] tables: source, strings and positive numbers."""
+    for section in ("scene", "test_scene"):
+        src = cfg[section].get("source")
+        if cfg[section] and src not in SOURCES:
+            raise ConfigError(f"{section}.source must be one of {', '.join(SOURCES)}; got {src!r}")
+        spec = cfg[section]
+        for key in ("path", "sequence", "objects"):
+            if spec.get(key) is not None and not isinstance(spec[key], str):
+                raise ConfigError(f"{section}.{key} must be a string, got {spec[key]!r}")
+        for key in ("fps", "max_distance"):
+            v = spec.get(key)
+            if v is not None and not is_positive_number(v):
+                raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
+
+
+def _check_train(cfg: dict[str, Any]) -> None:
+    """The [train] table's numbers, choices and device (its frameworks: :func:`_check`)."""
     t = cfg["train"]
     for key in ("epochs", "batch_size", "max_batches_per_epoch", "max_val_samples", "patience"):
         if t[key] < 0:
@@ -251,11 +266,6 @@ def _check(cfg: dict[str, Any]) -> None:
         raise ConfigError(
             f"train.device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got {t['device']!r}"
         )
-    e = cfg["evaluate"]
-    if e["batch_size"] < 1:
-        raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")
-    if e["max_samples"] < 0:
-        raise ConfigError(f"evaluate.max_samples must be >= 0 (0 = all), got {e['max_samples']}")
 
 
 def resolve(overrides: dict[str, Any] | None = None) -> dict[str, Any]:

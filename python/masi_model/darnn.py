@@ -42,6 +42,7 @@ import torch
 from torch import nn
 
 from . import decoding, motion, qtc_head
+from .darnn_checks import check_options, check_sizes, residual_rule
 
 
 class InputAttention(nn.Module):
@@ -134,18 +135,7 @@ class DARNN(nn.Module):
         output: str = "dictionary",
     ) -> None:
         super().__init__()
-        for name, value, low in (
-            ("n_series", n_series, 1),
-            ("history", history, 2),
-            ("future", future, 1),
-            ("hidden", hidden, 1),
-            ("embedding_dim", embedding_dim, 1),
-            ("coord_dim", coord_dim, 1),
-        ):
-            if not isinstance(value, int) or isinstance(value, bool) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-        if n_classes is not None and (not isinstance(n_classes, int) or n_classes < 2):
-            raise ValueError(f"n_classes must be None or an integer >= 2, got {n_classes!r}")
+        check_sizes(n_series, history, future, hidden, embedding_dim, coord_dim, n_classes)
         if n_series == 1:
             warnings.warn(
                 "DARNN with a single series: the input attention is a softmax over one element "
@@ -153,10 +143,10 @@ class DARNN(nn.Module):
                 stacklevel=2,
             )
         self.categorical = n_classes is not None
-        self.residual = _residual_rule(residual)
+        self.residual = residual_rule(residual)
         if output not in qtc_head.OUTPUTS or (output != "dictionary" and not self.categorical):
             raise ValueError(f"output must be one of {qtc_head.OUTPUTS} (QTC only), got {output!r}")
-        _check_options(
+        check_options(
             self.categorical,
             self.residual,
             coord_features,
@@ -193,6 +183,14 @@ class DARNN(nn.Module):
         if self.residual != "none":
             nn.init.zeros_(self.v_y.weight)
             nn.init.zeros_(self.v_y.bias)
+        self._init_skip()
+        self._factors = None
+        if self.categorical and decode == "min_distance":
+            self._factors = decoding.distance_factors(decoding.variant_of(n_classes))
+
+    def _init_skip(self) -> None:
+        """The learned weights of the persistence skip (None without it)."""
+        n_classes = self.n_classes
         self.skip_weight = self.skip_impossible = None
         if self.persistence_skip:
             # the last state starts with ~90 % (per symbol, for the factored output)
@@ -201,9 +199,6 @@ class DARNN(nn.Module):
             )
             if self.head is not None:
                 self.skip_impossible = nn.Parameter(torch.tensor(math.log(9.0 * (n_classes - 1))))
-        self._factors = None
-        if self.categorical and decode == "min_distance":
-            self._factors = decoding.distance_factors(decoding.variant_of(n_classes))
 
     # -- construction arguments (saved with checkpoints) -------------------------------------
     @property
@@ -401,44 +396,6 @@ class DARNN(nn.Module):
         if angle is not None:
             pred = motion.rotate(pred, angle)
         return pred, alphas, betas
-
-
-def _residual_rule(residual: bool | str) -> str:
-    if isinstance(residual, bool):
-        return "position" if residual else "none"
-    if residual not in motion.RESIDUALS:
-        raise ValueError(
-            f"residual must be one of {motion.RESIDUALS} (or a bool), got {residual!r}"
-        )
-    return residual
-
-
-def _check_options(
-    categorical: bool,
-    residual: str,
-    coord_features: str,
-    heading_frame: bool,
-    persistence_skip: bool,
-    decode: str,
-    coord_dim: int,
-) -> None:
-    if coord_features not in motion.FEATURES:
-        raise ValueError(
-            f"coord_features must be one of {tuple(motion.FEATURES)}, got {coord_features!r}"
-        )
-    if decode not in decoding.RULES:
-        raise ValueError(f"decode must be one of {decoding.RULES}, got {decode!r}")
-    if categorical:
-        if residual != "none" or heading_frame or coord_features != "position":
-            raise ValueError(
-                "residual, heading_frame and coord_features are for coordinates "
-                "(n_classes=None) only"
-            )
-        return
-    if persistence_skip or decode != "argmax":
-        raise ValueError("persistence_skip and decode are for QTC indices (n_classes set) only")
-    if coord_dim != 2 and (residual == "velocity" or heading_frame or coord_features != "position"):
-        raise ValueError("the motion features, heading frame and velocity rule need coord_dim=2")
 
 
 __all__ = ["DARNN", "InputAttention", "TemporalAttention"]

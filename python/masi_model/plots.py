@@ -172,6 +172,40 @@ def scene_snapshot(
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
+    _draw_agents(ax, tracks, kinds, step, objects, (x0, x1, y0, y1))
+    _draw_egos(plt, ax, pos, egos, radius, names)
+    rows = _draw_relations(ax, pos, egos, pairs, labels, names, radius, (x0, x1, y0, y1))
+    side.text(0, 1, "\n".join(rows), va="top", family="monospace", fontsize=7.5)
+    handles, texts = ax.get_legend_handles_labels()
+    here = ~np.isnan(pos[:, 0])
+    outside = int(
+        (here & ((pos[:, 0] < x0) | (pos[:, 0] > x1) | (pos[:, 1] < y0) | (pos[:, 1] > y1))).sum()
+    )
+    view = "view: the clusters" + (
+        f"; {outside} of {int(here.sum())} agents outside it" if outside else ""
+    )
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(
+        (title or f"step {step}: clusters (R = {radius:g} m) and QTC_C1 relations") + f"\n{view}",
+        fontsize=9,
+    )
+    side.legend(handles, texts, fontsize=7.5, loc="lower left", frameon=False)
+    return _save(fig, path)
+
+
+def _draw_agents(
+    ax: Any,
+    tracks: np.ndarray,
+    kinds: np.ndarray,
+    step: int,
+    objects: dict[str, tuple[float, float]] | None,
+    view: tuple[float, float, float, float],
+) -> None:
+    """The agents at ``step`` by kind, their short trails and the names of the key objects
+    in ``view``."""
+    pos = tracks[step]
+    x0, x1, y0, y1 = view
     for kind, marker, color in (
         ("person", "o", "tab:blue"),
         ("robot", "s", "tab:red"),
@@ -195,6 +229,12 @@ def scene_snapshot(
                 color="tab:brown",
                 annotation_clip=True,
             )
+
+
+def _draw_egos(
+    plt: Any, ax: Any, pos: np.ndarray, egos: Sequence[int], radius: float, names: list[str]
+) -> None:
+    """A circle of radius R around each ego, its name on top."""
     for ego in egos:
         ax.add_patch(plt.Circle(pos[ego], radius, fill=False, ls="--", color="tab:orange", lw=1.2))
         ax.text(
@@ -208,6 +248,20 @@ def scene_snapshot(
             va="bottom",
             clip_on=True,
         )
+
+
+def _draw_relations(
+    ax: Any,
+    pos: np.ndarray,
+    egos: Sequence[int],
+    pairs: list[tuple[int, int]],
+    labels: dict[tuple[int, int], np.ndarray],
+    names: list[str],
+    radius: float,
+    view: tuple[float, float, float, float],
+) -> list[str]:
+    """Each (ego, member) link with its number; the rows of the table of relations."""
+    x0, x1, y0, y1 = view
     # Numbers on the links, moved along / off a link when they would touch another number.
     spots = []
     for ego, member in pairs:
@@ -239,23 +293,7 @@ def scene_snapshot(
         )
         sym = "(" + ", ".join(_SIGN.get(int(q), "x") for q in labels[(ego, member)]) + ")"
         rows.append(f"{n:<3} {names[ego]:<{width}} → {names[member]:<{width}} {sym}")
-    side.text(0, 1, "\n".join(rows), va="top", family="monospace", fontsize=7.5)
-    handles, texts = ax.get_legend_handles_labels()
-    here = ~np.isnan(pos[:, 0])
-    outside = int(
-        (here & ((pos[:, 0] < x0) | (pos[:, 0] > x1) | (pos[:, 1] < y0) | (pos[:, 1] > y1))).sum()
-    )
-    view = "view: the clusters" + (
-        f"; {outside} of {int(here.sum())} agents outside it" if outside else ""
-    )
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(
-        (title or f"step {step}: clusters (R = {radius:g} m) and QTC_C1 relations") + f"\n{view}",
-        fontsize=9,
-    )
-    side.legend(handles, texts, fontsize=7.5, loc="lower left", frameon=False)
-    return _save(fig, path)
+    return rows
 
 
 def predicted_tracks(

@@ -148,10 +148,7 @@ def load_jrdb(
     pose_arr = np.array([poses.get(f, (np.nan,) * 3) for f in frames.tolist()]).reshape(-1, 3)
     world, ids, kinds = boxes.world(pose_arr, include_robot)
     if anchor == "first":
-        valid = np.flatnonzero(~np.isnan(pose_arr[:, 0]))
-        if valid.size == 0:
-            raise ValueError(f"{odo_src}: no odometry for any labelled frame; cannot anchor")
-        world = to_local(world, np.repeat(pose_arr[valid[0]][None], frames.size, axis=0))
+        world = _anchor_first(world, pose_arr, odo_src)
     timestamps, have_ts = _timestamps(
         root_p / "timestamps" / sequence / "frames_pc.json", frames, rate
     )
@@ -177,6 +174,14 @@ def load_jrdb(
         source=str(root_p),
         meta=meta,
     )
+
+
+def _anchor_first(world: np.ndarray, poses: np.ndarray, odo_src: Path) -> np.ndarray:
+    """World tracks re-anchored at the robot's first pose (one pose (x, y, yaw) per row)."""
+    valid = np.flatnonzero(~np.isnan(poses[:, 0]))
+    if valid.size == 0:
+        raise ValueError(f"{odo_src}: no odometry for any labelled frame; cannot anchor")
+    return to_local(world, np.repeat(poses[valid[0]][None], len(poses), axis=0))
 
 
 def _odometry(
