@@ -17,6 +17,7 @@ MAX_FUNC = 80
 
 
 def main(root: Path) -> int:
+    root = root.resolve()
     files = sorted(root.rglob("*.py"))
     bad = []
     longest_file, longest_func = (0, ""), (0, "")
