@@ -4,7 +4,9 @@
 for ``qtcbs``, ``qtccs`` and ``qtcbcs`` on its worlds ``../dataN.csv``, for every combination of
 ``validate`` and ``no_collapse``, the 2.0 quantisation factor and two ``qsrs_for`` selections,
 and the raw states of its human-robot sequence ``qtc.csv``. Each file is rebuilt here from
-masi's chains, string for string and in QSRlib's order.
+masi's chains, string for string and in QSRlib's order. The data1 and ``qtc.csv`` files ship
+in ``tests/data`` (these checks always run); data2-4 are read from the shared data when it is
+there.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ MODES = {
 }
 NAME = re.compile(r"(data\d)_(qtcbs|qtccs|qtcbcs)_(\w+)\.txt")
 SWAP = [1, 0, 3, 2]  # (k, l) -> (l, k): q1 <-> q2, q3 <-> q4
+EXCERPT = Path(__file__).resolve().parent / "data" / "qsrlib_vectors" / "qsrlib_tests"
+HUMAN_ROBOT = ["qtc.csv", "README.md"] + [f"{qsr}_nocollapse.txt" for qsr in sorted(VARIANT)]
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +53,16 @@ def expected_files(root: Path) -> list[str]:
     return sorted(p.name for p in root.glob("data*_qtc*.txt"))
 
 
+def test_excerpt_holds_data1_and_the_human_robot_files() -> None:
+    # A missing file would turn its check below into a skip instead of a failure.
+    assert expected_files(EXCERPT) == sorted(
+        f"data1_{qsr}_{mode}.txt" for qsr in VARIANT for mode in MODES
+    )
+    assert (EXCERPT.parent / "data1.csv").is_file()
+    for name in HUMAN_ROBOT:
+        assert (EXCERPT / name).is_file(), name
+
+
 def test_every_file_is_covered(tests_dir: Path) -> None:
     names = expected_files(tests_dir)
     # 3 relations x (8 data1 modes + defaults of data2..4).
@@ -56,6 +70,11 @@ def test_every_file_is_covered(tests_dir: Path) -> None:
     for name in names:
         match = NAME.fullmatch(name)
         assert match is not None and match[3] in MODES, name
+
+
+def _root(name: str, request: pytest.FixtureRequest) -> Path:
+    """The shipped excerpt holds data1 and the human-robot files; the rest is shared data."""
+    return EXCERPT if (EXCERPT / name).is_file() else request.getfixturevalue("tests_dir")
 
 
 def masi_lines(world: Path, qsr: str, mode: str) -> tuple[list[str], dict[tuple[str, str], int]]:
@@ -85,15 +104,17 @@ def masi_lines(world: Path, qsr: str, mode: str) -> tuple[list[str], dict[tuple[
 
 @pytest.mark.parametrize("mode", sorted(MODES))
 @pytest.mark.parametrize("qsr", sorted(VARIANT))
-def test_data1_every_mode(tests_dir: Path, qsr: str, mode: str) -> None:
-    path = tests_dir / f"data1_{qsr}_{mode}.txt"
-    want = json.loads(path.read_text())
-    got, lengths = masi_lines(tests_dir.parent / "data1.csv", qsr, mode)
+def test_data1_every_mode(request: pytest.FixtureRequest, qsr: str, mode: str) -> None:
+    name = f"data1_{qsr}_{mode}.txt"
+    root = _root(name, request)
+    want = json.loads((root / name).read_text())
+    got, lengths = masi_lines(root.parent / "data1.csv", qsr, mode)
     assert got == want
     assert sum(lengths.values()) == len(want) > 0
 
 
-def test_data1_chain_lengths_as_documented(tests_dir: Path) -> None:
+def test_data1_chain_lengths_as_documented(request: pytest.FixtureRequest) -> None:
+    world = _root("data1_qtccs_defaults.txt", request).parent / "data1.csv"
     # QSRlib's README: data1 qtccs has 48 raw states per pair, 59 validated, 27 collapsed, 38
     # validated and collapsed.
     for mode, n in [
@@ -102,7 +123,7 @@ def test_data1_chain_lengths_as_documented(tests_dir: Path) -> None:
         ("novalidate_nonocollapse", 27),
         ("validate_nonocollapse", 38),
     ]:
-        _, lengths = masi_lines(tests_dir.parent / "data1.csv", "qtccs", mode)
+        _, lengths = masi_lines(world, "qtccs", mode)
         assert set(lengths.values()) == {n}, mode
 
 
@@ -146,9 +167,10 @@ def qtc_csv_chains(
 
 
 @pytest.mark.parametrize("qsr", sorted(VARIANT))
-def test_human_robot_raw_states(tests_dir: Path, qsr: str) -> None:
-    want = [entry[qsr] for entry in json.loads((tests_dir / f"{qsr}_nocollapse.txt").read_text())]
-    human_robot_chain, _ = qtc_csv_chains(tests_dir, qsr, validate=False, collapse=False)
+def test_human_robot_raw_states(request: pytest.FixtureRequest, qsr: str) -> None:
+    root = _root(f"{qsr}_nocollapse.txt", request)
+    want = [entry[qsr] for entry in json.loads((root / f"{qsr}_nocollapse.txt").read_text())]
+    human_robot_chain, _ = qtc_csv_chains(root, qsr, validate=False, collapse=False)
     assert len(want) == 363
     assert human_robot_chain == want
 
@@ -165,10 +187,11 @@ def readme_chains(root: Path) -> dict[str, list[str]]:
 
 
 @pytest.mark.parametrize("qsr", sorted(VARIANT))
-def test_human_robot_validated_collapsed(tests_dir: Path, qsr: str) -> None:
-    want = readme_chains(tests_dir)[qsr]
+def test_human_robot_validated_collapsed(request: pytest.FixtureRequest, qsr: str) -> None:
+    root = _root("README.md", request)
+    want = readme_chains(root)[qsr]
     assert len(want) == {"qtcbs": 5, "qtccs": 9, "qtcbcs": 9}[qsr]
-    hr, rh = qtc_csv_chains(tests_dir, qsr, validate=True, collapse=True)
+    hr, rh = qtc_csv_chains(root, qsr, validate=True, collapse=True)
     assert hr == want
     swapped = [",".join(np.array(s.split(","))[SWAP[: len(s.split(","))]]) for s in want]
     assert rh == swapped

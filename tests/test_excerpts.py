@@ -18,9 +18,8 @@ def test_excerpts_are_small_and_credited():
     readme = (HERE / "README.md").read_text()
     for needle in ("Pellegrini", "Lerner", "Trajectron++", "JRDB", "QSRlib", "MIT"):
         assert needle in readme, needle
-    assert (HERE / "ethucy" / "LICENSE").is_file() and (
-        HERE / "qsrlib_vectors" / "LICENSE"
-    ).is_file()
+    for folder in ("ethucy", "qsrlib_vectors", "qsrlib_vectors/qsrlib_tests"):
+        assert (HERE / folder / "LICENSE").is_file(), folder
 
 
 def test_ethucy_excerpts_are_runs_of_original_lines(shared_data):
@@ -55,6 +54,13 @@ def test_jrdb_excerpt_is_the_first_frames(shared_data):
 
 
 def test_qsrlib_excerpt_files_are_copies(shared_data):
-    for p in (HERE / "qsrlib_vectors").iterdir():
-        if p.name != "LICENSE":
-            assert p.read_bytes() == (shared_data / "qsrlib_vectors" / p.name).read_bytes()
+    part, full = HERE / "qsrlib_vectors", shared_data / "qsrlib_vectors"
+    # QSRlib's licence sits in qsrlib_tests only in the original.
+    originals = {Path("LICENSE"): full / "qsrlib_tests" / "LICENSE"}
+    files = sorted(p.relative_to(part) for p in part.rglob("*") if p.is_file())
+    for rel in files:
+        original = originals.get(rel, full / rel)
+        assert (part / rel).read_bytes() == original.read_bytes(), rel
+    # Every data1 file of QSRlib's tests is shipped (only data2-4 stay shared-only).
+    data1 = {Path("qsrlib_tests") / p.name for p in (full / "qsrlib_tests").glob("data1_*")}
+    assert len(data1) == 24 and data1 <= set(files)

@@ -30,6 +30,15 @@ QSRLIB = (
     "data1_qtccs_q2p0.csv",
     "qsrlib_original_data1_qtccs_novalidate_nocollapse.json",
 )
+# From qsrlib_vectors/qsrlib_tests, besides every data1_* file (the data2-4 ones are megabytes).
+QSRLIB_TESTS = (
+    "LICENSE",
+    "README.md",  # lists the validated, collapsed chains that QSRlib's qtc_tester.py expects
+    "qtc.csv",
+    "qtcbs_nocollapse.txt",
+    "qtccs_nocollapse.txt",
+    "qtcbcs_nocollapse.txt",
+)
 
 
 def shared_data() -> Path:
@@ -75,7 +84,11 @@ def qsrlib(src: Path) -> None:
     out.mkdir(exist_ok=True)
     for name in QSRLIB:
         shutil.copyfile(src / "qsrlib_vectors" / name, out / name)
-    shutil.copyfile(src / "qsrlib_vectors" / "qsrlib_tests" / "LICENSE", out / "LICENSE")
+    tests, out_tests = src / "qsrlib_vectors" / "qsrlib_tests", out / "qsrlib_tests"
+    shutil.copyfile(tests / "LICENSE", out / "LICENSE")
+    out_tests.mkdir(exist_ok=True)
+    for name in sorted(p.name for p in tests.glob("data1_*")) + list(QSRLIB_TESTS):
+        shutil.copyfile(tests / name, out_tests / name)
 
 
 def main() -> None:
