@@ -141,7 +141,7 @@ def test_every_shipped_config_is_checked():
     names = {p.stem for p in CONFIGS.glob("*.toml")}
     assert names == {"cafe_table1", "poster_domain_shift", "cafe_demo_full"} | {
         f"ethucy_{s}" for s in ETHUCY_SPLITS
-    }
+    } | {"ethucy_zara1_paper"}
 
 
 def test_cafe_table1():
@@ -195,6 +195,18 @@ def test_ethucy_leave_one_out(split):
     assert cfg["split"]["how"] == "folders"
     assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=2000)
     assert cfg["report"]["paper_table"] == "" and cfg["evaluate"] == config.DEFAULTS["evaluate"]
+
+
+def test_ethucy_zara1_paper_differs_from_masis_only_in_training():
+    masi = config.load(CONFIGS / "ethucy_zara1.toml")
+    paper = config.load(CONFIGS / "ethucy_zara1_paper.toml")
+    assert paper["name"] == "ETH/UCY leave-one-out: zara1, the paper's training settings"
+    for key in ("scene", "samples", "split", "evaluate", "seed"):
+        assert paper[key] == masi[key], key
+    budget = dict(epochs=1, max_batches_per_epoch=1200, max_val_samples=2000)
+    assert paper["train"] == dict(
+        config.DEFAULTS["train"], **config.PAPER_TRAIN, preset="paper", **budget
+    )
 
 
 def test_cafe_demo_full_scales_the_demo_up():
