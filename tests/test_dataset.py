@@ -112,6 +112,19 @@ def test_dataloader_batches_match_items(scene, framework):
         np.testing.assert_array_equal(direct["y"].numpy(), want)
 
 
+@pytest.mark.parametrize("framework", ["qtc4", "ts"])
+def test_batch_without_future_is_the_history_part(scene, framework):
+    tracks, s = scene
+    ds = ClusterDataset(tracks, s, framework)
+    rows = np.arange(0, len(ds), 3)
+    full, past = ds.get_batch(rows), ds.get_batch(rows, future=False)
+    future = {"y", "y_mask", "y_qtc1", "y_qtc2"}
+    assert past.keys() == full.keys() - future
+    assert len(past) == (1 if framework == "qtc4" else 4)
+    for key, value in past.items():
+        torch.testing.assert_close(value, full[key], rtol=0, atol=0)
+
+
 @pytest.mark.parametrize("framework", ["qtc6", "ts"])
 def test_qtc_options_reach_the_items(scene, framework):
     tracks, s = scene

@@ -227,3 +227,15 @@ def test_experiments_are_planned_once_and_read_back(tmp_path, monkeypatch):
     changed = dict(cfg, samples=dict(cfg["samples"], stride=4))
     with pytest.raises(AssertionError, match="worked out again"):
         pipeline.train(changed, out)
+
+
+def test_closing_hint_names_the_other_preset_and_the_run_config(tmp_path):
+    from masi_model.pipeline.running import next_steps
+
+    cfg = config.load(Path(__file__).resolve().parents[1] / "configs" / "ethucy_zara1.toml")
+    hint = next_steps(cfg, tmp_path)
+    assert str(tmp_path / "config.toml") in hint and "cafe_demo_full" not in hint
+    assert 'train.preset = "paper"' in hint
+    cfg["train"]["preset"] = "paper"
+    assert 'train.preset = "masi"' in next_steps(cfg, tmp_path)
+    assert "cafe_demo_full" in next_steps(pipeline.demo_config(), tmp_path)

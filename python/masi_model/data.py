@@ -81,35 +81,37 @@ class _BatchedItems(torch.utils.data.Dataset):
             "angle_threshold": self.angle_threshold,
         }
 
-    def get_batch(self, idxs: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
-        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B)."""
+    def get_batch(
+        self, idxs: Sequence[int] | np.ndarray, *, future: bool = True
+    ) -> dict[str, torch.Tensor]:
+        """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B).
+        ``future=False`` (online prediction: no future exists yet) leaves out the true
+        future's keys and the work of their QTC labels."""
         windows = self._windows(_positions(idxs, len(self)))
         h = self.history
         if BY_KEY[self.framework].variant is not None:
             q = windows.astype(np.int64)
-            return {"x": torch.from_numpy(q[:, :h].copy()), "y": torch.from_numpy(q[:, h:].copy())}
+            x = {"x": torch.from_numpy(q[:, :h].copy())}
+            return {**x, "y": torch.from_numpy(q[:, h:].copy())} if future else x
         # The kernel writes absent points as NaN in both coordinates: x alone decides.
         mask = ~np.isnan(windows[..., 0])
-        tail = windows[:, h - 1 :]
-        labels = {
-            name: torch.from_numpy(
-                masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options()).astype(
-                    np.int64
-                )
-            )
-            for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2"))
-        }
         filled = windows.astype(np.float32)
         np.copyto(filled, np.float32(self.fill), where=~mask[..., None])
-        return {
+        batch = {
             "x": torch.from_numpy(filled[:, :h].copy()),
             "x_mask": torch.from_numpy(mask[:, :h].copy()),
-            "y": torch.from_numpy(filled[:, h:].copy()),
-            "y_mask": torch.from_numpy(mask[:, h:].copy()),
             "anchor": torch.from_numpy(filled[:, h - 1].copy()),
             "anchor_mask": torch.from_numpy(mask[:, h - 1].copy()),
-            **labels,
         }
+        if not future:
+            return batch
+        tail = windows[:, h - 1 :]
+        for name, variant in (("y_qtc1", "c1"), ("y_qtc2", "c2")):
+            labels = masi_fast.qtc_from_coords(tail, variant, self.radius, **self._qtc_options())
+            batch[name] = torch.from_numpy(labels.astype(np.int64))
+        batch["y"] = torch.from_numpy(filled[:, h:].copy())
+        batch["y_mask"] = torch.from_numpy(mask[:, h:].copy())
+        return batch
 
     def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
         """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""

@@ -49,7 +49,8 @@ def next_steps(cfg: dict, out: Path) -> str:
             "'masi demo --config configs/cafe_demo_full.toml' (or edit "
             f"{out / 'config.toml'} and run 'masi run --config FILE --out DIR')"
         )
+    other = "masi" if cfg["train"].get("preset") == "paper" else "paper"
     return (
         f"next: edit {out / 'config.toml'} (e.g. train.epochs, train.hidden, or train.preset = "
-        "\"paper\" for the paper's settings) and run 'masi run --config FILE --out NEW_DIR'"
+        f"\"{other}\" for {other}'s settings) and run 'masi run --config FILE --out NEW_DIR'"
     )

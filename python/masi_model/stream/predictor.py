@@ -35,8 +35,6 @@ from .runs import find_experiment, run_objects  # noqa: E402
 
 #: Predictors by name: the three frameworks and the two baselines.
 PREDICTORS = ("ts", "QTC-4", "QTC-6", "cv", "persist")
-# The batch keys of the future part of a window: absent online.
-_FUTURE_KEYS = ("y", "y_mask", "y_qtc1", "y_qtc2")
 
 
 class Predictor:
@@ -370,7 +368,7 @@ class Predictor:
         if n == 0:
             return empty
         ds = self._dataset(tracks, samples)
-        batch = {k: v for k, v in ds.get_batch(np.arange(n)).items() if k not in _FUTURE_KEYS}
+        batch = ds.get_batch(np.arange(n), future=False)
         pred = predict_batch(
             self.model,
             batch,
