@@ -300,15 +300,31 @@ def test_a_series_gone_at_the_last_step_is_predicted_absent():
     assert (lab[0, :, 0] != masi_fast.impossible_index("c1")).all()  # the others are scored
 
 
-@pytest.mark.parametrize("n_classes", [None, 82])
-def test_fused_output_layer_without_gradients_gives_the_same_predictions(n_classes):
+@pytest.mark.parametrize(
+    "n_classes, options",
+    [
+        (None, {}),
+        (None, {"residual": "velocity", "coord_features": "motion", "heading_frame": True}),
+        (82, {}),
+        (730, {"output": "factored", "persistence_skip": True}),
+    ],
+)
+def test_folded_decoder_without_gradients_gives_the_same_predictions(n_classes, options):
     torch.manual_seed(5)
-    model = DARNN(4, 5, 6, n_classes=n_classes, hidden=8, embedding_dim=4).eval()
-    if n_classes is None:
-        x = torch.randn(3, 5, 4, 2)
-    else:
-        x = torch.randint(0, n_classes, (3, 5, 4))
+    model = DARNN(4, 5, 6, n_classes=n_classes, hidden=8, embedding_dim=4, **options).eval()
     with torch.no_grad():
-        fused = model(x)
-    unfused = model(x).detach()  # gradients on: V_y and W_y applied one after the other
-    assert torch.allclose(fused, unfused, atol=1e-5)
+        for p in model.parameters():  # residual rules start at zero: give every weight a role
+            p.add_(0.3 * torch.randn_like(p))
+    if n_classes is None:
+        x, extra = torch.randn(3, 5, 4, 2), {"x_mask": torch.rand(3, 5, 4) > 0.2}
+    else:
+        x, extra = torch.randint(0, n_classes, (3, 5, 4)), {}
+    with torch.no_grad():
+        folded, att = model(x, return_attention=True, **extra)
+    plain, want = model(x, return_attention=True, **extra)  # gradients on: the paper's step
+    assert torch.allclose(folded, plain.detach(), atol=1e-5, rtol=1e-5)
+    assert torch.allclose(att["temporal"], want["temporal"].detach(), atol=1e-6)
+    # and prediction does take the folded step
+    model._decoder_step = None
+    with torch.no_grad():
+        assert torch.equal(model(x, **extra), folded)

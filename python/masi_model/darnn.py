@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -43,6 +44,7 @@ from torch import nn
 
 from . import decoding, motion, qtc_head
 from .darnn_checks import check_options, check_sizes, residual_rule
+from .darnn_infer import FoldedDecoder
 
 
 class InputAttention(nn.Module):
@@ -306,30 +308,22 @@ class DARNN(nn.Module):
         return pred
 
     def _decoder_step(
-        self,
-        prev: torch.Tensor,
-        state: tuple,
-        enc: torch.Tensor,
-        uh: torch.Tensor,
-        output: tuple[torch.Tensor, torch.Tensor] | None = None,
+        self, prev: torch.Tensor, state: tuple, enc: torch.Tensor, uh: torch.Tensor
     ) -> tuple[torch.Tensor, tuple, torch.Tensor]:
-        """One decoder step: (output layer (B, n, out), new state, temporal attention).
-        ``output``: V_y W_y fused into one (weight, bias) (see :meth:`_fused_output`)."""
+        """One decoder step: (output layer (B, n, out), new state, temporal attention)."""
         d, sd = state
         beta = self.temporal_attention(d, sd, uh)  # (B, T_h)
         context = torch.bmm(beta.unsqueeze(1), enc).squeeze(1)  # (B, H)
         d, sd = self.decoder(self.dec_in(torch.cat([prev, context], dim=1)), (d, sd))
-        z = torch.cat([d, context], dim=1)
-        out = nn.functional.linear(z, *output) if output else self.v_y(self.w_y(z))
+        out = self.v_y(self.w_y(torch.cat([d, context], dim=1)))
         return out.view(prev.shape[0], self.n_series, self.out_per_series), (d, sd), beta
 
-    def _fused_output(self) -> tuple[torch.Tensor, torch.Tensor] | None:
-        """Without gradients, y = V_y (W_y z + b_w) + b_v is one linear map: (V_y W_y,
-        V_y b_w + b_v), one matrix product per step fewer. None while gradients are needed."""
+    def _stepper(self, enc: torch.Tensor, uh: torch.Tensor) -> Callable:
+        """The decoder step of this forward pass: the paper's while gradients are needed,
+        else the same step with its linear maps folded (:mod:`masi_model.darnn_infer`)."""
         if torch.is_grad_enabled():
-            return None
-        w, v = self.w_y, self.v_y
-        return v.weight @ w.weight, v.weight @ w.bias + v.bias
+            return lambda prev, state: self._decoder_step(prev, state, enc, uh)
+        return FoldedDecoder(self, enc, uh).step
 
     def _use_true(self, t: int, rate: float, generator: torch.Generator | None) -> bool:
         return (
@@ -362,9 +356,9 @@ class DARNN(nn.Module):
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
         outputs, betas = [], []
-        output = self._fused_output()
+        step = self._stepper(enc, uh)
         for t in range(self.future):
-            out, state, beta = self._decoder_step(prev, state, enc, uh, output)
+            out, state, beta = step(prev, state)
             if skip is not None:
                 out = out + skip
             outputs.append(out)
@@ -398,10 +392,10 @@ class DARNN(nn.Module):
             pos = x[:, -1]
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
-        output, rule = self._fused_output(), motion.Stepper(self.residual, last_velocity)
+        step, rule = self._stepper(enc, uh), motion.Stepper(self.residual, last_velocity)
         outputs, betas = [], []
         for t in range(self.future):
-            out, state, beta = self._decoder_step(prev, state, enc, uh, output)
+            out, state, beta = step(prev, state)
             new = rule(out, pos)
             outputs.append(new)
             betas.append(beta)
