@@ -42,6 +42,28 @@ def neighbours(tracks: np.ndarray, t: int, radius: float) -> list[set[int]]:
     return [set(np.flatnonzero(near[a]).tolist()) for a in range(row.shape[0])]
 
 
+def _ordered(tracks: np.ndarray, found: set[int], r: int, last: int) -> list[int]:
+    """Members of ego ``r``: present at ``last`` first, nearest first (ties by column), then
+    the absent ones by column."""
+
+    def key(h: int) -> tuple:
+        if _present(tracks[last, h]):
+            return (0, _distance(tracks[last, r], tracks[last, h]), h)
+        return (1, 0.0, h)
+
+    return sorted(found, key=key)
+
+
+def _padded(lists: list[list[int]], max_members: int | None) -> np.ndarray:
+    """(E, n*) member columns, -1 = fake; n* = ``max_members`` or the longest list (>= 1)."""
+    n_star = max_members if max_members is not None else max([1] + [len(m) for m in lists])
+    members = np.full((len(lists), n_star), -1, dtype=np.int64)
+    for i, m in enumerate(lists):
+        kept = m[:n_star]
+        members[i, : len(kept)] = kept
+    return members
+
+
 def build_samples(
     tracks: Any,
     radius: float,
@@ -71,24 +93,13 @@ def build_samples(
             found: set[int] = set()
             for t in range(s, s + span):
                 found |= near[t][r]
-
-            def key(h: int, r: int = r, last: int = last) -> tuple:
-                if _present(tracks[last, h]):
-                    return (0, _distance(tracks[last, r], tracks[last, h]), h)
-                return (1, 0.0, h)
-
             egos.append(r)
             starts.append(s)
-            lists.append(sorted(found, key=key))
-    n_star = max_members if max_members is not None else max([1] + [len(m) for m in lists])
-    members = np.full((len(lists), n_star), -1, dtype=np.int64)
-    for i, m in enumerate(lists):
-        kept = m[:n_star]
-        members[i, : len(kept)] = kept
+            lists.append(_ordered(tracks, found, r, last))
     return Samples(
         np.array(egos, dtype=np.int64),
         np.array(starts, dtype=np.int64),
-        members,
+        _padded(lists, max_members),
         float(radius),
         history,
         future,
@@ -123,23 +134,12 @@ def frame_samples(
         found: set[int] = set()
         for step in near:
             found |= step[r]
-
-        def key(h: int, r: int = r) -> tuple:
-            if _present(tracks[last, h]):
-                return (0, _distance(tracks[last, r], tracks[last, h]), h)
-            return (1, 0.0, h)
-
         egos_out.append(r)
-        lists.append(sorted(found, key=key))
-    n_star = max_members if max_members is not None else max([1] + [len(m) for m in lists])
-    members = np.full((len(lists), n_star), -1, dtype=np.int64)
-    for i, m in enumerate(lists):
-        kept = m[:n_star]
-        members[i, : len(kept)] = kept
+        lists.append(_ordered(tracks, found, r, last))
     return Samples(
         np.array(egos_out, dtype=np.int64),
         np.full(len(lists), s, dtype=np.int64),
-        members,
+        _padded(lists, max_members),
         float(radius),
         history,
         0,
