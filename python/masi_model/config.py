@@ -20,7 +20,10 @@ else:  # pragma: no cover - Python 3.10
 
 from .checks import is_positive_number
 from .frameworks import FRAMEWORKS
-from .train_config import CHOICES
+from .train_config import CHOICES, RECOMMENDED_COMMON, RECOMMENDED_QTC, RECOMMENDED_TS
+
+#: masi's recommended training values: one source for the run config and TrainConfig.
+_MASI = {**RECOMMENDED_COMMON, **RECOMMENDED_TS, **RECOMMENDED_QTC}
 
 SOURCES = ("simulate", "jrdb", "ethucy", "trajnet", "csv", "npz")
 SPLITS = ("chronological", "random", "folders")
@@ -60,40 +63,43 @@ DEFAULTS: dict[str, Any] = {
         "fractions": [0.8, 0.1, 0.1],
     },
     "train": {
-        # "masi" (recommended, the defaults below) or "paper" (the paper's settings for every
-        # key of this table the config does not set: see PAPER_TRAIN).
+        # "masi" (recommended: the defaults below, its values from train_config) or "paper"
+        # (the paper's settings for every key of this table the config does not set: see
+        # PAPER_TRAIN).
         "preset": "masi",
         "frameworks": list(FRAMEWORKS),
         "epochs": 0,  # 0 = the preset's (masi 8 QTC, 12 ts; paper 120 QTC, 80 ts)
         "batch_size": 0,  # 0 = the preset's (masi 256; paper 10 QTC, 5 ts)
-        "hidden": 64,
-        "embedding_dim": 16,
-        "lr": 2e-3,
-        "lr_schedule": "cosine",  # constant | cosine (one-epoch warm-up, decay to 0)
+        "hidden": _MASI["hidden"],
+        "embedding_dim": _MASI["embedding_dim"],
+        "lr": _MASI["lr"],
+        # constant | cosine (one-epoch warm-up, decay to 0)
+        "lr_schedule": _MASI["lr_schedule"],
         "weight_decay": 0.0,
-        "grad_clip": 1.0,  # clip the gradient norm; 0 = off
+        "grad_clip": _MASI["grad_clip"],  # clip the gradient norm; 0 = off
         "max_batches_per_epoch": 0,  # 0 = no limit (a budget for quick runs)
         "max_time_s": 0.0,  # stop a training after this many seconds; 0 = no limit
         "max_val_samples": 0,  # validate on a fixed random subset of this size; 0 = all
         "patience": 0,  # early stopping on validation loss; 0 = off
-        "mask_fake": True,  # leave fake series out of the loss
-        "augment_mirror": True,  # mirror half the samples (QTC labels relabelled)
+        "mask_fake": _MASI["mask_fake"],  # leave fake series out of the loss
+        # mirror half the samples (QTC labels relabelled)
+        "augment_mirror": _MASI["augment_mirror"],
         "teacher_forcing": 0.0,
         # F^ts: output rule (none | position | velocity), input features (position |
         # motion), the ego's heading frame, random rotations, loss (rmse | l2) and the
         # cluster-membership term (weight, softness in metres; weight 0 = off)
-        "residual": "velocity",
-        "coord_features": "motion",
-        "heading_frame": True,
-        "augment_rotate": True,
-        "ts_loss": "l2",
-        "membership_weight": 0.3,
+        "residual": _MASI["residual"],
+        "coord_features": _MASI["coord_features"],
+        "heading_frame": _MASI["heading_frame"],
+        "augment_rotate": _MASI["augment_rotate"],
+        "ts_loss": _MASI["ts_loss"],
+        "membership_weight": _MASI["membership_weight"],
         "membership_tau": 0.3,
         # F^QTC: output layer dictionary | factored, logits start from "the last state
         # persists", decoding argmax | min_distance
-        "output": "factored",
-        "persistence_skip": True,
-        "decode": "min_distance",
+        "output": _MASI["output"],
+        "persistence_skip": _MASI["persistence_skip"],
+        "decode": _MASI["decode"],
         "num_threads": 0,  # torch CPU threads while training; 0 = masi's default
         "device": "auto",  # auto (CUDA when present) | cpu | cuda | cuda:N
     },
