@@ -38,7 +38,7 @@ F^QTC-6 1.21x (103 s to compile, more than it saves in a 15-minute budget), so t
 not use it.
 
 Seeded; prints tables. Times are medians over ``--repeats`` runs after a warm-up, with
-``--threads`` torch threads (default: ``masi_model.utils.default_threads()``, 1 on 2 cores:
+``--threads`` torch threads (default: ``masi_model.training.threads.default_threads()``, 1 on 2 cores:
 oversubscribed torch threads can be many times slower).
 """
 
@@ -59,14 +59,15 @@ import torch
 from torch.utils.data import default_collate
 
 import masi_fast
-from masi_model.baselines import ConstantVelocity
-from masi_model.darnn import DARNN
-from masi_model.data import ClusterConcat, ClusterDataset
+from masi_model.evaluation.baselines import ConstantVelocity
 from masi_model.frameworks import get_framework
-from masi_model.losses import objective
-from masi_model.pipeline.datasets import DS_ATTRS
-from masi_model.train import TrainConfig, build_model, fit, loss_terms
-from masi_model.utils import default_threads, resolve_device, sync
+from masi_model.model import DARNN
+from masi_model.model.devices import resolve_device, sync
+from masi_model.training import TrainConfig, build_model, fit
+from masi_model.training.losses import loss_terms, objective
+from masi_model.training.threads import default_threads
+from masi_model.windows.build import DS_ATTRS
+from masi_model.windows.dataset import ClusterConcat, ClusterDataset
 
 CPU = torch.device("cpu")
 

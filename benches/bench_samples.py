@@ -194,7 +194,7 @@ def case_dataset(args) -> dict:
     import torch
 
     import masi_fast as mf
-    from masi_model.data import ClusterDataset
+    from masi_model.windows.dataset import ClusterDataset
 
     tracks = crowd(1700, 60, seed=1)
     s = mf.build_samples(tracks, 1.2, 10, 72, max_members=16)

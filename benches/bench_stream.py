@@ -70,7 +70,7 @@ def _predictors(args: argparse.Namespace) -> list[Predictor]:
         one = Predictor.load(args.model, framework="ts", egos=["pedestrian:0"], **sel)
         one.name = "ts, one ego"
         return [ts, cv, one]
-    from masi_model.darnn import DARNN
+    from masi_model.model import DARNN
 
     fps, history, n_star = 15.0, 5, 8
     future = int(round(args.horizon * fps))

@@ -97,7 +97,7 @@ def test_missing_data_path(tmp_path, capsys):
 
 
 def test_type_errors_are_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
-    import masi_model.tools as tools
+    import masi_model.pipeline.encoding as tools
 
     def bad(*args, **kwargs):
         raise TypeError("tracks must be real numbers, got strings")
@@ -414,7 +414,7 @@ def test_interrupted_run_resumes(tmp_path, monkeypatch, capsys, quick_demo):
     """Ctrl-C during training: a clear message, nothing half-written, the rerun finishes and
     does not retrain the experiment that was already done; and its scores are those of the
     uninterrupted quick demo (same seed: same numbers)."""
-    import masi_model.train as train_mod
+    import masi_model.training.loop as train_mod
 
     out = tmp_path / "run"
     real_fit = train_mod.fit

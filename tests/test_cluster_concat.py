@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 torch = pytest.importorskip("torch")
 
 import masi_fast  # noqa: E402
-from masi_model.data import ClusterConcat, ClusterDataset, split_rows  # noqa: E402
-from masi_model.pipeline.datasets import DS_ATTRS, limit  # noqa: E402
+from masi_model.windows.build import DS_ATTRS, limit  # noqa: E402
+from masi_model.windows.dataset import ClusterConcat, ClusterDataset, split_rows  # noqa: E402
 
 FRAMEWORKS = ("qtc4", "qtc6", "ts")
 HISTORY, FUTURE, RADIUS, N_STAR = 8, 12, 3.7, 4

@@ -13,7 +13,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from masi_fast import build_samples, coord_windows, qtc_windows  # noqa: E402
-from masi_model.data import ClusterDataset, split_rows  # noqa: E402
+from masi_model.windows.dataset import ClusterDataset, split_rows  # noqa: E402
 
 
 @pytest.fixture(scope="module")

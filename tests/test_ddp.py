@@ -13,9 +13,9 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 import masi_fast
-from masi_model.data import ClusterDataset
-from masi_model.synthetic import SyntheticClusters
-from masi_model.train import TrainConfig, fit, load_checkpoint
+from masi_model.training import TrainConfig, fit, load_checkpoint
+from masi_model.windows.dataset import ClusterDataset
+from masi_model.windows.synthetic import SyntheticClusters
 
 CFG = {
     "framework": "QTC-4",

@@ -1,4 +1,4 @@
-"""Training, evaluation and the baselines on real ``masi_model.data.ClusterDataset`` items.
+"""Training, evaluation and the baselines on real ``ClusterDataset`` items (masi_model.windows).
 
 Consistency checks of the model layer (Rust kernels against Rust kernels, through two data
 paths); the independent oracle of the kernels is ``masi_fast.reference`` (test_samples*.py).
@@ -13,10 +13,10 @@ import pytest
 import torch
 
 import masi_fast
-from masi_model import data
-from masi_model.baselines import ConstantVelocity, Persistence
-from masi_model.evaluate import evaluate
-from masi_model.train import TrainConfig, fit
+from masi_model.evaluation import evaluate
+from masi_model.evaluation.baselines import ConstantVelocity, Persistence
+from masi_model.training import TrainConfig, fit
+from masi_model.windows import dataset as data
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -78,7 +78,7 @@ def test_train_and_evaluate_every_framework(datasets, tmp_path):
 
 
 def test_true_future_reproduces_true_labels(datasets):
-    from masi_model.evaluate import coords_to_labels
+    from masi_model.evaluation.scoring import coords_to_labels
 
     ds = datasets["ts"]
     items = [ds[i] for i in range(min(len(ds), 32))]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from masi_model.darnn import DARNN
+from masi_model.model import DARNN
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

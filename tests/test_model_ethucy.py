@@ -1,6 +1,6 @@
 """Real data: a short F^ts training on ETH/UCY (zara01) against the constant-velocity baseline.
 
-Uses ``masi_model.data.ClusterDataset``, cross-checked against a minimal dataset with the same
+Uses ``masi_model.windows.dataset.ClusterDataset``, cross-checked against a minimal dataset with the same
 item contract built independently (``np.loadtxt``, ``masi_fast.build_samples``,
 ``coord_windows`` and ``qtc_from_coords``): on the zara01 excerpt in ``tests/data`` always, on
 the whole validation part when ``../shared/data`` is there. The training (full data only)
@@ -19,9 +19,10 @@ import pytest
 import torch
 
 import masi_fast
-from masi_model.baselines import ConstantVelocity
-from masi_model.evaluate import evaluate
-from masi_model.train import TrainConfig, build_model, fit, loss_terms
+from masi_model.evaluation import evaluate
+from masi_model.evaluation.baselines import ConstantVelocity
+from masi_model.training import TrainConfig, build_model, fit
+from masi_model.training.losses import loss_terms
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -76,7 +77,7 @@ class WindowDataset(torch.utils.data.Dataset):
 
 
 def _dataset(path: Path, n_star: int):
-    from masi_model.data import ClusterDataset
+    from masi_model.windows.dataset import ClusterDataset
 
     tracks = masi_fast.load_ethucy(path).tracks
     samples = masi_fast.build_samples(tracks, RADIUS, HISTORY, FUTURE, max_members=n_star)

@@ -10,12 +10,12 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import masi_fast
-from masi_model.baselines import ConstantVelocity, Persistence
-from masi_model.darnn import DARNN
-from masi_model.evaluate import coords_to_labels, evaluate
-from masi_model.labels import qtc_from_coords
-from masi_model.metrics import displacement_errors, label_scores
-from masi_model.synthetic import SyntheticClusters
+from masi_model.evaluation.baselines import ConstantVelocity, Persistence
+from masi_model.evaluation.labels import qtc_from_coords
+from masi_model.evaluation.metrics import displacement_errors, label_scores
+from masi_model.evaluation.scoring import coords_to_labels, evaluate
+from masi_model.model import DARNN
+from masi_model.windows.synthetic import SyntheticClusters
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -227,7 +227,7 @@ def test_evaluate_model_entries_and_errors():
 
 
 def test_compare_to_baselines():
-    from masi_model.evaluate import compare_to_baselines
+    from masi_model.evaluation import compare_to_baselines
 
     rows = [
         {"framework": "ts,1", "variant": "c1", "d_qtc_mean": 2.0},
@@ -255,7 +255,7 @@ def test_evaluate_a_subset():
 
 
 def test_predict_matches_evaluate_and_the_baseline():
-    from masi_model.evaluate import predict
+    from masi_model.evaluation import predict
 
     ds = SyntheticClusters(10, "ts", history=3, future=4, n_members=2, seed=8)
     out = predict(ConstantVelocity(), ds, rows=[7, 2, 5])

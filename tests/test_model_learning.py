@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import pytest
 
-from masi_model.baselines import ConstantVelocity, Persistence
-from masi_model.evaluate import evaluate
-from masi_model.synthetic import SyntheticClusters
-from masi_model.train import TrainConfig, fit
+from masi_model.evaluation import evaluate
+from masi_model.evaluation.baselines import ConstantVelocity, Persistence
+from masi_model.training import TrainConfig, fit
+from masi_model.windows.synthetic import SyntheticClusters
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -13,13 +13,11 @@ import pytest
 import torch
 
 import masi_fast
-from masi_model import augment, decoding, motion
-from masi_model.baselines import ConstantVelocity
-from masi_model.darnn import DARNN
-from masi_model.labels import qtc_from_coords
-from masi_model.losses import batch_loss, loss_terms, membership_term
-from masi_model.train import learning_rate
-from masi_model.train_config import TrainConfig
+from masi_model.evaluation.baselines import ConstantVelocity
+from masi_model.evaluation.labels import qtc_from_coords
+from masi_model.model import DARNN, decoding, motion
+from masi_model.training import TrainConfig, augment, learning_rate
+from masi_model.training.losses import batch_loss, loss_terms, membership_term
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -244,7 +242,7 @@ def test_options_of_the_other_kind_are_refused():
 
 @pytest.mark.parametrize("variant", ["c1", "c2"])
 def test_factored_head_is_a_softmax_over_the_whole_dictionary(variant):
-    from masi_model.qtc_head import FactoredHead
+    from masi_model.model.qtc_head import FactoredHead
 
     head = FactoredHead(variant, 5)
     c = head.n_classes
@@ -282,7 +280,7 @@ def test_factored_and_dictionary_outputs_have_the_same_interface():
 
 
 def test_a_series_gone_at_the_last_step_is_predicted_absent():
-    from masi_model.evaluate import coords_to_labels
+    from masi_model.evaluation.scoring import coords_to_labels
 
     batch = _ts_batch()
     batch["x_mask"][0, -1, 2] = False  # member 1 of sample 0 has left

@@ -56,9 +56,9 @@ def _same_scene(a, b) -> None:
 
 def test_domain_shift_random_split_and_table2(tmp_path):
     """test_scene is scored whole (test_on = "shift") beside the random split of scene."""
-    from masi_model import evaluate as ev
-    from masi_model.data import ClusterDataset, split_rows
-    from masi_model.train import load_model
+    from masi_model.evaluation import scoring as ev
+    from masi_model.training import load_model
+    from masi_model.windows.dataset import ClusterDataset, split_rows
 
     _walk(tmp_path / "a.csv", 120, seed=1)
     _walk(tmp_path / "b.csv", 60, seed=2)

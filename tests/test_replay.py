@@ -14,7 +14,7 @@ import torch
 from PIL import Image
 
 import masi_fast
-from masi_model.darnn import DARNN
+from masi_model.model import DARNN
 from masi_model.replay import replay, write_replay
 from masi_model.stream import Predictor
 

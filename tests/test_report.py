@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
-from masi_model.report import markdown_table, write_metrics, write_report
+from masi_model.evaluation.results import markdown_table, write_metrics, write_report
 
 
 def _entry(fw, mu, sd, radius=1.2, horizon=3.2):

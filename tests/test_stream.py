@@ -12,10 +12,9 @@ import pytest
 import torch
 
 import masi_fast
-from masi_model.baselines import ConstantVelocity, Persistence
-from masi_model.darnn import DARNN
-from masi_model.data import ClusterDataset
-from masi_model.evaluate import predict_batch
+from masi_model.evaluation import predict_batch
+from masi_model.evaluation.baselines import ConstantVelocity, Persistence
+from masi_model.model import DARNN
 from masi_model.stream import (
     Predictor,
     TrackHistory,
@@ -23,6 +22,7 @@ from masi_model.stream import (
     replay_frames,
     stream_lines,
 )
+from masi_model.windows.dataset import ClusterDataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -7,10 +7,10 @@ import time
 import pytest
 import torch
 
-import masi_model.train as train_mod
-from masi_model.synthetic import SyntheticClusters
-from masi_model.train import TrainConfig, fit
-from masi_model.utils import default_threads, starvation_warning, usable_cores
+import masi_model.training.loop as train_mod
+from masi_model.training import TrainConfig, fit
+from masi_model.training.threads import default_threads, starvation_warning, usable_cores
+from masi_model.windows.synthetic import SyntheticClusters
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

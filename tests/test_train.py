@@ -8,9 +8,15 @@ import json
 import pytest
 import torch
 
-from masi_model.evaluate import evaluate
-from masi_model.synthetic import SyntheticClusters
-from masi_model.train import ResumeMismatch, TrainConfig, fit, load_checkpoint, load_model
+from masi_model.evaluation import evaluate
+from masi_model.training.loop import (
+    ResumeMismatch,
+    TrainConfig,
+    fit,
+    load_checkpoint,
+    load_model,
+)
+from masi_model.windows.synthetic import SyntheticClusters
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 import masi_fast
-from masi_model.data import ClusterConcat, ClusterDataset, split_rows
-from masi_model.train import TrainConfig, fit, load_checkpoint
+from masi_model.training import TrainConfig, fit, load_checkpoint
+from masi_model.windows.dataset import ClusterConcat, ClusterDataset, split_rows
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -1,4 +1,5 @@
-"""Argument checks shared by the public wrappers: clear errors before any Rust call."""
+"""Argument checks shared by the public wrappers (clear errors before any Rust call) and by the
+torch layer (the run config, training, evaluation, datasets)."""
 
 from __future__ import annotations
 
@@ -75,3 +76,18 @@ def choice(value: Any, name: str, options: tuple[str, ...]) -> str:
     if value not in options:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, options))}; got {value!r}")
     return value
+
+
+def is_number(value: Any) -> bool:
+    """A real number that is not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def is_finite_number(value: Any) -> bool:
+    """A real number, not a bool, that is finite (the test of every score before it is shown)."""
+    return is_number(value) and math.isfinite(value)
+
+
+def is_positive_number(value: Any, *, finite: bool = True) -> bool:
+    """A real number > 0, not a bool; finite too unless ``finite=False``."""
+    return is_number(value) and value > 0 and (not finite or math.isfinite(value))

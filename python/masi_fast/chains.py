@@ -21,8 +21,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from . import _masi_fast as _rs
+from ._files import write_text
 from ._validate import as_int_array, choice
 from .qtc import IMPOSSIBLE, NO_SYMBOL, SYMBOLS, VARIANTS, impossible_index, qtc_symbols
 
@@ -248,21 +247,6 @@ def chain_records(
     return out
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_chains(
     path: str | Path,
     chains: Chains,
@@ -292,7 +276,7 @@ def write_chains(
             "collapse": chains.collapse,
             "chains": records,
         }
-        _atomic_text(out, json.dumps(doc) + "\n")
+        write_text(out, json.dumps(doc) + "\n")
         return out
     m = SYMBOLS[chains.variant]
     timed = timestamps is not None
@@ -316,5 +300,5 @@ def write_chains(
                 row += [f"{rec['first_time_s'][pos]:.6f}", f"{rec['last_time_s'][pos]:.6f}"]
             row.append(int(last < first))
             writer.writerow(row)
-    _atomic_text(out, buf.getvalue())
+    write_text(out, buf.getvalue())
     return out

@@ -2,12 +2,16 @@
 
 Needs the ``model`` extra: ``pip install 'masi[model]'``.
 
-Main entry points (imported lazily so that ``import masi_model`` does not need torch)::
+Rooms (imported lazily so that ``import masi_model`` does not need torch)::
 
-    from masi_model.train import TrainConfig, fit, load_model
-    from masi_model.evaluate import evaluate
-    from masi_model.baselines import ConstantVelocity, Persistence
-    from masi_model.frameworks import FRAMEWORKS, RESULT_NAMES
+    masi_model.model        the DA-RNN and its parts             from masi_model.model import DARNN
+    masi_model.training     settings, loop, checkpoints          from masi_model.training import TrainConfig, fit, load_model
+    masi_model.evaluation   baselines, scores, result files      from masi_model.evaluation import evaluate, ConstantVelocity
+    masi_model.windows      the windows a model reads            from masi_model.windows.dataset import ClusterDataset
+    masi_model.pipeline     the `masi` steps over a run directory (masi_model.rundir)
+    masi_model.stream       the online predictor                 from masi_model.stream import Predictor
+    masi_model.replay       animations through the predictor     from masi_model.replay import replay
+    masi_model.config       the run config (TOML)                masi_model.frameworks: FRAMEWORKS, RESULT_NAMES
 """
 
 from __future__ import annotations

@@ -258,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "encode":
-        from .tools import encode_scene
+        from .pipeline.encoding import encode_scene
 
         encode_scene(
             args.scene,
@@ -273,7 +273,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         )
         return 0
     if args.command == "simulate":
-        from .tools import simulate_scene
+        from .pipeline.scenes import simulate_scene
 
         simulate_scene(args.output, seed=args.seed, duration_s=args.duration, people=args.people)
         return 0
@@ -328,7 +328,7 @@ def _predictor(args: argparse.Namespace, **options: object) -> object:
 
 
 def _largest_radius(run_dir: Path) -> float | None:
-    from .pipeline.rundir import RunDir
+    from .rundir import RunDir
 
     record = RunDir(run_dir).preprocess_record()
     radii = [float(e["radius_m"]) for e in (record or {}).get("experiments", [])]

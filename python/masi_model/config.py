@@ -18,9 +18,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from .checks import is_positive_number
+from masi_fast._validate import is_positive_number
+
 from .frameworks import FRAMEWORKS
-from .train_config import CHOICES, RECOMMENDED_COMMON, RECOMMENDED_QTC, RECOMMENDED_TS
+from .training.settings import CHOICES, RECOMMENDED_COMMON, RECOMMENDED_QTC, RECOMMENDED_TS
 
 #: masi's recommended training values: one source for the run config and TrainConfig.
 _MASI = {**RECOMMENDED_COMMON, **RECOMMENDED_TS, **RECOMMENDED_QTC}

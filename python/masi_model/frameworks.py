@@ -1,6 +1,6 @@
 """The paper's three frameworks and the names of the results they (and the baselines) produce.
 
-One network (:class:`masi_model.darnn.DARNN`), three uses (Sec. III-B and IV of the paper):
+One network (:class:`masi_model.model.darnn.DARNN`), three uses (Sec. III-B and IV of the paper):
 
 - ``QTC-4`` (F^QTC-4): QTC_C1 dictionary indices in and out (82 classes, impossible = 81),
   cross-entropy loss.

@@ -17,13 +17,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..rundir import RunDir
 from .datasets import datasets
 from .demo import demo_config
 from .evaluation import evaluate
 from .experiments import Experiment, experiments
 from .preprocessing import preprocess
 from .reporting import report
-from .rundir import RunDir
 from .running import run_all
 from .training import train, train_config
 

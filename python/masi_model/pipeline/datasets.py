@@ -2,7 +2,7 @@
 
 Every scene's samples become ``ClusterDataset`` parts: a scene of role "all" is split by
 ``split.how`` (by time or at random), the folder roles and the domain-shift scene are used
-whole. Parts of several scenes are joined in a :class:`masi_model.data.ClusterConcat`, which
+whole. Parts of several scenes are joined in a :class:`masi_model.windows.dataset.ClusterConcat`, which
 fetches a batch with one kernel call per scene.
 """
 
@@ -10,14 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from ..frameworks import get_framework
+from ..windows.build import cluster_dataset
 from . import samples as smp
 from .experiments import Experiment, plan
 
-# What training and evaluation read off a dataset; copied onto Subset wrappers.
-DS_ATTRS = ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius")
 PARTS = ("train", "val", "test", "shift")
 
 
@@ -35,17 +32,8 @@ def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[st
     return out
 
 
-def cluster_dataset(cfg: dict, kind: str, tracks: Any, samples: Any, rows: Any = None) -> Any:
-    """The ``ClusterDataset`` of a run's settings: every dataset the pipeline makes, and the
-    online predictor's batch of a frame (:mod:`masi_model.stream`), comes from here, so that a
-    model sees its inputs built by one rule."""
-    from ..data import ClusterDataset
-
-    return ClusterDataset(tracks, samples, kind, rows=rows)
-
-
 def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, list[Any]]:
-    from ..data import split_rows
+    from ..windows.dataset import split_rows
 
     fps = smp.run_fps(roles)
     kind = get_framework(exp.framework).key
@@ -61,7 +49,7 @@ def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str,
             if found is None or len(found) == 0:
                 continue
             if role != "all":
-                parts[role].append(cluster_dataset(cfg, kind, sc.tracks, found))
+                parts[role].append(cluster_dataset(kind, sc.tracks, found))
                 continue
             rows = split_rows(
                 found,
@@ -72,12 +60,12 @@ def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str,
             )
             for name, r in zip(("train", "val", "test"), rows):
                 if len(r):
-                    parts[name].append(cluster_dataset(cfg, kind, sc.tracks, found, rows=r))
+                    parts[name].append(cluster_dataset(kind, sc.tracks, found, rows=r))
     return parts
 
 
 def _joined(dss: list[Any]) -> Any:
-    from ..data import ClusterConcat
+    from ..windows.dataset import ClusterConcat
 
     return dss[0] if len(dss) == 1 else ClusterConcat(dss)
 
@@ -105,22 +93,3 @@ def _no_samples(cfg: dict, roles: dict[str, list[Any]], exp: Experiment, name: s
             "samples.horizons_s / samples.stride"
         )
     return f"experiment {exp.key}: no {name} samples ({window}): {todo}"
-
-
-def limit(ds: Any, max_samples: int, seed: int) -> Any:
-    """A fixed random subset of ``max_samples`` items (all of them when 0 or fewer).
-
-    A ``Subset`` that keeps the batched access: ``sub[list]`` and ``__getitems__`` forward the
-    whole list to the dataset (one kernel call per scene).
-    """
-    if max_samples <= 0 or len(ds) <= max_samples:
-        return ds
-    from torch.utils.data import Subset
-
-    rng = np.random.default_rng(seed)
-    idx = np.sort(rng.choice(len(ds), size=max_samples, replace=False))
-    sub = Subset(ds, idx.tolist())
-    for attr in DS_ATTRS:
-        if hasattr(ds, attr):
-            setattr(sub, attr, getattr(ds, attr))
-    return sub

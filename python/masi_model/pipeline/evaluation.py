@@ -6,10 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ..rundir import RunDir
+from ..windows.build import limit
 from . import samples as smp
-from .datasets import datasets, limit
+from .datasets import datasets
 from .experiments import Experiment, planned
-from .rundir import RunDir
 
 #: The baselines scored beside each framework, on its own test data: constant velocity needs
 #: coordinates (the ts data), QTC persistence runs on every framework's data.
@@ -18,9 +19,9 @@ BASELINES = {"QTC-4": ("persist,1",), "QTC-6": ("persist,2",), "ts": ("cv,1", "c
 
 def evaluate(cfg: dict, out: Path) -> list[dict]:
     """Score the trained models and the baselines; write metrics.json and metrics.csv."""
-    from .. import evaluate as ev
-    from ..report import write_metrics
-    from ..train import load_model
+    from ..evaluation import scoring as ev
+    from ..evaluation.results import write_metrics
+    from ..training.loop import load_model
 
     run = RunDir(out)
     roles = run.load_scenes(cfg)
@@ -57,8 +58,8 @@ def _baselines(
     exp: Experiment, test: Any, batch_size: int, done: set, test_on: str, fps: float
 ) -> list[dict]:
     """The baselines of ``exp``'s framework not yet scored at its radius, horizon and test set."""
-    from .. import evaluate as ev
-    from ..baselines import ConstantVelocity, Persistence
+    from ..evaluation import scoring as ev
+    from ..evaluation.baselines import ConstantVelocity, Persistence
 
     todo = [
         n for n in BASELINES[exp.framework] if (n, exp.radius, exp.horizon_s, test_on) not in done

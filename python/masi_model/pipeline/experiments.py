@@ -82,7 +82,7 @@ def plan(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> Experiment:
 def planned(cfg: dict, roles: dict[str, list[Any]], record: dict | None) -> list[Experiment]:
     """The config's experiments, planned: read from the preprocess record when it was made
     with the same scenes, samples and frameworks, else worked out from the scenes."""
-    from .rundir import experiments_hash
+    from ..rundir import experiments_hash
 
     if record is not None and record.get("experiments_hash") == experiments_hash(cfg):
         return [Experiment.from_record(e) for e in record["experiments"]]

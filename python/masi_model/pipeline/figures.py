@@ -10,9 +10,9 @@ import numpy as np
 
 import masi_fast
 
+from ..rundir import RunDir
 from .datasets import datasets
 from .experiments import Experiment
-from .rundir import RunDir
 from .scenes import first_scene
 
 
@@ -146,8 +146,8 @@ def track_plot(
     from torch.utils.data import default_collate
 
     from .. import plots
-    from ..baselines import ConstantVelocity
-    from ..train import load_model
+    from ..evaluation.baselines import ConstantVelocity
+    from ..training.loop import load_model
 
     ds = datasets(cfg, roles, exp)["test"]
     model = load_model(run.best_checkpoint(exp.key))

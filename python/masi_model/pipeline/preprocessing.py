@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
+from ..rundir import RunDir, config_hash, experiments_hash, scenes_hash
 from . import samples as smp
 from .datasets import datasets
 from .experiments import experiments, plan
-from .rundir import RunDir, config_hash, experiments_hash, scenes_hash
 from .scenes import scene_roles
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..checks import is_finite_number
+from masi_fast._validate import is_finite_number
+
+from ..rundir import RunDir
 from .experiments import planned
 from .figures import figures, test_replay
-from .rundir import RunDir
 
 #: Each model's result and the baseline it must beat to be worth its training.
 RIVALS = (("ts,1", "cv,1"), ("ts,2", "cv,2"), ("QTC-4", "persist,1"), ("QTC-6", "persist,2"))
@@ -16,7 +17,7 @@ RIVALS = (("ts,1", "cv,1"), ("ts,2", "cv,2"), ("QTC-4", "persist,1"), ("QTC-6", 
 
 def report(cfg: dict, out: Path) -> Path:
     """Write report.md and the plots from metrics.json (and the training logs)."""
-    from ..report import write_report
+    from ..evaluation.results import write_report
 
     run = RunDir(out)
     if not run.metrics_file.is_file():

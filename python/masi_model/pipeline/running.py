@@ -5,7 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..files import write_json
+from masi_fast._files import write_json
+
 from .evaluation import evaluate
 from .preprocessing import preprocess
 from .reporting import report
@@ -14,7 +15,7 @@ from .training import check_device, train
 
 def run_all(cfg: dict, out: Path) -> Path:
     """preprocess, train, evaluate, report; prints the table at the end."""
-    from ..report import markdown_table
+    from ..evaluation.results import markdown_table
 
     out = Path(out)
     t0 = time.perf_counter()

@@ -150,3 +150,14 @@ def first_scene(roles: dict[str, list[Any]]) -> Any:
         if scenes:
             return scenes[0]
     raise ValueError("no scene was loaded")
+
+
+def simulate_scene(output: str | Path, *, seed: int, duration_s: float, people: int) -> Path:
+    """Simulate the café and save it as a .npz scene."""
+    out = Path(output)
+    if out.suffix.lower() != ".npz":
+        raise ValueError(f"output {out} must end in .npz")
+    scene = masi_fast.simulate_cafe(seed=seed, duration_s=duration_s, people=people)
+    scene.save(out)
+    print(f"simulated {scene!r} -> {out}")
+    return out

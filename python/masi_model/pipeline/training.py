@@ -6,11 +6,12 @@ from pathlib import Path
 from typing import Any
 
 from .. import config as cfgmod
-from .datasets import datasets, limit
+from ..rundir import RunDir
+from ..windows.build import limit
+from .datasets import datasets
 from .experiments import Experiment, planned
-from .rundir import RunDir
 
-#: ``train`` keys passed to :class:`~masi_model.train.TrainConfig` as they are.
+#: ``train`` keys passed to :class:`~masi_model.training.TrainConfig` as they are.
 _PASSED = (
     "hidden",
     "embedding_dim",
@@ -35,11 +36,11 @@ _PASSED = (
 
 
 def train_config(cfg: dict, exp: Experiment) -> Any:
-    """The :class:`~masi_model.train.TrainConfig` of one experiment under a run config: the
+    """The :class:`~masi_model.training.TrainConfig` of one experiment under a run config: the
     ``train`` table on top of its preset's settings for the framework (masi's recommended
     ones, or the paper's)."""
-    from ..train import TrainConfig
-    from ..utils import default_threads
+    from ..training.loop import TrainConfig
+    from ..training.threads import default_threads
 
     t = cfg["train"]
     changes: dict[str, Any] = {key: t[key] for key in _PASSED}
@@ -57,7 +58,7 @@ def train_config(cfg: dict, exp: Experiment) -> Any:
 
 def check_device(cfg: dict) -> None:
     """Fail before any work when train.device asks for a GPU that is not there."""
-    from ..utils import resolve_device
+    from ..model.devices import resolve_device
 
     try:
         resolve_device(cfg["train"]["device"])
@@ -70,7 +71,7 @@ def check_device(cfg: dict) -> None:
 
 def train(cfg: dict, out: Path) -> dict[str, Any]:
     """Train every experiment; a finished one is skipped, an interrupted one resumes."""
-    from .. import train as trainer
+    from ..training import loop as trainer
 
     run = RunDir(out)
     check_device(cfg)

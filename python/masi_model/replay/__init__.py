@@ -15,10 +15,14 @@ button; no server, no download).
 
 from __future__ import annotations
 
-from .animation import FORMATS, replay, write_replay
-from .animation import PICTURES_PER_S as PICTURES_PER_S
-from .records import Link, Picture, Replay
-from .style import DPI as DPI
-from .style import TRAIL_S as TRAIL_S
+from .. import require_torch
+
+require_torch()
+
+from .animation import FORMATS, replay, write_replay  # noqa: E402
+from .animation import PICTURES_PER_S as PICTURES_PER_S  # noqa: E402
+from .records import Link, Picture, Replay  # noqa: E402
+from .style import DPI as DPI  # noqa: E402
+from .style import TRAIL_S as TRAIL_S  # noqa: E402
 
 __all__ = ["FORMATS", "Link", "Picture", "Replay", "replay", "write_replay"]

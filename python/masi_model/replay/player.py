@@ -1,5 +1,5 @@
 """The html replay: one self-contained page, the pictures' data and a canvas player
-(``masi_model/data/replay_player.html``) that draws them, with a time slider and a play button."""
+(``masi_model/replay/player.html``) that draws them, with a time slider and a play button."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..files import write_text
+from masi_fast._files import write_text
+
 from .panel import panel_text
 from .records import Replay
 from .style import COLORS, EGO, OBJECT, PATHS, PERSON, ROBOT, TRAIL_S
@@ -73,7 +74,7 @@ def write_html(result: Replay) -> None:
         "frames": frames,
     }
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
-    page = resources.files("masi_model").joinpath("data/replay_player.html").read_text("utf-8")
+    page = resources.files("masi_model.replay").joinpath("player.html").read_text("utf-8")
     write_text(
         result.path, page.replace("__TITLE__", html.escape(title)).replace("__DATA__", payload)
     )

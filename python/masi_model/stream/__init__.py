@@ -5,7 +5,7 @@ A robot's tracker gives, at irregular times, the ids and positions of the agents
 to the model's frame rate), builds the radial clusters of the current step with the rule of
 :func:`masi_fast.build_samples` (``membership="history"``: nothing after the current step is
 used; :func:`masi_fast.frame_samples`), turns them into the very batch a ``ClusterDataset``
-gives for that window, and predicts it with :func:`masi_model.evaluate.predict_batch`, the one
+gives for that window, and predicts it with :func:`masi_model.evaluation.predict_batch`, the one
 function through which the offline evaluation predicts too. So the prediction for a step is the
 one the offline pipeline computes for the window that ends at that step (tested by replaying a
 recorded scene frame by frame)::
@@ -31,11 +31,15 @@ distance. Ids are compared as strings (12 and "12" are one agent).
 
 from __future__ import annotations
 
-from .frames import frame_from_json, replay_frames, stream_lines
-from .history import MAX_GAP_S, TrackHistory
-from .inputs import KINDS as KINDS  # kinds of agents a frame may name
-from .prediction import NEAR_M, FramePrediction
-from .predictor import PREDICTORS, Predictor
+from .. import require_torch
+
+require_torch()
+
+from .frames import frame_from_json, replay_frames, stream_lines  # noqa: E402
+from .history import MAX_GAP_S, TrackHistory  # noqa: E402
+from .inputs import KINDS as KINDS  # noqa: E402  (kinds of agents a frame may name)
+from .prediction import NEAR_M, FramePrediction  # noqa: E402
+from .predictor import PREDICTORS, Predictor  # noqa: E402
 
 __all__ = [
     "FramePrediction",

@@ -11,27 +11,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 import masi_fast
 
-from .. import require_torch
-
-torch = require_torch()
-
-from ..baselines import ConstantVelocity, Persistence  # noqa: E402  (after the torch check)
-from ..evaluate import predict_batch  # noqa: E402
-from ..frameworks import get_framework  # noqa: E402
-from .events import approach_events, sentence  # noqa: E402
-from .history import MAX_GAP_S, TrackHistory  # noqa: E402
-from .inputs import (  # noqa: E402
-    check_ids,
-    check_kinds,
-    check_pose,
-    check_positions,
-    check_timestamp,
-)
-from .prediction import NEAR_M, FramePrediction  # noqa: E402
-from .runs import find_experiment, run_objects  # noqa: E402
+from ..evaluation.baselines import ConstantVelocity, Persistence
+from ..evaluation.scoring import predict_batch
+from ..frameworks import get_framework
+from .events import approach_events, sentence
+from .history import MAX_GAP_S, TrackHistory
+from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
+from .prediction import NEAR_M, FramePrediction
+from .runs import find_experiment, run_objects
 
 #: Predictors by name: the three frameworks and the two baselines.
 PREDICTORS = ("ts", "QTC-4", "QTC-6", "cv", "persist")
@@ -41,7 +32,7 @@ class Predictor:
     """Online prediction of QTC relations from tracker frames (see the module docs).
 
     Args:
-        model: a trained :class:`masi_model.darnn.DARNN`, :class:`ConstantVelocity` or
+        model: a trained :class:`masi_model.model.darnn.DARNN`, :class:`ConstantVelocity` or
             :class:`Persistence`.
         framework: "ts", "QTC-4", "QTC-6" (the model's), "cv" or "persist".
         radius: R of the clusters (metres); history, future: T_h, T_f (steps); n_members: n*;
@@ -76,8 +67,8 @@ class Predictor:
         config: dict | None = None,
         device: str | torch.device = "cpu",
     ) -> None:
-        from ..darnn import DARNN
-        from ..utils import resolve_device
+        from ..model.darnn import DARNN
+        from ..model.devices import resolve_device
 
         if framework not in PREDICTORS:
             raise ValueError(f"framework must be one of {PREDICTORS}, got {framework!r}")
@@ -146,8 +137,8 @@ class Predictor:
             objects: key objects; default: those of the run's scenes (the café's).
             options: the other arguments of :class:`Predictor` (egos, max_gap_s, device, ...).
         """
-        from ..checkpoints import load_model
-        from ..pipeline.rundir import RunDir
+        from ..rundir import RunDir
+        from ..training.checkpoints import load_model
 
         path = Path(source)
         if path.is_file():
@@ -224,7 +215,7 @@ class Predictor:
         objects: dict | None,
         **options: Any,
     ) -> Predictor:
-        from ..checkpoints import load_model
+        from ..training.checkpoints import load_model
 
         if radius is None or fps is None:
             raise ValueError(
@@ -402,9 +393,9 @@ class Predictor:
         return out
 
     def _dataset(self, tracks: np.ndarray, samples: masi_fast.Samples) -> Any:
-        from ..pipeline.datasets import cluster_dataset
+        from ..windows.build import cluster_dataset
 
-        return cluster_dataset(self.config or {}, self.key, tracks, samples)
+        return cluster_dataset(self.key, tracks, samples)
 
     def __repr__(self) -> str:
         return (

@@ -28,13 +28,15 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
+from masi_fast._validate import is_positive_number
+
+from ..frameworks import BY_KEY, RESULT_VARIANT
+from ..model.darnn import DARNN
+from ..model.devices import resolve_device, sync
+from ..windows.dataset import dataset_attr
 from .baselines import ConstantVelocity, Persistence
-from .checks import is_positive_number
-from .darnn import DARNN
-from .frameworks import BY_KEY, RESULT_VARIANT
 from .labels import qtc_from_coords
 from .metrics import displacement_errors, label_scores
-from .utils import dataset_attr, resolve_device, sync
 
 
 def _ds_attr(ds: Dataset, name: str) -> Any:

@@ -13,10 +13,11 @@ from typing import Any
 
 import torch
 
-from .darnn import DARNN
-from .files import atomic_write, write_json
-from .train_config import TrainConfig
-from .utils import resolve_device
+from masi_fast._files import atomic_write, write_json
+
+from ..model.darnn import DARNN
+from ..model.devices import resolve_device
+from .settings import TrainConfig
 
 
 class ResumeMismatch(ValueError):

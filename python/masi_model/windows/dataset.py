@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 
 import masi_fast
+from masi_fast._validate import choice, non_negative
 
-from . import require_torch
-from .checks import choice, non_negative
-from .frameworks import BY_KEY, KEYS
+from .. import require_torch
+from ..frameworks import BY_KEY, KEYS
 
 torch = require_torch()
 
@@ -354,3 +354,15 @@ def split_rows(
     return tuple(  # type: ignore[return-value]
         np.flatnonzero((start >= lo) & (end <= hi)).astype(np.int64) for lo, hi in bounds
     )
+
+
+def dataset_attr(ds: Any, name: str, what: str = "the dataset") -> Any:
+    """Attribute ``name`` of a ClusterDataset-like dataset, looking through Subsets."""
+    from torch.utils.data import Subset
+
+    base = ds
+    while isinstance(base, Subset):
+        base = base.dataset
+    if not hasattr(base, name):
+        raise TypeError(f"{what} must be a ClusterDataset-like dataset with .{name}")
+    return getattr(base, name)

@@ -1,4 +1,5 @@
-"""Atomic file writes: a reader never sees a half-written output, and a crash leaves the old one."""
+"""Atomic file writes (masi_fast and masi_model): a reader never sees a half-written output, and
+a crash leaves the old one."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A small synthetic cluster dataset with exactly the item layout of ``masi_model.data``.
+"""A small synthetic cluster dataset with exactly the item layout of ``masi_model.windows.dataset``.
 
 Useful for tests, benchmarks and first looks without any scene: each sample is an ego and n*
 members walking with smoothly turning constant speed inside a radius, some members fake
@@ -17,8 +17,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from .frameworks import BY_KEY
-from .labels import qtc_from_coords
+from ..evaluation.labels import qtc_from_coords
+from ..frameworks import BY_KEY
 
 
 class SyntheticClusters(Dataset):

@@ -35,6 +35,10 @@ from typing import Any
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from masi_fast._files import write_json
+
+from ..model.darnn import DARNN
+from ..model.devices import resolve_device
 from .augment import augment
 from .checkpoints import (
     Progress,
@@ -45,12 +49,10 @@ from .checkpoints import (
     save_checkpoint,
     save_epoch,
 )
-from .darnn import DARNN
-from .files import write_json
+from .loaders import base_dataset, check_dataset, make_loaders
 from .losses import loss_terms, objective, validation_loss
-from .train_config import TrainConfig
-from .train_data import base_dataset, check_dataset, make_loaders
-from .utils import resolve_device, starvation_warning
+from .settings import TrainConfig
+from .threads import starvation_warning
 
 
 @dataclass

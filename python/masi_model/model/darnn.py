@@ -43,8 +43,8 @@ import torch
 from torch import nn
 
 from . import decoding, motion, qtc_head
-from .darnn_checks import check_options, check_sizes, residual_rule
-from .darnn_infer import FoldedDecoder
+from .folded import FoldedDecoder
+from .options import check_options, check_sizes, residual_rule
 
 
 class InputAttention(nn.Module):
@@ -96,7 +96,7 @@ class DARNN(nn.Module):
         input_attn_dim: size of the input attention (default: T_h, as Qin et al.).
         temporal_attn_dim: size of the temporal attention (default: ``hidden``).
         residual: coordinates only, how the output layer becomes the next position (see
-            :mod:`masi_model.motion`): "none" (the position itself, the paper), "position"
+            :mod:`masi_model.model.motion`): "none" (the position itself, the paper), "position"
             (a displacement: a zero output is "stand still"; True means this) or "velocity"
             (a change of the series' last velocity: a zero output is constant velocity). The
             output layer starts at zero for the residual rules.
@@ -109,11 +109,11 @@ class DARNN(nn.Module):
             state has about 90 % of the probability): the network learns the changes from
             "nothing changes". With the factored output the skip raises each symbol's last
             value (and "impossible" when the last state was impossible).
-        output: QTC only, the embedding and output layer (:mod:`masi_model.qtc_head`):
+        output: QTC only, the embedding and output layer (:mod:`masi_model.model.qtc_head`):
             "dictionary" (a free vector / logit per state, the paper) or "factored" (through
             the states' symbol values; the same softmax over the dictionary, far cheaper for
             the 730 states of QTC_C2).
-        decode: QTC only, how logits become states (:mod:`masi_model.decoding`): "argmax"
+        decode: QTC only, how logits become states (:mod:`masi_model.model.decoding`): "argmax"
             (the paper) or "min_distance" (the least expected d_QTC).
     """
 
@@ -287,7 +287,7 @@ class DARNN(nn.Module):
             generator: torch generator for the teacher-forcing draws (reproducible).
             return_attention: also return {"input": (B, T_h, n), "temporal": (B, T_f, T_h)}.
             raw: the factored output's symbol scores (B, T_f, n, 3m + 1) instead of the
-                logits (what the training loss reads; see :mod:`masi_model.qtc_head`).
+                logits (what the training loss reads; see :mod:`masi_model.model.qtc_head`).
 
         Returns:
             logits (B, T_f, n, n_classes) or coordinates (B, T_f, n, 2) [, attention].
@@ -320,7 +320,7 @@ class DARNN(nn.Module):
 
     def _stepper(self, enc: torch.Tensor, uh: torch.Tensor) -> Callable:
         """The decoder step of this forward pass: the paper's while gradients are needed,
-        else the same step with its linear maps folded (:mod:`masi_model.darnn_infer`)."""
+        else the same step with its linear maps folded (:mod:`masi_model.model.folded`)."""
         if torch.is_grad_enabled():
             return lambda prev, state: self._decoder_step(prev, state, enc, uh)
         return FoldedDecoder(self, enc, uh).step

@@ -9,8 +9,8 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, Subset
 from torch.utils.data.distributed import DistributedSampler
 
-from .train_config import TrainConfig
-from .utils import dataset_attr
+from ..windows.dataset import dataset_attr
+from .settings import TrainConfig
 
 
 def _attr(ds: Dataset, name: str) -> Any:

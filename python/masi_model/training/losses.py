@@ -11,8 +11,8 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
-from .frameworks import Framework
-from .train_config import TrainConfig
+from ..frameworks import Framework
+from .settings import TrainConfig
 
 
 def _outputs(

@@ -5,8 +5,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from .checks import is_positive_number
-from .frameworks import Framework, get_framework
+from masi_fast._validate import is_positive_number
+
+from ..frameworks import Framework, get_framework
 
 #: Fields that change nothing in the trajectory: a resumed run may differ in them.
 RESUME_FREE = frozenset(
@@ -53,7 +54,7 @@ class TrainConfig:
         num_threads: torch CPU threads while training (None = leave torch's setting). On a
             small shared CPU, 1 is often much faster than oversubscribed cores.
         residual: F^ts only, how the output becomes the next position (see
-            :mod:`masi_model.motion`): "none" (the paper's direct coordinates), "position"
+            :mod:`masi_model.model.motion`): "none" (the paper's direct coordinates), "position"
             (displacements; ``True`` means this) or "velocity" (changes of the last velocity:
             an untrained network is constant velocity).
         coord_features: F^ts only: "position" (the paper) or "motion" (+ velocity, presence).
@@ -67,7 +68,7 @@ class TrainConfig:
         persistence_skip: F^QTC only: logits start from "the last observed state persists".
         decode: F^QTC only: "argmax" (the paper) or "min_distance" (the least expected d_QTC).
         output: F^QTC only: "dictionary" (the paper's embedding and output layer) or
-            "factored" (through the states' symbols, :mod:`masi_model.qtc_head`).
+            "factored" (through the states' symbols, :mod:`masi_model.model.qtc_head`).
         augment_mirror: mirror half the training samples (QTC labels relabelled, q3/q4
             swapped in sign).
         augment_rotate: F^ts only: rotate every training sample by a random angle.

@@ -1,7 +1,7 @@
 """Coordinate inputs and outputs of the DA-RNN for F^ts: features, the ego's heading frame and
 the residual output rules.
 
-Conventions (those of :class:`~masi_model.data.ClusterDataset`): coordinates (B, T, S, 2) are
+Conventions (those of :class:`~masi_model.windows.dataset.ClusterDataset`): coordinates (B, T, S, 2) are
 relative to the ego's last observed position, slot 0 is the ego, ``mask`` (B, T, S) is True
 where a point is real (missing points hold a fill value).
 
@@ -13,7 +13,7 @@ where a point is real (missing points hold a fill value).
   ``"none"`` (the output is the position), ``"position"`` (the output is the displacement
   from the previous position: zero = standing still) and ``"velocity"`` (the output (a, b)
   scales and turns the series' last velocity v: step = (1 + a) v + b v_perp: zero = constant
-  velocity, exactly :class:`~masi_model.baselines.ConstantVelocity`; a series that stood still
+  velocity, exactly :class:`~masi_model.evaluation.baselines.ConstantVelocity`; a series that stood still
   at its last step stays still).
 """
 

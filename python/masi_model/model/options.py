@@ -1,4 +1,4 @@
-"""The :class:`~masi_model.darnn.DARNN` constructor's arguments, checked before any layer is
+"""The :class:`~masi_model.model.darnn.DARNN` constructor's arguments, checked before any layer is
 built (ValueError naming the argument)."""
 
 from __future__ import annotations

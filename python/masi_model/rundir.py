@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import masi_fast
+from masi_fast._files import write_json, write_text
 
-from .. import config as cfgmod
-from ..files import write_json, write_text
+from . import config as cfgmod
 
 
 def config_hash(data: Any) -> str:

@@ -1,4 +1,5 @@
-"""``masi encode`` and ``masi simulate``: base-install tools (numpy and masi_fast only).
+"""``masi encode``: every pair's QTC of a scene file, written as indices, states or chains
+(base install: numpy and masi_fast only).
 
 Scene files are read by :func:`masi_model.pipeline.scenes.load_scene_file`, the loader of the
 pipeline chosen by the file's suffix."""
@@ -12,9 +13,9 @@ from typing import Any
 import numpy as np
 
 import masi_fast
+from masi_fast._files import atomic_write, write_text
 
-from .files import atomic_write, write_text
-from .pipeline.scenes import load_scene_file
+from .scenes import load_scene_file
 
 
 def encode_scene(
@@ -79,15 +80,4 @@ def encode_scene(
         ch = masi_fast.qtc_chains(idx, variant, validate=validate, collapse=collapse)
         masi_fast.write_chains(path, ch, ids=scene.ids, timestamps=scene.timestamps)
         print(f"chains of {int((ch.lengths > 0).sum())} pairs ({len(ch.states)} states) -> {path}")
-    return out
-
-
-def simulate_scene(output: str | Path, *, seed: int, duration_s: float, people: int) -> Path:
-    """Simulate the café and save it as a .npz scene."""
-    out = Path(output)
-    if out.suffix.lower() != ".npz":
-        raise ValueError(f"output {out} must end in .npz")
-    scene = masi_fast.simulate_cafe(seed=seed, duration_s=duration_s, people=people)
-    scene.save(out)
-    print(f"simulated {scene!r} -> {out}")
     return out

@@ -1,10 +1,10 @@
-"""Honest baselines scored exactly like the network (see :func:`masi_model.evaluate.evaluate`).
+"""Honest baselines scored exactly like the network (see :func:`masi_model.evaluation.evaluate`).
 
 - :class:`ConstantVelocity`: every series keeps its last observed velocity (the difference of
   its last two observed history positions; 0 when one of them is missing); a series not seen
   at the last history step keeps its last seen position; a series never seen is NaN. Its
   coordinates become C1/C2 labels (``cv,1`` / ``cv,2``) with the rule of every predictor
-  (:func:`~masi_model.evaluate.coords_to_labels`: a series missing at the last observed step
+  (:func:`~masi_model.evaluation.coords_to_labels`: a series missing at the last observed step
   is absent).
   Needs coordinates (a ``ts`` dataset).
 - :class:`Persistence`: the last observed QTC state of every pair is repeated over the

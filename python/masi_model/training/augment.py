@@ -66,7 +66,7 @@ def augment(
     angle = (
         torch.rand(b, generator=generator, dtype=torch.float64) * (2 * math.pi) if rotate else None
     )
-    from .motion import rotate as turn
+    from ..model.motion import rotate as turn
 
     for key in _COORDS:
         t = batch[key]
