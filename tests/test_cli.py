@@ -454,10 +454,14 @@ def test_ethucy_config_runs_on_one_split(shared_data, tmp_path):
     from masi_model import config, pipeline
 
     cfg = config.load(Path(__file__).resolve().parents[1] / "configs" / "ethucy_zara1.toml")
-    cfg["scene"]["path"] = str(shared_data / "ethucy" / "zara1")
-    cfg["samples"].update(radii=[3.7], stride=4)
-    cfg["train"].update(epochs=1, hidden=8, embedding_dim=4, max_batches_per_epoch=2)
-    cfg["evaluate"].update(max_samples=64)
+    cfg = cfg.updated(
+        {
+            "scene": {"path": str(shared_data / "ethucy" / "zara1")},
+            "samples": {"radii": [3.7], "stride": 4},
+            "train": {"epochs": 1, "hidden": 8, "embedding_dim": 4, "max_batches_per_epoch": 2},
+            "evaluate": {"max_samples": 64},
+        }
+    )
     out = tmp_path / "eth"
     pipeline.run_all(cfg, out)
     results = json.loads((out / "metrics.json").read_text())["results"]

@@ -10,7 +10,7 @@ from masi_model import config
 
 
 def test_defaults_are_the_papers_samples_and_masis_training():
-    cfg = config.resolve()
+    cfg = config.resolve().to_dict()
     assert cfg["samples"]["radii"] == [1.2, 3.7]
     assert cfg["samples"]["horizons_s"] == [3.2, 4.8]
     assert cfg["samples"]["history_qtc"] == 10 and cfg["samples"]["history_ts"] == 5
@@ -21,7 +21,7 @@ def test_defaults_are_the_papers_samples_and_masis_training():
 
 
 def test_paper_preset_fills_the_keys_a_config_leaves_out():
-    cfg = config.resolve({"train": {"preset": "paper", "hidden": 128}})
+    cfg = config.resolve({"train": {"preset": "paper", "hidden": 128}}).to_dict()
     t = cfg["train"]
     assert t["hidden"] == 128  # set by the config
     for key, value in config.PAPER_TRAIN.items():
@@ -107,11 +107,11 @@ def test_bad_values(tmp_path, text, match):
 
 @pytest.mark.parametrize("device", ["auto", "cpu", "cuda", "cuda:1"])
 def test_device_values_accepted(device):
-    assert config.resolve({"train": {"device": device}})["train"]["device"] == device
+    assert config.resolve({"train": {"device": device}}).to_dict()["train"]["device"] == device
 
 
 def test_folders_split_ignores_fractions():
-    cfg = config.resolve({"split": {"how": "folders", "fractions": [1.0, 0.0, 0.0]}})
+    cfg = config.resolve({"split": {"how": "folders", "fractions": [1.0, 0.0, 0.0]}}).to_dict()
     assert cfg["split"]["how"] == "folders"
 
 
@@ -126,11 +126,44 @@ def test_round_trip_and_relative_paths(tmp_path):
         "name = 'x'\n[scene]\nsource = 'csv'\npath = 'data/scene.csv'\n[train]\nepochs = 4\n"
     )
     cfg = config.load(path)
-    assert cfg["scene"]["path"] == str((tmp_path / "data/scene.csv").resolve())
-    assert cfg["train"]["epochs"] == 4 and cfg["train"]["hidden"] == 64
+    assert cfg.scene.path == str((tmp_path / "data/scene.csv").resolve())
+    assert cfg.train.epochs == 4 and cfg.train.hidden == 64
     again = tmp_path / "again.toml"
     again.write_text(config.dumps_toml(cfg))
     assert config.load(again) == cfg
+
+
+def test_run_config_is_typed_frozen_and_gives_back_its_table():
+    """The typed config: one dataclass per table, lists as tuples, the unset test scene None;
+    to_dict gives exactly the merged table (the run directory's hashes are made from it)."""
+    import dataclasses
+
+    cfg = config.resolve({"samples": {"radii": [2.0]}, "train": {"epochs": 3}})
+    assert isinstance(cfg.samples, config.SamplesTable) and cfg.samples.radii == (2.0,)
+    assert cfg.train.epochs == 3 and cfg.train.frameworks == ("QTC-4", "QTC-6", "ts")
+    assert cfg.test_scene is None and cfg.report.replay is True
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.train.epochs = 5  # type: ignore[misc]
+    table = cfg.to_dict()
+    assert table["samples"]["radii"] == [2.0] and table["test_scene"] == {}
+    assert list(table) == list(config.DEFAULTS) and list(table["train"]) == list(
+        config.DEFAULTS["train"]
+    )
+    assert config.RunConfig.from_dict(table) == cfg
+    shift = config.resolve({"test_scene": {"source": "csv", "path": "/x.csv"}})
+    assert isinstance(shift.test_scene, config.SceneTable) and shift.test_scene.path == "/x.csv"
+
+
+def test_updated_merges_and_checks_like_a_file():
+    cfg = config.resolve()
+    new = cfg.updated({"train": {"epochs": 2}, "samples": {"stride": 3}})
+    assert (new.train.epochs, new.samples.stride) == (2, 3)
+    assert (cfg.train.epochs, cfg.samples.stride) == (0, 1)  # the original is unchanged
+    assert new.updated({}) == new
+    with pytest.raises(config.ConfigError, match="unknown config key 'train.epoch'"):
+        cfg.updated({"train": {"epoch": 2}})
+    with pytest.raises(config.ConfigError, match="train.epochs must be >= 0"):
+        cfg.updated({"train": {"epochs": -1}})
 
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -145,7 +178,7 @@ def test_every_shipped_config_is_checked():
 
 
 def test_cafe_table1():
-    cfg = config.load(CONFIGS / "cafe_table1.toml")
+    cfg = config.load(CONFIGS / "cafe_table1.toml").to_dict()
     assert cfg["name"] == "JRDB café: Table I" and cfg["seed"] == 0
     assert cfg["scene"] == dict(
         config.DEFAULTS["scene"],
@@ -157,12 +190,12 @@ def test_cafe_table1():
     assert cfg["samples"] == dict(config.DEFAULTS["samples"], max_members=0)
     assert cfg["split"] == {"how": "random", "fractions": [0.8, 0.1, 0.1]}
     assert cfg["train"] == dict(config.DEFAULTS["train"], **config.PAPER_TRAIN, preset="paper")
-    assert cfg["report"] == {"paper_table": "table1"}
+    assert cfg["report"] == {"paper_table": "table1", "replay": True}
     assert cfg["evaluate"] == config.DEFAULTS["evaluate"]
 
 
 def test_poster_domain_shift():
-    cfg = config.load(CONFIGS / "poster_domain_shift.toml")
+    cfg = config.load(CONFIGS / "poster_domain_shift.toml").to_dict()
     assert cfg["name"] == "JRDB poster sessions: domain shift (Table II)"
     assert cfg["scene"]["source"] == "jrdb" and cfg["scene"]["path"] == JRDB_ROOT
     assert cfg["scene"]["sequence"] == "packard-poster-session-2019-03-20_2"
@@ -184,7 +217,7 @@ ETHUCY_SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 
 @pytest.mark.parametrize("split", ETHUCY_SPLITS)
 def test_ethucy_leave_one_out(split):
-    cfg = config.load(CONFIGS / f"ethucy_{split}.toml")
+    cfg = config.load(CONFIGS / f"ethucy_{split}.toml").to_dict()
     assert cfg["name"] == f"ETH/UCY leave-one-out: {split}"
     # The checkout's sibling ../shared/data, wherever the checkout is.
     want = (CONFIGS.parent.parent / "shared" / "data" / "ethucy" / split).resolve()
@@ -198,8 +231,8 @@ def test_ethucy_leave_one_out(split):
 
 
 def test_ethucy_zara1_paper_differs_from_masis_only_in_training():
-    masi = config.load(CONFIGS / "ethucy_zara1.toml")
-    paper = config.load(CONFIGS / "ethucy_zara1_paper.toml")
+    masi = config.load(CONFIGS / "ethucy_zara1.toml").to_dict()
+    paper = config.load(CONFIGS / "ethucy_zara1_paper.toml").to_dict()
     assert paper["name"] == "ETH/UCY leave-one-out: zara1, the paper's training settings"
     for key in ("scene", "samples", "split", "evaluate", "seed"):
         assert paper[key] == masi[key], key
@@ -212,8 +245,8 @@ def test_ethucy_zara1_paper_differs_from_masis_only_in_training():
 def test_cafe_demo_full_scales_the_demo_up():
     from masi_model import pipeline
 
-    cfg = pipeline.demo_config(overrides=str(CONFIGS / "cafe_demo_full.toml"))
-    demo = pipeline.demo_config()
+    cfg = pipeline.demo_config(overrides=str(CONFIGS / "cafe_demo_full.toml")).to_dict()
+    demo = pipeline.demo_config().to_dict()
     assert cfg["scene"] == dict(demo["scene"], duration_s=600.0, people=80)
     assert cfg["train"] == dict(demo["train"], epochs=0, hidden=256, max_batches_per_epoch=0)
     for key in ("name", "samples", "split", "evaluate", "report", "test_scene"):
@@ -223,7 +256,7 @@ def test_cafe_demo_full_scales_the_demo_up():
 def test_demo_config_values():
     from masi_model import pipeline
 
-    demo = pipeline.demo_config(seed=3)
+    demo = pipeline.demo_config(seed=3).to_dict()
     assert demo["name"] == "masi demo: simulated café" and demo["seed"] == 3
     assert demo["scene"] == dict(
         config.DEFAULTS["scene"], source="simulate", duration_s=180.0, people=40, seed=3
@@ -235,7 +268,7 @@ def test_demo_config_values():
         config.DEFAULTS["train"], epochs=2, max_batches_per_epoch=16, max_val_samples=1000
     )
     assert demo["evaluate"] == dict(config.DEFAULTS["evaluate"], batch_size=128, max_samples=2000)
-    quick = pipeline.demo_config(quick=True)
+    quick = pipeline.demo_config(quick=True).to_dict()
     assert (quick["scene"]["duration_s"], quick["scene"]["people"]) == (60.0, 12)
     assert quick["samples"]["horizons_s"] == [3.2] and quick["samples"]["max_members"] == 4
     assert quick["samples"]["stride"] == 10
@@ -272,11 +305,11 @@ def test_demo_overrides_relative_paths_and_values(tmp_path):
     over = tmp_path / "sub" / "o.toml"
     over.parent.mkdir()
     over.write_text("[scene]\nsource = 'csv'\npath = 'scene.csv'\n[train]\nepochs = 7\n")
-    cfg = pipeline.demo_config(quick=True, overrides=str(over))
+    cfg = pipeline.demo_config(quick=True, overrides=str(over)).to_dict()
     assert cfg["scene"]["path"] == str((tmp_path / "sub" / "scene.csv").resolve())
     assert cfg["train"]["epochs"] == 7
     # The quick settings the file does not touch are kept.
-    base = pipeline.demo_config(quick=True)
+    base = pipeline.demo_config(quick=True).to_dict()
     for key in ("hidden", "batch_size", "max_batches_per_epoch"):
         assert cfg["train"][key] == base["train"][key]
     assert base["train"]["epochs"] != 7
@@ -287,7 +320,7 @@ def test_demo_overrides_with_the_paper_preset_keep_the_demo_budgets(tmp_path):
 
     over = tmp_path / "paper.toml"
     over.write_text('[train]\npreset = "paper"\n')
-    cfg = pipeline.demo_config(overrides=str(over))
+    cfg = pipeline.demo_config(overrides=str(over)).to_dict()
     t = cfg["train"]
     assert t["preset"] == "paper" and t["hidden"] == 256 and t["residual"] == "none"
     assert (t["epochs"], t["max_batches_per_epoch"]) == (2, 16)  # the demo's budget stays

@@ -38,7 +38,7 @@ def _walk(path: Path, steps: int, seed: int, agents: int = 6) -> Path:
     return path
 
 
-def _config(tmp_path: Path, text: str) -> dict:
+def _config(tmp_path: Path, text: str) -> config.RunConfig:
     path = tmp_path / "c.toml"
     path.write_text(text)
     return config.load(path)
@@ -145,11 +145,14 @@ def test_ethucy_folders_on_the_excerpts(tmp_path, excerpts):
         text = (excerpts / "ethucy" / f"{name}_excerpt.txt").read_text()
         (root / part / f"{name}.txt").write_text(text)
     cfg = config.load(Path(__file__).resolve().parents[1] / "configs" / "ethucy_zara1.toml")
-    cfg["scene"]["path"] = str(root)
-    cfg["samples"].update(radii=[3.7], horizons_s=[2.0], stride=2)
-    cfg["train"].update(epochs=1, hidden=4, embedding_dim=4, max_batches_per_epoch=1)
-    cfg["train"].update(frameworks=["QTC-6"])
-    cfg["evaluate"].update(max_samples=32)
+    cfg = cfg.updated(
+        {
+            "scene": {"path": str(root)},
+            "samples": {"radii": [3.7], "horizons_s": [2.0], "stride": 2},
+            "train": {"epochs": 1, "hidden": 4, "embedding_dim": 4, "max_batches_per_epoch": 1},
+            "evaluate": {"max_samples": 32},
+        }
+    ).updated({"train": {"frameworks": ["QTC-6"]}})
     out = tmp_path / "run"
     pipeline.run_all(cfg, out)
     pre = json.loads((out / "preprocess.json").read_text())
@@ -224,7 +227,7 @@ def test_experiments_are_planned_once_and_read_back(tmp_path, monkeypatch):
     trained = json.loads((out / "train" / "ts_R1.5_T1" / "config.json").read_text())
     assert trained["model"]["n_series"] == 1 + largest
     # Other samples settings than preprocess's: worked out afresh, not read back.
-    changed = dict(cfg, samples=dict(cfg["samples"], stride=4))
+    changed = cfg.updated({"samples": {"stride": 4}})
     with pytest.raises(AssertionError, match="worked out again"):
         pipeline.train(changed, out)
 
@@ -236,6 +239,6 @@ def test_closing_hint_names_the_other_preset_and_the_run_config(tmp_path):
     hint = next_steps(cfg, tmp_path)
     assert str(tmp_path / "config.toml") in hint and "cafe_demo_full" not in hint
     assert 'train.preset = "paper"' in hint
-    cfg["train"]["preset"] = "paper"
-    assert 'train.preset = "masi"' in next_steps(cfg, tmp_path)
+    paper = cfg.updated({"train": {"preset": "paper"}})
+    assert 'train.preset = "masi"' in next_steps(paper, tmp_path)
     assert "cafe_demo_full" in next_steps(pipeline.demo_config(), tmp_path)

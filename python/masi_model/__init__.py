@@ -2,16 +2,17 @@
 
 Needs the ``model`` extra: ``pip install 'masi[model]'``.
 
-Rooms (imported lazily so that ``import masi_model`` does not need torch)::
+Rooms (imported lazily, so that ``import masi_model`` does not need torch)::
 
-    masi_model.model        the DA-RNN and its parts             from masi_model.model import DARNN
-    masi_model.training     settings, loop, checkpoints          from masi_model.training import TrainConfig, fit, load_model
-    masi_model.evaluation   baselines, scores, result files      from masi_model.evaluation import evaluate, ConstantVelocity
-    masi_model.windows      the windows a model reads            from masi_model.windows.dataset import ClusterDataset
-    masi_model.pipeline     the `masi` steps over a run directory (masi_model.rundir)
-    masi_model.stream       the online predictor                 from masi_model.stream import Predictor
-    masi_model.replay       animations through the predictor     from masi_model.replay import replay
-    masi_model.config       the run config (TOML)                masi_model.frameworks: FRAMEWORKS, RESULT_NAMES
+    model       the DA-RNN and its parts            from masi_model.model import DARNN
+    training    settings, loop, checkpoints         from masi_model.training import fit
+    evaluation  baselines, scores, result files     from masi_model.evaluation import evaluate
+    windows     the windows a model reads           masi_model.windows.dataset.ClusterDataset
+    pipeline    the ``masi`` steps over a run directory (:mod:`masi_model.rundir`)
+    stream      the online predictor                from masi_model.stream import Predictor
+    replay      animations through the predictor    from masi_model.replay import replay
+    config      the typed run config (TOML)         from masi_model.config import load
+    frameworks  the three frameworks and result names (FRAMEWORKS, RESULT_NAMES)
 """
 
 from __future__ import annotations

@@ -25,6 +25,7 @@ import masi_fast
 from masi_fast._files import write_json, write_text
 
 from . import config as cfgmod
+from .config import RunConfig
 
 
 def config_hash(data: Any) -> str:
@@ -32,33 +33,33 @@ def config_hash(data: Any) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def scenes_hash(cfg: dict) -> str:
+def scenes_hash(cfg: RunConfig) -> str:
     """Hash of the settings the saved scenes depend on."""
-    return config_hash(
-        {"scene": cfg["scene"], "test_scene": cfg["test_scene"], "how": cfg["split"]["how"]}
-    )
+    d = cfg.to_dict()
+    return config_hash({"scene": d["scene"], "test_scene": d["test_scene"], "how": cfg.split.how})
 
 
-def experiments_hash(cfg: dict) -> str:
+def experiments_hash(cfg: RunConfig) -> str:
     """Hash of the settings the experiments' T_h, T_f and n* depend on."""
     return config_hash(
         {
             "scenes": scenes_hash(cfg),
-            "samples": cfg["samples"],
-            "frameworks": cfg["train"]["frameworks"],
+            "samples": cfg.to_dict()["samples"],
+            "frameworks": cfg.train.frameworks,
         }
     )
 
 
-def data_hash(cfg: dict) -> str:
+def data_hash(cfg: RunConfig) -> str:
     """Hash of the settings that decide a model's training data (not its budget)."""
+    d = cfg.to_dict()
     return config_hash(
         {
             "scenes": scenes_hash(cfg),
-            "samples": cfg["samples"],
-            "split": cfg["split"],
-            "seed": cfg["seed"],
-            "max_val_samples": cfg["train"]["max_val_samples"],
+            "samples": d["samples"],
+            "split": d["split"],
+            "seed": cfg.seed,
+            "max_val_samples": cfg.train.max_val_samples,
         }
     )
 
@@ -97,11 +98,11 @@ class RunDir:
         return self.path / "train" / key
 
     # --- config ---------------------------------------------------------------------------
-    def save_config(self, cfg: dict) -> None:
+    def save_config(self, cfg: RunConfig) -> None:
         self.path.mkdir(parents=True, exist_ok=True)
         write_text(self.config_file, cfgmod.dumps_toml(cfg))
 
-    def saved_config(self) -> dict:
+    def saved_config(self) -> RunConfig:
         """The config saved by an earlier step."""
         if not self.config_file.is_file():
             raise FileNotFoundError(
@@ -131,7 +132,7 @@ class RunDir:
     def write_preprocess_record(self, summary: dict) -> None:
         write_json(self.preprocess_file, summary)
 
-    def load_scenes(self, cfg: dict) -> dict[str, list[Any]]:
+    def load_scenes(self, cfg: RunConfig) -> dict[str, list[Any]]:
         """The scenes preprocess saved (so every step sees the same data), by role."""
         record = self.preprocess_record()
         if record is None:
@@ -152,7 +153,7 @@ class RunDir:
         return {r: [s for _, s in sorted(v, key=lambda x: x[0])] for r, v in roles.items()}
 
     # --- trained models ------------------------------------------------------------------
-    def check_training_data(self, cfg: dict, key: str, *, record: bool = True) -> None:
+    def check_training_data(self, cfg: RunConfig, key: str, *, record: bool = True) -> None:
         """A trained model is resumed or reused only if it saw the data ``cfg`` describes;
         with ``record``, a folder about to be trained for the first time records it."""
         folder = self.train_dir(key)

@@ -1,9 +1,9 @@
 """Coordinate inputs and outputs of the DA-RNN for F^ts: features, the ego's heading frame and
 the residual output rules.
 
-Conventions (those of :class:`~masi_model.windows.dataset.ClusterDataset`): coordinates (B, T, S, 2) are
-relative to the ego's last observed position, slot 0 is the ego, ``mask`` (B, T, S) is True
-where a point is real (missing points hold a fill value).
+Conventions (those of :class:`~masi_model.windows.dataset.ClusterDataset`): coordinates
+(B, T, S, 2) are relative to the ego's last observed position, slot 0 is the ego, ``mask``
+(B, T, S) is True where a point is real (missing points hold a fill value).
 
 - Features per series and step: ``"position"`` (x, y: the paper's input) or ``"motion"``
   (x, y, vx, vy, present; missing points and velocities across a gap are 0).
@@ -13,8 +13,8 @@ where a point is real (missing points hold a fill value).
   ``"none"`` (the output is the position), ``"position"`` (the output is the displacement
   from the previous position: zero = standing still) and ``"velocity"`` (the output (a, b)
   scales and turns the series' last velocity v: step = (1 + a) v + b v_perp: zero = constant
-  velocity, exactly :class:`~masi_model.evaluation.baselines.ConstantVelocity`; a series that stood still
-  at its last step stays still).
+  velocity, exactly :class:`~masi_model.evaluation.baselines.ConstantVelocity`; a series that
+  stood still at its last step stays still).
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..config import RunConfig
 from ..rundir import RunDir
 from .datasets import datasets
 from .demo import demo_config
@@ -25,10 +26,10 @@ from .experiments import Experiment, experiments
 from .preprocessing import preprocess
 from .reporting import report
 from .running import run_all
-from .training import train, train_config
+from .training import train, training_settings
 
 
-def saved_config(out: Path | str) -> dict:
+def saved_config(out: Path | str) -> RunConfig:
     """The config saved in a run directory by an earlier step."""
     return RunDir(out).saved_config()
 
@@ -45,5 +46,5 @@ __all__ = [
     "run_all",
     "saved_config",
     "train",
-    "train_config",
+    "training_settings",
 ]

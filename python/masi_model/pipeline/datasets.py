@@ -2,14 +2,16 @@
 
 Every scene's samples become ``ClusterDataset`` parts: a scene of role "all" is split by
 ``split.how`` (by time or at random), the folder roles and the domain-shift scene are used
-whole. Parts of several scenes are joined in a :class:`masi_model.windows.dataset.ClusterConcat`, which
-fetches a batch with one kernel call per scene.
+whole. Parts of several scenes are joined in a
+:class:`masi_model.windows.dataset.ClusterConcat`, which fetches a batch with one kernel call
+per scene.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from ..config import RunConfig
 from ..frameworks import get_framework
 from ..windows.build import cluster_dataset
 from . import samples as smp
@@ -18,7 +20,7 @@ from .experiments import Experiment, plan
 PARTS = ("train", "val", "test", "shift")
 
 
-def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, Any]:
+def datasets(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, Any]:
     """Train/val/test (and shift) datasets of one experiment."""
     from .. import require_torch
 
@@ -32,7 +34,7 @@ def datasets(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[st
     return out
 
 
-def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, list[Any]]:
+def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict[str, list[Any]]:
     from ..windows.dataset import split_rows
 
     fps = smp.run_fps(roles)
@@ -53,9 +55,9 @@ def _parts(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> dict[str,
                 continue
             rows = split_rows(
                 found,
-                cfg["split"]["how"],
-                tuple(cfg["split"]["fractions"]),
-                seed=int(cfg["seed"]),
+                cfg.split.how,
+                tuple(cfg.split.fractions),
+                seed=int(cfg.seed),
                 n_steps=sc.tracks.shape[0],
             )
             for name, r in zip(("train", "val", "test"), rows):
@@ -70,7 +72,7 @@ def _joined(dss: list[Any]) -> Any:
     return dss[0] if len(dss) == 1 else ClusterConcat(dss)
 
 
-def _no_samples(cfg: dict, roles: dict[str, list[Any]], exp: Experiment, name: str) -> str:
+def _no_samples(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment, name: str) -> str:
     """Why an experiment has no ``name`` samples, and what to change."""
     history, future = exp.history, exp.future
     longest = max(sc.tracks.shape[0] for scenes in roles.values() for sc in scenes)
@@ -84,11 +86,11 @@ def _no_samples(cfg: dict, roles: dict[str, list[Any]], exp: Experiment, name: s
             "lower samples.horizons_s or samples.history_qtc/history_ts, or use a longer "
             "scene"
         )
-    elif cfg["split"]["how"] == "folders":
+    elif cfg.split.how == "folders":
         todo = f"the {name}/ scenes give no window: check the scenes in scene.path/{name}/"
     else:
         todo = (
-            f"the {name} part of split.fractions = {cfg['split']['fractions']} holds no "
+            f"the {name} part of split.fractions = {list(cfg.split.fractions)} holds no "
             "whole window: raise its fraction, use a longer scene, or lower "
             "samples.horizons_s / samples.stride"
         )

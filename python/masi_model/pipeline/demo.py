@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
 from .. import config as cfgmod
+from ..config.tables import deep_update
 
 
-def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = None) -> dict:
+def demo_config(
+    *, quick: bool = False, seed: int = 0, overrides: str | None = None
+) -> cfgmod.RunConfig:
     """The settings of ``masi demo`` (small budgets; ``quick``: seconds), plus TOML overrides."""
     demo: dict[str, Any] = {
         "name": "masi demo: simulated café",
@@ -41,15 +43,4 @@ def demo_config(*, quick: bool = False, seed: int = 0, overrides: str | None = N
         return cfgmod.resolve(demo)
     # The user's table on top of the demo's own (not of its resolved defaults), so that a
     # train.preset there fills every train key neither of them sets.
-    cfg = cfgmod.resolve(_deep_update(demo, cfgmod.read(overrides)))
-    return cfgmod.with_absolute_paths(cfg, Path(overrides).parent)
-
-
-def _deep_update(base: dict, update: dict) -> dict:
-    out = copy.deepcopy(base)
-    for key, value in update.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict) and out[key]:
-            out[key] = _deep_update(out[key], value)
-        else:
-            out[key] = value
-    return out
+    return cfgmod.from_table(deep_update(demo, cfgmod.read(overrides)), Path(overrides).parent)

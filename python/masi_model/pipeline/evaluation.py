@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ..config import RunConfig
 from ..rundir import RunDir
 from ..windows.build import limit
 from . import samples as smp
@@ -17,7 +18,7 @@ from .experiments import Experiment, planned
 BASELINES = {"QTC-4": ("persist,1",), "QTC-6": ("persist,2",), "ts": ("cv,1", "cv,2")}
 
 
-def evaluate(cfg: dict, out: Path) -> list[dict]:
+def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
     """Score the trained models and the baselines; write metrics.json and metrics.csv."""
     from ..evaluation import scoring as ev
     from ..evaluation.results import write_metrics
@@ -25,7 +26,7 @@ def evaluate(cfg: dict, out: Path) -> list[dict]:
 
     run = RunDir(out)
     roles = run.load_scenes(cfg)
-    e = cfg["evaluate"]
+    e = cfg.evaluate
     results: list[dict] = []
     baseline_done: set[tuple] = set()
     fps = smp.run_fps(roles)
@@ -39,18 +40,16 @@ def evaluate(cfg: dict, out: Path) -> list[dict]:
             test = ds.get("test" if test_on == "split" else "shift")
             if test is None:
                 continue
-            test = limit(test, int(e["max_samples"]), int(cfg["seed"]))
-            entries = ev.evaluate(
-                model, test, batch_size=int(e["batch_size"]), progress=True, fps=fps
-            )
+            test = limit(test, int(e.max_samples), int(cfg.seed))
+            entries = ev.evaluate(model, test, batch_size=int(e.batch_size), progress=True, fps=fps)
             for entry in entries:
                 entry["train_time_s"] = train_time
-            if e["baselines"]:
-                entries += _baselines(exp, test, int(e["batch_size"]), baseline_done, test_on, fps)
+            if e.baselines:
+                entries += _baselines(exp, test, int(e.batch_size), baseline_done, test_on, fps)
             for entry in entries:
                 entry.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on=test_on)
             results.extend(entries)
-    write_metrics(out, results, config_name=cfg["name"], fps=fps)
+    write_metrics(out, results, config_name=cfg.name, fps=fps)
     return results
 
 

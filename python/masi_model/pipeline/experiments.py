@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
+from ..config import RunConfig
 from ..frameworks import get_framework
 from . import samples as smp
 
@@ -59,17 +60,17 @@ class Experiment:
         )
 
 
-def experiments(cfg: dict) -> list[Experiment]:
+def experiments(cfg: RunConfig) -> list[Experiment]:
     """Every (framework, radius, horizon) the config asks for (not yet planned)."""
     return [
         Experiment(fw, float(r), float(h))
-        for r in cfg["samples"]["radii"]
-        for h in cfg["samples"]["horizons_s"]
-        for fw in cfg["train"]["frameworks"]
+        for r in cfg.samples.radii
+        for h in cfg.samples.horizons_s
+        for fw in cfg.train.frameworks
     ]
 
 
-def plan(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> Experiment:
+def plan(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> Experiment:
     """``exp`` with T_h, T_f (at the scenes' fps) and n* worked out for the scenes."""
     if exp.planned:
         return exp
@@ -79,7 +80,7 @@ def plan(cfg: dict, roles: dict[str, list[Any]], exp: Experiment) -> Experiment:
     return replace(exp, history=history, future=future, n_members=n_members)
 
 
-def planned(cfg: dict, roles: dict[str, list[Any]], record: dict | None) -> list[Experiment]:
+def planned(cfg: RunConfig, roles: dict[str, list[Any]], record: dict | None) -> list[Experiment]:
     """The config's experiments, planned: read from the preprocess record when it was made
     with the same scenes, samples and frameworks, else worked out from the scenes."""
     from ..rundir import experiments_hash

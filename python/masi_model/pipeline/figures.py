@@ -10,6 +10,7 @@ import numpy as np
 
 import masi_fast
 
+from ..config import RunConfig
 from ..rundir import RunDir
 from .datasets import datasets
 from .experiments import Experiment
@@ -17,7 +18,7 @@ from .scenes import first_scene
 
 
 def figures(
-    cfg: dict,
+    cfg: RunConfig,
     run: RunDir,
     roles: dict[str, list[Any]],
     exps: list[Experiment],
@@ -49,7 +50,7 @@ REPLAY_S = {"html": 180.0, "gif": 30.0}
 
 
 def test_replay(
-    cfg: dict, run: RunDir, roles: dict[str, list[Any]], exps: list[Experiment]
+    cfg: RunConfig, run: RunDir, roles: dict[str, list[Any]], exps: list[Experiment]
 ) -> list[Path]:
     """The replay of the test split's first minutes through the F^ts model at the largest
     radius and constant velocity: ``replay/test_replay.html`` (the first three minutes) and
@@ -80,7 +81,7 @@ def test_replay(
     return [player.path, preview.path]
 
 
-def _test_part(cfg: dict, roles: dict[str, list[Any]]) -> tuple[Any, float]:
+def _test_part(cfg: RunConfig, roles: dict[str, list[Any]]) -> tuple[Any, float]:
     """The scene holding the test split and where the split starts (seconds from its first
     frame): the last part of a scene split by time (or, split at random, the same span), the
     first scene of a test/ folder."""
@@ -90,14 +91,14 @@ def _test_part(cfg: dict, roles: dict[str, list[Any]]) -> tuple[Any, float]:
     if not scenes:
         return None, 0.0
     scene = scenes[0]
-    f_train, f_val, _ = cfg["split"]["fractions"]
+    f_train, f_val, _ = cfg.split.fractions
     cut = int(np.floor(round((f_train + f_val) * scene.n_frames, 9)))  # as split_rows cuts
     if cut >= scene.n_frames:
         return None, 0.0
     return scene, float(scene.timestamps[cut] - scene.timestamps[0])
 
 
-def snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
+def snapshot(cfg: RunConfig, roles: dict[str, list[Any]], path: Path) -> Path:
     """The busiest step of the first scene: up to four egos, their radius R, and the QTC_C1
     relations to the agents inside it."""
     from .. import plots
@@ -106,7 +107,7 @@ def snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
     tracks = scene.tracks
     present = (~np.isnan(tracks[..., 0])).sum(axis=1)
     step = max(int(np.argmax(present)), 1)
-    radius = float(cfg["samples"]["radii"][0])
+    radius = float(cfg.samples.radii[0])
     movers = [
         j
         for j in range(tracks.shape[1])
@@ -139,7 +140,7 @@ def snapshot(cfg: dict, roles: dict[str, list[Any]], path: Path) -> Path:
 
 
 def track_plot(
-    cfg: dict, run: RunDir, roles: dict[str, list[Any]], exp: Experiment, path: Path
+    cfg: RunConfig, run: RunDir, roles: dict[str, list[Any]], exp: Experiment, path: Path
 ) -> Path:
     """True and predicted futures (F^ts, constant velocity) of three test samples."""
     import torch

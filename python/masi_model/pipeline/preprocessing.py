@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config import RunConfig
 from ..rundir import RunDir, config_hash, experiments_hash, scenes_hash
 from . import samples as smp
 from .datasets import datasets
@@ -16,14 +17,14 @@ from .experiments import experiments, plan
 from .scenes import scene_roles
 
 
-def preprocess(cfg: dict, out: Path) -> dict:
+def preprocess(cfg: RunConfig, out: Path) -> dict:
     """Load or simulate the scenes, save them, count samples per experiment.
 
     Skipped when the run directory was already preprocessed with the same config.
     """
     run = RunDir(out)
     done = run.preprocess_record()
-    if done is not None and done.get("config_hash") == config_hash(cfg):
+    if done is not None and done.get("config_hash") == config_hash(cfg.to_dict()):
         print(f"  preprocess: up to date ({run.preprocess_file})")
         return done
     run.save_config(cfg)
@@ -40,7 +41,7 @@ def preprocess(cfg: dict, out: Path) -> dict:
         "fps": smp.run_fps(roles),
         "experiments": counts,
         "seconds": time.perf_counter() - t0,
-        "config_hash": config_hash(cfg),
+        "config_hash": config_hash(cfg.to_dict()),
         "scenes_hash": scenes_hash(cfg),
         "experiments_hash": experiments_hash(cfg),
     }
@@ -53,7 +54,7 @@ def preprocess(cfg: dict, out: Path) -> dict:
     return summary
 
 
-def _count(cfg: dict, roles: dict[str, list[Any]], exp: Any) -> int:
+def _count(cfg: RunConfig, roles: dict[str, list[Any]], exp: Any) -> int:
     total = 0
     for scenes in roles.values():
         for sc in scenes:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from masi_fast._validate import is_finite_number
 
+from ..config import RunConfig
 from ..rundir import RunDir
 from .experiments import planned
 from .figures import figures, test_replay
@@ -15,7 +16,7 @@ from .figures import figures, test_replay
 RIVALS = (("ts,1", "cv,1"), ("ts,2", "cv,2"), ("QTC-4", "persist,1"), ("QTC-6", "persist,2"))
 
 
-def report(cfg: dict, out: Path) -> Path:
+def report(cfg: RunConfig, out: Path) -> Path:
     """Write report.md and the plots from metrics.json (and the training logs)."""
     from ..evaluation.results import write_report
 
@@ -27,19 +28,19 @@ def report(cfg: dict, out: Path) -> Path:
     roles = run.load_scenes(cfg)
     exps = planned(cfg, roles, run.preprocess_record())
     plots = figures(cfg, run, roles, exps, results, float(metrics.get("fps") or 15.0))
-    replays = test_replay(cfg, run, roles, exps)
+    replays = test_replay(cfg, run, roles, exps) if cfg.report.replay else []
     return write_report(
         out,
         results,
-        title=cfg["name"],
-        paper_table=cfg["report"]["paper_table"],
+        title=cfg.name,
+        paper_table=cfg.report.paper_table,
         notes=notes(cfg, results),
         plots=[str(p.relative_to(run.path)) for p in plots],
         replays=[str(p.relative_to(run.path)) for p in replays],
     )
 
 
-def notes(cfg: dict, results: list[dict]) -> list[str]:
+def notes(cfg: RunConfig, results: list[dict]) -> list[str]:
     """One line per model result: whether it beats its baseline (and, when it does not, the
     evidence of why); then the training budget."""
     lines = []
@@ -102,13 +103,13 @@ def _why(e: dict, b: dict) -> str:
     return ""
 
 
-def _budget(cfg: dict) -> str:
-    t = cfg["train"]
+def _budget(cfg: RunConfig) -> str:
+    t = cfg.train
     line = (
-        f"Training: preset {t['preset']}; epochs {t['epochs'] or 'of the preset'}, batch "
-        f"{t['batch_size'] or 'of the preset'}, hidden {t['hidden']}, max batches/epoch "
-        f"{t['max_batches_per_epoch'] or 'all'}"
+        f"Training: preset {t.preset}; epochs {t.epochs or 'of the preset'}, batch "
+        f"{t.batch_size or 'of the preset'}, hidden {t.hidden}, max batches/epoch "
+        f"{t.max_batches_per_epoch or 'all'}"
     )
-    if cfg["scene"]["source"] == "simulate":
+    if cfg.scene.source == "simulate":
         line += "; scale up with configs/cafe_demo_full.toml"
     return line + "."

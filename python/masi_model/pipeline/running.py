@@ -7,19 +7,20 @@ from pathlib import Path
 
 from masi_fast._files import write_json
 
+from ..config import RunConfig
 from .evaluation import evaluate
 from .preprocessing import preprocess
 from .reporting import report
 from .training import check_device, train
 
 
-def run_all(cfg: dict, out: Path) -> Path:
+def run_all(cfg: RunConfig, out: Path) -> Path:
     """preprocess, train, evaluate, report; prints the table at the end."""
     from ..evaluation.results import markdown_table
 
     out = Path(out)
     t0 = time.perf_counter()
-    print(f"masi: {cfg['name']} -> {out}")
+    print(f"masi: {cfg.name} -> {out}")
     check_device(cfg)  # before the preprocessing, not after it
     seconds: dict[str, float] = {}
     for i, (name, step) in enumerate(
@@ -36,21 +37,21 @@ def run_all(cfg: dict, out: Path) -> Path:
     seconds["total_s"] = time.perf_counter() - t0
     write_json(out / "timing.json", seconds)
     print()
-    print(markdown_table(results, paper_table=cfg["report"]["paper_table"]))
+    print(markdown_table(results, paper_table=cfg.report.paper_table))
     print(f"report: {path}  ({seconds['total_s']:.0f} s)")
     print(next_steps(cfg, out))
     return path
 
 
-def next_steps(cfg: dict, out: Path) -> str:
+def next_steps(cfg: RunConfig, out: Path) -> str:
     """The closing hint of a run: how to scale it up."""
-    if cfg["scene"]["source"] == "simulate":
+    if cfg.scene.source == "simulate":
         return (
             "scale up: a longer, busier scene and larger budgets with "
             "'masi demo --config configs/cafe_demo_full.toml' (or edit "
             f"{out / 'config.toml'} and run 'masi run --config FILE --out DIR')"
         )
-    other = "masi" if cfg["train"].get("preset") == "paper" else "paper"
+    other = "masi" if cfg.train.preset == "paper" else "paper"
     return (
         f"next: edit {out / 'config.toml'} (e.g. train.epochs, train.hidden, or train.preset = "
         f"\"{other}\" for {other}'s settings) and run 'masi run --config FILE --out NEW_DIR'"

@@ -9,13 +9,14 @@ import numpy as np
 
 import masi_fast
 
+from ..config import RunConfig
 from .scenes import first_scene
 
 
-def history_steps(cfg: dict, framework: str) -> int:
+def history_steps(cfg: RunConfig, framework: str) -> int:
     """T_h of a framework (``samples.history_ts`` for F^ts, ``history_qtc`` for the others)."""
-    s = cfg["samples"]
-    return int(s["history_ts"] if framework == "ts" else s["history_qtc"])
+    s = cfg.samples
+    return int(s.history_ts if framework == "ts" else s.history_qtc)
 
 
 def steps(seconds: float, fps: float) -> int:
@@ -29,7 +30,7 @@ def run_fps(roles: dict[str, list[Any]]) -> float:
 
 
 def build(
-    cfg: dict, scene: Any, radius: float, history: int, future: int, n_members: int | None
+    cfg: RunConfig, scene: Any, radius: float, history: int, future: int, n_members: int | None
 ) -> Any:
     """The samples of one scene, or None (with a warning) when it is shorter than a window."""
     if scene.tracks.shape[0] < history + future:
@@ -44,18 +45,18 @@ def build(
         radius,
         history,
         future,
-        stride=int(cfg["samples"]["stride"]),
+        stride=int(cfg.samples.stride),
         max_members=n_members,
-        membership=cfg["samples"]["membership"],
+        membership=cfg.samples.membership,
         static=np.asarray(scene.static, dtype=bool),
     )
 
 
 def n_members(
-    cfg: dict, roles: dict[str, list[Any]], radius: float, history: int, future: int
+    cfg: RunConfig, roles: dict[str, list[Any]], radius: float, history: int, future: int
 ) -> int:
     """n*: ``samples.max_members``, or (0) the largest cluster over all scenes."""
-    fixed = int(cfg["samples"]["max_members"])
+    fixed = int(cfg.samples.max_members)
     if fixed > 0:
         return fixed
     largest = 1

@@ -3,10 +3,13 @@ suffix) to the ``masi_fast`` loader, and the scenes of a config by role."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import masi_fast
+
+from ..config import RunConfig, SceneTable
 
 #: The loader of a scene file, chosen by its suffix (``masi encode``).
 SUFFIXES = {
@@ -18,16 +21,17 @@ SUFFIXES = {
 }
 
 
-def load_source(source: str, path: Path, spec: dict[str, Any] | None = None) -> list[Any]:
+def load_source(source: str, path: Path, spec: SceneTable | None = None) -> list[Any]:
     """The scenes of a file or folder ``path`` read as ``source`` (with a config's JRDB
     options in ``spec``); an ETH/UCY folder gives one scene per file."""
-    spec = spec or {}
     if source == "jrdb":
+        if spec is None:
+            raise ValueError("a JRDB scene needs its sequence: give the [scene] table")
         scene = masi_fast.load_jrdb(
             path,
-            spec["sequence"],
-            max_distance=spec.get("max_distance"),
-            include_robot=bool(spec.get("include_robot")),
+            spec.sequence,
+            max_distance=spec.max_distance,
+            include_robot=bool(spec.include_robot),
         )
         return [scene]
     if source == "ethucy":
@@ -56,42 +60,42 @@ def load_scene_file(path: str | Path) -> Any:
     return load_source(source, p)[0]
 
 
-def load_scenes(spec: dict[str, Any], where: str = "scene") -> list[Any]:
+def load_scenes(spec: SceneTable, where: str = "scene") -> list[Any]:
     """The scenes a ``scene`` / ``test_scene`` table describes: simulated or loaded, with its
     static objects added and resampled to its ``fps``."""
-    src = spec["source"]
+    src = spec.source
     if src == "simulate":
         scenes = [
             masi_fast.simulate_cafe(
-                seed=int(spec["seed"]),
-                duration_s=float(spec["duration_s"]),
-                people=int(spec["people"]),
+                seed=int(spec.seed),
+                duration_s=float(spec.duration_s),
+                people=int(spec.people),
             )
         ]
     else:
         scenes = load_source(src, _checked_path(spec, where), spec)
-    if spec.get("objects"):
-        objects = masi_fast.load_objects(spec["objects"])
+    if spec.objects:
+        objects = masi_fast.load_objects(spec.objects)
         scenes = [s.with_objects(objects) for s in scenes]
-    if spec.get("fps"):
-        scenes = [s.resample(float(spec["fps"])) for s in scenes]
+    if spec.fps:
+        scenes = [s.resample(float(spec.fps)) for s in scenes]
     return scenes
 
 
-def _checked_path(spec: dict[str, Any], where: str) -> Path:
-    """``spec["path"]``, refused with what to change when it cannot be loaded."""
-    src, path = spec["source"], spec.get("path")
+def _checked_path(spec: SceneTable, where: str) -> Path:
+    """``spec.path``, refused with what to change when it cannot be loaded."""
+    src, path = spec.source, spec.path
     if not path:
         raise ValueError(f"{where}.path is required for source {src!r}: set it in the config")
     p = Path(path)
     if not p.exists():
         raise _missing_path(where, src, p)
     if src == "jrdb":
-        if not spec.get("sequence"):
+        if not spec.sequence:
             raise ValueError(f"{where}.sequence is required for source 'jrdb'{_jrdb_choices(p)}")
-        if not (p / "labels" / "labels_3d" / f"{spec['sequence']}.json").is_file():
+        if not (p / "labels" / "labels_3d" / f"{spec.sequence}.json").is_file():
             raise FileNotFoundError(
-                f"{where}.sequence {spec['sequence']!r}: JRDB sequence not found under "
+                f"{where}.sequence {spec.sequence!r}: JRDB sequence not found under "
                 f"{p / 'labels' / 'labels_3d'}{_jrdb_choices(p)}"
             )
     return p
@@ -116,31 +120,31 @@ def _jrdb_choices(root: Path) -> str:
     return "; sequences there: " + ", ".join(names)
 
 
-def scene_roles(cfg: dict) -> dict[str, list[Any]]:
+def scene_roles(cfg: RunConfig) -> dict[str, list[Any]]:
     """Scenes by role: "all" (split by time or at random) or "train"/"val"/"test" (folders),
     plus "shift" for a domain-shift test scene."""
-    spec = cfg["scene"]
+    spec = cfg.scene
     roles: dict[str, list[Any]] = {}
-    if cfg["split"]["how"] == "folders":
-        if not spec["path"]:
+    if cfg.split.how == "folders":
+        if not spec.path:
             raise ValueError(
                 "split.how = 'folders' needs scene.path (a folder with train/, val/ and test/)"
             )
-        base = Path(spec["path"])
+        base = Path(spec.path)
         if not base.exists():
-            raise _missing_path("scene", spec["source"], base)
+            raise _missing_path("scene", spec.source, base)
         for role in ("train", "val", "test"):
-            sub = dict(spec, path=str(base / role))
-            if not Path(sub["path"]).is_dir():
+            sub = dataclasses.replace(spec, path=str(base / role))
+            if not Path(sub.path).is_dir():
                 raise FileNotFoundError(
-                    f"split.how = 'folders' needs {sub['path']}/ (train/, val/ and test/ under "
+                    f"split.how = 'folders' needs {sub.path}/ (train/, val/ and test/ under "
                     "scene.path)"
                 )
             roles[role] = load_scenes(sub)
     else:
         roles["all"] = load_scenes(spec)
-    if cfg["test_scene"]:
-        roles["shift"] = load_scenes(cfg["test_scene"], "test_scene")
+    if cfg.test_scene:
+        roles["shift"] = load_scenes(cfg.test_scene, "test_scene")
     return roles
 
 

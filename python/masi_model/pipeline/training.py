@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import config as cfgmod
+from ..config import RunConfig
 from ..rundir import RunDir
 from ..windows.build import limit
 from .datasets import datasets
@@ -35,41 +36,42 @@ _PASSED = (
 )
 
 
-def train_config(cfg: dict, exp: Experiment) -> Any:
+def training_settings(cfg: RunConfig, exp: Experiment) -> Any:
     """The :class:`~masi_model.training.TrainConfig` of one experiment under a run config: the
     ``train`` table on top of its preset's settings for the framework (masi's recommended
     ones, or the paper's)."""
     from ..training.loop import TrainConfig
     from ..training.threads import default_threads
 
-    t = cfg["train"]
-    changes: dict[str, Any] = {key: t[key] for key in _PASSED}
-    changes.update(history=int(exp.history), future=int(exp.future), seed=int(cfg["seed"]))
+    t = cfg.train
+    changes: dict[str, Any] = {key: getattr(t, key) for key in _PASSED}
+    changes.update(history=int(exp.history), future=int(exp.future), seed=int(cfg.seed))
     # 0 means "the preset's value" (epochs, batch, threads) or "off" (budgets, clipping).
     for key in ("epochs", "batch_size", "patience", "max_batches_per_epoch"):
-        if int(t[key]) > 0:
-            changes[key] = int(t[key])
+        if int(getattr(t, key)) > 0:
+            changes[key] = int(getattr(t, key))
     for key in ("grad_clip", "max_time_s"):
-        changes[key] = float(t[key]) if t[key] > 0 else None
-    changes["num_threads"] = int(t["num_threads"]) or default_threads()
-    make = TrainConfig.paper if t["preset"] == "paper" else TrainConfig.recommended
+        value = getattr(t, key)
+        changes[key] = float(value) if value > 0 else None
+    changes["num_threads"] = int(t.num_threads) or default_threads()
+    make = TrainConfig.paper if t.preset == "paper" else TrainConfig.recommended
     return make(exp.framework, **changes)
 
 
-def check_device(cfg: dict) -> None:
+def check_device(cfg: RunConfig) -> None:
     """Fail before any work when train.device asks for a GPU that is not there."""
     from ..model.devices import resolve_device
 
     try:
-        resolve_device(cfg["train"]["device"])
+        resolve_device(cfg.train.device)
     except ValueError:
         raise cfgmod.ConfigError(
-            f"train.device = {cfg['train']['device']!r} but torch sees no usable GPU: set "
+            f"train.device = {cfg.train.device!r} but torch sees no usable GPU: set "
             'train.device = "auto" (CUDA when present) or "cpu"'
         ) from None
 
 
-def train(cfg: dict, out: Path) -> dict[str, Any]:
+def train(cfg: RunConfig, out: Path) -> dict[str, Any]:
     """Train every experiment; a finished one is skipped, an interrupted one resumes."""
     from ..training import loop as trainer
 
@@ -90,12 +92,12 @@ def train(cfg: dict, out: Path) -> dict[str, Any]:
         val = ds.get("val")
         if val is not None:
             # A fixed subset keeps validation from costing as much as the epoch itself.
-            val = limit(val, int(cfg["train"]["max_val_samples"]), int(cfg["seed"]))
+            val = limit(val, int(cfg.train.max_val_samples), int(cfg.seed))
         folder = run.train_dir(exp.key)
         run.check_training_data(cfg, exp.key)
         try:
             results[exp.key] = trainer.fit(
-                train_config(cfg, exp), ds["train"], val, folder, resume=True
+                training_settings(cfg, exp), ds["train"], val, folder, resume=True
             )
         except trainer.ResumeMismatch as exc:
             raise cfgmod.ConfigError(

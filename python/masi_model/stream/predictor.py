@@ -15,6 +15,7 @@ import torch
 
 import masi_fast
 
+from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
 from ..evaluation.scoring import predict_batch
 from ..frameworks import get_framework
@@ -64,7 +65,7 @@ class Predictor:
         max_gap_s: float = MAX_GAP_S,
         robot_id: str | None = "robot",
         near_m: float = NEAR_M,
-        config: dict | None = None,
+        config: RunConfig | None = None,
         device: str | torch.device = "cpu",
     ) -> None:
         from ..model.darnn import DARNN
@@ -173,7 +174,7 @@ class Predictor:
         model: Any,
         exp: dict,
         record: dict,
-        cfg: dict,
+        cfg: RunConfig,
         run: Any,
         objects: dict | None,
         *,
@@ -181,10 +182,10 @@ class Predictor:
         fps: float | None = None,
         **options: Any,
     ) -> Predictor:
-        if cfg["samples"]["membership"] != "history":
+        if cfg.samples.membership != "history":
             warnings.warn(
                 f"{run.path} was trained with samples.membership = "
-                f"{cfg['samples']['membership']!r}; online clusters can only use the history "
+                f"{cfg.samples.membership!r}; online clusters can only use the history "
                 "(membership = 'history'), so the model sees other clusters than in training",
                 stacklevel=3,
             )

@@ -1,24 +1,34 @@
 """Training: the settings (:class:`TrainConfig`), the loop (:func:`fit`), the data loaders,
-losses, augmentation, checkpoints (resume, best model) and torch's CPU threads."""
+losses, augmentation, checkpoints (resume, best model) and torch's CPU threads.
+
+``training.settings`` needs no torch (the run config reads its defaults from it); the public
+names below are imported on first use, after the torch check."""
 
 from __future__ import annotations
 
-from .. import require_torch
+from importlib import import_module
+from typing import Any
 
-require_torch()
+#: Public names and the module that defines each.
+_HOMES = {
+    "ResumeMismatch": "checkpoints",
+    "load_checkpoint": "checkpoints",
+    "load_model": "checkpoints",
+    "TrainResult": "loop",
+    "build_model": "loop",
+    "fit": "loop",
+    "learning_rate": "loop",
+    "TrainConfig": "settings",
+}
 
-# Public names, imported after the torch check.
-from .checkpoints import ResumeMismatch, load_checkpoint, load_model  # noqa: E402
-from .loop import TrainResult, build_model, fit, learning_rate  # noqa: E402
-from .settings import TrainConfig  # noqa: E402
+__all__ = sorted(_HOMES)
 
-__all__ = [
-    "ResumeMismatch",
-    "TrainConfig",
-    "TrainResult",
-    "build_model",
-    "fit",
-    "learning_rate",
-    "load_checkpoint",
-    "load_model",
-]
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if _HOMES[name] != "settings":
+        from .. import require_torch
+
+        require_torch()
+    return getattr(import_module(f"{__name__}.{_HOMES[name]}"), name)

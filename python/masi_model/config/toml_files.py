@@ -1,0 +1,54 @@
+"""Config files: TOML in (with data paths relative to the file), TOML out."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+from .errors import ConfigError
+from .tables import RunConfig
+
+
+def read(path: str | Path) -> dict[str, Any]:
+    """The raw table of a TOML config file (not yet merged with the defaults)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {p} does not exist (see configs/ for examples)")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {p} is not valid TOML: {exc}") from None
+
+
+def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+    """Make relative data paths (scene/test_scene ``path`` and ``objects``) relative to
+    ``folder`` (the config file's), in place; returns ``cfg``."""
+    for section in ("scene", "test_scene"):
+        for key in ("path", "objects"):
+            value = cfg[section].get(key)
+            if value and not Path(value).is_absolute():
+                cfg[section][key] = str((Path(folder) / value).resolve())
+    return cfg
+
+
+def dumps_toml(config: RunConfig) -> str:
+    """A TOML rendering of a resolved config (None values are left out)."""
+    cfg = config.to_dict()
+    lines: list[str] = []
+    tables = [(k, v) for k, v in cfg.items() if isinstance(v, dict)]
+    for key, value in cfg.items():
+        if not isinstance(value, dict) and value is not None:
+            lines.append(f"{key} = {json.dumps(value)}")
+    for name, table in tables:
+        lines.append(f"\n[{name}]")
+        for key, value in table.items():
+            if value is not None:
+                lines.append(f"{key} = {json.dumps(value)}")
+    return "\n".join(lines) + "\n"

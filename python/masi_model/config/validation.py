@@ -1,0 +1,112 @@
+"""The run config's values, checked table by table after the merge: each message names the key
+and what it may hold."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from masi_fast._validate import is_positive_number
+
+from ..frameworks import FRAMEWORKS
+from ..training.settings import CHOICES
+from .defaults import _DEVICE, SOURCES, SPLITS
+from .errors import ConfigError
+
+
+def _numbers(cfg: dict[str, Any], section: str, key: str) -> None:
+    values = cfg[section][key]
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
+        raise ConfigError(f"{section}.{key} must be a list of numbers, got {values!r}")
+
+
+def check(cfg: dict[str, Any]) -> None:
+    for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("split", "fractions")):
+        _numbers(cfg, section, key)
+    _check_scenes(cfg)
+    if not cfg["train"]["frameworks"]:
+        raise ConfigError(f"train.frameworks is empty; valid frameworks: {', '.join(FRAMEWORKS)}")
+    for fw in cfg["train"]["frameworks"]:
+        if fw not in FRAMEWORKS:
+            raise ConfigError(
+                f"train.frameworks holds {fw!r}; valid frameworks: {', '.join(FRAMEWORKS)}"
+            )
+    table = cfg["report"]["paper_table"]
+    if table not in ("", "table1", "table2"):
+        raise ConfigError(f"report.paper_table must be '', 'table1' or 'table2'; got {table!r}")
+    if cfg["split"]["how"] not in SPLITS:
+        raise ConfigError(
+            f"split.how must be one of {', '.join(SPLITS)}; got {cfg['split']['how']!r}"
+        )
+    fr = cfg["split"]["fractions"]
+    if len(fr) != 3 or any(f < 0 for f in fr) or abs(sum(fr) - 1.0) > 1e-6:
+        raise ConfigError(f"split.fractions must be three non-negative numbers summing to 1: {fr}")
+    if cfg["split"]["how"] != "folders" and (fr[0] <= 0 or fr[2] <= 0):
+        raise ConfigError(
+            f"split.fractions = {fr} leaves no train or no test samples: give train (first) "
+            "and test (last) a fraction > 0"
+        )
+    s = cfg["samples"]
+    if not s["radii"] or any(r <= 0 for r in s["radii"]):
+        raise ConfigError(f"samples.radii must be positive metres, got {s['radii']}")
+    if not s["horizons_s"] or any(h <= 0 for h in s["horizons_s"]):
+        raise ConfigError(f"samples.horizons_s must be positive seconds, got {s['horizons_s']}")
+    for key in ("history_qtc", "history_ts", "stride"):
+        if s[key] < 1:
+            raise ConfigError(f"samples.{key} must be >= 1, got {s[key]}")
+    if s["membership"] not in ("history", "window"):
+        raise ConfigError(
+            f"samples.membership must be 'history' or 'window'; got {s['membership']!r}"
+        )
+    if s["max_members"] < 0:
+        raise ConfigError(
+            f"samples.max_members must be >= 0 (0 = largest cluster), got {s['max_members']}"
+        )
+    _check_train(cfg)
+    e = cfg["evaluate"]
+    if e["batch_size"] < 1:
+        raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")
+    if e["max_samples"] < 0:
+        raise ConfigError(f"evaluate.max_samples must be >= 0 (0 = all), got {e['max_samples']}")
+
+
+def _check_scenes(cfg: dict[str, Any]) -> None:
+    """The [scene] and [test_scene] tables: source, strings and positive numbers."""
+    for section in ("scene", "test_scene"):
+        src = cfg[section].get("source")
+        if cfg[section] and src not in SOURCES:
+            raise ConfigError(f"{section}.source must be one of {', '.join(SOURCES)}; got {src!r}")
+        spec = cfg[section]
+        for key in ("path", "sequence", "objects"):
+            if spec.get(key) is not None and not isinstance(spec[key], str):
+                raise ConfigError(f"{section}.{key} must be a string, got {spec[key]!r}")
+        for key in ("fps", "max_distance"):
+            v = spec.get(key)
+            if v is not None and not is_positive_number(v):
+                raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
+
+
+def _check_train(cfg: dict[str, Any]) -> None:
+    """The [train] table's numbers, choices and device (its frameworks: :func:`_check`)."""
+    t = cfg["train"]
+    for key in ("epochs", "batch_size", "max_batches_per_epoch", "max_val_samples", "patience"):
+        if t[key] < 0:
+            raise ConfigError(f"train.{key} must be >= 0 (0 = default / off), got {t[key]}")
+    for key in ("hidden", "embedding_dim"):
+        if t[key] < 1:
+            raise ConfigError(f"train.{key} must be >= 1, got {t[key]}")
+    for key in ("weight_decay", "grad_clip", "max_time_s", "membership_weight", "num_threads"):
+        if t[key] < 0:
+            raise ConfigError(f"train.{key} must be >= 0 (0 = off / default), got {t[key]}")
+    if not is_positive_number(t["membership_tau"]):
+        raise ConfigError(f"train.membership_tau must be > 0 (metres), got {t['membership_tau']}")
+    for key, options in CHOICES.items():
+        if t[key] not in options:
+            raise ConfigError(f"train.{key} must be one of {', '.join(options)}; got {t[key]!r}")
+    if not is_positive_number(t["lr"]):
+        raise ConfigError(f"train.lr must be > 0, got {t['lr']}")
+    if not 0.0 <= t["teacher_forcing"] <= 1.0:
+        raise ConfigError(f"train.teacher_forcing must be in [0, 1], got {t['teacher_forcing']}")
+    if not _DEVICE.fullmatch(t["device"]):
+        raise ConfigError(
+            f"train.device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got {t['device']!r}"
+        )
