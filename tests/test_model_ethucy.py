@@ -1,9 +1,11 @@
 """Real data: a short F^ts training on ETH/UCY (zara01) against the constant-velocity baseline.
 
-Uses ``masi_model.windows.dataset.ClusterDataset``, cross-checked against a minimal dataset with the same
-item contract built independently (``np.loadtxt``, ``masi_fast.build_samples``,
-``coord_windows`` and ``qtc_from_coords``): on the zara01 excerpt in ``tests/data`` always, on
-the whole validation part when ``../shared/data`` is there. The training (full data only)
+Uses ``masi_model.windows.dataset.ClusterDataset``, cross-checked against a minimal dataset
+with the same item contract built independently of the Rust kernels it calls: the scene read
+with ``np.loadtxt``, the samples, windows and QTC labels from the pure-Python references
+(``masi_fast.reference.cluster``: ``build_samples``, ``coord_windows``, ``qtc_from_coords``);
+on the zara01 excerpt in ``tests/data`` always, on the whole validation part when
+``../shared/data`` is there. The training (full data only)
 checks that the network learns (validation RMSE falls, below that of the untrained network)
 and that both are scored on the same samples; whether F^ts beats constant velocity is printed
 (run with ``-s``) and reported in the README, not asserted.
@@ -19,6 +21,7 @@ import pytest
 import torch
 
 import masi_fast
+from masi_fast.reference import cluster as ref
 from masi_model.evaluation import evaluate
 from masi_model.evaluation.baselines import ConstantVelocity
 from masi_model.training import TrainConfig, build_model, fit
@@ -43,21 +46,22 @@ def load_txt(path: Path) -> np.ndarray:
 
 
 class WindowDataset(torch.utils.data.Dataset):
-    """The ``ts`` item contract of ``ClusterDataset``, precomputed (small scenes only)."""
+    """The ``ts`` item contract of ``ClusterDataset``, precomputed (small scenes only) with the
+    pure-Python references: no Rust kernel is called."""
 
     framework = "ts"
     history, future, radius, n_classes = HISTORY, FUTURE, RADIUS, None
 
     def __init__(self, tracks: np.ndarray, max_members: int) -> None:
-        s = masi_fast.build_samples(tracks, RADIUS, HISTORY, FUTURE, max_members=max_members)
-        w = masi_fast.coord_windows(tracks, s)  # (S, T_h + T_f, 1 + n*, 2)
+        s = ref.build_samples(tracks, RADIUS, HISTORY, FUTURE, max_members=max_members)
+        w = ref.coord_windows(tracks, s)  # (S, T_h + T_f, 1 + n*, 2)
         self.n_members = w.shape[2] - 1
         self.n_series = w.shape[2]
         mask = ~np.isnan(w[..., 0])
         self.w, self.mask = np.where(mask[..., None], w, 0.0).astype(np.float32), mask
         true = w[:, HISTORY - 1 :]
-        self.y1 = masi_fast.qtc_from_coords(true, "c1", RADIUS).astype(np.int64)
-        self.y2 = masi_fast.qtc_from_coords(true, "c2", RADIUS).astype(np.int64)
+        self.y1 = ref.qtc_from_coords(true, "c1", RADIUS).astype(np.int64)
+        self.y2 = ref.qtc_from_coords(true, "c2", RADIUS).astype(np.int64)
 
     def __len__(self) -> int:
         return len(self.w)
@@ -105,8 +109,7 @@ def test_independent_windows_match_cluster_dataset_full(shared_data):
 def _check_windows(path: Path) -> None:
     ours, real = WindowDataset(load_txt(path), 4), _dataset(path, 4)
     assert len(ours) == len(real) > 100
-    assert len(ours) == len(real)
-    for i in (0, len(ours) // 2, len(ours) - 1):
+    for i in sorted({*range(0, len(ours), 97), len(ours) - 1}):
         a, b = ours[i], real[i]
         assert set(a) == set(b)
         for k in a:

@@ -151,6 +151,7 @@ def test_ethucy_folders_on_the_excerpts(tmp_path, excerpts):
             "samples": {"radii": [3.7], "horizons_s": [2.0], "stride": 2},
             "train": {"epochs": 1, "hidden": 4, "embedding_dim": 4, "max_batches_per_epoch": 1},
             "evaluate": {"max_samples": 32},
+            "report": {"replay": False},  # nothing here looks at the replay
         }
     ).updated({"train": {"frameworks": ["QTC-6"]}})
     out = tmp_path / "run"
@@ -162,6 +163,9 @@ def test_ethucy_folders_on_the_excerpts(tmp_path, excerpts):
     results = _results(out)
     assert {e["framework"] for e in results} == {"QTC-6", "persist,2"}
     assert all(math.isfinite(e["d_qtc_mean"]) and e["samples"] == 32 for e in results)
+    # report.replay = false: the report without the test split's replay.
+    assert (out / "report.md").is_file() and not (out / "replay").exists()
+    assert "replay" not in (out / "report.md").read_text().lower()
 
 
 def test_trajnet_and_npz_sources_and_no_baselines(tmp_path, excerpts):
@@ -176,7 +180,9 @@ def test_trajnet_and_npz_sources_and_no_baselines(tmp_path, excerpts):
     (tmp_path / "zara.ndjson").write_text("\n".join(lines) + "\n")
     body = (
         "[samples]\nradii = [1.2]\nhorizons_s = [2.0]\nstride = 4\nmax_members = 4\n"
-        "[evaluate]\nmax_samples = 16\nbaselines = false\n" + TINY + "frameworks = ['ts']\n"
+        "[evaluate]\nmax_samples = 16\nbaselines = false\n[report]\nreplay = false\n"
+        + TINY
+        + "frameworks = ['ts']\n"
     )
     runs = {}
     for source, name in (("npz", "zara.npz"), ("trajnet", "zara.ndjson")):

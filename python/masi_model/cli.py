@@ -13,6 +13,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import masi_fast
+
+from .frameworks import PREDICTORS
+
 EPILOG_CONFIG = (
     "Configs for the paper's experiments ship in the repository's configs/ folder "
     "(cafe_table1.toml, poster_domain_shift.toml, ethucy_*.toml); every key has a default "
@@ -43,7 +47,7 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--framework",
-        choices=("ts", "QTC-4", "QTC-6", "cv", "persist"),
+        choices=PREDICTORS,
         help="which of the run's models (default: F^ts when trained, else the first); cv and "
         "persist are the baselines with the run's window",
     )
@@ -63,8 +67,8 @@ def _add_demo(sub: Any) -> None:
         description=(
             "The whole pipeline on the built-in simulated café: F^QTC-4, F^QTC-6 and F^ts with "
             "small budgets plus the baselines, the paper's Table I layout and a report. About "
-            "6 minutes on 2 CPU cores; --quick about 15 seconds. Scale up with --config (see "
-            "configs/cafe_demo_full.toml) or by raising epochs and the scene size."
+            "3½ minutes on 2 quiet CPU cores; --quick about 11 seconds. Scale up with --config "
+            "(see configs/cafe_demo_full.toml) or by raising epochs and the scene size."
         ),
     )
     demo.add_argument("--out", "-o", default="runs/demo", help="run directory (default: runs/demo)")
@@ -94,14 +98,14 @@ def _add_encode(sub: Any) -> None:
     enc.add_argument(
         "--variant",
         default="c1",
-        choices=("b", "c1", "c2", "bc"),
+        choices=masi_fast.VARIANTS,
         help="QTC_B (2 symbols), QTC_C1 (4), QTC_C2 (6) or QTC_BC (C1 within "
         "--distance-threshold, else B); default c1",
     )
     enc.add_argument(
         "--definition",
         default="paper",
-        choices=("paper", "qsrlib"),
+        choices=masi_fast.DEFINITIONS,
         help="the paper's q1/q2 rule or STRANDS QSRlib's qtccs (see README); default paper",
     )
     enc.add_argument("--threshold", type=float, default=0.0, help="metres counted as 0 (default 0)")

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 #: The frameworks by name, as in the config (train.frameworks) and the CLI.
 FRAMEWORKS: tuple[str, ...] = ("QTC-4", "QTC-6", "ts")
+#: What the online predictor can run: the three frameworks (F^ts first) and the two baselines.
+PREDICTORS: tuple[str, ...] = ("ts", "QTC-4", "QTC-6", "cv", "persist")
 RESULT_NAMES: tuple[str, ...] = (
     "QTC-4",
     "QTC-6",

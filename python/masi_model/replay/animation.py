@@ -18,7 +18,7 @@ from ..stream import Predictor
 from .movie import write_movie
 from .pictures import choose_ego, predict_pictures, relation_result, scene_view
 from .player import write_html
-from .records import Picture, Replay
+from .records import Picture, Replay, Span
 
 FORMATS = (".gif", ".mp4", ".html")
 #: Pictures per second of scene time when ``every`` is not given.
@@ -70,7 +70,8 @@ def replay(
     lookahead = max(1, min(int(round(lookahead_s * fps)), preds[0].future))
     name = relation_result(preds[0])
     variant = RESULT_VARIANT[name]
-    pictures = _follow(scene, preds, ego, warm, shown, every, lookahead, name, progress)
+    span = Span(ego, warm, shown, every, lookahead, name, progress)
+    pictures = _follow(scene, preds, span)
     names = " + ".join(p.name for p in preds)
     title = f"{scene.name or 'scene'}: ego {ego}; {names}"
     caption = (
@@ -131,35 +132,25 @@ def _shown(scene: Any, start_s: float, duration_s: float) -> np.ndarray:
     return shown
 
 
-def _follow(
-    scene: Any,
-    preds: list[Predictor],
-    ego: str,
-    warm: int,
-    shown: np.ndarray,
-    every: int,
-    lookahead: int,
-    name: str,
-    progress: bool,
-) -> list[Picture]:
-    """The pictures, with the predictors following ``ego`` alone under the scene's own
+def _follow(scene: Any, preds: list[Predictor], span: Span) -> list[Picture]:
+    """The pictures, with the predictors following the span's ego alone under the scene's own
     resampling rule; their settings and the torch threads are restored afterwards."""
     fps = preds[0].fps
-    saved = [(p.egos, p.tracks.max_gap_s) for p in preds]
+    saved = [(p.egos, p.max_gap_s) for p in preds]
     threads = torch.get_num_threads()
     try:
         # One ego at a time: a batch of one, where more threads only wait for each other.
         torch.set_num_threads(1)
         for p in preds:
             p.reset()
-            p.egos = {ego}
-            p.tracks.max_gap_s = 1.5 / fps  # the scene's own rule: no gap is bridged
-        return predict_pictures(scene, preds, ego, warm, shown, every, lookahead, name, progress)
+            p.egos = {span.ego}
+            p.max_gap_s = 1.5 / fps  # the scene's own rule: no gap is bridged
+        return predict_pictures(scene, preds, span)
     finally:
         torch.set_num_threads(threads)
         for p, (egos, gap) in zip(preds, saved):
             p.reset()
-            p.egos, p.tracks.max_gap_s = egos, gap
+            p.egos, p.max_gap_s = egos, gap
 
 
 def write_replay(

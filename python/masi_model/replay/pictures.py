@@ -11,7 +11,7 @@ import masi_fast
 
 from ..frameworks import RESULT_VARIANT
 from ..stream import Predictor
-from .records import Link, Picture
+from .records import Link, Picture, Span
 from .style import COLORS
 
 _SIGN = {-1: "-", 0: "0", 1: "+"}
@@ -57,18 +57,13 @@ def relation_result(p: Predictor) -> str:
     }[p.framework]
 
 
-def predict_pictures(
-    scene: Any,
-    preds: list[Predictor],
-    ego: str,
-    warm: int,
-    shown: np.ndarray,
-    every: int,
-    lookahead: int,
-    name: str,
-    progress: bool,
-) -> list[Picture]:
+def predict_pictures(scene: Any, preds: list[Predictor], span: Span) -> list[Picture]:
+    """The pictures of ``span``: the scene fed frame by frame to ``preds`` (the first gives
+    the relations shown)."""
     from ..stream import replay_frames
+
+    ego, warm, shown, lookahead, name = span.ego, span.warm, span.shown, span.lookahead, span.name
+    every, progress = span.every, span.progress
 
     drawn = set(shown[::every].tolist())
     col = {i: j for j, i in enumerate(scene.ids.tolist())}

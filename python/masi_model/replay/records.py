@@ -9,6 +9,21 @@ from typing import Any
 import numpy as np
 
 
+@dataclass(frozen=True)
+class Span:
+    """What a replay follows: the ego, the frames fed (from ``warm``) and drawn (every
+    ``every``-th of ``shown``), the relation shown ``lookahead`` steps ahead (result ``name``,
+    e.g. ``"ts,1"``) and whether to show progress bars."""
+
+    ego: str
+    warm: int
+    shown: np.ndarray
+    every: int
+    lookahead: int
+    name: str
+    progress: bool
+
+
 @dataclass
 class Link:
     """One member of the ego's cluster in one picture."""

@@ -35,11 +35,12 @@ from .. import require_torch
 
 require_torch()
 
+from ..frameworks import PREDICTORS  # noqa: E402
 from .frames import frame_from_json, replay_frames, stream_lines  # noqa: E402
 from .history import MAX_GAP_S, TrackHistory  # noqa: E402
 from .inputs import KINDS as KINDS  # noqa: E402  (kinds of agents a frame may name)
 from .prediction import NEAR_M, FramePrediction  # noqa: E402
-from .predictor import PREDICTORS, Predictor  # noqa: E402
+from .predictor import Predictor  # noqa: E402
 
 __all__ = [
     "FramePrediction",

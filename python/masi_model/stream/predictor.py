@@ -18,15 +18,12 @@ import masi_fast
 from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
 from ..evaluation.scoring import predict_batch
-from ..frameworks import get_framework
+from ..frameworks import PREDICTORS, get_framework
 from .events import approach_events, sentence
 from .history import MAX_GAP_S, TrackHistory
 from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
 from .prediction import NEAR_M, FramePrediction
 from .runs import find_experiment, run_objects
-
-#: Predictors by name: the three frameworks and the two baselines.
-PREDICTORS = ("ts", "QTC-4", "QTC-6", "cv", "persist")
 
 
 class Predictor:
@@ -112,6 +109,17 @@ class Predictor:
         self.name = framework
 
     # -- construction -----------------------------------------------------------------------
+    @property
+    def max_gap_s(self) -> float:
+        """The longest gap between two observations of an agent that is interpolated (s)."""
+        return self.tracks.max_gap_s
+
+    @max_gap_s.setter
+    def max_gap_s(self, value: float) -> None:
+        if not isinstance(value, numbers.Real) or not (0 <= value < math.inf):
+            raise ValueError(f"max_gap_s must be a finite number >= 0, got {value!r}")
+        self.tracks.max_gap_s = float(value)
+
     @classmethod
     def load(
         cls,
@@ -405,4 +413,4 @@ class Predictor:
         )
 
 
-__all__ = ["PREDICTORS", "Predictor"]
+__all__ = ["Predictor"]
