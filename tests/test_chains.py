@@ -457,16 +457,18 @@ def test_raw_bindings_refuse_what_the_wrappers_check():
     from masi_fast import _masi_fast as rs
 
     tracks = np.zeros((2, 2, 2))
-    with pytest.raises(ValueError, match="distance_threshold"):
-        rs.encode_bc_indices(tracks, None, "paper", 0.0, 0.0, float("nan"))
-    with pytest.raises(ValueError, match="variant must be one of 'b', 'c1', 'c2', got"):
-        rs.encode_all(tracks, "bc", "paper", 0.0, 0.0)  # BC has its own binding
+    with pytest.raises(ValueError, match=r"pairs\[0, 1\] = 2 is not an agent column"):
+        rs.encode(tracks, np.array([[0, 2]]), "bc", "paper", 0.0, 0.0, 1.0, True)
+    with pytest.raises(masi_fast.ShapeError, match=r"tracks must have shape \(T, N, 2\)"):
+        rs.encode(np.zeros((2, 2, 3)), None, "c1", "paper", 0.0, 0.0, 0.0, False)
+    with pytest.raises(ValueError, match="variant must be one of 'b', 'c1', 'c2', 'bc'; got"):
+        rs.encode(tracks, None, "c3", "paper", 0.0, 0.0, 0.0, False)
     with pytest.raises(ValueError, match=r"indices\[1, 0\] = 10"):
         rs.qtc_chains(np.array([[0], [10]], dtype=np.uint16), "b", True, True)
     with pytest.raises(ValueError, match="must have a last axis of 2"):
         rs.qtc_index(np.zeros((3, 4), dtype=np.int8), "b")
     index = masi_fast.SampleIndex(*_two_walkers())
-    with pytest.raises(ValueError, match="variant must be one of 'b', 'c1', 'c2', got"):
+    with pytest.raises(ValueError, match="variant must be one of 'b', 'c1', 'c2'; got 'bc'"):
         rs.SampleIndex.qtc_windows(index, np.arange(len(index)), "bc", "paper", 0.0, 0.0)
 
 

@@ -32,6 +32,15 @@ def sigmoid(z):
     return 1.0 / (1.0 + np.exp(-z))
 
 
+def scores(p: dict, layer: str, sub: str, state: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The paper's attention scores, one per key: v^T tanh(W [state] + U key + b) (input
+    attention: e_t^k over the series, sub "e"; temporal attention: l_t^i over the encoder
+    states, sub "d")."""
+    v, w = p[f"{layer}v_{sub}.weight"][0], p[f"{layer}w_{sub}.weight"]
+    u, b = p[f"{layer}u_{sub}.weight"], p[f"{layer}u_{sub}.bias"]
+    return np.array([v @ np.tanh(w @ state + u @ key + b) for key in keys])
+
+
 def softmax(z, axis=-1):
     z = z - z.max(axis=axis, keepdims=True)
     e = np.exp(z)
@@ -60,18 +69,7 @@ def by_hand(p, feats, skip=None, out_rule=None, feedback=None, embed=None):
     h, s = np.zeros(hid), np.zeros(hid)
     alphas, enc = [], []
     for t in range(th):
-        e = np.array(
-            [
-                p["input_attention.v_e.weight"][0]
-                @ np.tanh(
-                    p["input_attention.w_e.weight"] @ np.concatenate([h, s])
-                    + p["input_attention.u_e.weight"] @ series[k]
-                    + p["input_attention.u_e.bias"]
-                )
-                for k in range(n)
-            ]
-        )
-        alpha = softmax(e)
+        alpha = softmax(scores(p, "input_attention.", "e", np.concatenate([h, s]), series))
         x_tilde = (alpha[:, None] * feats[t]).reshape(-1)
         h, s = lstm(p, "encoder.", x_tilde, h, s)
         alphas.append(alpha)
@@ -81,18 +79,7 @@ def by_hand(p, feats, skip=None, out_rule=None, feedback=None, embed=None):
     prev = feats[-1].reshape(-1)  # y_0: the last observed value of every series
     betas, dec, outs, preds = [], [], [], []
     for t in range(TF):
-        l_ = np.array(
-            [
-                p["temporal_attention.v_d.weight"][0]
-                @ np.tanh(
-                    p["temporal_attention.w_d.weight"] @ np.concatenate([d, sd])
-                    + p["temporal_attention.u_d.weight"] @ enc[i]
-                    + p["temporal_attention.u_d.bias"]
-                )
-                for i in range(th)
-            ]
-        )
-        beta = softmax(l_)
+        beta = softmax(scores(p, "temporal_attention.", "d", np.concatenate([d, sd]), enc))
         context = beta @ enc
         dec_input = p["dec_in.weight"] @ np.concatenate([prev, context]) + p["dec_in.bias"]
         d, sd = lstm(p, "decoder.", dec_input, d, sd)

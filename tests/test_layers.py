@@ -112,3 +112,24 @@ def test_demo_help_states_the_readme_times():
     text = " ".join(sub.choices["demo"].description.split())
     want = f"About {quick[1]} minutes on 2 quiet CPU cores; --quick about {quick[2]} seconds"
     assert want in text
+
+
+def _layout_block() -> str:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    return section.split("```", 2)[1]
+
+
+def test_readme_layout_names_every_module():
+    """README's layout is drawn from the tree: every Python module and Rust file is named."""
+    block = _layout_block()
+    words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", block))
+    missing = []
+    for base in (PKG, ROOT / "python" / "masi_fast"):
+        for path in base.rglob("*.py"):
+            if path.name != "__init__.py" and path.stem.lstrip("_") not in words:
+                missing.append(str(path.relative_to(ROOT)))
+    for path in (ROOT / "rust" / "src").rglob("*.rs"):
+        if path.stem not in ("lib", "mod") and path.stem not in words:
+            missing.append(str(path.relative_to(ROOT)))
+    assert not missing, f"README layout leaves out: {missing}"

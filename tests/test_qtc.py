@@ -453,7 +453,7 @@ def test_inputs_are_not_modified():
 
 
 def test_float64_views_are_not_copied():
-    from masi_fast._validate import as_tracks
+    from masi_fast.arguments import as_tracks
 
     base = np.random.default_rng(5).normal(size=(8, 6, 2))
     for view in (base[::-1], base[:, ::2], base[1::3, ::-2], base.transpose(1, 0, 2).T.T):

@@ -104,7 +104,9 @@ def test_the_torch_layer_imports_no_private_masi_fast_module():
     for path in (ROOT / "python" / "masi_model").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("masi_fast"):
-                assert node.module == "masi_fast", (path, node.module)
+                # masi_fast or one of its public modules (arguments, atomic, loaders, ...)
+                parts = node.module.split(".")
+                assert not any(q.startswith("_") for q in parts), (path, node.module)
                 assert not any(a.name.startswith("_") for a in node.names), path
             elif isinstance(node, ast.Import):
                 assert all(

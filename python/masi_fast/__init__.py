@@ -4,11 +4,20 @@ The public API: QTC encoding and dictionaries (:mod:`masi_fast.qtc`), QSRlib-sty
 (:mod:`masi_fast.chains`), scenes, loaders and frame transforms, radial clusters and training
 samples. ``masi_fast.reference`` holds a plain Python/numpy implementation of every kernel,
 used as the oracle of the tests.
+
+Errors: an array argument of the wrong shape raises :class:`ShapeError` (a ``ValueError``), one
+of the wrong dtype :class:`DTypeError` (a ``TypeError``), from the Python checks and from the
+Rust kernels alike; other bad values raise ``ValueError``, an output too large for memory
+``MemoryError``.
 """
 
 from __future__ import annotations
 
+# --- errors --------------------------------------------------------------------------------
+from ._masi_fast import DTypeError, ShapeError
+
 # --- qtc -----------------------------------------------------------------------------------
+# isort: split
 from .qtc import (
     BC_DISTANCE_THRESHOLD,
     DEFINITIONS,
@@ -63,6 +72,9 @@ from .samples import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "DTypeError",
+    "ShapeError",
+    # --- qtc
     "BC_DISTANCE_THRESHOLD",
     "DEFINITIONS",
     "IMPOSSIBLE",

@@ -5,37 +5,24 @@ import numpy.typing as npt
 IMPOSSIBLE: int
 NO_SYMBOL: int
 
+# --- errors (raised by the kernels' one error adapter and by the Python checks) -------------
+class ShapeError(ValueError):
+    """An array argument of the wrong shape, or arrays whose shapes do not fit together."""
+
+class DTypeError(TypeError):
+    """An array argument of the wrong dtype: not real numbers, not integers, not bools."""
+
 # --- qtc -----------------------------------------------------------------------------------
-def encode_all(
+def encode(
     tracks: npt.NDArray[np.float64],
+    pairs: npt.NDArray[np.int64] | None,
     variant: str,
     definition: str,
     threshold: float,
     angle_threshold: float,
-) -> npt.NDArray[np.int8]: ...
-def encode_all_indices(
-    tracks: npt.NDArray[np.float64],
-    variant: str,
-    definition: str,
-    threshold: float,
-    angle_threshold: float,
-) -> npt.NDArray[np.uint16]: ...
-def encode_pairs(
-    tracks: npt.NDArray[np.float64],
-    pairs: npt.NDArray[np.int64],
-    variant: str,
-    definition: str,
-    threshold: float,
-    angle_threshold: float,
-) -> npt.NDArray[np.int8]: ...
-def encode_pairs_indices(
-    tracks: npt.NDArray[np.float64],
-    pairs: npt.NDArray[np.int64],
-    variant: str,
-    definition: str,
-    threshold: float,
-    angle_threshold: float,
-) -> npt.NDArray[np.uint16]: ...
+    distance_threshold: float,
+    indices: bool,
+) -> npt.NDArray[np.int8] | npt.NDArray[np.uint16]: ...
 def qtc_index(
     symbols: npt.NDArray[np.int8], variant: str | None = None
 ) -> npt.NDArray[np.uint16]: ...
@@ -44,23 +31,7 @@ def conceptual_distance(
     a: npt.NDArray[np.uint16], b: npt.NDArray[np.uint16], variant: str, masked: bool
 ) -> npt.NDArray[np.uint16]: ...
 
-# --- QTC_BC and chains ----------------------------------------------------------------------
-def encode_bc_indices(
-    tracks: npt.NDArray[np.float64],
-    pairs: npt.NDArray[np.int64] | None,
-    definition: str,
-    threshold: float,
-    angle_threshold: float,
-    distance_threshold: float,
-) -> npt.NDArray[np.uint16]: ...
-def encode_bc(
-    tracks: npt.NDArray[np.float64],
-    pairs: npt.NDArray[np.int64] | None,
-    definition: str,
-    threshold: float,
-    angle_threshold: float,
-    distance_threshold: float,
-) -> npt.NDArray[np.int8]: ...
+# --- chains ----------------------------------------------------------------------
 def qtc_chains(
     indices: npt.NDArray[np.uint16], variant: str, validate: bool, collapse: bool
 ) -> tuple[

@@ -28,8 +28,9 @@ from typing import Any
 import numpy as np
 
 from . import _masi_fast as _rs
-from ._files import write_text
-from ._validate import as_int_array, choice
+from ._masi_fast import ShapeError
+from .arguments import as_int_array, choice
+from .atomic import write_text
 from .qtc import IMPOSSIBLE, NO_SYMBOL, SYMBOLS, VARIANTS, impossible_index, qtc_symbols
 
 SIGNS = {-1: "-", 0: "0", 1: "+"}
@@ -127,7 +128,7 @@ def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]
             raise ValueError(f"indices hold {bad}, outside 0..{top} of the {variant} dictionary")
         arr = arr.astype(np.uint16)
     if arr.ndim == 0:
-        raise ValueError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
+        raise ShapeError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
     pair_shape = tuple(int(n) for n in arr.shape[1:])
     return arr.reshape(arr.shape[0], int(np.prod(pair_shape, dtype=np.int64))), pair_shape
 
@@ -203,7 +204,7 @@ def _pair_columns(chains: Chains, pairs: Any) -> np.ndarray:
     if pairs is not None:
         arr = as_int_array(pairs, "pairs")
         if arr.shape != (len(chains), 2):
-            raise ValueError(
+            raise ShapeError(
                 f"pairs must have shape ({len(chains)}, 2), one (k, l) per chain, got {arr.shape}"
             )
         return arr

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from . import _masi_fast as _rs
-from ._validate import as_int_array, as_tracks, choice, non_negative
+from ._masi_fast import DTypeError, ShapeError
+from .arguments import as_int_array, as_tracks, choice, non_negative
 
 IMPOSSIBLE: int = 10
 #: q3 and q4 of a QTC_BC state in B mode (the two agents farther apart than the threshold).
@@ -48,17 +49,12 @@ def dictionary(variant: str) -> np.ndarray:
     return qtc_symbols(np.arange(dictionary_size(variant)), variant)
 
 
-def _pairs(pairs: Any, n_agents: int) -> np.ndarray:
+def _pairs(pairs: Any) -> np.ndarray:
+    """``pairs`` as int64 (P, 2); the kernel checks that each is an agent column."""
     arr = as_int_array(pairs, "pairs")
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"pairs must have shape (P, 2) of agent columns (k, l), got {arr.shape}")
-    bad = (arr < 0) | (arr >= n_agents)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise ValueError(
-            f"pairs[{i}, {j}] = {arr[i, j]} is not an agent column: tracks has N = {n_agents}"
-        )
-    return np.ascontiguousarray(arr)
+        raise ShapeError(f"pairs must have shape (P, 2) of agent columns (k, l), got {arr.shape}")
+    return arr
 
 
 def _options(
@@ -91,13 +87,8 @@ def _encode(
     arr = as_tracks(tracks)
     opts = _options(variant, definition, threshold, angle_threshold, variants=VARIANTS)
     dist = non_negative(distance_threshold, "distance_threshold")
-    checked = None if pairs is None else _pairs(pairs, arr.shape[1])
-    if variant == "bc":
-        bc = _rs.encode_bc_indices if indices else _rs.encode_bc
-        return bc(arr, checked, *opts[1:], dist)
-    if checked is None:
-        return (_rs.encode_all_indices if indices else _rs.encode_all)(arr, *opts)
-    return (_rs.encode_pairs_indices if indices else _rs.encode_pairs)(arr, checked, *opts)
+    listed = None if pairs is None else _pairs(pairs)
+    return _rs.encode(arr, listed, *opts, dist, indices)
 
 
 def encode_qtc(
@@ -130,9 +121,11 @@ def encode_qtc(
         the motion of k relative to l from t-1 to t.
 
     Raises:
-        TypeError: non-real ``tracks`` (complex, strings, objects, bools) or non-numeric options.
-        ValueError: wrong shapes, inf coordinates, unknown ``variant``/``definition``, negative
-            or NaN thresholds, ``pairs`` outside 0..N-1.
+        DTypeError: non-real ``tracks`` (complex, strings, objects, bools) or non-integer
+            ``pairs`` (a ``TypeError``, as are non-numeric options).
+        ShapeError: ``tracks`` not (T, N, 2) or ``pairs`` not (P, 2) (a ``ValueError``).
+        ValueError: inf coordinates, unknown ``variant``/``definition``, negative or NaN
+            thresholds, ``pairs`` outside 0..N-1.
         MemoryError: the output does not fit in memory.
 
     float64 input (including strided and negative-stride views) is read in place; the work
@@ -170,18 +163,11 @@ def qtc_index(symbols: Any, variant: str | None = None) -> np.ndarray:
     """
     arr = np.asarray(symbols)
     if arr.dtype.kind not in "iu":
-        raise TypeError(f"symbols must be an integer array, got dtype {arr.dtype}")
+        raise DTypeError(f"symbols must be an integer array, got dtype {arr.dtype}")
     if variant is not None:
         choice(variant, "variant", VARIANTS)
-        if arr.ndim == 0 or arr.shape[-1] != SYMBOLS[variant]:
-            raise ValueError(
-                f"symbols of variant {variant!r} must have a last axis of {SYMBOLS[variant]}, "
-                f"got shape {arr.shape}"
-            )
-    elif arr.ndim == 0 or arr.shape[-1] not in (2, 4, 6):
-        raise ValueError(
-            f"symbols must have a last axis of 2, 4 or 6 symbols (b, c1, c2), got shape {arr.shape}"
-        )
+    # The kernel checks the last axis (ShapeError) and that each lane is a state; this check
+    # keeps the narrowing to int8 exact (300 must not become 44).
     allowed = (-1, 0, 1, IMPOSSIBLE, NO_SYMBOL) if variant == "bc" else (-1, 0, 1, IMPOSSIBLE)
     ok = np.isin(arr, allowed)
     if not ok.all():
@@ -202,8 +188,7 @@ def qtc_symbols(indices: Any, variant: str) -> np.ndarray:
 def _index_pair(a: Any, b: Any, variant: str) -> tuple[np.ndarray, np.ndarray]:
     choice(variant, "variant", VARIANTS)
     a_arr, b_arr = as_int_array(a, "a"), as_int_array(b, "b")
-    if a_arr.shape != b_arr.shape:
-        raise ValueError(f"a and b must have the same shape, got {a_arr.shape} and {b_arr.shape}")
+    # The range keeps the narrowing to uint16 exact; the kernel checks the shapes (ShapeError).
     top = impossible_index(variant)
     for name, arr in (("a", a_arr), ("b", b_arr)):
         if arr.size and (arr.min() < 0 or arr.max() > top):

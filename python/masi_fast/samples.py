@@ -39,7 +39,8 @@ from typing import Any
 import numpy as np
 
 from . import _masi_fast as _rs
-from ._validate import as_int_array, as_tracks, choice, non_negative
+from ._masi_fast import DTypeError, ShapeError
+from .arguments import as_int_array, as_tracks, choice, non_negative
 from .qtc import _options as _qtc_options
 
 MEMBERSHIPS = ("history", "window")
@@ -115,9 +116,9 @@ def _static(value: Any, n_agents: int) -> np.ndarray:
     elif arr.dtype.kind in "iu" and np.isin(arr, (0, 1)).all():
         arr = arr.astype(bool)
     else:
-        raise TypeError(f"static must be a bool array of shape (N,), got dtype {arr.dtype}")
+        raise DTypeError(f"static must be a bool array of shape (N,), got dtype {arr.dtype}")
     if arr.shape != (n_agents,):
-        raise ValueError(
+        raise ShapeError(
             f"static must have shape (N,) = ({n_agents},), one flag per agent column, "
             f"got {arr.shape}"
         )
@@ -158,11 +159,7 @@ def build_samples(
     step = _count(stride, "stride")
     n_star = None if max_members is None else _count(max_members, "max_members")
     choice(membership, "membership", MEMBERSHIPS)
-    if t_h + t_f > arr.shape[0]:
-        raise ValueError(
-            f"the window history + future = {t_h + t_f} steps is longer than the scene "
-            f"(tracks has T = {arr.shape[0]} steps)"
-        )
+    # The kernel refuses a window longer than the scene (or one whose length overflows).
     flags = _static(static, arr.shape[1])
     ego, start, members = _rs.build_samples(arr, flags, r, t_h, t_f, step, n_star, membership)
     return Samples(ego, start, members, r, t_h, t_f, step, membership, int(arr.shape[0]))
@@ -173,9 +170,9 @@ def _ego_flags(egos: Any, static: np.ndarray, n_agents: int) -> np.ndarray:
         return np.ascontiguousarray(~static)
     arr = np.asarray(egos)
     if arr.dtype.kind != "b":
-        raise TypeError(f"egos must be a bool array of shape (N,), got dtype {arr.dtype}")
+        raise DTypeError(f"egos must be a bool array of shape (N,), got dtype {arr.dtype}")
     if arr.shape != (n_agents,):
-        raise ValueError(
+        raise ShapeError(
             f"egos must have shape (N,) = ({n_agents},), one flag per agent column, got {arr.shape}"
         )
     return np.ascontiguousarray(arr)
@@ -214,10 +211,7 @@ def frame_samples(
     r = _radius(radius)
     t_h = _count(history, "history")
     n_star = None if max_members is None else _count(max_members, "max_members")
-    if t_h > arr.shape[0]:
-        raise ValueError(
-            f"history = {t_h} steps is longer than the buffer (tracks has T = {arr.shape[0]} steps)"
-        )
+    # The kernel refuses a history longer than the buffer.
     flags = _ego_flags(egos, _static(static, arr.shape[1]), arr.shape[1])
     ego, start, members = _rs.frame_samples(arr, flags, r, t_h, n_star)
     return Samples(ego, start, members, r, t_h, 0, 1, "history", int(arr.shape[0]))
@@ -236,7 +230,7 @@ def _rows(rows: Any, count: int) -> np.ndarray:
         return np.arange(count, dtype=np.int64)
     arr = as_int_array(rows, "rows")
     if arr.ndim != 1:
-        raise ValueError(f"rows must be a 1-D array of sample indices, got shape {arr.shape}")
+        raise ShapeError(f"rows must be a 1-D array of sample indices, got shape {arr.shape}")
     if arr.size and (arr.min() < 0 or arr.max() >= count):
         bad = arr[(arr < 0) | (arr >= count)][0]
         raise ValueError(f"rows holds {bad}, not a sample index (there are {count} samples)")
@@ -252,7 +246,7 @@ def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     start = as_int_array(samples.start, "samples.start")
     members = as_int_array(samples.members, "samples.members")
     if ego.ndim != 1 or start.shape != ego.shape or members.ndim != 2 or len(members) != len(ego):
-        raise ValueError(
+        raise ShapeError(
             "samples must hold ego (S,), start (S,) and members (S, n*), got "
             f"{ego.shape}, {start.shape}, {members.shape}"
         )
@@ -407,9 +401,9 @@ def qtc_from_coords(
     """
     arr = np.asarray(coords)
     if arr.dtype.kind not in "fiu":
-        raise TypeError(f"coords must be a real float array (B, T, 1 + n*, 2), got {arr.dtype}")
+        raise DTypeError(f"coords must be a real float array (B, T, 1 + n*, 2), got {arr.dtype}")
     if arr.ndim != 4 or arr.shape[3] != 2 or arr.shape[1] < 1 or arr.shape[2] < 1:
-        raise ValueError(
+        raise ShapeError(
             f"coords must have shape (B, T, 1 + n*, 2) with T >= 1 and at least the ego slot, "
             f"got {arr.shape}"
         )

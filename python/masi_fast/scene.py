@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import positive
+from .arguments import positive
 
 KINDS = ("person", "robot", "object")
 _FORMAT = "masi.scene/1"

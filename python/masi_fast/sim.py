@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import positive
+from .arguments import positive
 from .objects import parse_objects
 from .scene import Scene
 

@@ -12,20 +12,19 @@ from typing import Any
 import numpy as np
 
 from . import _masi_fast as _rs
-from ._validate import as_tracks
+from ._masi_fast import DTypeError, ShapeError
+from .arguments import as_tracks
 
 
-def _as_poses(value: Any, frames: int, name: str = "poses") -> np.ndarray:
+def _as_poses(value: Any, name: str = "poses") -> np.ndarray:
     arr = np.asarray(value)
     if arr.dtype.kind not in "fiu":
-        raise TypeError(f"{name} must be a real float array of shape (T, 3), got dtype {arr.dtype}")
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (T, 3) (x, y, yaw per frame), got {arr.shape}")
-    if arr.shape[0] != frames:
-        raise ValueError(
-            f"{name} must have one row per frame of points: expected {frames} rows, "
-            f"got {arr.shape[0]}"
+        raise DTypeError(
+            f"{name} must be a real float array of shape (T, 3), got dtype {arr.dtype}"
         )
+    if arr.ndim != 2:
+        raise ShapeError(f"{name} must have shape (T, 3) (x, y, yaw per frame), got {arr.shape}")
+    # The kernel checks the 3 columns and the one row per frame of points (ShapeError).
     arr = np.asarray(arr, dtype=np.float64)
     if np.isinf(arr).any():
         raise ValueError(f"{name} must hold finite values or NaN, found inf")
@@ -44,7 +43,7 @@ def to_world(points: Any, poses: Any) -> np.ndarray:
         New float64 array (T, N, 2): ``R(yaw_t) @ p + (x_t, y_t)``. Inputs are not modified.
     """
     pts = as_tracks(points, "points")
-    return _rs.to_world(pts, _as_poses(poses, pts.shape[0]))
+    return _rs.to_world(pts, _as_poses(poses))
 
 
 def to_local(points: Any, poses: Any) -> np.ndarray:
@@ -58,7 +57,7 @@ def to_local(points: Any, poses: Any) -> np.ndarray:
         New float64 array (T, N, 2): ``R(yaw_t)^T @ (p - (x_t, y_t))``.
     """
     pts = as_tracks(points, "points")
-    return _rs.to_local(pts, _as_poses(poses, pts.shape[0]))
+    return _rs.to_local(pts, _as_poses(poses))
 
 
 def yaw_from_quaternion(
@@ -79,15 +78,15 @@ def yaw_from_quaternion(
         comps = [np.asarray(c) for c in (quaternions, *parts)]
         for name, c in zip("xyzw", comps, strict=True):
             if c.dtype.kind not in "fiu":
-                raise TypeError(f"quaternion component {name} must be real, got dtype {c.dtype}")
+                raise DTypeError(f"quaternion component {name} must be real, got dtype {c.dtype}")
         quaternions = np.stack(np.broadcast_arrays(*comps), axis=-1)
     arr = np.asarray(quaternions)
     if arr.dtype.kind not in "fiu":
-        raise TypeError(
+        raise DTypeError(
             f"quaternions must be a real float array of shape (..., 4), got dtype {arr.dtype}"
         )
     if arr.ndim == 0 or arr.shape[-1] != 4:
-        raise ValueError(f"quaternions must have shape (..., 4) (x, y, z, w), got {arr.shape}")
+        raise ShapeError(f"quaternions must have shape (..., 4) (x, y, z, w), got {arr.shape}")
     flat = np.ascontiguousarray(arr.reshape(-1, 4), dtype=np.float64)
     if np.isinf(flat).any():
         raise ValueError("quaternions must hold finite values or NaN, found inf")

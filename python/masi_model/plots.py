@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from masi_fast._files import atomic_write
+from masi_fast.atomic import atomic_write
 
 _SIGN = {-1: "-", 0: "0", 1: "+"}
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import masi_fast
-from masi_fast._files import write_json, write_text
+from masi_fast.atomic import write_json, write_text
 
 from . import config as cfgmod
 from .config import RunConfig

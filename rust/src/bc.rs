@@ -7,10 +7,11 @@
 //! impossible state (90). As symbols a BC state is 4 wide; a B state has q3 = q4 =
 //! [`NO_SYMBOL`].
 
-use ndarray::{ArrayView1, ArrayView2, ArrayView3};
+use ndarray::{ArrayView1, ArrayView3};
 use rayon::prelude::*;
 
-use crate::qtc::{self, QtcParams, Variant, IMPOSSIBLE};
+use crate::error::{filled, KernelResult};
+use crate::qtc::{self, EncodeOptions, Output, Pairs, QtcParams, Variant, IMPOSSIBLE};
 
 /// q3 and q4 of a BC state in B mode (the agents are far apart): no side symbols. A value
 /// outside {-1, 0, +1} and distinct from [`IMPOSSIBLE`].
@@ -74,14 +75,6 @@ pub fn state_index(symbols: ArrayView1<i8>) -> Option<u16> {
     qtc::state_index(symbols).map(|c1| from_c1(c1, false))
 }
 
-/// The C1 parameters of a BC encoding.
-fn c1_params(p: &QtcParams) -> QtcParams {
-    QtcParams {
-        variant: Variant::C1,
-        ..*p
-    }
-}
-
 /// Positions at every step as flat (T * N) x and y arrays.
 fn positions(tracks: ArrayView3<f64>) -> (Vec<f64>, Vec<f64>) {
     let x = tracks
@@ -100,54 +93,71 @@ fn positions(tracks: ArrayView3<f64>) -> (Vec<f64>, Vec<f64>) {
 /// Pair-steps handed to one rayon task, at least.
 const CELLS_PER_TASK: usize = 16_384;
 
-/// [`qtc::encode_all_indices_into`] for BC: the C1 states, then switched by distance.
-pub fn encode_all_indices_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut [u16]) {
-    qtc::encode_all_indices_into(tracks, &c1_params(p), out);
-    let (_, n, _) = tracks.dim();
-    if n == 0 {
+/// [`qtc::encode()`] for QTC_BC (`opts` checked there against `tracks` and `out`): the C1
+/// indices, switched by distance, then (for symbols) their symbols.
+///
+/// # Errors
+/// [`KernelError::Size`] when the scratch indices of a symbol output do not fit in memory.
+pub(crate) fn encode(
+    tracks: ArrayView3<f64>,
+    opts: &EncodeOptions,
+    out: Output,
+) -> KernelResult<()> {
+    let c1 = EncodeOptions {
+        params: QtcParams {
+            variant: Variant::C1,
+            ..opts.params
+        },
+        pairs: opts.pairs,
+    };
+    let dt = opts.params.distance_threshold;
+    match out {
+        Output::Indices(idx) => {
+            qtc::encode(tracks, &c1, Output::Indices(idx))?;
+            switch_by_distance(tracks, opts.pairs, dt, idx);
+        }
+        Output::Symbols(sym) => {
+            let mut idx = filled(Some(sym.len() / 4), 0u16, "QTC_BC indices")?;
+            qtc::encode(tracks, &c1, Output::Indices(&mut idx))?;
+            switch_by_distance(tracks, opts.pairs, dt, &mut idx);
+            symbols_into(&idx, sym);
+        }
+    }
+    Ok(())
+}
+
+/// C1 indices `out` of `pairs` to BC: the B part where the pair is farther apart than `dt`.
+fn switch_by_distance(tracks: ArrayView3<f64>, pairs: Pairs, dt: f64, out: &mut [u16]) {
+    let n = tracks.dim().1;
+    let width = match pairs {
+        Pairs::All => n,
+        Pairs::Listed(list) => list.len(),
+    };
+    if width == 0 {
         return;
     }
     let (x, y) = positions(tracks);
-    let dt = p.distance_threshold;
-    out.par_chunks_mut(n)
+    let chunks = out
+        .par_chunks_mut(width)
         .enumerate()
-        .with_min_len((CELLS_PER_TASK / n).max(1))
-        .for_each(|(row, cells)| {
-            // row = t * N + k; cells[l] is the pair (k, l) at step t.
+        .with_min_len((CELLS_PER_TASK / width).max(1));
+    match pairs {
+        // row = t * N + k; cells[l] is the pair (k, l) at step t.
+        Pairs::All => chunks.for_each(|(row, cells)| {
             let t = row / n;
             let (xs, ys) = (&x[t * n..(t + 1) * n], &y[t * n..(t + 1) * n]);
             let pk = [x[row], y[row]];
             for ((c, &xl), &yl) in cells.iter_mut().zip(xs).zip(ys) {
                 *c = from_c1(*c, is_far(pk, [xl, yl], dt));
             }
-        });
-}
-
-/// [`qtc::encode_pairs_indices_into`] for BC.
-pub fn encode_pairs_indices_into(
-    tracks: ArrayView3<f64>,
-    pairs: ArrayView2<usize>,
-    p: &QtcParams,
-    out: &mut [u16],
-) {
-    qtc::encode_pairs_indices_into(tracks, pairs, &c1_params(p), out);
-    let n_pairs = pairs.dim().0;
-    if n_pairs == 0 {
-        return;
-    }
-    let (x, y) = positions(tracks);
-    let n = tracks.dim().1;
-    let list: Vec<(usize, usize)> = pairs.outer_iter().map(|r| (r[0], r[1])).collect();
-    let dt = p.distance_threshold;
-    out.par_chunks_mut(n_pairs)
-        .enumerate()
-        .with_min_len((CELLS_PER_TASK / n_pairs).max(1))
-        .for_each(|(t, cells)| {
-            for (c, &(k, l)) in cells.iter_mut().zip(&list) {
+        }),
+        Pairs::Listed(list) => chunks.for_each(|(t, cells)| {
+            for (c, &(k, l)) in cells.iter_mut().zip(list) {
                 let (a, b) = (t * n + k, t * n + l);
                 *c = from_c1(*c, is_far([x[a], y[a]], [x[b], y[b]], dt));
             }
-        });
+        }),
+    }
 }
 
 /// Symbols of BC indices (each at most [`IMPOSSIBLE_INDEX`]) into `out` (4 per index).
@@ -169,28 +179,10 @@ pub fn symbols_into(indices: &[u16], out: &mut [i8]) {
         });
 }
 
-/// [`qtc::encode_all_into`] for BC: the indices, then their symbols.
-pub fn encode_all_into(tracks: ArrayView3<f64>, p: &QtcParams, out: &mut [i8]) {
-    let mut idx = vec![0u16; out.len() / 4];
-    encode_all_indices_into(tracks, p, &mut idx);
-    symbols_into(&idx, out);
-}
-
-/// [`qtc::encode_pairs_into`] for BC.
-pub fn encode_pairs_into(
-    tracks: ArrayView3<f64>,
-    pairs: ArrayView2<usize>,
-    p: &QtcParams,
-    out: &mut [i8],
-) {
-    let mut idx = vec![0u16; out.len() / 4];
-    encode_pairs_indices_into(tracks, pairs, p, &mut idx);
-    symbols_into(&idx, out);
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::qtc::testing::{encode_all, encode_all_indices, encode_pairs_indices};
     use crate::qtc::Definition;
     use ndarray::{array, Array2, Array3};
 
@@ -255,8 +247,9 @@ mod tests {
             [[1.5, 0.0], [2.5, 0.0]]
         ];
         let p = params(1.5);
-        let mut idx = vec![0u16; 3 * 2 * 2];
-        qtc::encode_all_indices_into(tracks.view(), &p, &mut idx);
+        let idx = encode_all_indices(tracks.view(), &p)
+            .into_raw_vec_and_offset()
+            .0;
         let mut q = [0i8; 4];
         index_to_symbols(i64::from(idx[4 + 1]), &mut q).unwrap();
         assert_eq!(q, [-1, -1, NO_SYMBOL, NO_SYMBOL]);
@@ -265,15 +258,16 @@ mod tests {
         assert!(idx[..4].iter().all(|&i| i == IMPOSSIBLE_INDEX));
         assert_eq!(idx[4], IMPOSSIBLE_INDEX); // the diagonal
                                               // A distance equal to the threshold is within it (C), as `dist > threshold` in QSRlib.
-        let mut exact = vec![0u16; 12];
-        qtc::encode_all_indices_into(tracks.view(), &params(1.0), &mut exact);
+        let exact = encode_all_indices(tracks.view(), &params(1.0))
+            .into_raw_vec_and_offset()
+            .0;
         assert!(exact[8 + 1] >= 9);
         // The pair kernel, the symbols and the scalar pair_state agree.
         let pairs: Array2<usize> = array![[0, 1], [1, 0], [1, 1]];
-        let mut by_pairs = vec![0u16; 3 * 3];
-        qtc::encode_pairs_indices_into(tracks.view(), pairs.view(), &p, &mut by_pairs);
-        let mut sym = vec![0i8; 3 * 2 * 2 * 4];
-        qtc::encode_all_into(tracks.view(), &p, &mut sym);
+        let by_pairs = encode_pairs_indices(tracks.view(), pairs.view(), &p)
+            .into_raw_vec_and_offset()
+            .0;
+        let sym = encode_all(tracks.view(), &p).into_raw_vec_and_offset().0;
         for t in 0..3 {
             for (j, &(k, l)) in [(0, 1), (1, 0), (1, 1)].iter().enumerate() {
                 assert_eq!(by_pairs[t * 3 + j], idx[t * 4 + k * 2 + l]);

@@ -19,7 +19,7 @@
 use ndarray::{Array2, Array3, Array4, ArrayView1, ArrayView2, ArrayView3, Axis};
 use rayon::prelude::*;
 
-use crate::error::{filled, shaped, KernelError, KernelResult};
+use crate::error::{filled, shape_str, shaped, KernelError, KernelResult};
 use crate::qtc::{self, is_present, QtcParams};
 
 // Below these sizes a kernel runs on the calling thread: waking the pool costs more than the
@@ -37,8 +37,10 @@ pub enum Membership {
     Window,
 }
 
-/// Parameters of [`build_samples`]. The caller validates them: radius > 0 and finite,
-/// history >= 1, future >= 1, stride >= 1, max_members >= 1, history + future <= T.
+/// Parameters of [`build_samples`]. The Python wrapper checks them (radius > 0 and finite,
+/// history >= 1, future >= 1, stride >= 1, max_members >= 1); the kernel itself only needs
+/// the window to fit in the scene ([`SampleSpec::window`]) and treats stride 0 as 1 and
+/// history 0 as no samples.
 #[derive(Clone, Copy, Debug)]
 pub struct SampleSpec {
     pub radius: f64,
@@ -155,9 +157,43 @@ struct StartSamples {
     members: Vec<u32>,
 }
 
+impl SampleSpec {
+    /// The window history + future, checked to fit in a scene of `t_len` steps.
+    ///
+    /// # Errors
+    /// [`KernelError::Value`] when the sum overflows or exceeds `t_len`.
+    pub fn window(&self, t_len: usize) -> KernelResult<usize> {
+        let (history, future) = (self.history, self.future);
+        let w = history.checked_add(future).ok_or_else(|| {
+            KernelError::Value(format!(
+                "history + future overflows: history={history}, future={future}"
+            ))
+        })?;
+        if w > t_len {
+            return Err(KernelError::Value(format!(
+                "the window history + future = {w} steps is longer than the scene (tracks has \
+                 T = {t_len} steps)"
+            )));
+        }
+        Ok(w)
+    }
+}
+
+/// `Err(KernelError::Shape)` unless `flags` has one entry per agent column (`what` names it).
+fn check_flags(flags: usize, n: usize, what: &str) -> KernelResult<()> {
+    if flags != n {
+        return Err(KernelError::Shape(format!(
+            "{what} must have shape (N,) = ({n},), one flag per agent column, got ({flags},)"
+        )));
+    }
+    Ok(())
+}
+
 /// Enumerate every sample of a scene (see the module docs). `is_static` has length N.
 ///
 /// # Errors
+/// [`KernelError::Shape`] when tracks is not (T, N, 2) or `is_static` not (N,);
+/// [`KernelError::Value`] when the window overflows or is longer than the scene;
 /// [`KernelError::Size`] when the (S, n*) member array does not fit in memory (e.g. a huge
 /// `max_members`).
 pub fn build_samples(
@@ -165,9 +201,10 @@ pub fn build_samples(
     is_static: ArrayView1<bool>,
     spec: &SampleSpec,
 ) -> KernelResult<SampleSet> {
-    let t_len = tracks.dim().0;
-    let w = spec.history + spec.future;
-    let starts: Vec<usize> = if spec.history == 0 || w > t_len {
+    let (t_len, n) = qtc::check_tracks(&tracks, "tracks")?;
+    check_flags(is_static.len(), n, "static")?;
+    let w = spec.window(t_len)?;
+    let starts: Vec<usize> = if spec.history == 0 {
         Vec::new()
     } else {
         (0..=t_len - w).step_by(spec.stride.max(1)).collect()
@@ -181,10 +218,12 @@ pub fn build_samples(
 /// the history rule of [`build_samples`] (found over the window, ordered at its last step,
 /// capped and padded to n*), so for the same window and n* they are those of
 /// `build_samples(.., Membership::History)`; an ego is any agent with `can_be_ego` that is
-/// present at every step of the window. No samples when `history` is 0 or exceeds T.
+/// present at every step of the window. No samples when `history` is 0.
 ///
 /// # Errors
-/// [`KernelError::Size`] when the (S, n*) member array does not fit in memory.
+/// [`KernelError::Shape`] when tracks is not (T, N, 2) or `can_be_ego` not (N,);
+/// [`KernelError::Value`] when `history` exceeds T; [`KernelError::Size`] when the (S, n*)
+/// member array does not fit in memory.
 pub fn frame_samples(
     tracks: ArrayView3<f64>,
     can_be_ego: ArrayView1<bool>,
@@ -192,7 +231,13 @@ pub fn frame_samples(
     history: usize,
     max_members: Option<usize>,
 ) -> KernelResult<SampleSet> {
-    let t_len = tracks.dim().0;
+    let (t_len, n) = qtc::check_tracks(&tracks, "tracks")?;
+    check_flags(can_be_ego.len(), n, "egos")?;
+    if history > t_len {
+        return Err(KernelError::Value(format!(
+            "history = {history} steps is longer than the buffer (tracks has T = {t_len} steps)"
+        )));
+    }
     let spec = SampleSpec {
         radius,
         history,
@@ -201,7 +246,7 @@ pub fn frame_samples(
         max_members,
         membership: Membership::History,
     };
-    let starts: Vec<usize> = if history == 0 || history > t_len {
+    let starts: Vec<usize> = if history == 0 {
         Vec::new()
     } else {
         vec![t_len - history]
@@ -219,12 +264,7 @@ fn samples_at(
     starts: &[usize],
 ) -> KernelResult<SampleSet> {
     let (t_len, n, _) = tracks.dim();
-    if can_be_ego.len() != n {
-        return Err(KernelError::Shape(format!(
-            "one ego flag per agent column expected (N = {n}), got {}",
-            can_be_ego.len()
-        )));
-    }
+    check_flags(can_be_ego.len(), n, "the ego flags")?;
     let w = spec.history + spec.future;
     if starts.iter().any(|&s0| s0 + w > t_len) {
         return Err(KernelError::Value(format!(
@@ -235,8 +275,42 @@ fn samples_at(
         Membership::History => spec.history,
         Membership::Window => w,
     };
+    let scene = Windows {
+        tracks,
+        present: presence_counts(tracks),
+        neighbours: neighbours_of_spans(tracks, starts, span, spec.radius),
+        can_be_ego,
+        history: spec.history,
+        window: w,
+        span,
+    };
+    let per_start: Vec<StartSamples> = starts
+        .par_iter()
+        .map_init(
+            || (vec![false; n], Vec::new()),
+            |(seen, cand), &s0| scene.samples_of_start(s0, seen, cand),
+        )
+        .collect();
+    assemble(&per_start, starts, spec.max_members)
+}
 
-    // Presence prefix counts per agent: present for the whole window iff count == w.
+/// What the samples of every start are read from.
+struct Windows<'a> {
+    tracks: ArrayView3<'a, f64>,
+    /// Presence prefix counts, (T + 1) x N: agent a is present at every step of s0..s1 iff
+    /// `present[s1 * N + a] - present[s0 * N + a] == s1 - s0`.
+    present: Vec<u32>,
+    /// The neighbours within R at each step some membership span covers (empty elsewhere).
+    neighbours: Vec<StepNeighbours>,
+    can_be_ego: &'a [bool],
+    history: usize,
+    window: usize,
+    span: usize,
+}
+
+/// Presence prefix counts per agent (see [`Windows::present`]).
+fn presence_counts(tracks: ArrayView3<f64>) -> Vec<u32> {
+    let (t_len, n, _) = tracks.dim();
     let mut count = vec![0u32; (t_len + 1) * n];
     for t in 0..t_len {
         for a in 0..n {
@@ -244,72 +318,98 @@ fn samples_at(
             count[(t + 1) * n + a] = count[t * n + a] + here;
         }
     }
+    count
+}
 
-    // Neighbour lists of the steps some membership span covers.
+/// Neighbour lists of the steps some membership span `s0 .. s0 + span` covers, in parallel.
+fn neighbours_of_spans(
+    tracks: ArrayView3<f64>,
+    starts: &[usize],
+    span: usize,
+    radius: f64,
+) -> Vec<StepNeighbours> {
+    let t_len = tracks.dim().0;
     let mut needed = vec![false; t_len];
     for &s0 in starts {
         needed[s0..s0 + span].iter_mut().for_each(|x| *x = true);
     }
-    let neighbours: Vec<StepNeighbours> = (0..t_len)
+    (0..t_len)
         .into_par_iter()
         .with_min_len(MIN_STEPS)
         .map(|t| {
             if needed[t] {
-                neighbours_at(tracks.index_axis(Axis(0), t), spec.radius)
+                neighbours_at(tracks.index_axis(Axis(0), t), radius)
             } else {
                 StepNeighbours::default()
             }
         })
-        .collect();
+        .collect()
+}
 
-    let per_start: Vec<StartSamples> = starts
-        .par_iter()
-        .map_init(
-            || (vec![false; n], Vec::<(bool, f64, u32)>::new()),
-            |(seen, cand), &s0| {
-                let last = s0 + spec.history - 1;
-                let mut out = StartSamples {
-                    offsets: vec![0],
-                    ..Default::default()
-                };
-                for r in 0..n {
-                    if !can_be_ego[r] || count[(s0 + w) * n + r] - count[s0 * n + r] != w as u32 {
-                        continue;
+impl Windows<'_> {
+    /// The egos of the window starting at `s0` and their members, ordered (uncapped).
+    /// `seen` (N, all false) and `cand` are scratch, left as they were found.
+    fn samples_of_start(
+        &self,
+        s0: usize,
+        seen: &mut [bool],
+        cand: &mut Vec<(bool, f64, u32)>,
+    ) -> StartSamples {
+        let n = self.can_be_ego.len();
+        let (w, last) = (self.window, s0 + self.history - 1);
+        let mut out = StartSamples {
+            offsets: vec![0],
+            ..Default::default()
+        };
+        for r in 0..n {
+            let stays = self.present[(s0 + w) * n + r] - self.present[s0 * n + r] == w as u32;
+            if !(self.can_be_ego[r] && stays) {
+                continue;
+            }
+            cand.clear();
+            let pr = point(&self.tracks, last, r);
+            for nb in &self.neighbours[s0..s0 + self.span] {
+                for &h in nb.of(r) {
+                    if !seen[h as usize] {
+                        seen[h as usize] = true;
+                        let ph = point(&self.tracks, last, h as usize);
+                        let absent = !is_present(ph);
+                        let d = if absent { 0.0 } else { distance(pr, ph) };
+                        cand.push((absent, d, h));
                     }
-                    cand.clear();
-                    let pr = point(&tracks, last, r);
-                    for nb in &neighbours[s0..s0 + span] {
-                        for &h in nb.of(r) {
-                            if !seen[h as usize] {
-                                seen[h as usize] = true;
-                                let ph = point(&tracks, last, h as usize);
-                                let absent = !is_present(ph);
-                                let d = if absent { 0.0 } else { distance(pr, ph) };
-                                cand.push((absent, d, h));
-                            }
-                        }
-                    }
-                    cand.sort_unstable_by(|a, b| {
-                        a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2))
-                    });
-                    for &(_, _, h) in cand.iter() {
-                        seen[h as usize] = false;
-                        out.members.push(h);
-                    }
-                    out.egos.push(r as u32);
-                    out.offsets.push(out.members.len());
                 }
-                out
-            },
-        )
-        .collect();
+            }
+            // Present before absent, then by distance, then by column.
+            cand.sort_unstable_by(|a, b| {
+                a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2))
+            });
+            for &(_, _, h) in cand.iter() {
+                seen[h as usize] = false;
+                out.members.push(h);
+            }
+            out.egos.push(r as u32);
+            out.offsets.push(out.members.len());
+        }
+        out
+    }
+}
 
+/// The samples of every start in one [`SampleSet`], ordered by start then ego, members capped
+/// and padded to n* (`max_members`, default the largest cluster, at least 1).
+///
+/// # Errors
+/// [`KernelError::Size`] when the (S, n*) member array does not fit in memory.
+fn assemble(
+    per_start: &[StartSamples],
+    starts: &[usize],
+    max_members: Option<usize>,
+) -> KernelResult<SampleSet> {
     let largest = per_start
         .iter()
         .flat_map(|p| p.offsets.windows(2).map(|o| o[1] - o[0]))
         .max()
         .unwrap_or(0);
-    let n_star = spec.max_members.unwrap_or(largest.max(1));
+    let n_star = max_members.unwrap_or(largest.max(1));
     let total: usize = per_start.iter().map(|p| p.egos.len()).sum();
     let mut ego = Vec::with_capacity(total);
     let mut start = Vec::with_capacity(total);
@@ -494,13 +594,21 @@ pub fn coord_windows(
 /// of [`labels_into`]. T >= 1 and 1 + n* >= 1.
 ///
 /// # Errors
-/// [`KernelError::Size`] when the output does not fit in memory.
+/// [`KernelError::Shape`] for coords of another shape; [`KernelError::Size`] when the output
+/// does not fit in memory.
 pub fn qtc_from_coords(
     coords: ndarray::ArrayView4<f64>,
     radius: f64,
     p: &QtcParams,
 ) -> KernelResult<Array3<u16>> {
-    let (b, t_len, slots, _) = coords.dim();
+    let (b, t_len, slots, xy) = coords.dim();
+    if xy != 2 || t_len < 1 || slots < 1 {
+        return Err(KernelError::Shape(format!(
+            "coords must have shape (B, T, 1 + n*, 2) with T >= 1 and at least the ego slot, \
+             got {}",
+            shape_str(coords.shape())
+        )));
+    }
     let coords = coords.as_standard_layout();
     let flat = coords.as_slice().unwrap_or(&[]);
     let (t_out, members) = (t_len.saturating_sub(1), slots.saturating_sub(1));
@@ -596,6 +704,12 @@ impl<'a> SampleArrays<'a> {
                 start.len(),
                 members.dim().0
             )));
+        }
+        if history == 0 {
+            // The anchor is the last history step, start + history - 1.
+            return Err(KernelError::Value(
+                "history must be >= 1 step (the anchor is its last step), got 0".to_string(),
+            ));
         }
         let window = history
             .checked_add(future)
@@ -755,8 +869,11 @@ mod tests {
         assert_eq!(late.ego, vec![1]);
         assert_eq!(late.start, vec![2]);
         assert_eq!(late.members.row(0).to_vec(), vec![0, 2]);
-        // A window longer than the buffer has no samples; a wrong flag count is refused.
-        let none = frame_samples(head, ego_ok.view(), 2.0, 3, None).unwrap();
+        // A window longer than the buffer and a wrong flag count are refused; history 0 has
+        // no samples.
+        let err = frame_samples(head, ego_ok.view(), 2.0, 3, None).unwrap_err();
+        assert!(matches!(err, KernelError::Value(_)));
+        let none = frame_samples(head, ego_ok.view(), 2.0, 0, None).unwrap();
         assert!(none.ego.is_empty() && none.members.dim() == (0, 1));
         let short = ndarray::Array1::from_elem(2, true);
         let err = frame_samples(head, short.view(), 2.0, 2, None).unwrap_err();

@@ -1,17 +1,21 @@
 //! The error of every kernel: what kind of input or output went wrong, and a message naming
-//! it. The bindings map each kind to one Python exception in one place
-//! (`bindings::kernel_error`), so a shape error can never surface as a `MemoryError`.
+//! it. Every failure of the kernels and of the bindings' own argument checks is one of these;
+//! the bindings map each kind to one Python exception in one place (`impl From<KernelError>
+//! for PyErr` in `bindings/mod.rs`): a shape error is `masi_fast.ShapeError` (a
+//! `ValueError`), a value error `ValueError`, a size error `MemoryError`, so a shape error can
+//! never surface as a `MemoryError`.
 
 use std::fmt;
 
 /// Why a kernel refused to run.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum KernelError {
-    /// Inputs of the wrong or of inconsistent shapes.
+    /// Inputs of the wrong or of inconsistent shapes (Python: `masi_fast.ShapeError`).
     Shape(String),
-    /// An input value outside its domain (an index out of range, an invalid QTC state).
+    /// An input value outside its domain (an index out of range, an invalid QTC state, an
+    /// unknown option name) (Python: `ValueError`).
     Value(String),
-    /// An output whose size overflows or does not fit in memory.
+    /// An output whose size overflows or does not fit in memory (Python: `MemoryError`).
     Size(String),
 }
 
@@ -31,7 +35,7 @@ impl std::error::Error for KernelError {}
 /// overflows or the memory is not available (a huge request then raises `MemoryError` in
 /// Python instead of aborting the process). This is for outputs a kernel allocates itself;
 /// an output the bindings allocate in numpy for a kernel to fill in place goes through
-/// `bindings::qtc::filled_by`, where numpy raises the `MemoryError`.
+/// `bindings::common::filled_by`, where numpy raises the `MemoryError`.
 pub fn filled<T: Clone>(len: Option<usize>, fill: T, what: &str) -> KernelResult<Vec<T>> {
     let bytes = len.and_then(|l| l.checked_mul(std::mem::size_of::<T>()));
     let (Some(len), Some(bytes)) = (len, bytes) else {
@@ -44,6 +48,40 @@ pub fn filled<T: Clone>(len: Option<usize>, fill: T, what: &str) -> KernelResult
         .map_err(|_| KernelError::Size(format!("{what}: cannot allocate {bytes} bytes")))?;
     v.resize(len, fill);
     Ok(v)
+}
+
+/// A shape as Python prints it: `(2, 3)`, `(5,)`, `()`, so that the kernels' messages read
+/// like the wrappers'.
+pub fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => {
+            let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+            format!("({})", dims.join(", "))
+        }
+    }
+}
+
+/// The error of an unknown option name, worded as the wrappers' `_validate.choice`:
+/// "variant must be one of 'b', 'c1'; got 'x'".
+pub fn unknown_choice(what: &str, options: &[&str], got: &str) -> KernelError {
+    let quoted: Vec<String> = options.iter().map(|o| py_repr(o)).collect();
+    KernelError::Value(format!(
+        "{what} must be one of {}; got {}",
+        quoted.join(", "),
+        py_repr(got)
+    ))
+}
+
+/// Python's `repr` of a plain string: single quotes unless it holds one and no double quote
+/// (backslashes doubled; other escapes are not reproduced).
+fn py_repr(s: &str) -> String {
+    let s = s.replace('\\', "\\\\");
+    if s.contains('\'') && !s.contains('"') {
+        format!("\"{s}\"")
+    } else {
+        format!("'{}'", s.replace('\'', "\\'"))
+    }
 }
 
 /// `data` laid out as an array of `shape`; a length that does not match is a shape error.
@@ -70,6 +108,16 @@ mod tests {
             assert!(matches!(err, KernelError::Size(_)), "{err:?}");
         }
         assert_eq!(filled(Some(3), 7u16, "x").unwrap(), vec![7, 7, 7]);
+    }
+
+    #[test]
+    fn shapes_and_choices_read_like_python() {
+        assert_eq!(shape_str(&[2, 3]), "(2, 3)");
+        assert_eq!(shape_str(&[5]), "(5,)");
+        assert_eq!(shape_str(&[]), "()");
+        let err = unknown_choice("variant", &["b", "c1"], "x");
+        assert_eq!(err.to_string(), "variant must be one of 'b', 'c1'; got 'x'");
+        assert_eq!(py_repr("it's"), "\"it's\"");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use nalgebra::{Isometry2, Point2, Vector2};
 use ndarray::{Array1, Array3, ArrayView2, ArrayView3, Axis, Zip};
 use rayon::prelude::*;
 
-use crate::error::{filled, shaped, KernelResult};
+use crate::error::{filled, shape_str, shaped, KernelError, KernelResult};
 
 /// Which way a transform goes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -32,16 +32,28 @@ fn isometry(x: f64, y: f64, yaw: f64) -> Option<Isometry2<f64>> {
 
 /// Transform `points` (T, N, 2) with one pose (T, 3) per frame.
 ///
-/// The caller checks that `poses` has T rows and 3 columns and `points` a last axis of 2.
-///
 /// # Errors
-/// [`KernelError::Size`](crate::error::KernelError::Size) when the output does not fit in
-/// memory (e.g. `points` is a huge zero-stride view).
+/// [`KernelError::Shape`] unless points is (T, N, 2) and poses (T, 3);
+/// [`KernelError::Size`] when the output does not fit in memory (e.g. `points` is a huge
+/// zero-stride view).
 pub fn transform(
     points: ArrayView3<f64>,
     poses: ArrayView2<f64>,
     direction: Direction,
 ) -> KernelResult<Array3<f64>> {
+    let (t, _) = crate::qtc::check_tracks(&points, "points")?;
+    if poses.ncols() != 3 {
+        return Err(KernelError::Shape(format!(
+            "poses must have shape (T, 3) (x, y, yaw per frame), got {}",
+            shape_str(poses.shape())
+        )));
+    }
+    if poses.nrows() != t {
+        return Err(KernelError::Shape(format!(
+            "poses must have one row per frame of points: expected {t} rows, got {}",
+            poses.nrows()
+        )));
+    }
     let (t, n, d) = points.dim();
     let cells = filled(
         t.checked_mul(n).and_then(|c| c.checked_mul(d)),
@@ -81,13 +93,22 @@ pub fn transform(
 ///
 /// yaw = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2)); a row holding a NaN gives NaN. The formula
 /// assumes unit quaternions (the Python wrapper checks the norm).
-pub fn yaw_from_quaternion(q: ArrayView2<f64>) -> Array1<f64> {
+///
+/// # Errors
+/// [`KernelError::Shape`] unless `q` is (Q, 4).
+pub fn yaw_from_quaternion(q: ArrayView2<f64>) -> KernelResult<Array1<f64>> {
+    if q.ncols() != 4 {
+        return Err(KernelError::Shape(format!(
+            "quaternions must have shape (..., 4) (x, y, z, w), got {}",
+            shape_str(q.shape())
+        )));
+    }
     let mut out = Array1::<f64>::zeros(q.nrows());
     Zip::from(&mut out).and(q.rows()).par_for_each(|o, r| {
         let (x, y, z, w) = (r[0], r[1], r[2], r[3]);
         *o = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
     });
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -131,7 +152,7 @@ mod tests {
             (0, 3, 2)
         );
         let q = ndarray::Array2::<f64>::zeros((0, 4));
-        assert_eq!(yaw_from_quaternion(q.view()).len(), 0);
+        assert_eq!(yaw_from_quaternion(q.view()).unwrap().len(), 0);
     }
 
     #[test]
@@ -141,7 +162,7 @@ mod tests {
             [0.0, 0.0, (a / 2.0).sin(), (a / 2.0).cos()],
             [0.0, 0.0, 0.0, 1.0]
         ];
-        let y = yaw_from_quaternion(q.view());
+        let y = yaw_from_quaternion(q.view()).unwrap();
         assert!((y[0] - a).abs() < 1e-12);
         assert_eq!(y[1], 0.0);
     }

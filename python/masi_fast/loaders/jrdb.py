@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import positive
+from ..arguments import positive
 from ..scene import Scene
 from ..transform import to_local, to_world, yaw_from_quaternion
 from .records import PathLike, check_fps, sorted_columns

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import positive
+from ..arguments import positive
 from ..scene import Scene
 
 PathLike = str | os.PathLike[str]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from masi_fast._validate import is_positive_number
+from masi_fast.arguments import is_positive_number
 
 from ..frameworks import FRAMEWORKS
 from ..training.settings import CHOICES

@@ -12,8 +12,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from masi_fast._files import write_json, write_text
-from masi_fast._validate import is_finite_number
+from masi_fast.arguments import is_finite_number
+from masi_fast.atomic import write_json, write_text
 
 # Row order of the paper's tables, then our baselines.
 RESULT_ORDER = ("QTC-6", "QTC-4", "ts,1", "ts,2", "cv,1", "cv,2", "persist,1", "persist,2")

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
-from masi_fast._validate import is_positive_number
+from masi_fast.arguments import is_positive_number
 
 from ..frameworks import BY_KEY, RESULT_VARIANT
 from ..model.darnn import DARNN

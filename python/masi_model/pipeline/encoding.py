@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 import masi_fast
-from masi_fast._files import atomic_write, write_text
+from masi_fast.atomic import atomic_write, write_text
 
 from .scenes import load_scene_file
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from masi_fast._validate import is_finite_number
+from masi_fast.arguments import is_finite_number
 
 from ..config import RunConfig
 from ..rundir import RunDir

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from masi_fast._files import write_json
+from masi_fast.atomic import write_json
 
 from ..config import RunConfig
 from .evaluation import evaluate

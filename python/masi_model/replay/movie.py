@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from masi_fast._files import atomic_write
+from masi_fast.atomic import atomic_write
 
 from .panel import panel_text
 from .pictures import progress_bar

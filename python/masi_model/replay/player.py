@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from masi_fast._files import write_text
+from masi_fast.atomic import write_text
 
 from .panel import panel_text
 from .records import Replay

@@ -13,7 +13,7 @@ from typing import Any
 
 import torch
 
-from masi_fast._files import atomic_write, write_json
+from masi_fast.atomic import atomic_write, write_json
 
 from ..model.darnn import DARNN
 from ..model.devices import resolve_device

@@ -35,7 +35,7 @@ from typing import Any
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from masi_fast._files import write_json
+from masi_fast.atomic import write_json
 
 from ..model.darnn import DARNN
 from ..model.devices import resolve_device

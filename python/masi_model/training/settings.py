@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from masi_fast._validate import is_positive_number
+from masi_fast.arguments import is_positive_number
 
 from ..frameworks import Framework, get_framework
 

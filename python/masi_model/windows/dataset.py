@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 import masi_fast
-from masi_fast._validate import choice, non_negative
+from masi_fast.arguments import choice, non_negative
 
 from .. import require_torch
 from ..frameworks import BY_KEY, KEYS

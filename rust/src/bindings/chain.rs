@@ -1,100 +1,12 @@
-//! Bindings of what QSRlib users expect beyond per-step states: QTC_BC encoding, state chains
-//! (validated and/or collapsed) and the legal transitions of a dictionary.
+//! Bindings of what QSRlib users expect beyond per-step states: state chains (validated
+//! and/or collapsed) and the legal transitions of a dictionary. (QTC_BC is encoded by
+//! `bindings::qtc::encode` like the other variants.)
 
-use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2,
-    PyReadonlyArray3, PyUntypedArrayMethods,
-};
-use pyo3::exceptions::PyValueError;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use super::qtc::{check_pairs, check_tracks, filled_by, numpy_zeros, params, parse_dictionary};
-use crate::bc;
+use super::common::{numpy_zeros, parse_dictionary};
 use crate::chain::{self, ChainOptions};
-use crate::qtc::{self, QtcParams, Variant};
-
-/// QTC_BC parameters: the C1 options plus the distance threshold.
-fn bc_params(
-    definition: &str,
-    threshold: f64,
-    angle_threshold: f64,
-    distance_threshold: f64,
-) -> PyResult<QtcParams> {
-    if !(distance_threshold >= 0.0 && distance_threshold.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "distance_threshold must be a finite number >= 0, got {distance_threshold}"
-        )));
-    }
-    Ok(QtcParams {
-        variant: Variant::BC,
-        distance_threshold,
-        ..params("c1", definition, threshold, angle_threshold)?
-    })
-}
-
-/// QTC_BC indices into a new numpy array: (T, N, N) for every ordered pair, or (T, P) for
-/// the (P, 2) `pairs`.
-fn bc_indices<'py>(
-    py: Python<'py>,
-    tracks: &PyReadonlyArray3<'py, f64>,
-    pairs: Option<PyReadonlyArray2<'py, i64>>,
-    p: &QtcParams,
-) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
-    let view = tracks.as_array();
-    check_tracks(&view)?;
-    let (t_len, n, _) = view.dim();
-    match pairs {
-        None => filled_by(py, vec![t_len, n, n], "uint16", |cells| {
-            qtc::encode_all_indices_into(view, p, cells)
-        }),
-        Some(pairs) => {
-            let checked = check_pairs(pairs.as_array(), n)?;
-            filled_by(py, vec![t_len, checked.dim().0], "uint16", |cells| {
-                qtc::encode_pairs_indices_into(view, checked.view(), p, cells)
-            })
-        }
-    }
-}
-
-/// QTC_BC dictionary indices (uint16): (T, N, N) for every ordered pair, or (T, P) for the
-/// (P, 2) `pairs`.
-#[pyfunction]
-#[pyo3(signature = (tracks, pairs, definition, threshold, angle_threshold, distance_threshold))]
-fn encode_bc_indices<'py>(
-    py: Python<'py>,
-    tracks: PyReadonlyArray3<'py, f64>,
-    pairs: Option<PyReadonlyArray2<'py, i64>>,
-    definition: &str,
-    threshold: f64,
-    angle_threshold: f64,
-    distance_threshold: f64,
-) -> PyResult<Bound<'py, PyArrayDyn<u16>>> {
-    let p = bc_params(definition, threshold, angle_threshold, distance_threshold)?;
-    bc_indices(py, &tracks, pairs, &p)
-}
-
-/// QTC_BC symbols (int8, 4 per state, q3 = q4 = NO_SYMBOL in B mode): (T, N, N, 4) or
-/// (T, P, 4). The indices come first, in a numpy array too (so that a scene too large for
-/// memory raises MemoryError).
-#[pyfunction]
-#[pyo3(signature = (tracks, pairs, definition, threshold, angle_threshold, distance_threshold))]
-fn encode_bc<'py>(
-    py: Python<'py>,
-    tracks: PyReadonlyArray3<'py, f64>,
-    pairs: Option<PyReadonlyArray2<'py, i64>>,
-    definition: &str,
-    threshold: f64,
-    angle_threshold: f64,
-    distance_threshold: f64,
-) -> PyResult<Bound<'py, PyArrayDyn<i8>>> {
-    let p = bc_params(definition, threshold, angle_threshold, distance_threshold)?;
-    let indices = bc_indices(py, &tracks, pairs, &p)?;
-    let mut shape = indices.shape().to_vec();
-    shape.push(4);
-    let indices = indices.readonly();
-    let flat = indices.as_slice()?;
-    filled_by(py, shape, "int8", |cells| bc::symbols_into(flat, cells))
-}
 
 type ChainArrays<'py> = (
     Bound<'py, PyArray1<u16>>,
@@ -140,8 +52,6 @@ fn legal_transitions<'py>(py: Python<'py>, variant: &str) -> PyResult<Bound<'py,
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(encode_bc_indices, m)?)?;
-    m.add_function(wrap_pyfunction!(encode_bc, m)?)?;
     m.add_function(wrap_pyfunction!(qtc_chains, m)?)?;
     m.add_function(wrap_pyfunction!(legal_transitions, m)?)?;
     m.add("NO_SYMBOL", crate::bc::NO_SYMBOL)?;

@@ -1,41 +1,27 @@
 //! Bindings of the cluster / sample kernels: `build_samples`, `frame_samples`,
 //! `qtc_from_coords` and the `SampleIndex` class behind the window kernels. The Python wrapper
-//! (`masi_fast/samples.py`) converts dtypes and checks arguments first; these bindings still
-//! refuse anything that would make a kernel index out of bounds.
+//! (`masi_fast/samples.py`) converts dtypes and checks the user-facing arguments (radius,
+//! counts, thresholds); the kernels refuse, as [`KernelError`]s, anything that would make them
+//! index out of bounds (shapes, flags per column, windows that do not fit, sample rows).
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1,
     PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::qtc::{check_tracks, params};
+use super::common::window_params;
 use crate::cluster::{self, Membership, SampleSpec};
+use crate::error::{unknown_choice, KernelError, KernelResult};
+use crate::qtc;
 
-fn check_radius(radius: f64) -> PyResult<()> {
-    if !(radius > 0.0 && radius.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "radius must be a finite number > 0 (metres), got {radius}"
-        )));
+/// "history" or "window".
+fn parse_membership(name: &str) -> KernelResult<Membership> {
+    match name {
+        "history" => Ok(Membership::History),
+        "window" => Ok(Membership::Window),
+        other => Err(unknown_choice("membership", &["history", "window"], other)),
     }
-    Ok(())
-}
-
-/// history >= 1, future >= `min_future` and their sum (the window) without overflow; returns
-/// the window.
-fn check_lengths(history: usize, future: usize, min_future: usize) -> PyResult<usize> {
-    if history < 1 || future < min_future {
-        return Err(PyValueError::new_err(format!(
-            "history must be >= 1 and future >= {min_future} steps, got history={history}, \
-             future={future}"
-        )));
-    }
-    history.checked_add(future).ok_or_else(|| {
-        PyValueError::new_err(format!(
-            "history + future overflows: history={history}, future={future}"
-        ))
-    })
 }
 
 /// (ego, start, members) of every sample of a scene.
@@ -58,37 +44,8 @@ fn build_samples<'py>(
     Bound<'py, PyArray2<i64>>,
 )> {
     let view = tracks.as_array();
-    check_tracks(&view)?;
-    check_radius(radius)?;
-    let window = check_lengths(history, future, 1)?;
-    let (t_len, n, _) = view.dim();
-    if window > t_len {
-        return Err(PyValueError::new_err(format!(
-            "the window history + future = {window} steps is longer than the scene (T = {t_len})"
-        )));
-    }
-    if stride < 1 {
-        return Err(PyValueError::new_err("stride must be >= 1"));
-    }
-    if max_members == Some(0) {
-        return Err(PyValueError::new_err("max_members (n*) must be >= 1"));
-    }
     let is_static = is_static.as_array();
-    if is_static.len() != n {
-        return Err(PyValueError::new_err(format!(
-            "static must have shape (N,) = ({n},), got ({},)",
-            is_static.len()
-        )));
-    }
-    let membership = match membership {
-        "history" => Membership::History,
-        "window" => Membership::Window,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "membership must be 'history' or 'window', got {other:?}"
-            )))
-        }
-    };
+    let membership = parse_membership(membership)?;
     let spec = SampleSpec {
         radius,
         history,
@@ -122,24 +79,7 @@ fn frame_samples<'py>(
     Bound<'py, PyArray2<i64>>,
 )> {
     let view = tracks.as_array();
-    check_tracks(&view)?;
-    check_radius(radius)?;
-    let (t_len, n, _) = view.dim();
-    if history < 1 || history > t_len {
-        return Err(PyValueError::new_err(format!(
-            "history must be >= 1 step and at most the T = {t_len} steps of tracks, got {history}"
-        )));
-    }
-    if max_members == Some(0) {
-        return Err(PyValueError::new_err("max_members (n*) must be >= 1"));
-    }
     let flags = can_be_ego.as_array();
-    if flags.len() != n {
-        return Err(PyValueError::new_err(format!(
-            "egos must have shape (N,) = ({n},), got ({},)",
-            flags.len()
-        )));
-    }
     let out = py.detach(|| cluster::frame_samples(view, flags, radius, history, max_members))?;
     Ok((
         out.ego.into_pyarray(py),
@@ -148,11 +88,11 @@ fn frame_samples<'py>(
     ))
 }
 
-fn rows_of(rows: &ndarray::ArrayView1<i64>) -> PyResult<Vec<usize>> {
+fn rows_of(rows: &ndarray::ArrayView1<i64>) -> KernelResult<Vec<usize>> {
     rows.iter()
         .map(|&r| {
             usize::try_from(r).map_err(|_| {
-                PyValueError::new_err(format!("rows holds {r}: sample indices must be >= 0"))
+                KernelError::Value(format!("rows holds {r}: sample indices must be >= 0"))
             })
         })
         .collect()
@@ -222,11 +162,9 @@ impl SampleIndex {
         future: usize,
         radius: f64,
     ) -> PyResult<Self> {
-        check_radius(radius)?;
-        // future = 0: the samples of a frame (frame_samples), inputs only.
-        check_lengths(history, future, 0)?;
+        // The kernels read the scene as one flat buffer (the wrapper makes the copy).
         if !tracks.is_c_contiguous() {
-            return Err(PyValueError::new_err("tracks must be C-contiguous"));
+            return Err(KernelError::Value("tracks must be C-contiguous".to_string()).into());
         }
         let py = tracks.py();
         let index = SampleIndex {
@@ -239,7 +177,7 @@ impl SampleIndex {
             radius,
         };
         let views = index.borrow(py)?;
-        check_tracks(&views.tracks.as_array())?;
+        qtc::check_tracks(&views.tracks.as_array(), "tracks")?;
         views.arrays(history, future)?.check_all()?;
         drop(views);
         Ok(index)
@@ -325,7 +263,7 @@ impl SampleIndex {
         threshold: f64,
         angle_threshold: f64,
     ) -> PyResult<Bound<'py, PyArray3<u16>>> {
-        let p = params(variant, definition, threshold, angle_threshold)?;
+        let p = window_params(variant, definition, threshold, angle_threshold)?;
         let views = self.borrow(py)?;
         let arrays = views.arrays(self.history, self.future)?;
         let smp = arrays.rows(&rows_of(&rows.as_array())?)?;
@@ -349,16 +287,8 @@ fn qtc_from_coords<'py>(
     threshold: f64,
     angle_threshold: f64,
 ) -> PyResult<Bound<'py, PyArray3<u16>>> {
-    let p = params(variant, definition, threshold, angle_threshold)?;
-    check_radius(radius)?;
+    let p = window_params(variant, definition, threshold, angle_threshold)?;
     let view = coords.as_array();
-    let (_, t_len, slots, xy) = view.dim();
-    if xy != 2 || t_len < 1 || slots < 1 {
-        return Err(PyValueError::new_err(format!(
-            "coords must have shape (B, T, 1 + n*, 2) with T >= 1, got {:?}",
-            view.shape()
-        )));
-    }
     let out = py.detach(|| cluster::qtc_from_coords(view, radius, &p))?;
     Ok(out.into_pyarray(py))
 }

@@ -1,9 +1,8 @@
 //! Bindings of the frame transforms. The Python wrapper (`masi_fast/transform.py`) converts
-//! dtypes and checks shapes first; these functions still refuse what would make a kernel
-//! misbehave.
+//! dtypes and checks the values (finite, unit quaternions); the kernels check the shapes
+//! they index.
 
 use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::transform::{self, Direction};
@@ -15,23 +14,6 @@ fn run<'py>(
     direction: Direction,
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let (pts, poses) = (points.as_array(), poses.as_array());
-    let (t, _, d) = pts.dim();
-    if d != 2 {
-        return Err(PyValueError::new_err(format!(
-            "points must have shape (T, N, 2), got last axis {d}"
-        )));
-    }
-    if poses.dim() != (t, 3) {
-        return Err(PyValueError::new_err(format!(
-            "poses must have shape (T, 3) = ({t}, 3) (x, y, yaw per frame of points), got {:?}",
-            poses.shape()
-        )));
-    }
-    if pts.iter().chain(poses.iter()).any(|v| v.is_infinite()) {
-        return Err(PyValueError::new_err(
-            "points and poses must hold finite values or NaN, found inf",
-        ));
-    }
     let out = py.detach(|| transform::transform(pts, poses, direction))?;
     Ok(out.into_pyarray(py))
 }
@@ -63,13 +45,7 @@ fn yaw_from_quaternion<'py>(
     quaternions: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let q = quaternions.as_array();
-    if q.ncols() != 4 {
-        return Err(PyValueError::new_err(format!(
-            "quaternions must have shape (Q, 4) (x, y, z, w), got {:?}",
-            q.shape()
-        )));
-    }
-    let out = py.detach(|| transform::yaw_from_quaternion(q));
+    let out = py.detach(|| transform::yaw_from_quaternion(q))?;
     Ok(out.into_pyarray(py))
 }
 

@@ -1,5 +1,11 @@
 """Argument checks shared by the public wrappers (clear errors before any Rust call) and by the
-torch layer (the run config, training, evaluation, datasets)."""
+torch layer (the run config, training, evaluation, datasets).
+
+The wrappers check here what a user can get wrong: dtypes (:class:`DTypeError`, a
+``TypeError``), array shapes (:class:`ShapeError`, a ``ValueError``) and values, with messages
+that name the argument. The Rust kernels keep only what they need to run safely (the axis
+lengths they index, agent columns, windows that fit, valid states), raising the same classes
+with the same wording through the extension's one error adapter."""
 
 from __future__ import annotations
 
@@ -9,16 +15,18 @@ from typing import Any
 
 import numpy as np
 
+from ._masi_fast import DTypeError, ShapeError
+
 
 def as_tracks(value: Any, name: str = "tracks") -> np.ndarray:
     """Return ``value`` as a float64 (T, N, 2) array (zero-copy when it already is one)."""
     arr = np.asarray(value)
     if arr.dtype.kind not in "fiu":
-        raise TypeError(
+        raise DTypeError(
             f"{name} must be a real float array of shape (T, N, 2), got dtype {arr.dtype}"
         )
     if arr.ndim != 3 or arr.shape[2] != 2:
-        raise ValueError(f"{name} must have shape (T, N, 2) (steps, agents, xy), got {arr.shape}")
+        raise ShapeError(f"{name} must have shape (T, N, 2) (steps, agents, xy), got {arr.shape}")
     arr = np.asarray(arr, dtype=np.float64)
     if np.isinf(arr).any():
         raise ValueError(f"{name} must hold finite coordinates or NaN (absent), found inf")
@@ -35,9 +43,9 @@ def as_int_array(value: Any, name: str) -> np.ndarray:
     if arr.dtype.kind in "iu":
         return arr.astype(np.int64, copy=False)
     if arr.dtype.kind == "b" or arr.dtype.kind not in "f":
-        raise TypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
+        raise DTypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
     if arr.size and not np.all(np.isfinite(arr) & (arr == np.round(arr))):
-        raise TypeError(f"{name} must hold whole numbers, got non-integer floats")
+        raise DTypeError(f"{name} must hold whole numbers, got non-integer floats")
     if arr.size and np.abs(arr).max() >= 2.0**63:
         raise ValueError(f"{name} holds {np.abs(arr).max()}, too large for an int64 index")
     return arr.astype(np.int64)

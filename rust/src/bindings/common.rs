@@ -1,0 +1,93 @@
+//! What every binding shares: the option names parsed into kernel types, the QTC parameters,
+//! and numpy outputs filled by a kernel with the GIL released. Failures are
+//! [`KernelError`]s, turned into Python exceptions by the one adapter in `bindings/mod.rs`.
+
+use numpy::PyArrayMethods;
+use pyo3::prelude::*;
+
+use crate::error::{KernelError, KernelResult};
+use crate::qtc::{Definition, QtcParams, Variant};
+
+/// The variants the QTC encoder takes (QTC_BC included).
+pub const ENCODER_VARIANTS: [Variant; 4] = [Variant::B, Variant::C1, Variant::C2, Variant::BC];
+/// The variants of the radial-cluster window kernels (the single calculi).
+pub const WINDOW_VARIANTS: [Variant; 3] = [Variant::B, Variant::C1, Variant::C2];
+
+/// A dictionary name: "b", "c1", "c2" or "bc".
+pub fn parse_dictionary(name: &str) -> KernelResult<Variant> {
+    Variant::parse(name, &ENCODER_VARIANTS)
+}
+
+/// QTC parameters from the binding arguments. The values are checked by the Python wrappers
+/// (`_validate.non_negative`); any f64 is safe for the kernels.
+pub fn params(
+    variant: Variant,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+    distance_threshold: f64,
+) -> KernelResult<QtcParams> {
+    Ok(QtcParams {
+        variant,
+        definition: Definition::parse(definition)?,
+        threshold,
+        angle_threshold,
+        distance_threshold,
+    })
+}
+
+/// QTC parameters of the window kernels: a single calculus, no distance threshold.
+pub fn window_params(
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> KernelResult<QtcParams> {
+    let variant = Variant::parse(variant, &WINDOW_VARIANTS)?;
+    params(variant, definition, threshold, angle_threshold, 0.0)
+}
+
+/// A zeroed output from `numpy.zeros`: large ones get transparent huge pages (far fewer page
+/// faults than a fresh Rust allocation), and a request too large for memory raises
+/// `MemoryError` instead of aborting.
+pub fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
+    py: Python<'py>,
+    shape: impl pyo3::IntoPyObject<'py>,
+    dtype: &str,
+) -> PyResult<Bound<'py, numpy::PyArray<A, D>>> {
+    let out = py
+        .import("numpy")?
+        .call_method1("zeros", (shape, dtype))?
+        .cast_into::<numpy::PyArray<A, D>>()?;
+    Ok(out)
+}
+
+/// A new zeroed numpy array of `shape`, filled by `fill` on its flat (C-order) buffer with
+/// the GIL released.
+pub fn filled_by<'py, A, D>(
+    py: Python<'py>,
+    shape: impl pyo3::IntoPyObject<'py>,
+    dtype: &str,
+    fill: impl FnOnce(&mut [A]) -> KernelResult<()> + Send,
+) -> PyResult<Bound<'py, numpy::PyArray<A, D>>>
+where
+    A: numpy::Element + Send,
+    D: ndarray::Dimension,
+{
+    let out: Bound<'py, numpy::PyArray<A, D>> = numpy_zeros(py, shape, dtype)?;
+    {
+        let mut cells = out.readwrite();
+        let cells = cells.as_slice_mut()?;
+        py.detach(|| fill(cells))?;
+    }
+    Ok(out)
+}
+
+/// `Err(KernelError::Shape(message))` unless `ok`.
+pub fn shape_check(ok: bool, message: impl FnOnce() -> String) -> KernelResult<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(KernelError::Shape(message()))
+    }
+}
