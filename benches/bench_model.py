@@ -38,8 +38,8 @@ F^QTC-6 1.21x (103 s to compile, more than it saves in a 15-minute budget), so t
 not use it.
 
 Seeded; prints tables. Times are medians over ``--repeats`` runs after a warm-up, with
-``--threads`` torch threads (default: ``masi_model.training.threads.default_threads()``, 1 on 2 cores:
-oversubscribed torch threads can be many times slower).
+``--threads`` torch threads (default: ``masi_model.training.threads.default_threads()``, 1 on
+2 cores: oversubscribed torch threads can be many times slower).
 """
 
 from __future__ import annotations
