@@ -387,3 +387,19 @@ def test_model_and_settings_must_agree():
             n_members=NSTAR,
             fps=FPS,
         )
+
+
+def test_max_gap_s_is_a_checked_option_of_the_predictor():
+    """The replay follows a scene with the scene's own gap rule through this public option."""
+    p = Predictor(
+        ConstantVelocity(), framework="cv", radius=R, history=H, future=F, n_members=NSTAR, fps=FPS
+    )
+    assert p.max_gap_s == 0.5 and p.tracks.max_gap_s == 0.5
+    p.max_gap_s = 0.1
+    assert p.tracks.max_gap_s == 0.1
+    for bad in (-1.0, float("inf"), float("nan"), "0.2"):
+        with pytest.raises(ValueError, match="max_gap_s must be a finite number >= 0"):
+            p.max_gap_s = bad
+    assert p.max_gap_s == 0.1  # a refused value changes nothing
+    with pytest.raises(ValueError, match="max_gap_s"):
+        TrackHistory(FPS, 4, max_gap_s=-0.5)

@@ -36,16 +36,19 @@ def config_hash(data: Any) -> str:
 def scenes_hash(cfg: RunConfig) -> str:
     """Hash of the settings the saved scenes depend on."""
     d = cfg.to_dict()
-    return config_hash({"scene": d["scene"], "test_scene": d["test_scene"], "how": cfg.split.how})
+    return config_hash(
+        {"scene": d["scene"], "test_scene": d["test_scene"], "how": d["split"]["how"]}
+    )
 
 
 def experiments_hash(cfg: RunConfig) -> str:
     """Hash of the settings the experiments' T_h, T_f and n* depend on."""
+    d = cfg.to_dict()
     return config_hash(
         {
             "scenes": scenes_hash(cfg),
-            "samples": cfg.to_dict()["samples"],
-            "frameworks": cfg.train.frameworks,
+            "samples": d["samples"],
+            "frameworks": d["train"]["frameworks"],
         }
     )
 
@@ -58,8 +61,8 @@ def data_hash(cfg: RunConfig) -> str:
             "scenes": scenes_hash(cfg),
             "samples": d["samples"],
             "split": d["split"],
-            "seed": cfg.seed,
-            "max_val_samples": cfg.train.max_val_samples,
+            "seed": d["seed"],
+            "max_val_samples": d["train"]["max_val_samples"],
         }
     )
 

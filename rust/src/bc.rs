@@ -182,7 +182,9 @@ pub fn symbols_into(indices: &[u16], out: &mut [i8]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::qtc::testing::{encode_all, encode_all_indices, encode_pairs_indices};
+    use crate::qtc::testing::{
+        encode_all, encode_all_indices, encode_pairs_indices, pair_state_at,
+    };
     use crate::qtc::Definition;
     use ndarray::{array, Array2, Array3};
 
@@ -274,16 +276,8 @@ mod tests {
             }
             for t1 in 1..3 {
                 for (k, l) in [(0usize, 1usize), (1, 0)] {
-                    let pt = |t: usize, a: usize| [tracks[[t, a, 0]], tracks[[t, a, 1]]];
                     let mut s = [0i8; 4];
-                    qtc::pair_state(
-                        pt(t1 - 1, k),
-                        pt(t1, k),
-                        pt(t1 - 1, l),
-                        pt(t1, l),
-                        &p,
-                        &mut s,
-                    );
+                    pair_state_at(tracks.view(), t1, k, l, &p, &mut s);
                     let cell = (t1 * 4 + k * 2 + l) * 4;
                     assert_eq!(s, sym[cell..cell + 4]);
                 }

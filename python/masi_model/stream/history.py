@@ -39,10 +39,20 @@ class TrackHistory:
             raise ValueError(f"fps must be a number > 0, got {fps!r}")
         if not isinstance(steps, numbers.Integral) or isinstance(steps, bool) or steps < 1:
             raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
-        if not isinstance(max_gap_s, numbers.Real) or not (0 <= max_gap_s < math.inf):
-            raise ValueError(f"max_gap_s must be a finite number >= 0, got {max_gap_s!r}")
-        self.fps, self.steps, self.max_gap_s = float(fps), int(steps), float(max_gap_s)
+        self.fps, self.steps = float(fps), int(steps)
+        self.max_gap_s = max_gap_s
         self.reset()
+
+    @property
+    def max_gap_s(self) -> float:
+        """The longest gap between two observations of an agent that is interpolated (s)."""
+        return self._max_gap_s
+
+    @max_gap_s.setter
+    def max_gap_s(self, value: float) -> None:
+        if not isinstance(value, numbers.Real) or not (0 <= value < math.inf):
+            raise ValueError(f"max_gap_s must be a finite number >= 0, got {value!r}")
+        self._max_gap_s = float(value)
 
     def reset(self) -> None:
         """Forget everything: the next frame starts a new stream (and a new time grid)."""

@@ -116,9 +116,7 @@ class Predictor:
 
     @max_gap_s.setter
     def max_gap_s(self, value: float) -> None:
-        if not isinstance(value, numbers.Real) or not (0 <= value < math.inf):
-            raise ValueError(f"max_gap_s must be a finite number >= 0, got {value!r}")
-        self.tracks.max_gap_s = float(value)
+        self.tracks.max_gap_s = value  # checked there
 
     @classmethod
     def load(

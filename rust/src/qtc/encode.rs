@@ -308,10 +308,10 @@ fn pairs_symbols<const M: usize, const PAPER: bool>(
 mod tests {
     use super::*;
     use crate::qtc::testing::{
-        all_params, encode_all, encode_all_indices, encode_pairs, encode_pairs_indices, params,
-        scene,
+        all_params, encode_all, encode_all_indices, encode_pairs, encode_pairs_indices,
+        pair_state_at, params, scene,
     };
-    use crate::qtc::{pair_state, state_index, IMPOSSIBLE};
+    use crate::qtc::{state_index, IMPOSSIBLE};
     use ndarray::{array, Array2, Array3, ArrayView1};
 
     #[test]
@@ -355,16 +355,7 @@ mod tests {
                             if t == 0 || k == l {
                                 want.fill(IMPOSSIBLE);
                             } else {
-                                let pt =
-                                    |s: usize, a: usize| [tracks[[s, a, 0]], tracks[[s, a, 1]]];
-                                pair_state(
-                                    pt(t - 1, k),
-                                    pt(t, k),
-                                    pt(t - 1, l),
-                                    pt(t, l),
-                                    &p,
-                                    &mut want,
-                                );
+                                pair_state_at(tracks.view(), t, k, l, &p, &mut want);
                             }
                             let got = out.slice(ndarray::s![t, k, l, ..]).to_vec();
                             assert_eq!(got, want, "{p:?} t={t} k={k} l={l}");

@@ -121,3 +121,16 @@ pub fn encode_pairs_indices(
     encode(tracks, &opts, Output::Indices(&mut out)).unwrap();
     Array2::from_shape_vec((tracks.dim().0, pairs.dim().0), out).unwrap()
 }
+
+/// The state of pair (k, l) for the motion into step `t >= 1`, straight from `pair_state`.
+pub fn pair_state_at(
+    tracks: ArrayView3<f64>,
+    t: usize,
+    k: usize,
+    l: usize,
+    p: &QtcParams,
+    out: &mut [i8],
+) {
+    let pt = |s: usize, a: usize| [tracks[[s, a, 0]], tracks[[s, a, 1]]];
+    super::pair_state(pt(t - 1, k), pt(t, k), pt(t - 1, l), pt(t, l), p, out);
+}
