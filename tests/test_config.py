@@ -174,7 +174,7 @@ def test_every_shipped_config_is_checked():
     names = {p.stem for p in CONFIGS.glob("*.toml")}
     assert names == {"cafe_table1", "poster_domain_shift", "cafe_demo_full"} | {
         f"ethucy_{s}" for s in ETHUCY_SPLITS
-    } | {"ethucy_zara1_paper"}
+    } | {"ethucy_zara1_paper", "single_scene"}
 
 
 def test_cafe_table1():

@@ -23,9 +23,19 @@ def _data(key: str) -> tuple[SyntheticClusters, SyntheticClusters, SyntheticClus
 
 
 def _fit(framework: str, key: str, tmp_path, lr: float):
+    """The last epoch of the lowest validation loss: what the network learns (the choice by
+    the validation scores, masi's default, is tested in test_selection.py; on 256 validation
+    samples it follows their noise, a few per cent either way)."""
     train, val, test = _data(key)
     cfg = TrainConfig.recommended(
-        framework, history=6, epochs=8, batch_size=32, hidden=32, lr=lr, progress=False
+        framework,
+        history=6,
+        epochs=8,
+        batch_size=32,
+        hidden=32,
+        lr=lr,
+        progress=False,
+        select="loss",
     )
     return fit(cfg, train, val, tmp_path).model, test
 

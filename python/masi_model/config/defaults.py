@@ -43,6 +43,13 @@ DEFAULTS: dict[str, Any] = {
         "stride": 1,  # window starts every `stride` steps
         "max_members": 16,  # n*; 0 = the largest cluster seen
         "membership": "history",  # "history" or "window" (see masi_fast.build_samples)
+        # How coordinates become QTC symbols, for every label of the run (the true labels,
+        # persistence, the labels of F^ts and constant velocity): "paper" or "qsrlib", the
+        # metres of movement counted as 0 (QSRlib's quantisation_factor; a real tracker's
+        # jitter needs a few cm per step) and the side symbols' dead zone.
+        "definition": "paper",
+        "threshold": 0.0,
+        "angle_threshold": 0.0,
     },
     "split": {
         # chronological | random | folders (scene.path/train, /val, /test)
@@ -67,7 +74,10 @@ DEFAULTS: dict[str, Any] = {
         "max_batches_per_epoch": 0,  # 0 = no limit (a budget for quick runs)
         "max_time_s": 0.0,  # stop a training after this many seconds; 0 = no limit
         "max_val_samples": 0,  # validate on a fixed random subset of this size; 0 = all
-        "patience": 0,  # early stopping on validation loss; 0 = off
+        "patience": 0,  # early stopping on the selection score; 0 = off
+        # the epoch kept: "metric" (the validation scores shown to the user, the untrained
+        # model -- persistence / constant velocity -- a candidate) or "loss" (validation loss)
+        "select": _MASI["select"],
         "mask_fake": _MASI["mask_fake"],  # leave fake series out of the loss
         # mirror half the samples (QTC labels relabelled)
         "augment_mirror": _MASI["augment_mirror"],
@@ -125,5 +135,6 @@ PAPER_TRAIN: dict[str, Any] = {
     "persistence_skip": False,
     "decode": "argmax",
     "output": "dictionary",
+    "select": "loss",
 }
 PRESETS = ("masi", "paper")

@@ -38,6 +38,15 @@ class SamplesTable:
     stride: int
     max_members: int
     membership: str
+    definition: str
+    threshold: float
+    angle_threshold: float
+
+    def qtc_options(self) -> Any:
+        """The :class:`~masi_model.evaluation.labels.QtcOptions` of every label of the run."""
+        from ..evaluation.labels import QtcOptions
+
+        return QtcOptions(self.definition, self.threshold, self.angle_threshold)
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,7 @@ class TrainTable:
     max_time_s: float
     max_val_samples: int
     patience: int
+    select: str
     mask_fake: bool
     augment_mirror: bool
     teacher_forcing: float

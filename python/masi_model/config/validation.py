@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from masi_fast.arguments import is_positive_number
+import masi_fast
+from masi_fast.arguments import is_finite_number, is_positive_number
 
 from ..frameworks import FRAMEWORKS
 from ..training.settings import CHOICES
@@ -57,6 +58,14 @@ def check(cfg: dict[str, Any]) -> None:
         raise ConfigError(
             f"samples.membership must be 'history' or 'window'; got {s['membership']!r}"
         )
+    if s["definition"] not in masi_fast.DEFINITIONS:
+        raise ConfigError(
+            f"samples.definition must be one of {', '.join(masi_fast.DEFINITIONS)}; got "
+            f"{s['definition']!r}"
+        )
+    for key in ("threshold", "angle_threshold"):
+        if not is_finite_number(s[key]) or s[key] < 0:
+            raise ConfigError(f"samples.{key} must be a finite number >= 0, got {s[key]!r}")
     if s["max_members"] < 0:
         raise ConfigError(
             f"samples.max_members must be >= 0 (0 = largest cluster), got {s['max_members']}"

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .labels import qtc_from_coords
+from .labels import DEFAULT_OPTIONS, QtcOptions, qtc_from_coords
 
 
 class ConstantVelocity:
@@ -60,13 +60,19 @@ class Persistence:
 
     @staticmethod
     def from_coords(
-        x: torch.Tensor, x_mask: torch.Tensor, future: int, variant: str, radius: float
+        x: torch.Tensor,
+        x_mask: torch.Tensor,
+        future: int,
+        variant: str,
+        radius: float,
+        options: QtcOptions = DEFAULT_OPTIONS,
     ) -> np.ndarray:
-        """Label the history coordinates, repeat the last label: (B, T_f, n*)."""
+        """Label the history coordinates (with the run's QTC ``options``, those of the true
+        labels), repeat the last label: (B, T_f, n*)."""
         xs = x.detach().cpu().numpy().astype(np.float64)
         m = x_mask.detach().cpu().numpy().astype(bool)
         xs = np.where(m[..., None], xs, np.nan)
-        lab = qtc_from_coords(xs, variant, radius)  # (B, T_h - 1, n*)
+        lab = qtc_from_coords(xs, variant, radius, options)  # (B, T_h - 1, n*)
         if lab.shape[1] == 0:
             import masi_fast
 

@@ -35,7 +35,7 @@ from ..model.darnn import DARNN
 from ..model.devices import resolve_device, sync
 from ..windows.dataset import dataset_attr
 from .baselines import ConstantVelocity, Persistence
-from .labels import qtc_from_coords
+from .labels import DEFAULT_OPTIONS, QtcOptions, qtc_from_coords
 from .metrics import displacement_errors, label_scores
 
 
@@ -50,14 +50,17 @@ def coords_to_labels(
     x_mask: np.ndarray,
     variant: str,
     radius: float,
+    options: QtcOptions = DEFAULT_OPTIONS,
 ) -> np.ndarray:
-    """Labels (B, T_f, n*) of predicted coordinates (B, T_f, 1+n*, 2), the true labels' rule.
+    """Labels (B, T_f, n*) of predicted coordinates (B, T_f, 1+n*, 2), the true labels' rule
+    (and their QTC ``options``).
 
     A series with no position at the last observed step (a fake series, or an agent that has
     left the scene or the tracker) is predicted absent over the whole horizon: its labels are
     impossible, whatever coordinates the predictor wrote for it.
     """
-    return qtc_from_coords(_label_window(anchor, anchor_mask, pred, x_mask), variant, radius)
+    window = _label_window(anchor, anchor_mask, pred, x_mask)
+    return qtc_from_coords(window, variant, radius, options)
 
 
 def _label_window(
@@ -102,13 +105,16 @@ def predict_batch(
     future: int,
     device: torch.device | None = None,
     with_probs: bool = False,
+    options: QtcOptions = DEFAULT_OPTIONS,
 ) -> BatchPrediction:
     """Predict one batch of a ``ClusterDataset`` (the dict of its batched tensors).
 
     The one place where a model or a baseline turns inputs into predicted labels (and
     coordinates): :func:`evaluate`, :func:`predict` and online prediction all call it, so they
     agree exactly. ``framework`` is the dataset's key ("qtc4", "qtc6", "ts"), ``radius`` and
-    ``future`` its R and T_f.
+    ``future`` its R and T_f, ``options`` the QTC options its true labels were made with
+    (:meth:`QtcOptions.of` the dataset): predicted coordinates and persistence are labelled
+    with the same.
     """
     spec = BY_KEY[framework]
     if isinstance(predictor, DARNN):
@@ -124,13 +130,13 @@ def predict_batch(
         seconds = time.perf_counter() - t0
         out = out.float().cpu()
         if not spec.categorical:
-            return _from_coords("ts", out.numpy(), batch, radius, seconds)
+            return _from_coords("ts", out.numpy(), batch, radius, seconds, options)
         probs = torch.softmax(out, dim=-1).numpy() if with_probs else None
         return BatchPrediction({spec.name: pred}, {spec.name: "y"}, probs=probs, seconds=seconds)
     if isinstance(predictor, ConstantVelocity):
         t0 = time.perf_counter()
         pred = predictor.predict_coords(batch["x"], batch["x_mask"], future)
-        return _from_coords("cv", pred, batch, radius, time.perf_counter() - t0)
+        return _from_coords("cv", pred, batch, radius, time.perf_counter() - t0, options)
     t0 = time.perf_counter()  # Persistence
     if spec.categorical:
         name = f"persist,{spec.variant[1]}"
@@ -139,13 +145,20 @@ def predict_batch(
     labels, truth = {}, {}
     for variant in ("c1", "c2"):
         name = f"persist,{variant[1]}"
-        labels[name] = Persistence.from_coords(batch["x"], batch["x_mask"], future, variant, radius)
+        labels[name] = Persistence.from_coords(
+            batch["x"], batch["x_mask"], future, variant, radius, options
+        )
         truth[name] = f"y_qtc{variant[1]}"
     return BatchPrediction(labels, truth, seconds=time.perf_counter() - t0)
 
 
 def _from_coords(
-    prefix: str, pred: np.ndarray, batch: dict[str, torch.Tensor], radius: float, seconds: float
+    prefix: str,
+    pred: np.ndarray,
+    batch: dict[str, torch.Tensor],
+    radius: float,
+    seconds: float,
+    options: QtcOptions,
 ) -> BatchPrediction:
     """Coordinates (F^ts or constant velocity) -> labels with the true labels' rule."""
     labels, truth = {}, {}
@@ -154,7 +167,7 @@ def _from_coords(
     )
     for variant in ("c1", "c2"):
         name = f"{prefix},{variant[1]}"
-        labels[name] = qtc_from_coords(window, variant, radius)
+        labels[name] = qtc_from_coords(window, variant, radius, options)
         truth[name] = f"y_qtc{variant[1]}"
     return BatchPrediction(
         labels, truth, coords=np.asarray(pred, dtype=np.float64), seconds=seconds
@@ -191,6 +204,7 @@ def _run(
     future: int,
     device: torch.device,
     progress: bool,
+    options: QtcOptions,
 ) -> _Collector:
     col = _Collector()
     it = loader
@@ -203,7 +217,13 @@ def _run(
             pass
     for batch in it:
         pred = predict_batch(
-            predictor, batch, framework=key, radius=radius, future=future, device=device
+            predictor,
+            batch,
+            framework=key,
+            radius=radius,
+            future=future,
+            device=device,
+            options=options,
         )
         col.add(batch, pred)
     return col
@@ -253,7 +273,8 @@ def _collect(
             f"{type(model_or_baseline).__name__}"
         )
     loader = DataLoader(test_ds, batch_size=batch_size, shuffle=False, num_workers=num_workers)
-    col = _run(model_or_baseline, loader, key, radius, future, dev, progress)
+    options = QtcOptions.of(test_ds)
+    col = _run(model_or_baseline, loader, key, radius, future, dev, progress, options)
     if isinstance(model_or_baseline, DARNN) and was_training:
         model_or_baseline.train()
     return col, key, history, future, radius, dev

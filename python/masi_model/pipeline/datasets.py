@@ -39,6 +39,7 @@ def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict
 
     fps = smp.run_fps(roles)
     kind = get_framework(exp.framework).key
+    options = cfg.samples.qtc_options()
     parts: dict[str, list[Any]] = {name: [] for name in PARTS}
     for role, scenes in roles.items():
         for sc in scenes:
@@ -51,7 +52,7 @@ def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict
             if found is None or len(found) == 0:
                 continue
             if role != "all":
-                parts[role].append(cluster_dataset(kind, sc.tracks, found))
+                parts[role].append(cluster_dataset(kind, sc.tracks, found, options=options))
                 continue
             rows = split_rows(
                 found,
@@ -62,7 +63,9 @@ def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict
             )
             for name, r in zip(("train", "val", "test"), rows):
                 if len(r):
-                    parts[name].append(cluster_dataset(kind, sc.tracks, found, rows=r))
+                    parts[name].append(
+                        cluster_dataset(kind, sc.tracks, found, rows=r, options=options)
+                    )
     return parts
 
 

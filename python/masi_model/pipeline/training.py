@@ -32,6 +32,7 @@ _PASSED = (
     "persistence_skip",
     "decode",
     "output",
+    "select",
     "device",
 )
 

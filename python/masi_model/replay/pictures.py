@@ -90,9 +90,7 @@ def predict_pictures(scene: Any, preds: list[Predictor], span: Span) -> list[Pic
         members = [m for m in first.members[e].tolist() if m]
         pic.events = list(first.events)
         label = first.labels[name]
-        true = _true_states(
-            scene, f, ego_col, [col[m] for m in members], lookahead, main.radius, variant
-        )
+        true = _true_states(scene, f, ego_col, [col[m] for m in members], lookahead, main, variant)
         for j, m in enumerate(members):
             pred = int(label[e, lookahead - 1, j])
             truth = None if true is None else int(true[j])
@@ -129,15 +127,16 @@ def predict_pictures(scene: Any, preds: list[Predictor], span: Span) -> list[Pic
 
 
 def _true_states(
-    scene: Any, f: int, ego: int, members: list[int], k: int, radius: float, variant: str
+    scene: Any, f: int, ego: int, members: list[int], k: int, pred: Predictor, variant: str
 ) -> np.ndarray | None:
     """The true QTC state of (ego, member) for the motion f+k-1 -> f+k (the rule of the
-    offline labels, in the same frame: relative to the ego at f), or None past the scene's
-    end."""
+    offline labels, with the predictor's radius and QTC options, in the same frame: relative
+    to the ego at f), or None past the scene's end."""
     if f + k >= scene.n_frames or not members:
         return None
     window = scene.tracks[f + k - 1 : f + k + 1, [ego, *members]] - scene.tracks[f, ego]
-    return masi_fast.qtc_from_coords(window[None], variant, radius)[0, 0]
+    options = pred.qtc_options.as_kwargs()
+    return masi_fast.qtc_from_coords(window[None], variant, pred.radius, **options)[0, 0]
 
 
 def progress_bar(total: int, progress: bool, what: str) -> Any:

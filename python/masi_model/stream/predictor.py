@@ -17,6 +17,7 @@ import masi_fast
 
 from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
+from ..evaluation.labels import DEFAULT_OPTIONS
 from ..evaluation.scoring import predict_batch
 from ..frameworks import PREDICTORS, get_framework
 from .events import approach_events, sentence
@@ -43,7 +44,8 @@ class Predictor:
         robot_id: when a frame comes with the robot's ``pose``, the robot joins the frame as
             this id (kind "robot") at the pose's position; None = do not add it.
         near_m: distance under which a predicted approach is reported in the summary.
-        config: the run's config (the dataset settings the model was trained with).
+        config: the run's config (the dataset settings the model was trained with, its QTC
+            options included).
         device: torch device of the network.
     """
 
@@ -98,6 +100,8 @@ class Predictor:
         self.near_m = float(near_m)
         self.robot_id = robot_id
         self.config = config
+        # the labels of the frames are made as the run's were
+        self.qtc_options = DEFAULT_OPTIONS if config is None else config.samples.qtc_options()
         if isinstance(egos, (str, numbers.Integral)):
             egos = [egos]
         self.egos = None if egos is None else set(check_ids(list(egos)))
@@ -375,6 +379,7 @@ class Predictor:
             future=self.future,
             device=self.device,
             with_probs=True,
+            options=self.qtc_options,
         )
         members = np.where(samples.members >= 0, ids_arr[np.maximum(samples.members, 0)], "")
         coords = None
@@ -402,7 +407,7 @@ class Predictor:
     def _dataset(self, tracks: np.ndarray, samples: masi_fast.Samples) -> Any:
         from ..windows.build import cluster_dataset
 
-        return cluster_dataset(self.key, tracks, samples)
+        return cluster_dataset(self.key, tracks, samples, options=self.qtc_options)
 
     def __repr__(self) -> str:
         return (

@@ -95,6 +95,9 @@ class Progress:
     train_time: float = 0.0
     stopped: bool = False
     reason: str | None = None
+    # select = "metric": the untrained model's validation scores and the kept epoch's
+    start_scores: dict[str, float] | None = None
+    best_scores: dict[str, float] | None = None
 
     @classmethod
     def resumed(cls, ck: dict[str, Any], cfg: TrainConfig) -> Progress:
@@ -107,6 +110,8 @@ class Progress:
             train_time=float(ck["train_time_s"]),
             stopped=bool(ck["stopped"]),
             reason=ck.get("stop_reason") or None,
+            start_scores=ck.get("start_scores") or None,
+            best_scores=ck.get("best_scores") or None,
         )
         if progress.reason == "time" and (
             cfg.max_time_s is None or progress.train_time < cfg.max_time_s
@@ -125,10 +130,16 @@ class Progress:
             "train_time_s": self.train_time,
             "stopped": self.stopped,
             "stop_reason": self.reason or "",
+            "start_scores": self.start_scores or {},
+            "best_scores": self.best_scores or {},
         }
 
     @property
     def best_val_loss(self) -> float | None:
+        """The validation loss of the kept epoch (None: none, or the untrained model)."""
+        if self.start_scores is not None:  # best_val is the selection score then
+            rows = [r for r in self.history if r["epoch"] == self.best_epoch + 1]
+            return rows[0]["val_loss"] if rows else None
         return None if math.isinf(self.best_val) else self.best_val
 
 
@@ -160,5 +171,19 @@ def save_epoch(
         "train_time_s": progress.train_time,
         "stopped_early": progress.stopped,
         "stop_reason": progress.reason,
+        "select": cfg.select,
+        "start_scores": progress.start_scores,
+        "best_scores": progress.best_scores,
     }
     write_metrics(out, progress.history, summary)
+
+
+def save_start(out: Path, cfg: TrainConfig, model: DARNN, progress: Progress) -> None:
+    """``best.pt`` of the untrained model (the first candidate of ``select = "metric"``)."""
+    state = {
+        "model": model.state_dict(),
+        "model_args": model.init_args,
+        "config": cfg.to_dict(),
+        **progress.checkpoint(-1),
+    }
+    save_checkpoint(out / "checkpoints" / "best.pt", state)

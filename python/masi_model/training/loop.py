@@ -48,9 +48,11 @@ from .checkpoints import (
     load_model,
     save_checkpoint,
     save_epoch,
+    save_start,
 )
 from .loaders import base_dataset, check_dataset, make_loaders
 from .losses import loss_terms, objective, validation_loss
+from .selection import relative_score, start_model, uses_metric, validation_scores
 from .settings import TrainConfig
 from .threads import starvation_warning
 
@@ -69,6 +71,10 @@ class TrainResult:
     stopped_early: bool = False  # stopped before cfg.epochs (patience or time budget)
     stop_reason: str | None = None  # "patience", "time" or None
     out_dir: Path = field(default_factory=Path)
+    # select = "metric": validation scores of the untrained model and of the kept weights
+    # (best_epoch 0: the untrained model was kept)
+    start_scores: dict[str, float] | None = None
+    best_scores: dict[str, float] | None = None
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -247,6 +253,14 @@ def _fit(
         progress = Progress.resumed(ck, cfg)
     if rank == 0:
         _write_run_config(out, cfg, model, train_ds, val_ds, world, device)
+    by_metric = uses_metric(cfg, val_ds)
+    if by_metric and progress.start_scores is None:  # the untrained model: the first candidate
+        start = start_model(model)
+        progress.start_scores = validation_scores(start, val_ds, cfg, device)
+        progress.best_scores = dict(progress.start_scores)
+        progress.best_val, progress.best_epoch = 1.0, -1
+        if rank == 0:
+            save_start(out, cfg, start, progress)
     net: torch.nn.Module = model
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -262,7 +276,10 @@ def _fit(
         sampler.set_epoch(epoch)
         stats = _train_epoch(net, model, opt, loader, cfg, epoch, device, world, progress, rank, t0)
         val_loss = validation_loss(net, val_loader, spec, cfg, device, world)
-        improved = _end_epoch(cfg, epoch, stats, val_loss, time.perf_counter() - t0, progress)
+        scores = validation_scores(model, val_ds, cfg, device) if by_metric else None
+        improved = _end_epoch(
+            cfg, epoch, stats, val_loss, scores, time.perf_counter() - t0, progress
+        )
         if world > 1 and cfg.max_time_s is not None:
             flag = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
             dist.broadcast(flag, 0)
@@ -288,6 +305,8 @@ def _fit(
         stopped_early=progress.stopped,
         stop_reason=progress.reason,
         out_dir=out,
+        start_scores=progress.start_scores,
+        best_scores=progress.best_scores,
     )
 
 
@@ -391,22 +410,33 @@ def _end_epoch(
     epoch: int,
     stats: torch.Tensor,
     val_loss: float | None,
+    scores: dict[str, float] | None,
     dt: float,
     progress: Progress,
 ) -> bool:
-    """Record an epoch's row, its improvement and early stopping; whether it improved."""
+    """Record an epoch's row, its improvement (of the validation loss, or with validation
+    ``scores`` of :func:`~masi_model.training.selection.relative_score`) and early stopping;
+    whether it improved."""
     progress.train_time += dt
-    improved = val_loss is None or val_loss < progress.best_val - cfg.min_delta
+    value = val_loss
+    if scores is not None and progress.start_scores is not None:
+        value = relative_score(scores, progress.start_scores)
+    improved = value is None or value < progress.best_val - cfg.min_delta
     if improved:
-        progress.best_val = val_loss if val_loss is not None else math.inf
+        progress.best_val = value if value is not None else math.inf
         progress.best_epoch, progress.bad_epochs = epoch, 0
+        progress.best_scores = scores
     else:
         progress.bad_epochs += 1
+    row_scores = {} if scores is None else {f"val {k}": v for k, v in scores.items()}
+    if scores is not None:
+        row_scores["val_score"] = value
     progress.history.append(
         {
             "epoch": epoch + 1,
             "train_loss": float(stats[0] / max(float(stats[1]), 1.0)),
             "val_loss": val_loss,
+            **row_scores,
             "lr": float(stats[3]),
             "batches": int(stats[1]),
             "samples": int(stats[2]),

@@ -75,6 +75,12 @@ class TrainConfig:
         lr_schedule: "constant" (the paper) or "cosine" (a one-epoch warm-up, then cosine decay
             to 0 over ``epochs``).
         weight_decay: Adam's L2 weight decay.
+        select: which epoch's weights are kept as ``best.pt``: "loss" (the lowest validation
+            loss, the paper) or "metric" (the scores the user is shown, measured on the
+            validation set: μ(d_QTC) for F^QTC; μ(d_QTC) of F^ts,1 and F^ts,2 and the ego's
+            ADE for F^ts). With "metric" the untrained model -- exactly persistence / constant
+            velocity for masi's models -- is a candidate too, and a trained epoch is kept only
+            when none of its scores is worse than the untrained model's.
         deterministic: turn on torch's deterministic algorithms while training.
         progress: tqdm progress bars (rank 0).
     """
@@ -112,6 +118,7 @@ class TrainConfig:
     augment_rotate: bool = False
     lr_schedule: str = "constant"
     weight_decay: float = 0.0
+    select: str = "loss"
     deterministic: bool = True
     progress: bool = True
 
@@ -202,7 +209,8 @@ class TrainConfig:
 
         Both: 12 epochs (F^ts) or 8 (F^QTC-4, F^QTC-6), batch 256, Adam lr 0.002 with a
         cosine schedule, gradient clipping at 1, fake series left out of the loss, mirror
-        augmentation, hidden 64. F^ts: the "velocity"
+        augmentation, hidden 64, the checkpoint chosen by the validation scores
+        (``select = "metric"``, the untrained model among the candidates). F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
         loss and the cluster-membership term (weight 0.3). F^QTC: the factored output, the
         persistence skip and min-distance decoding.
@@ -259,6 +267,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "decode": ("argmax", "min_distance"),
     "output": ("dictionary", "factored"),
     "lr_schedule": ("constant", "cosine"),
+    "select": ("loss", "metric"),
 }
 
 #: masi's recommended settings (see :meth:`TrainConfig.recommended`).
@@ -272,6 +281,7 @@ RECOMMENDED_COMMON: dict[str, Any] = {
     "grad_clip": 1.0,
     "mask_fake": True,
     "augment_mirror": True,
+    "select": "metric",
 }
 RECOMMENDED_TS: dict[str, Any] = {
     "residual": "velocity",

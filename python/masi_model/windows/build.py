@@ -9,16 +9,31 @@ from typing import Any
 import numpy as np
 
 # What training and evaluation read off a dataset; copied onto Subset wrappers.
-DS_ATTRS = ("n_members", "history", "future", "framework", "n_series", "n_classes", "radius")
+DS_ATTRS = (
+    "n_members",
+    "history",
+    "future",
+    "framework",
+    "n_series",
+    "n_classes",
+    "radius",
+    "definition",
+    "threshold",
+    "angle_threshold",
+)
 
 
-def cluster_dataset(kind: str, tracks: Any, samples: Any, rows: Any = None) -> Any:
+def cluster_dataset(
+    kind: str, tracks: Any, samples: Any, rows: Any = None, options: Any = None
+) -> Any:
     """The ``ClusterDataset`` of a run's settings: every dataset the pipeline makes, and the
     online predictor's batch of a frame (:mod:`masi_model.stream`), comes from here, so that a
-    model sees its inputs built by one rule."""
+    model sees its inputs built by one rule. ``options``: the run's
+    :class:`~masi_model.evaluation.labels.QtcOptions` (None: the defaults)."""
     from .dataset import ClusterDataset
 
-    return ClusterDataset(tracks, samples, kind, rows=rows)
+    qtc = {} if options is None else options.as_kwargs()
+    return ClusterDataset(tracks, samples, kind, rows=rows, **qtc)
 
 
 def limit(ds: Any, max_samples: int, seed: int) -> Any:

@@ -1,0 +1,161 @@
+"""The single-scene benchmark: each ETH/UCY file alone, split in time (the paper's protocol).
+
+    python benches/single_scene.py --out runs/single            # all eight files
+    python benches/single_scene.py --out runs/single --scenes biwi_eth uni_examples
+    python benches/single_scene.py --out runs/single --table    # only print the table
+
+Every scene runs ``configs/single_scene.toml`` with ``scene.path`` set to the file (first 80 %
+of its time for training, 10 % validation, last 10 % test; ``--split random`` for the paper's
+random 80/10/10 split) into ``OUT/<scene>``, a finished run being reused. The table (stdout and
+``OUT/table.md``) has one row per (scene, R, T_f) cell: each learned framework beside its
+baseline on the test split, the validation score beside it, the better of each pair in bold,
+then how many of the cells each framework wins or ties.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "single_scene.toml"
+SCENES = (
+    "biwi_eth",
+    "biwi_hotel",
+    "students001",
+    "students003",
+    "uni_examples",
+    "crowds_zara01",
+    "crowds_zara02",
+    "crowds_zara03",
+)
+#: (model, baseline, key) of each column.
+PAIRS = (
+    ("QTC-4", "persist,1", "d_qtc_mean"),
+    ("QTC-6", "persist,2", "d_qtc_mean"),
+    ("ts,1", "cv,1", "d_qtc_mean"),
+    ("ts,2", "cv,2", "d_qtc_mean"),
+    ("ts,1", "cv,1", "ade_ego"),
+)
+HEADER = (
+    "| scene | R | T_f | QTC-4 / persist,1 | QTC-6 / persist,2 | ts,1 / cv,1 | ts,2 / cv,2 | "
+    "ego ADE ts / cv (m) | kept epoch QTC-4, QTC-6, ts |"
+)
+
+
+def data_root() -> Path:
+    """``$MASI_SHARED_DATA`` or the sibling ``../shared/data`` of the repository."""
+    import os
+
+    env = os.environ.get("MASI_SHARED_DATA")
+    return Path(env) if env else ROOT.parent / "shared" / "data"
+
+
+def run_scene(name: str, out: Path, split: str) -> Path:
+    from masi_model import config
+    from masi_model.pipeline.running import run_all
+
+    path = data_root() / "ethucy" / "all_data" / f"{name}.txt"
+    if not path.is_file():
+        sys.exit(f"{path} not found: set MASI_SHARED_DATA to the folder holding ethucy/")
+    base = config.load(CONFIG)
+    cfg = base.updated(
+        {"name": f"single scene: {name}", "scene": {"path": str(path)}, "split": {"how": split}}
+    )
+    run = out / name
+    if not (run / "metrics.json").is_file():
+        run_all(cfg, run)
+    return run
+
+
+def _entries(run: Path) -> dict[tuple[str, float, float], dict]:
+    data = json.loads((run / "metrics.json").read_text())
+    return {
+        (e["framework"], float(e["radius_m"]), round(float(e["horizon_s"]), 3)): e
+        for e in data["results"]
+        if e.get("test_on", "split") == "split"
+    }
+
+
+def _kept(run: Path, key: str) -> str:
+    """The kept epoch of an experiment (0 = the untrained model, its baseline)."""
+    path = run / "train" / key / "train_metrics.json"
+    if not path.is_file():
+        return "–"
+    return str(json.loads(path.read_text())["summary"]["best_epoch"])
+
+
+def _pair(a: float | None, b: float | None) -> tuple[str, int]:
+    """The cell text and -1 / 0 / 1 for model better / tie / worse."""
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
+        return "–", 0
+    left, right = f"{a:.3f}", f"{b:.3f}"
+    if a < b:
+        return f"**{left}** / {right}", -1
+    if b < a:
+        return f"{left} / **{right}**", 1
+    return f"{left} / {right}", 0
+
+
+def table(runs: list[Path]) -> str:
+    rows = [HEADER, "|" + "---|" * 9]
+    tally = {p: [0, 0, 0, 0] for p in PAIRS}  # wins, ties, losses, losses by > 2 %
+    for run in runs:
+        entries = _entries(run)
+        cells = sorted({(r, h) for (_, r, h) in entries})
+        for radius, horizon in cells:
+            texts = []
+            for pair in PAIRS:
+                model, base, key = pair
+                a = entries.get((model, radius, horizon), {}).get(key)
+                b = entries.get((base, radius, horizon), {}).get(key)
+                text, sign = _pair(a, b)
+                texts.append(text)
+                if text != "–":
+                    tally[pair][{-1: 0, 0: 1, 1: 2}[sign]] += 1
+                    tally[pair][3] += int(sign > 0 and a > 1.02 * b)
+            keys = [f"{fw}_R{radius:g}_T{horizon:g}" for fw in ("qtc4", "qtc6", "ts")]
+            kept = ", ".join(_kept(run, k) for k in keys)
+            rows.append(
+                f"| {run.name} | {radius:g} m | {horizon:g} s | "
+                + " | ".join(texts)
+                + f" | {kept} |"
+            )
+    summary = ["", "| | " + " | ".join(f"{m} / {b} ({k})" for m, b, k in PAIRS) + " |"]
+    summary.append("|" + "---|" * (len(PAIRS) + 1))
+    summary.append(
+        "| below / equal / above (> 2 % above) | "
+        + " | ".join(f"{w} / {t} / {lo} ({big})" for w, t, lo, big in tally.values())
+        + " |"
+    )
+    return "\n".join(rows + summary)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "single")
+    ap.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
+    ap.add_argument("--split", choices=("chronological", "random"), default="chronological")
+    ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
+    args = ap.parse_args(argv)
+    runs = []
+    for name in args.scenes:
+        run = args.out / name
+        if not args.table:
+            run = run_scene(name, args.out, args.split)
+        if (run / "metrics.json").is_file():
+            runs.append(run)
+    text = table(runs)
+    print(text)
+    if runs:
+        from masi_fast.atomic import write_text
+
+        write_text(args.out / "table.md", text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
