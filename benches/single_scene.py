@@ -3,13 +3,18 @@
     python benches/single_scene.py --out runs/single            # all eight files
     python benches/single_scene.py --out runs/single --scenes biwi_eth uni_examples
     python benches/single_scene.py --out runs/single --table    # only print the table
+    masi run --config configs/single_scene_pretrain.toml --out runs/single_pretrain
+    python benches/single_scene.py --out runs/single_finetuned --init runs/single_pretrain
 
 Every scene runs ``configs/single_scene.toml`` with ``scene.path`` set to the file (first 80 %
 of its time for training, 10 % validation, last 10 % test; ``--split random`` for the paper's
-random 80/10/10 split) into ``OUT/<scene>``, a finished run being reused. The table (stdout and
-``OUT/table.md``) has one row per (scene, R, T_f) cell: each learned framework beside its
-baseline on the test split, the validation score beside it, the better of each pair in bold,
-then how many of the cells each framework wins or ties.
+random 80/10/10 split) into ``OUT/<scene>``, a finished run being reused. ``--init RUN``
+fine-tunes every experiment from the same experiment of a run directory (``train.init``), e.g.
+the pretraining on all eight files' training parts (``configs/single_scene_pretrain.toml``).
+The table (stdout and ``OUT/table.md``) has one row per (scene, R, T_f) cell: each learned
+framework beside its baseline on the test split, the better of each pair in bold, the kept
+epoch of each model (0: the baseline or the init checkpoint), then how many of the cells each
+framework wins, ties and loses.
 """
 
 from __future__ import annotations
@@ -54,7 +59,7 @@ def data_root() -> Path:
     return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
-def run_scene(name: str, out: Path, split: str) -> Path:
+def run_scene(name: str, out: Path, split: str, init: Path | None = None) -> Path:
     from masi_model import config
     from masi_model.pipeline.running import run_all
 
@@ -62,9 +67,14 @@ def run_scene(name: str, out: Path, split: str) -> Path:
     if not path.is_file():
         sys.exit(f"{path} not found: set MASI_SHARED_DATA to the folder holding ethucy/")
     base = config.load(CONFIG)
-    cfg = base.updated(
-        {"name": f"single scene: {name}", "scene": {"path": str(path)}, "split": {"how": split}}
-    )
+    changes: dict = {
+        "name": f"single scene: {name}",
+        "scene": {"path": str(path)},
+        "split": {"how": split},
+    }
+    if init is not None:
+        changes["train"] = {"init": str(init.resolve())}
+    cfg = base.updated(changes)
     run = out / name
     if not (run / "metrics.json").is_file():
         run_all(cfg, run)
@@ -139,13 +149,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "single")
     ap.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
     ap.add_argument("--split", choices=("chronological", "random"), default="chronological")
+    ap.add_argument("--init", type=Path, help="fine-tune from this run directory's models")
     ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
     args = ap.parse_args(argv)
     runs = []
     for name in args.scenes:
         run = args.out / name
         if not args.table:
-            run = run_scene(name, args.out, args.split)
+            run = run_scene(name, args.out, args.split, args.init)
         if (run / "metrics.json").is_file():
             runs.append(run)
     text = table(runs)

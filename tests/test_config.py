@@ -230,6 +230,20 @@ def test_ethucy_leave_one_out(split):
     assert cfg["report"]["paper_table"] == "" and cfg["evaluate"] == config.DEFAULTS["evaluate"]
 
 
+def test_single_scene_is_one_ethucy_file_split_in_time():
+    cfg = config.load(CONFIGS / "single_scene.toml").to_dict()
+    want = CONFIGS.parent.parent / "shared" / "data" / "ethucy" / "all_data" / "biwi_eth.txt"
+    assert cfg["scene"] == dict(config.DEFAULTS["scene"], source="ethucy", path=str(want.resolve()))
+    assert cfg["samples"] == dict(
+        config.DEFAULTS["samples"], history_qtc=8, history_ts=8, max_members=8
+    )
+    assert cfg["samples"]["radii"] == [1.2, 3.7] and cfg["samples"]["horizons_s"] == [3.2, 4.8]
+    assert cfg["split"] == {"how": "chronological", "fractions": [0.8, 0.1, 0.1]}
+    budget = dict(batch_size=64, epochs=20, max_batches_per_epoch=15, patience=8)
+    assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=1000, **budget)
+    assert cfg["train"]["select"] == "metric" and cfg["report"]["replay"] is False
+
+
 def test_ethucy_zara1_paper_differs_from_masis_only_in_training():
     masi = config.load(CONFIGS / "ethucy_zara1.toml").to_dict()
     paper = config.load(CONFIGS / "ethucy_zara1_paper.toml").to_dict()

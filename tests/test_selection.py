@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("torch")
+torch = pytest.importorskip("torch")
 
 import masi_fast  # noqa: E402
 from masi_model.evaluation import evaluate  # noqa: E402
@@ -113,3 +113,72 @@ def test_a_diverging_training_keeps_the_untrained_model(tmp_path):
     ours = _by_name(evaluate(res.model, val, device="cpu"))["QTC-6"]
     assert ours["d_qtc_mean"] == evaluate(Persistence(), val, device="cpu")[0]["d_qtc_mean"]
     assert np.isfinite(ours["d_qtc_mean"])
+
+
+@pytest.mark.parametrize("framework, baseline", [("QTC-4", "persist,1"), ("QTC-6", "persist,2")])
+def test_trained_qtc_is_not_worse_than_persistence_on_a_held_out_real_scene(
+    tmp_path, framework, baseline
+):
+    """The shipped zara01 excerpt: trained on its first 60 %, chosen on the next 20 %, scored on
+    the last 20 % (never seen): at most 2 % above persistence (the issue's bound), and the
+    kept model is at or below it on validation."""
+    train, val, test, _ = _parts(framework, radius=1.2)
+    cfg = TrainConfig.recommended(
+        framework, history=8, future=8, epochs=10, batch_size=64, progress=False, num_threads=1
+    )
+    res = fit(cfg, train, val, tmp_path / "run")
+    ours = _by_name(evaluate(res.model, test, device="cpu"))[framework]["d_qtc_mean"]
+    base = _by_name(evaluate(Persistence(), test, device="cpu"))[baseline]["d_qtc_mean"]
+    assert ours <= 1.02 * base, (ours, base, res.best_epoch)
+    val_ours = _by_name(evaluate(res.model, val, device="cpu"))[framework]["d_qtc_mean"]
+    assert val_ours <= evaluate(Persistence(), val, device="cpu")[0]["d_qtc_mean"]
+
+
+def test_fake_series_are_predicted_absent_whatever_the_network_says():
+    from masi_model.evaluation import predict_batch
+
+    *_, ds = _parts("QTC-6")
+    model = build_model(TrainConfig.recommended("QTC-6", history=8, future=8), ds)
+    with torch.no_grad():  # a network that calls every series "all 0", loudly
+        model.v_y.weight.zero_()
+        model.v_y.bias.fill_(0.0)
+        model.v_y.bias.view(model.n_series, -1)[:, 1::3] = 100.0  # the "0" of each symbol
+    batch = ds.get_batch(np.arange(len(ds)))
+    imp = masi_fast.impossible_index("c2")
+    fake = (batch["x"] == imp).all(dim=1).numpy()
+    assert 0 < fake.mean() < 1
+    got = predict_batch(model, batch, framework="qtc6", radius=3.7, future=8, with_probs=True)
+    pred = got.labels["QTC-6"]
+    assert (pred.transpose(0, 2, 1)[fake] == imp).all()
+    assert (pred.transpose(0, 2, 1)[~fake] != imp).all()
+    assert np.allclose(got.probs.transpose(0, 2, 1, 3)[fake][..., imp], 1.0)
+
+
+def test_fine_tuning_starts_from_the_init_checkpoint_and_records_it(tmp_path):
+    """``init``: the weights come from the checkpoint, the run records which file (and its
+    hash), and the checkpoint itself is a candidate: with no epochs to train it is kept when
+    it beats the baseline on validation."""
+    import json
+
+    train, val, *_ = _parts("QTC-4")
+    small = dict(history=8, future=8, batch_size=64, progress=False, num_threads=1)
+    first = fit(TrainConfig.recommended("QTC-4", epochs=4, **small), train, val, tmp_path / "a")
+    ck = str(first.best_checkpoint)
+    cfg = TrainConfig.recommended("QTC-4", epochs=0, init=ck, **small)
+    again = fit(cfg, train, val, tmp_path / "b")
+    record = json.loads((tmp_path / "b" / "config.json").read_text())["init"]
+    assert record["checkpoint"] == ck and len(record["sha256"]) == 64
+    if first.kept == "trained":  # the first run beat the baseline: its weights are kept
+        assert again.kept == "init"
+        assert again.best_scores == pytest.approx(first.best_scores)
+        for a, b in zip(again.model.state_dict().values(), first.model.state_dict().values()):
+            assert torch.equal(a, b)
+    else:
+        assert again.kept == "baseline"
+    with pytest.raises(ValueError, match="hidden"):
+        fit(
+            TrainConfig.recommended("QTC-4", epochs=1, init=ck, hidden=8, **small),
+            train,
+            val,
+            tmp_path / "c",
+        )

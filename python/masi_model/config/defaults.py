@@ -62,6 +62,10 @@ DEFAULTS: dict[str, Any] = {
         # this table the config does not set: see PAPER_TRAIN).
         "preset": "masi",
         "frameworks": list(FRAMEWORKS),
+        # start every experiment from the weights of another run directory's same experiment
+        # (DIR/train/<experiment>/checkpoints/best.pt: pretraining, then fine-tuning); "" =
+        # from scratch. Relative to the config file.
+        "init": "",
         "epochs": 0,  # 0 = the preset's (masi 8 QTC, 12 ts; paper 120 QTC, 80 ts)
         "batch_size": 0,  # 0 = the preset's (masi 256; paper 10 QTC, 5 ts)
         "hidden": _MASI["hidden"],

@@ -63,6 +63,7 @@ class TrainTable:
 
     preset: str
     frameworks: tuple[str, ...]
+    init: str
     epochs: int
     batch_size: int
     hidden: int

@@ -28,13 +28,18 @@ def read(path: str | Path) -> dict[str, Any]:
 
 
 def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, Any]:
-    """Make relative data paths (scene/test_scene ``path`` and ``objects``) relative to
-    ``folder`` (the config file's), in place; returns ``cfg``."""
-    for section in ("scene", "test_scene"):
-        for key in ("path", "objects"):
-            value = cfg[section].get(key)
-            if value and not Path(value).is_absolute():
-                cfg[section][key] = str((Path(folder) / value).resolve())
+    """Make relative data paths (scene/test_scene ``path`` and ``objects``, ``train.init``)
+    relative to ``folder`` (the config file's), in place; returns ``cfg``."""
+    for section, key in (
+        ("scene", "path"),
+        ("scene", "objects"),
+        ("test_scene", "path"),
+        ("test_scene", "objects"),
+        ("train", "init"),
+    ):
+        value = cfg[section].get(key)
+        if value and not Path(value).is_absolute():
+            cfg[section][key] = str((Path(folder) / value).resolve())
     return cfg
 
 

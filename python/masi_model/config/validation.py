@@ -97,6 +97,8 @@ def _check_scenes(cfg: dict[str, Any]) -> None:
 def _check_train(cfg: dict[str, Any]) -> None:
     """The [train] table's numbers, choices and device (its frameworks: :func:`_check`)."""
     t = cfg["train"]
+    if not isinstance(t["init"], str):
+        raise ConfigError(f"train.init must be a run directory (a string), got {t['init']!r}")
     for key in ("epochs", "batch_size", "max_batches_per_epoch", "max_val_samples", "patience"):
         if t[key] < 0:
             raise ConfigError(f"train.{key} must be >= 0 (0 = default / off), got {t[key]}")

@@ -132,6 +132,7 @@ def predict_batch(
         if not spec.categorical:
             return _from_coords("ts", out.numpy(), batch, radius, seconds, options)
         probs = torch.softmax(out, dim=-1).numpy() if with_probs else None
+        _fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs)
         return BatchPrediction({spec.name: pred}, {spec.name: "y"}, probs=probs, seconds=seconds)
     if isinstance(predictor, ConstantVelocity):
         t0 = time.perf_counter()
@@ -150,6 +151,24 @@ def predict_batch(
         )
         truth[name] = f"y_qtc{variant[1]}"
     return BatchPrediction(labels, truth, seconds=time.perf_counter() - t0)
+
+
+def _fake_series_absent(
+    x: np.ndarray, impossible: int, pred: np.ndarray, probs: np.ndarray | None
+) -> None:
+    """A series impossible over the whole history (a fake series: no member there) is
+    predicted impossible over the horizon, as the labels of F^ts rule a series missing at the
+    last observed step absent: the network learns nothing about such series (``mask_fake``
+    leaves them out of the loss), and persistence says the same. ``pred`` (B, T_f, n) and
+    ``probs`` (B, T_f, n, C) are changed in place."""
+    fake = (x == impossible).all(axis=1)  # (B, n)
+    if not fake.any():
+        return
+    b, j = fake.nonzero()
+    pred[b, :, j] = impossible
+    if probs is not None:
+        probs[b, :, j] = 0.0
+        probs[b, :, j, impossible] = 1.0
 
 
 def _from_coords(

@@ -55,8 +55,22 @@ def training_settings(cfg: RunConfig, exp: Experiment) -> Any:
         value = getattr(t, key)
         changes[key] = float(value) if value > 0 else None
     changes["num_threads"] = int(t.num_threads) or default_threads()
+    changes["init"] = str(init_checkpoint(cfg, exp)) if t.init else None
     make = TrainConfig.paper if t.preset == "paper" else TrainConfig.recommended
     return make(exp.framework, **changes)
+
+
+def init_checkpoint(cfg: RunConfig, exp: Experiment) -> Path:
+    """The checkpoint ``train.init`` gives an experiment: a checkpoint file as it is, or the
+    same experiment's ``best.pt`` in a run directory."""
+    root = Path(cfg.train.init)
+    path = root if root.is_file() else root / "train" / exp.key / "checkpoints" / "best.pt"
+    if not path.is_file():
+        raise cfgmod.ConfigError(
+            f"train.init = {cfg.train.init!r}: no {path} (train.init needs a run directory "
+            f"that trained experiment {exp.key}, or a checkpoint file)"
+        )
+    return path
 
 
 def check_device(cfg: RunConfig) -> None:
@@ -82,6 +96,8 @@ def train(cfg: RunConfig, out: Path) -> dict[str, Any]:
     exps = planned(cfg, roles, run.preprocess_record())
     for exp in exps:  # refuse before the saved config is replaced
         run.check_training_data(cfg, exp.key, record=False)
+        if cfg.train.init:
+            init_checkpoint(cfg, exp)
     run.save_config(cfg)
     results = {}
     for i, exp in enumerate(exps, 1):

@@ -98,6 +98,7 @@ class Progress:
     # select = "metric": the untrained model's validation scores and the kept epoch's
     start_scores: dict[str, float] | None = None
     best_scores: dict[str, float] | None = None
+    kept: str = "trained"  # "baseline" (the untrained model), "init" or "trained"
 
     @classmethod
     def resumed(cls, ck: dict[str, Any], cfg: TrainConfig) -> Progress:
@@ -112,6 +113,7 @@ class Progress:
             reason=ck.get("stop_reason") or None,
             start_scores=ck.get("start_scores") or None,
             best_scores=ck.get("best_scores") or None,
+            kept=ck.get("kept") or "trained",
         )
         if progress.reason == "time" and (
             cfg.max_time_s is None or progress.train_time < cfg.max_time_s
@@ -132,6 +134,7 @@ class Progress:
             "stop_reason": self.reason or "",
             "start_scores": self.start_scores or {},
             "best_scores": self.best_scores or {},
+            "kept": self.kept,
         }
 
     @property
@@ -174,6 +177,7 @@ def save_epoch(
         "select": cfg.select,
         "start_scores": progress.start_scores,
         "best_scores": progress.best_scores,
+        "kept": progress.kept,
     }
     write_metrics(out, progress.history, summary)
 

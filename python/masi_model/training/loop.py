@@ -72,9 +72,10 @@ class TrainResult:
     stop_reason: str | None = None  # "patience", "time" or None
     out_dir: Path = field(default_factory=Path)
     # select = "metric": validation scores of the untrained model and of the kept weights
-    # (best_epoch 0: the untrained model was kept)
+    # (best_epoch 0: the untrained baseline or the init checkpoint was kept, see ``kept``)
     start_scores: dict[str, float] | None = None
     best_scores: dict[str, float] | None = None
+    kept: str = "trained"  # "baseline", "init" or "trained"
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -240,6 +241,7 @@ def _fit(
                 f"{shapes[1]}"
             )
     model = build_model(cfg, train_ds).to(device)
+    init = _load_init(cfg, model, device) if cfg.init else None
     if not resume and rank == 0:
         for stale in (last_path, best_path):  # a fresh start never resumes an older run
             stale.unlink(missing_ok=True)
@@ -252,15 +254,10 @@ def _fit(
         opt.load_state_dict(ck["optimizer"])
         progress = Progress.resumed(ck, cfg)
     if rank == 0:
-        _write_run_config(out, cfg, model, train_ds, val_ds, world, device)
+        _write_run_config(out, cfg, model, train_ds, val_ds, world, device, init)
     by_metric = uses_metric(cfg, val_ds)
-    if by_metric and progress.start_scores is None:  # the untrained model: the first candidate
-        start = start_model(model)
-        progress.start_scores = validation_scores(start, val_ds, cfg, device)
-        progress.best_scores = dict(progress.start_scores)
-        progress.best_val, progress.best_epoch = 1.0, -1
-        if rank == 0:
-            save_start(out, cfg, start, progress)
+    if by_metric and progress.start_scores is None:
+        _first_candidates(cfg, model, val_ds, device, progress, out, rank)
     net: torch.nn.Module = model
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -307,7 +304,52 @@ def _fit(
         out_dir=out,
         start_scores=progress.start_scores,
         best_scores=progress.best_scores,
+        kept=progress.kept,
     )
+
+
+def _load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str, Any]:
+    """Load ``cfg.init``'s weights into ``model``; what the run records of where it started."""
+    import hashlib
+
+    path = Path(str(cfg.init))
+    ck = load_checkpoint(path, device)
+    if ck.get("model_args") != model.init_args:
+        theirs = ck.get("model_args") or {}
+        diff = sorted(k for k in model.init_args if theirs.get(k) != model.init_args[k])
+        raise ValueError(
+            f"TrainConfig.init = {path}: that model differs from this run's in {', '.join(diff)}"
+            " (it must be trained on the same experiment: framework, R, T_h, T_f, n*, options)"
+        )
+    model.load_state_dict(ck["model"])
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {"checkpoint": str(path), "sha256": digest, "epoch": int(ck.get("epoch", -1)) + 1}
+
+
+def _first_candidates(
+    cfg: TrainConfig,
+    model: DARNN,
+    val_ds: Dataset,
+    device: torch.device,
+    progress: Progress,
+    out: Path,
+    rank: int,
+) -> None:
+    """select = "metric": the untrained baseline (and the ``init`` checkpoint) as the first
+    candidates, ``best.pt`` the better of them."""
+    start = start_model(model)
+    progress.start_scores = validation_scores(start, val_ds, cfg, device)
+    progress.best_scores = dict(progress.start_scores)
+    progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, "baseline"
+    best = start
+    if cfg.init:
+        scores = validation_scores(model, val_ds, cfg, device)
+        score = relative_score(scores, progress.start_scores)
+        if score < progress.best_val:
+            progress.best_val, progress.best_scores, progress.kept = score, scores, "init"
+            best = model
+    if rank == 0:
+        save_start(out, cfg, best, progress)
 
 
 def _write_run_config(
@@ -318,6 +360,7 @@ def _write_run_config(
     val_ds: Dataset | None,
     world: int,
     device: torch.device,
+    init: dict[str, Any] | None,
 ) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_json(
@@ -325,6 +368,7 @@ def _write_run_config(
         {
             "train": cfg.to_dict(),
             "model": model.init_args,
+            "init": init,
             "train_samples": len(train_ds),
             "val_samples": len(val_ds) if val_ds is not None else 0,
             "world_size": world,
@@ -425,7 +469,7 @@ def _end_epoch(
     if improved:
         progress.best_val = value if value is not None else math.inf
         progress.best_epoch, progress.bad_epochs = epoch, 0
-        progress.best_scores = scores
+        progress.best_scores, progress.kept = scores, "trained"
     else:
         progress.bad_epochs += 1
     row_scores = {} if scores is None else {f"val {k}": v for k, v in scores.items()}

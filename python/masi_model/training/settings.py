@@ -81,6 +81,9 @@ class TrainConfig:
             ADE for F^ts). With "metric" the untrained model -- exactly persistence / constant
             velocity for masi's models -- is a candidate too, and a trained epoch is kept only
             when none of its scores is worse than the untrained model's.
+        init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
+            random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
+            checkpoint itself is a candidate beside the untrained baseline.
         deterministic: turn on torch's deterministic algorithms while training.
         progress: tqdm progress bars (rank 0).
     """
@@ -119,6 +122,7 @@ class TrainConfig:
     lr_schedule: str = "constant"
     weight_decay: float = 0.0
     select: str = "loss"
+    init: str | None = None
     deterministic: bool = True
     progress: bool = True
 
