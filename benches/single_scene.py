@@ -3,6 +3,7 @@
     python benches/single_scene.py --out runs/single            # all eight files
     python benches/single_scene.py --out runs/single --scenes biwi_eth uni_examples
     python benches/single_scene.py --out runs/single --table    # only print the table
+    python benches/single_scene.py --out runs/single --table --thresholds 0 0.02 0.05 0.1
     masi run --config configs/single_scene_pretrain.toml --out runs/single_pretrain
     python benches/single_scene.py --out runs/single_finetuned --init runs/single_pretrain
 
@@ -14,7 +15,9 @@ the pretraining on all eight files' training parts (``configs/single_scene_pretr
 The table (stdout and ``OUT/table.md``) has one row per (scene, R, T_f) cell: each learned
 framework beside its baseline on the test split, the better of each pair in bold, the kept
 epoch of each model (0: the baseline or the init checkpoint), then how many of the cells each
-framework wins, ties and loses.
+framework wins, ties and loses. ``--thresholds`` scores the finished runs' F^ts models and the
+baselines again with the true labels, persistence and the labels of predicted coordinates all
+made at each QTC threshold (F^ts predicts coordinates, so it needs no retraining for that).
 """
 
 from __future__ import annotations
@@ -144,6 +147,50 @@ def table(runs: list[Path]) -> str:
     return "\n".join(rows + summary)
 
 
+def rescore(runs: list[Path], thresholds: list[float]) -> str:
+    """F^ts, constant velocity and persistence on each run's test split, every label made at
+    each ``samples.threshold`` (μ(d_QTC), summed over the runs' cells per threshold)."""
+    from masi_model.evaluation import evaluate
+    from masi_model.evaluation.baselines import ConstantVelocity, Persistence
+    from masi_model.pipeline import saved_config
+    from masi_model.pipeline.datasets import datasets
+    from masi_model.pipeline.experiments import planned
+    from masi_model.rundir import RunDir
+    from masi_model.training import load_model
+
+    names = ("ts,1", "cv,1", "persist,1", "ts,2", "cv,2", "persist,2")
+    sums = {t: dict.fromkeys(names, 0.0) for t in thresholds}
+    wins = {t: [0, 0] for t in thresholds}  # cells where ts,1 < cv,1 and ts,1 < persist,1
+    cells = 0
+    for path in runs:
+        run = RunDir(path)
+        base = saved_config(path)
+        roles = run.load_scenes(base)
+        for exp in planned(base, roles, run.preprocess_record()):
+            if exp.framework != "ts":
+                continue
+            cells += 1
+            model = load_model(run.best_checkpoint(exp.key))
+            for t in thresholds:
+                cfg = base.updated({"samples": {"threshold": float(t)}})
+                test = datasets(cfg, roles, exp)["test"]
+                got = {
+                    e["framework"]: e["d_qtc_mean"]
+                    for p in (model, ConstantVelocity(), Persistence())
+                    for e in evaluate(p, test, batch_size=256, device="cpu")
+                }
+                for name in names:
+                    sums[t][name] += got[name]
+                wins[t][0] += int(got["ts,1"] < got["cv,1"])
+                wins[t][1] += int(got["ts,1"] < got["persist,1"])
+    head = "| threshold (m) | " + " | ".join(names) + " | ts,1 below cv,1 / persist,1 |"
+    rows = [head, "|" + "---|" * (len(names) + 2)]
+    for t in thresholds:
+        mean = " | ".join(f"{sums[t][n] / max(cells, 1):.3f}" for n in names)
+        rows.append(f"| {t:g} | {mean} | {wins[t][0]} / {wins[t][1]} of {cells} |")
+    return "\n".join(rows)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "single")
@@ -151,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", choices=("chronological", "random"), default="chronological")
     ap.add_argument("--init", type=Path, help="fine-tune from this run directory's models")
     ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
+    ap.add_argument(
+        "--thresholds", type=float, nargs="+", help="also rescore at these QTC thresholds (m)"
+    )
     args = ap.parse_args(argv)
     runs = []
     for name in args.scenes:
@@ -161,10 +211,15 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(run)
     text = table(runs)
     print(text)
-    if runs:
-        from masi_fast.atomic import write_text
+    from masi_fast.atomic import write_text
 
+    if runs:
         write_text(args.out / "table.md", text + "\n")
+    if args.thresholds and runs:
+        text = rescore(runs, args.thresholds)
+        print()
+        print(text)
+        write_text(args.out / "thresholds.md", text + "\n")
     return 0
 
 

@@ -174,7 +174,7 @@ def test_every_shipped_config_is_checked():
     names = {p.stem for p in CONFIGS.glob("*.toml")}
     assert names == {"cafe_table1", "poster_domain_shift", "cafe_demo_full"} | {
         f"ethucy_{s}" for s in ETHUCY_SPLITS
-    } | {"ethucy_zara1_paper", "single_scene"}
+    } | {"ethucy_zara1_paper", "single_scene", "single_scene_pretrain"}
 
 
 def test_cafe_table1():
@@ -338,3 +338,36 @@ def test_demo_overrides_with_the_paper_preset_keep_the_demo_budgets(tmp_path):
     t = cfg["train"]
     assert t["preset"] == "paper" and t["hidden"] == 256 and t["residual"] == "none"
     assert (t["epochs"], t["max_batches_per_epoch"]) == (2, 16)  # the demo's budget stays
+
+
+@pytest.mark.parametrize(
+    "table, match",
+    [
+        ({"samples": {"radii": [float("nan")]}}, "samples.radii"),
+        ({"samples": {"radii": [float("inf")]}}, "samples.radii"),
+        ({"samples": {"horizons_s": [float("inf")]}}, "samples.horizons_s"),
+        ({"scene": {"duration_s": -5}}, "scene.duration_s"),
+        ({"scene": {"duration_s": float("nan")}}, "scene.duration_s"),
+        ({"scene": {"people": 100_000_000}}, "scene.people"),
+        ({"scene": {"people": 0}}, "scene.people"),
+    ],
+)
+def test_non_finite_and_out_of_range_values_are_refused_by_key(table, match):
+    with pytest.raises(config.ConfigError, match=match.replace(".", "\\.")):
+        config.resolve(table)
+
+
+def test_a_directory_as_config_path_is_named_a_directory(tmp_path):
+    with pytest.raises(config.ConfigError, match="is a directory"):
+        config.load(tmp_path)
+
+
+def test_a_horizon_shorter_than_one_step_is_refused():
+    from types import SimpleNamespace
+
+    from masi_model.pipeline.experiments import experiments, plan
+
+    cfg = config.resolve({"samples": {"horizons_s": [0.01]}, "train": {"frameworks": ["ts"]}})
+    scene = SimpleNamespace(fps=2.5)
+    with pytest.raises(config.ConfigError, match="samples.horizons_s holds 0.01 s"):
+        plan(cfg, {"all": [scene]}, experiments(cfg)[0])

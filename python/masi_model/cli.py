@@ -239,6 +239,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands whose work is kept when interrupted (a rerun goes on from there).
+_RESUMABLE = ("demo", "preprocess", "train", "evaluate", "report", "run")
+
+
+def _interrupted(command: str) -> str:
+    """What Ctrl-C tells the user: a run resumes, the others simply stopped."""
+    if command in _RESUMABLE:
+        return "interrupted: rerun the same command to resume where it stopped"
+    if command == "stream":
+        return "interrupted: the stream stopped (every line answered so far was written)"
+    return f"interrupted: masi {command} stopped before it finished (nothing half-written)"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``masi`` console script."""
     parser = build_parser()
@@ -249,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _dispatch(args)
     except KeyboardInterrupt:
-        print("\ninterrupted: rerun the same command to resume where it stopped", file=sys.stderr)
+        print(f"\n{_interrupted(args.command)}", file=sys.stderr)
         return 130
     except (ValueError, TypeError, FileNotFoundError, ImportError, OSError) as exc:
         # Bad input of any kind (masi_fast raises TypeError for wrong dtypes): one clear line.

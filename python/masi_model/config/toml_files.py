@@ -19,6 +19,8 @@ from .tables import RunConfig
 def read(path: str | Path) -> dict[str, Any]:
     """The raw table of a TOML config file (not yet merged with the defaults)."""
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"config file {p} is a directory: give the TOML file in it")
     if not p.is_file():
         raise ConfigError(f"config file {p} does not exist (see configs/ for examples)")
     try:

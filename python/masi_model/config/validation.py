@@ -13,6 +13,9 @@ from ..training.settings import CHOICES
 from .defaults import _DEVICE, SOURCES, SPLITS
 from .errors import ConfigError
 
+#: The most people a simulated café may have arrive (a bound on the simulation's memory).
+MAX_PEOPLE = 10_000
+
 
 def _numbers(cfg: dict[str, Any], section: str, key: str) -> None:
     values = cfg[section][key]
@@ -47,10 +50,10 @@ def check(cfg: dict[str, Any]) -> None:
             "and test (last) a fraction > 0"
         )
     s = cfg["samples"]
-    if not s["radii"] or any(r <= 0 for r in s["radii"]):
-        raise ConfigError(f"samples.radii must be positive metres, got {s['radii']}")
-    if not s["horizons_s"] or any(h <= 0 for h in s["horizons_s"]):
-        raise ConfigError(f"samples.horizons_s must be positive seconds, got {s['horizons_s']}")
+    if not s["radii"] or not all(is_positive_number(r) for r in s["radii"]):
+        raise ConfigError(f"samples.radii must be finite metres > 0, got {s['radii']}")
+    if not s["horizons_s"] or not all(is_positive_number(h) for h in s["horizons_s"]):
+        raise ConfigError(f"samples.horizons_s must be finite seconds > 0, got {s['horizons_s']}")
     for key in ("history_qtc", "history_ts", "stride"):
         if s[key] < 1:
             raise ConfigError(f"samples.{key} must be >= 1, got {s[key]}")
@@ -92,6 +95,17 @@ def _check_scenes(cfg: dict[str, Any]) -> None:
             v = spec.get(key)
             if v is not None and not is_positive_number(v):
                 raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
+        if spec and not is_positive_number(spec.get("duration_s")):
+            raise ConfigError(
+                f"{section}.duration_s must be a finite number of seconds > 0, got "
+                f"{spec.get('duration_s')!r}"
+            )
+        people = spec.get("people")
+        if spec and not (isinstance(people, int) and 1 <= people <= MAX_PEOPLE):
+            raise ConfigError(
+                f"{section}.people must be a whole number from 1 to {MAX_PEOPLE:,} (the "
+                f"simulated café's arrivals), got {people!r}"
+            )
 
 
 def _check_train(cfg: dict[str, Any]) -> None:

@@ -75,7 +75,15 @@ def plan(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> Experi
     if exp.planned:
         return exp
     history = smp.history_steps(cfg, exp.framework)
-    future = smp.steps(exp.horizon_s, smp.run_fps(roles))
+    fps = smp.run_fps(roles)
+    if exp.horizon_s * fps < 0.5:
+        from ..config import ConfigError
+
+        raise ConfigError(
+            f"samples.horizons_s holds {exp.horizon_s:g} s, less than one step of the scenes "
+            f"at {fps:g} fps ({1 / fps:g} s): give horizons of at least {1 / fps:g} s"
+        )
+    future = smp.steps(exp.horizon_s, fps)
     n_members = smp.n_members(cfg, roles, exp.radius, history, future)
     return replace(exp, history=history, future=future, n_members=n_members)
 

@@ -30,6 +30,8 @@ def frame_from_json(line: str) -> dict[str, Any]:
         data = json.loads(line)
     except json.JSONDecodeError as exc:
         raise ValueError(f"not a JSON object: {exc.msg} at column {exc.colno}") from None
+    except RecursionError:
+        raise ValueError("not a frame: JSON nested too deeply") from None
     if not isinstance(data, dict) or "t" not in data or "agents" not in data:
         raise ValueError('a frame is {"t": seconds, "agents": [{"id": .., "x": .., "y": ..}]}')
     agents = data["agents"]
@@ -57,32 +59,40 @@ def stream_lines(
     """Drive ``predictor`` with JSON lines (:func:`frame_from_json`), writing one JSON line per
     frame to ``out`` (flushed: a pipe sees every frame at once); the number of frames predicted.
 
-    A frame that cannot be used gets ``{"t", "line", "error"}`` and changes nothing; with
-    ``strict`` it raises ValueError naming its line instead.
+    Every input line gets exactly one output line. A line that cannot be used -- a blank
+    line, bad JSON, a refused frame, or any failure while predicting or writing it -- gets
+    ``{"t", "line", "error"}`` and changes nothing (a refused frame leaves the predictor as it
+    was); with ``strict`` it raises ValueError naming its line instead.
     """
     done = 0
     for number, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
         try:
+            if not line.strip():
+                raise ValueError("empty line: no frame (one JSON frame a line)")
             result = predictor.update(**frame_from_json(line))
-        except (ValueError, TypeError) as exc:
+            text = json.dumps(result.record(), allow_nan=False)
+        except Exception as exc:  # noqa: BLE001 - one bad line must never end the stream
+            why = str(exc) if isinstance(exc, (ValueError, TypeError)) else _named(exc)
             if strict:
-                raise ValueError(f"stdin line {number}: {exc}") from None
-            out.write(json.dumps({"t": _t_of(line), "line": number, "error": str(exc)}) + "\n")
-            out.flush()
-            continue
-        out.write(json.dumps(result.record(), allow_nan=False) + "\n")
+                raise ValueError(f"stdin line {number}: {why}") from None
+            text = json.dumps({"t": _t_of(line), "line": number, "error": why})
+        else:
+            done += 1
+        out.write(text + "\n")
         out.flush()
-        done += 1
     return done
+
+
+def _named(exc: BaseException) -> str:
+    """An unexpected failure's text, with its type (a masi bug: worth reporting)."""
+    return f"{type(exc).__name__}: {exc}"
 
 
 def _t_of(line: str) -> Any:
     """The "t" of a line, when it has a readable one (for its error record)."""
     try:
         t = json.loads(line).get("t")
-    except (ValueError, AttributeError):
+    except (ValueError, AttributeError, RecursionError):
         return None
     return t if isinstance(t, (int, float)) and math.isfinite(t) else None
 

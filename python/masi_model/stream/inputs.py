@@ -13,15 +13,28 @@ import masi_fast
 
 #: Kinds of agents a frame may name.
 KINDS = masi_fast.scene.KINDS
+#: Bounds of a frame's numbers: timestamps in seconds (epoch seconds are ~1.7e9; a clock in
+#: nanoseconds is refused, not misread) and world positions in metres.
+MAX_ABS_TIME = 1e10
+MAX_ABS_COORD = 1e6
+#: Agents one frame may hold: a crowd far beyond what one robot's tracker sees, and still
+#: within a frame budget of seconds, not minutes (10,000 agents took 14.6 s a frame).
+MAX_AGENTS = 1000
 
 
 def check_timestamp(value: Any) -> float:
     """A frame's time: a finite real number of seconds."""
     if not isinstance(value, numbers.Real) or isinstance(value, bool):
         raise TypeError(f"timestamp must be a number of seconds, got {type(value).__name__}")
-    t = float(value)
-    if not math.isfinite(t):
-        raise ValueError(f"timestamp must be finite, got {value!r}")
+    try:
+        t = float(value)
+    except OverflowError:
+        t = math.inf
+    if not math.isfinite(t) or abs(t) > MAX_ABS_TIME:
+        raise ValueError(
+            f"timestamp must be finite seconds within ±{MAX_ABS_TIME:g}, got {value!r} (a "
+            "clock in milli-, micro- or nanoseconds: divide it to seconds)"
+        )
     return t
 
 
@@ -36,7 +49,11 @@ def check_ids(values: Any) -> list[str]:
         text = str(v)
         if not text:
             raise ValueError("ids must not be empty strings")
+        if any(ord(c) < 32 or 127 <= ord(c) < 160 for c in text):
+            raise ValueError(f"ids must not hold control characters, got {text!r}")
         out.append(text)
+        if len(out) > MAX_AGENTS:
+            raise ValueError(f"a frame may hold at most {MAX_AGENTS} agents")
     if len(set(out)) != len(out):
         seen: set[str] = set()
         dup = next(i for i in out if i in seen or seen.add(i))  # type: ignore[func-returns-value]
@@ -57,6 +74,11 @@ def check_positions(values: Any, count: int) -> np.ndarray:
         )
     if not np.isfinite(arr).all():
         raise ValueError("positions must be finite (leave an agent out of the frame when unseen)")
+    if (np.abs(arr) > MAX_ABS_COORD).any():
+        raise ValueError(
+            f"positions must be metres within ±{MAX_ABS_COORD:g} of the world origin, got "
+            f"{float(np.abs(arr).max()):g}"
+        )
     return arr.astype(np.float64)
 
 
@@ -85,4 +107,14 @@ def check_pose(value: Any) -> np.ndarray | None:
     return arr.astype(np.float64)
 
 
-__all__ = ["KINDS", "check_ids", "check_kinds", "check_pose", "check_positions", "check_timestamp"]
+__all__ = [
+    "KINDS",
+    "MAX_ABS_COORD",
+    "MAX_ABS_TIME",
+    "MAX_AGENTS",
+    "check_ids",
+    "check_kinds",
+    "check_pose",
+    "check_positions",
+    "check_timestamp",
+]
