@@ -181,6 +181,26 @@ class RunDir:
             )
         return path
 
+    def load_model(self, cfg: RunConfig, key: str, device: Any = "cpu") -> Any:
+        """The trained model of ``key`` (``best.pt``), refused when the run's config says
+        another network size than the one it was trained with (an edited config.toml)."""
+        from .config import ConfigError
+        from .training.checkpoints import load_model
+
+        path = self.best_checkpoint(key)
+        model = load_model(path, device)
+        sizes = [("hidden", model.hidden)]
+        if model.categorical:
+            sizes.append(("embedding_dim", model.embedding_dim))
+        for name, trained in sizes:
+            said = getattr(cfg.train, name)
+            if said != trained:
+                raise ConfigError(
+                    f"{self.config_file} says train.{name} = {said}, but {path} was trained "
+                    f"with {name} = {trained}: put the value back, or train into a new --out"
+                )
+        return model
+
     def train_summary(self, key: str) -> dict | None:
         """``train_metrics.json`` of a trained model ({"summary", "epochs"}), or None."""
         path = self.train_dir(key) / "train_metrics.json"

@@ -22,7 +22,6 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
     """Score the trained models and the baselines; write metrics.json and metrics.csv."""
     from ..evaluation import scoring as ev
     from ..evaluation.results import write_metrics
-    from ..training.loop import load_model
 
     run = RunDir(out)
     roles = run.load_scenes(cfg)
@@ -33,7 +32,7 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
     for exp in planned(cfg, roles, run.preprocess_record()):
         ds = datasets(cfg, roles, exp)
         run.check_training_data(cfg, exp.key, record=False)
-        model = load_model(run.best_checkpoint(exp.key))
+        model = run.load_model(cfg, exp.key)
         summary = run.train_summary(exp.key)
         train_time = None if summary is None else summary.get("summary", {}).get("train_time_s")
         for test_on in ("split", "shift"):

@@ -173,7 +173,7 @@ class Predictor:
         elif want == "persist":
             model = Persistence()
         else:
-            model = load_model(run.best_checkpoint(exp["experiment"]), options.get("device", "cpu"))
+            model = run.load_model(cfg, exp["experiment"], options.get("device", "cpu"))
         return cls._from_run(
             model, exp, record, cfg, run, objects, framework=want, fps=fps, **options
         )

@@ -52,19 +52,46 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()), binary=True)
 
 
+class DamagedCheckpoint(ValueError):
+    """A file that is not a readable masi checkpoint (truncated, empty, another format)."""
+
+    def __init__(self, path: Path, why: str) -> None:
+        self.path = Path(path)
+        super().__init__(
+            f"{path} is damaged or not a masi checkpoint ({why}); it was not loaded. Retrain "
+            f"it: delete {self.path.parent.parent} (the experiment's folder) and run 'masi "
+            "train --out RUN_DIR' again, which trains the missing experiments"
+        )
+
+
 def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu") -> dict[str, Any]:
-    """The checkpoint dict at ``path`` (``torch.load(weights_only=True)``)."""
+    """The checkpoint dict at ``path`` (``torch.load(weights_only=True)``: a pickled object
+    is never run). A file that cannot be read as one raises :class:`DamagedCheckpoint`."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"no checkpoint at {p}")
-    return torch.load(p, map_location=resolve_device(device), weights_only=True)
+    dev = resolve_device(device)
+    try:
+        ck = torch.load(p, map_location=dev, weights_only=True)
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - torch's errors for a bad file are of any type
+        kind = "empty file" if p.stat().st_size == 0 else f"unreadable: {type(exc).__name__}"
+        raise DamagedCheckpoint(p, kind) from None
+    missing = [k for k in ("model", "model_args") if not isinstance(ck, dict) or k not in ck]
+    if missing:
+        raise DamagedCheckpoint(p, f"no {' and no '.join(missing)} entry")
+    return ck
 
 
 def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> DARNN:
     """Rebuild the DA-RNN saved in a checkpoint (``best.pt`` / ``last.pt``), in eval mode."""
     ck = load_checkpoint(path, device)
-    model = DARNN(**ck["model_args"])
-    model.load_state_dict(ck["model"])
+    try:
+        model = DARNN(**ck["model_args"])
+        model.load_state_dict(ck["model"])
+    except (TypeError, ValueError, RuntimeError, KeyError) as exc:
+        raise DamagedCheckpoint(Path(path), f"its weights do not fit its model: {exc}") from None
     return model.to(resolve_device(device)).eval()
 
 
