@@ -13,10 +13,48 @@ from typing import Any
 
 
 def atomic_write(path: str | Path, write: Callable[[Any], None], *, binary: bool = False) -> Path:
-    """Call ``write(fileobj)`` on a temporary file beside ``path``, then rename it into place."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    """Call ``write(fileobj)`` on a temporary file beside ``path``, then rename it into place.
+
+    Overwriting keeps what the user made: the file's permissions, and a symbolic link (the
+    file it points to is replaced, the link stays). Errors name ``path``, not the temporary.
+    """
+    return atomic_writes([(path, write, binary)])[0]
+
+
+def atomic_writes(items: list[tuple[str | Path, Callable[[Any], None], bool]]) -> list[Path]:
+    """Several outputs that belong together (e.g. a table and its chains), each ``(path,
+    write, binary)`` as :func:`atomic_write`: every one is written to its temporary file
+    first, and only when all are complete are they renamed into place, so an interruption
+    leaves either all the old files or all the new ones (bar the instant of the renames)."""
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, write, binary in items:
+            staged.append((_stage(Path(path), write, binary), Path(path)))
+        for tmp, path in staged:
+            try:
+                os.replace(tmp, _real(path))
+            except OSError as exc:
+                raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+    except BaseException:
+        for tmp, _ in staged:
+            Path(tmp).unlink(missing_ok=True)
+        raise
+    return [path for _, path in staged]
+
+
+def _real(path: Path) -> Path:
+    """Where writing ``path`` lands: the file a symbolic link points to."""
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
+def _stage(path: Path, write: Callable[[Any], None], binary: bool) -> str:
+    """Write one output to a temporary file beside where it lands; the temporary's name."""
+    target = _real(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
     try:
         with os.fdopen(
             fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})
@@ -24,15 +62,18 @@ def atomic_write(path: str | Path, write: Callable[[Any], None], *, binary: bool
             write(f)
             f.flush()
             os.fsync(f.fileno())
-        # mkstemp creates 0600; give the file the permissions a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
+        # mkstemp creates 0600: keep an existing file's mode, else what open() would give.
+        if target.exists():
+            mode = target.stat().st_mode & 0o7777
+        else:
+            umask = os.umask(0)
+            os.umask(umask)
+            mode = 0o666 & ~umask
+        os.chmod(tmp, mode)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return target
+    return tmp
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -266,9 +266,25 @@ def write_chains(
     columns of chains not computed for all ordered pairs. Written atomically.
     """
     out = Path(path)
-    suffix = out.suffix.lower()
-    if suffix not in (".csv", ".json"):
+    if out.suffix.lower() not in (".csv", ".json"):
         raise ValueError(f"chains file {out} must end in .csv or .json")
+    write_text(out, chains_text(chains, out.suffix, ids=ids, timestamps=timestamps, pairs=pairs))
+    return out
+
+
+def chains_text(
+    chains: Chains,
+    suffix: str,
+    *,
+    ids: Any = None,
+    timestamps: Any = None,
+    pairs: Any = None,
+) -> str:
+    """What :func:`write_chains` writes to a file ending in ``suffix`` (".csv" or ".json"),
+    as text (to write it beside other outputs in one atomic step)."""
+    suffix = suffix.lower()
+    if suffix not in (".csv", ".json"):
+        raise ValueError(f"chains file must end in .csv or .json, got {suffix!r}")
     records = chain_records(chains, ids=ids, timestamps=timestamps, pairs=pairs)
     if suffix == ".json":
         doc = {
@@ -277,8 +293,7 @@ def write_chains(
             "collapse": chains.collapse,
             "chains": records,
         }
-        write_text(out, json.dumps(doc) + "\n")
-        return out
+        return json.dumps(doc) + "\n"
     m = SYMBOLS[chains.variant]
     timed = timestamps is not None
     header = ["k", "l", "position", "index", *(f"q{i + 1}" for i in range(m))]
@@ -301,5 +316,4 @@ def write_chains(
                 row += [f"{rec['first_time_s'][pos]:.6f}", f"{rec['last_time_s'][pos]:.6f}"]
             row.append(int(last < first))
             writer.writerow(row)
-    write_text(out, buf.getvalue())
-    return out
+    return buf.getvalue()

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 import masi_fast
-from masi_fast.atomic import atomic_write, write_text
+from masi_fast.atomic import atomic_writes
 
 from .scenes import load_scene_file
 
@@ -32,11 +32,17 @@ def encode_scene(
 ) -> Path:
     """Encode every ordered pair of a scene and write indices (.npz) or states (.csv); with
     ``chains``, also each pair's state chain (OUT.chains.csv or OUT.chains.json)."""
-    scene = load_scene_file(scene_path)
     out = Path(output)
     suffix = out.suffix.lower()
     if suffix not in (".npz", ".csv"):
         raise ValueError(f"output {out} must end in .npz or .csv")
+    chains_path = out.with_name(f"{out.stem}.chains" + (".csv" if suffix == ".csv" else ".json"))
+    for target in (out, chains_path) if chains else (out,):
+        if Path(scene_path).exists() and target.exists() and target.samefile(scene_path):
+            raise ValueError(
+                f"output {target} is the scene file itself: write the QTC to another file"
+            )
+    scene = load_scene_file(scene_path)
     kw = {
         "definition": definition,
         "threshold": threshold,
@@ -58,7 +64,7 @@ def encode_scene(
                 distance_threshold=np.float64(distance_threshold),
             )
 
-        atomic_write(out, write, binary=True)
+        outputs = [(out, write, True)]
     else:
         sym = masi_fast.encode_qtc(scene.tracks, variant, **kw)
         idx = masi_fast.qtc_index(sym, variant)
@@ -73,11 +79,17 @@ def encode_scene(
             # QTC_BC far pairs have no q3, q4: empty cells.
             q = ",".join("" if v == masi_fast.NO_SYMBOL else str(v) for v in row)
             buf.write(f"{ti},{times[ti]:.6f},{ids[ki]},{ids[li]},{q}\n")
-        write_text(out, buf.getvalue())
+        text = buf.getvalue()
+        outputs = [(out, lambda f: f.write(text), False)]
+    if chains:  # written with the table in one step: never a new table beside old chains
+        ch = masi_fast.qtc_chains(idx, variant, validate=validate, collapse=collapse)
+        doc = masi_fast.chains.chains_text(
+            ch, chains_path.suffix, ids=scene.ids, timestamps=scene.timestamps
+        )
+        outputs.append((chains_path, lambda f: f.write(doc), False))
+    atomic_writes(outputs)
     print(f"encoded {scene.tracks.shape[1]} agents x {scene.tracks.shape[0]} steps -> {out}")
     if chains:
-        path = out.with_name(f"{out.stem}.chains" + (".csv" if suffix == ".csv" else ".json"))
-        ch = masi_fast.qtc_chains(idx, variant, validate=validate, collapse=collapse)
-        masi_fast.write_chains(path, ch, ids=scene.ids, timestamps=scene.timestamps)
-        print(f"chains of {int((ch.lengths > 0).sum())} pairs ({len(ch.states)} states) -> {path}")
+        pairs = int((ch.lengths > 0).sum())
+        print(f"chains of {pairs} pairs ({len(ch.states)} states) -> {chains_path}")
     return out

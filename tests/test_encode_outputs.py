@@ -1,0 +1,78 @@
+"""``masi encode`` never harms what the user has: not the scene itself, not a file's mode or a
+symbolic link it replaces, never a new table beside old chains; errors name the target."""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+from masi_fast.atomic import atomic_write
+from masi_model.cli import main
+
+SCENE = Path(__file__).parent / "data" / "ethucy" / "biwi_eth_excerpt.txt"
+
+
+def _scene_copy(tmp_path: Path, suffix: str = ".txt") -> Path:
+    p = tmp_path / f"scene{suffix}"
+    p.write_bytes(SCENE.read_bytes())
+    return p
+
+
+def test_the_scene_file_is_never_the_output(tmp_path, capsys):
+    scene = tmp_path / "s.csv"  # a CSV scene: frame,agent_id,x,y
+    rows = [line.split() for line in SCENE.read_text().splitlines()]
+    scene.write_text("frame,agent_id,x,y\n" + "".join(f"{','.join(r)}\n" for r in rows))
+    before = scene.read_bytes()
+    assert main(["encode", str(scene), str(scene)]) == 1
+    assert "is the scene file itself" in capsys.readouterr().err
+    assert scene.read_bytes() == before
+
+
+def test_overwriting_keeps_the_mode_and_the_link(tmp_path):
+    scene = _scene_copy(tmp_path)
+    real = tmp_path / "real.csv"
+    real.write_text("old\n")
+    os.chmod(real, 0o600)
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    assert main(["encode", str(scene), str(link)]) == 0
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert real.read_text().startswith("frame,time_s,k,l,")
+    assert stat.S_IMODE(real.stat().st_mode) == 0o600
+
+
+def test_table_and_chains_are_written_together(tmp_path, monkeypatch):
+    import masi_fast
+
+    scene = _scene_copy(tmp_path)
+    out = tmp_path / "q.csv"
+    assert main(["encode", str(scene), str(out), "--chains"]) == 0
+    table, chains = out.read_text(), (tmp_path / "q.chains.csv").read_text()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(masi_fast.chains, "chains_text", interrupted)
+    assert main(["encode", str(scene), str(out), "--variant", "c2", "--chains"]) == 130
+    # neither file changed, no temporary left behind
+    assert out.read_text() == table and (tmp_path / "q.chains.csv").read_text() == chains
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "q.chains.csv",
+        "q.csv",
+        "scene.txt",
+    ]
+
+
+def test_an_unwritable_target_is_named_not_its_temporary(tmp_path, capsys):
+    scene = _scene_copy(tmp_path)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    target = blocker / "q.csv"  # its folder is a file
+    assert main(["encode", str(scene), str(target)]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot write {target}" in err and ".tmp" not in err
+    with pytest.raises(OSError, match=f"cannot write {target}"):
+        atomic_write(target, lambda f: f.write("x"))
