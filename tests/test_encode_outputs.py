@@ -76,3 +76,23 @@ def test_an_unwritable_target_is_named_not_its_temporary(tmp_path, capsys):
     assert f"cannot write {target}" in err and ".tmp" not in err
     with pytest.raises(OSError, match=f"cannot write {target}"):
         atomic_write(target, lambda f: f.write("x"))
+
+
+def test_an_oversized_chain_request_is_a_memory_error_not_an_abort():
+    """3 x 2^40 pairs (a broadcast view: no memory of its own) under a 6 GiB address-space
+    limit: the kernel's allocation fails as MemoryError instead of killing the interpreter."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, numpy as np\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (6 << 30, 6 << 30))\n"
+        "import masi_fast\n"
+        "try:\n"
+        "    masi_fast.qtc_chains(np.broadcast_to(np.uint16(1), (3, 1 << 40)), 'c1')\n"
+        "except MemoryError as exc:\n"
+        "    print('MemoryError', exc)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-500:]
+    assert "MemoryError chain lengths: cannot allocate" in done.stdout

@@ -325,12 +325,6 @@ fn scan_with(
     }
 }
 
-fn blocks(n_pairs: usize) -> impl IndexedParallelIterator<Item = std::ops::Range<usize>> {
-    (0..n_pairs.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(move |b| b * BLOCK..((b + 1) * BLOCK).min(n_pairs))
-}
-
 /// Chain length of every column of `indices` (T, P), column p holding pair p's state at each
 /// step.
 ///
@@ -343,17 +337,24 @@ pub fn chain_lengths(
     opts: ChainOptions,
 ) -> KernelResult<Vec<usize>> {
     let tr = Transitions::of(variant);
-    let parts: Vec<Result<Vec<usize>, Outside>> = blocks(indices.dim().1)
-        .map(|cols| scan_with(opts, indices, cols, tr, &mut Count))
-        .collect();
-    let mut out = Vec::with_capacity(indices.dim().1);
-    let mut bad: Option<Outside> = None;
-    for part in parts {
-        match part {
-            Ok(lengths) => out.extend(lengths),
-            Err(e) => bad = Some(bad.map_or(e, |b| b.min(e))),
-        }
-    }
+    let n_pairs = indices.dim().1;
+    // Sized by the caller's array: allocated fallibly, and filled block by block in place, so
+    // that a request too large for memory is an error, never an abort.
+    let mut out = filled(Some(n_pairs), 0usize, "chain lengths")?;
+    let bad = out
+        .par_chunks_mut(BLOCK)
+        .enumerate()
+        .filter_map(|(b, chunk)| {
+            let cols = b * BLOCK..b * BLOCK + chunk.len();
+            match scan_with(opts, indices, cols, tr, &mut Count) {
+                Ok(lengths) => {
+                    chunk.copy_from_slice(&lengths);
+                    None
+                }
+                Err(e) => Some(e),
+            }
+        })
+        .min();
     match bad {
         Some(((t, p), v)) => Err(KernelError::Value(format!(
             "indices[{t}, {p}] = {v} is outside the {} dictionary (0..={})",
@@ -365,13 +366,17 @@ pub fn chain_lengths(
 }
 
 /// Offsets (P + 1) of chains of these lengths laid end to end.
-pub fn offsets(lengths: &[usize]) -> Vec<i64> {
-    std::iter::once(0)
-        .chain(lengths.iter().scan(0i64, |total, &n| {
-            *total += n as i64;
-            Some(*total)
-        }))
-        .collect()
+///
+/// # Errors
+/// [`KernelError::Size`] when the P + 1 offsets do not fit in memory.
+pub fn offsets(lengths: &[usize]) -> KernelResult<Vec<i64>> {
+    let mut out = filled(lengths.len().checked_add(1), 0i64, "chain offsets")?;
+    let mut total = 0i64;
+    for (o, &n) in out[1..].iter_mut().zip(lengths) {
+        total += n as i64;
+        *o = total;
+    }
+    Ok(out)
 }
 
 /// The chains of [`chain_lengths`] laid end to end into `states`, `first` and `last` (each
@@ -425,7 +430,7 @@ pub fn chains(
     opts: ChainOptions,
 ) -> KernelResult<Vec<Chain>> {
     let lengths = chain_lengths(indices, variant, opts)?;
-    let off = offsets(&lengths);
+    let off = offsets(&lengths)?;
     let total = Some(off[lengths.len()] as usize);
     let mut s = filled(total, 0u16, "chain states")?;
     let mut f = filled(total, 0i64, "chain first steps")?;
@@ -542,7 +547,7 @@ mod tests {
         };
         let lengths = chain_lengths(a.view(), Variant::B, opts).unwrap();
         assert_eq!(lengths, vec![2, 1]);
-        let off = offsets(&lengths);
+        let off = offsets(&lengths).unwrap();
         assert_eq!(off, vec![0, 2, 3]);
         let (mut s, mut f, mut l) = (vec![0u16; 3], vec![0i64; 3], vec![0i64; 3]);
         chains_into(a.view(), Variant::B, opts, &off, &mut s, &mut f, &mut l);

@@ -30,7 +30,7 @@ fn qtc_chains<'py>(
     let view = indices.as_array();
     let opts = ChainOptions { validate, collapse };
     let lengths = py.detach(|| chain::chain_lengths(view, variant, opts))?;
-    let offsets = chain::offsets(&lengths);
+    let offsets = py.detach(|| chain::offsets(&lengths))?;
     let total = offsets[lengths.len()] as usize;
     // Three numpy outputs, filled together by the second pass with the GIL released.
     let states: Bound<'py, PyArray1<u16>> = numpy_zeros(py, total, "uint16")?;
