@@ -182,3 +182,29 @@ def test_fine_tuning_starts_from_the_init_checkpoint_and_records_it(tmp_path):
             val,
             tmp_path / "c",
         )
+
+
+def test_a_kept_baseline_is_scored_as_the_baseline(tmp_path):
+    """A run whose trainings all diverge (an absurd learning rate) keeps every untrained
+    baseline; the evaluation then reports exactly the baselines' numbers for the models."""
+    from masi_model import pipeline
+    from masi_model.pipeline.demo import demo_config
+
+    cfg = demo_config(quick=True).updated(
+        {"train": {"lr": 50.0, "grad_clip": 0.0}, "report": {"replay": False}}
+    )
+    out = tmp_path / "run"
+    pipeline.preprocess(cfg, out)
+    pipeline.train(cfg, out)
+    results = pipeline.evaluate(cfg, out)
+    models = [r for r in results if not r["framework"].startswith(("cv", "persist"))]
+    assert models and all(r["kept"] == "baseline" for r in models)
+    twin = {"QTC-4": "persist,1", "QTC-6": "persist,2", "ts,1": "cv,1", "ts,2": "cv,2"}
+    for r in models:
+        base = next(
+            b
+            for b in results
+            if b["framework"] == twin[r["framework"]]
+            and (b["radius_m"], b["horizon_s"]) == (r["radius_m"], r["horizon_s"])
+        )
+        assert r["d_qtc_mean"] == base["d_qtc_mean"], r["framework"]

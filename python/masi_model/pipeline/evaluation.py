@@ -33,16 +33,19 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
         ds = datasets(cfg, roles, exp)
         run.check_training_data(cfg, exp.key, record=False)
         model = run.load_model(cfg, exp.key)
-        summary = run.train_summary(exp.key)
-        train_time = None if summary is None else summary.get("summary", {}).get("train_time_s")
+        summary = (run.train_summary(exp.key) or {}).get("summary", {})
+        train_time = summary.get("train_time_s")
+        kept = summary.get("kept", "trained")
         for test_on in ("split", "shift"):
             test = ds.get("test" if test_on == "split" else "shift")
             if test is None:
                 continue
             test = limit(test, int(e.max_samples), int(cfg.seed))
             entries = ev.evaluate(model, test, batch_size=int(e.batch_size), progress=True, fps=fps)
+            if kept == "baseline":
+                entries = _as_baseline(exp, test, int(e.batch_size), fps, entries)
             for entry in entries:
-                entry["train_time_s"] = train_time
+                entry.update(train_time_s=train_time, kept=kept)
             if e.baselines:
                 entries += _baselines(exp, test, int(e.batch_size), baseline_done, test_on, fps)
             for entry in entries:
@@ -50,6 +53,27 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
             results.extend(entries)
     write_metrics(out, results, config_name=cfg.name, fps=fps)
     return results
+
+
+def _as_baseline(
+    exp: Experiment, test: Any, batch_size: int, fps: float, entries: list[dict]
+) -> list[dict]:
+    """A model whose selection kept its untrained baseline (its output layer zero: QTC
+    persistence or constant velocity) is scored as that baseline: the network computes the
+    same prediction in float32 (and, for F^ts, through the heading frame's rotation), and at
+    QTC threshold 0 a rounding error can flip a "0" symbol."""
+    from ..evaluation import scoring as ev
+    from ..evaluation.baselines import ConstantVelocity, Persistence
+
+    predictor = ConstantVelocity() if exp.framework == "ts" else Persistence()
+    base = {b["framework"]: b for b in ev.evaluate(predictor, test, batch_size=batch_size, fps=fps)}
+    prefix = {"ts": "cv", "QTC-4": "persist", "QTC-6": "persist"}[exp.framework]
+    out = []
+    for entry in entries:
+        twin = base[f"{prefix},{entry['variant'][1]}"]
+        keep = {k: entry[k] for k in ("framework", "latency_ms_per_sample", "latency_ms_per_batch")}
+        out.append({**twin, **keep})
+    return out
 
 
 def _baselines(
