@@ -70,12 +70,33 @@ def test_the_untrained_ts_model_is_constant_velocity():
         )
 
 
-def test_relative_score_refuses_any_worse_score():
-    start = {"a": 2.0, "b": 1.0}
-    assert relative_score(start, start) == 1.0
-    assert relative_score({"a": 1.0, "b": 0.5}, start) == 0.5
-    assert math.isinf(relative_score({"a": 0.1, "b": 1.01}, start))
-    assert math.isinf(relative_score({"a": float("nan"), "b": 0.5}, start))
+def _parts_of(**scores):
+    """Per-window parts: each key's windows all equal to its value (no spread)."""
+    return {k: (np.full(10, float(v)), np.ones(10)) for k, v in scores.items()}
+
+
+def test_relative_score_refuses_any_worse_score_and_lucky_ones():
+    start = _parts_of(a=2.0, b=1.0)
+    assert math.isinf(relative_score(start, start))  # nothing better: not a replacement
+    assert relative_score(_parts_of(a=1.0, b=0.5), start) == 0.5
+    assert math.isinf(relative_score(_parts_of(a=0.1, b=1.01), start))
+    assert math.isinf(relative_score(_parts_of(a=float("nan"), b=0.5), start))
+    # better on average by 0.1, but the windows disagree: +-1 around it
+    rng = np.random.default_rng(0)
+    noisy = rng.choice([-1.0, 1.0], 10) - 0.1
+    lucky = {"a": (start["a"][0] + noisy, np.ones(10)), "b": start["b"]}
+    assert relative_score(lucky, start, margin=0.0) < 1.0
+    assert math.isinf(relative_score(lucky, start, margin=2.0))
+
+
+def test_validation_scores_are_the_evaluations_numbers():
+    train, val, *_ = _parts("ts")
+    model = build_model(TrainConfig.recommended("ts", history=8, future=8), val)
+    got = validation_scores(model, val, TrainConfig.recommended("ts", history=8, future=8), "cpu")
+    entries = _by_name(evaluate(model, val, device="cpu"))
+    assert got["ts,1 d_qtc_mean"] == pytest.approx(entries["ts,1"]["d_qtc_mean"], rel=1e-12)
+    assert got["ts,2 d_qtc_mean"] == pytest.approx(entries["ts,2"]["d_qtc_mean"], rel=1e-12)
+    assert got["ts,1 ade_ego"] == pytest.approx(entries["ts,1"]["ade_ego"], rel=1e-9)
 
 
 @pytest.mark.parametrize("framework", ["QTC-4", "ts"])
@@ -109,7 +130,7 @@ def test_a_diverging_training_keeps_the_untrained_model(tmp_path):
     )
     res = fit(cfg, train, val, tmp_path / "run")
     assert res.best_epoch == 0
-    assert all(not math.isfinite(r["val_score"]) or r["val_score"] >= 1.0 for r in res.history)
+    assert all(r["val_score"] is None or not math.isfinite(r["val_score"]) for r in res.history)
     ours = _by_name(evaluate(res.model, val, device="cpu"))["QTC-6"]
     assert ours["d_qtc_mean"] == evaluate(Persistence(), val, device="cpu")[0]["d_qtc_mean"]
     assert np.isfinite(ours["d_qtc_mean"])

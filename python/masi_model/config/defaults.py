@@ -82,6 +82,9 @@ DEFAULTS: dict[str, Any] = {
         # the epoch kept: "metric" (the validation scores shown to the user, the untrained
         # model -- persistence / constant velocity -- a candidate) or "loss" (validation loss)
         "select": _MASI["select"],
+        # select = "metric": a trained epoch must beat the untrained model by this many
+        # standard errors of the per-window difference on one score (0 = any improvement)
+        "select_margin": 2.0,
         "mask_fake": _MASI["mask_fake"],  # leave fake series out of the loss
         # mirror half the samples (QTC labels relabelled)
         "augment_mirror": _MASI["augment_mirror"],

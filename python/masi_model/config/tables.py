@@ -77,6 +77,7 @@ class TrainTable:
     max_val_samples: int
     patience: int
     select: str
+    select_margin: float
     mask_fake: bool
     augment_mirror: bool
     teacher_forcing: float

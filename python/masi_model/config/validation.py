@@ -119,7 +119,14 @@ def _check_train(cfg: dict[str, Any]) -> None:
     for key in ("hidden", "embedding_dim"):
         if t[key] < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {t[key]}")
-    for key in ("weight_decay", "grad_clip", "max_time_s", "membership_weight", "num_threads"):
+    for key in (
+        "weight_decay",
+        "grad_clip",
+        "max_time_s",
+        "membership_weight",
+        "num_threads",
+        "select_margin",
+    ):
         if t[key] < 0:
             raise ConfigError(f"train.{key} must be >= 0 (0 = off / default), got {t[key]}")
     if not is_positive_number(t["membership_tau"]):

@@ -33,6 +33,7 @@ _PASSED = (
     "decode",
     "output",
     "select",
+    "select_margin",
     "device",
 )
 

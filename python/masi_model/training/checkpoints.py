@@ -126,6 +126,7 @@ class Progress:
     start_scores: dict[str, float] | None = None
     best_scores: dict[str, float] | None = None
     kept: str = "trained"  # "baseline" (the untrained model), "init" or "trained"
+    start_parts: dict[str, Any] | None = None  # the untrained model's per-window scores
 
     @classmethod
     def resumed(cls, ck: dict[str, Any], cfg: TrainConfig) -> Progress:
@@ -141,6 +142,7 @@ class Progress:
             start_scores=ck.get("start_scores") or None,
             best_scores=ck.get("best_scores") or None,
             kept=ck.get("kept") or "trained",
+            start_parts=ck.get("start_parts") or None,
         )
         if progress.reason == "time" and (
             cfg.max_time_s is None or progress.train_time < cfg.max_time_s
@@ -162,6 +164,7 @@ class Progress:
             "start_scores": self.start_scores or {},
             "best_scores": self.best_scores or {},
             "kept": self.kept,
+            "start_parts": self.start_parts or {},
         }
 
     @property

@@ -52,7 +52,15 @@ from .checkpoints import (
 )
 from .loaders import base_dataset, check_dataset, make_loaders
 from .losses import loss_terms, objective, validation_loss
-from .selection import relative_score, start_model, uses_metric, validation_scores
+from .selection import (
+    parts_from_lists,
+    parts_to_lists,
+    relative_score,
+    scores_of,
+    start_model,
+    uses_metric,
+    validation_parts,
+)
 from .settings import TrainConfig
 from .threads import starvation_warning
 
@@ -273,9 +281,13 @@ def _fit(
         sampler.set_epoch(epoch)
         stats = _train_epoch(net, model, opt, loader, cfg, epoch, device, world, progress, rank, t0)
         val_loss = validation_loss(net, val_loader, spec, cfg, device, world)
-        scores = validation_scores(model, val_ds, cfg, device) if by_metric else None
+        scores, value = None, val_loss
+        if by_metric:
+            parts = validation_parts(model, val_ds, cfg, device)
+            start = parts_from_lists(progress.start_parts or {})
+            scores, value = scores_of(parts), relative_score(parts, start, cfg.select_margin)
         improved = _end_epoch(
-            cfg, epoch, stats, val_loss, scores, time.perf_counter() - t0, progress
+            cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0, progress
         )
         if world > 1 and cfg.max_time_s is not None:
             flag = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
@@ -338,15 +350,17 @@ def _first_candidates(
     """select = "metric": the untrained baseline (and the ``init`` checkpoint) as the first
     candidates, ``best.pt`` the better of them."""
     start = start_model(model)
-    progress.start_scores = validation_scores(start, val_ds, cfg, device)
+    start_parts = validation_parts(start, val_ds, cfg, device)
+    progress.start_parts = parts_to_lists(start_parts)
+    progress.start_scores = scores_of(start_parts)
     progress.best_scores = dict(progress.start_scores)
     progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, "baseline"
     best = start
     if cfg.init:
-        scores = validation_scores(model, val_ds, cfg, device)
-        score = relative_score(scores, progress.start_scores)
+        parts = validation_parts(model, val_ds, cfg, device)
+        score = relative_score(parts, start_parts, cfg.select_margin)
         if score < progress.best_val:
-            progress.best_val, progress.best_scores, progress.kept = score, scores, "init"
+            progress.best_val, progress.best_scores, progress.kept = score, scores_of(parts), "init"
             best = model
     if rank == 0:
         save_start(out, cfg, best, progress)
@@ -455,16 +469,14 @@ def _end_epoch(
     stats: torch.Tensor,
     val_loss: float | None,
     scores: dict[str, float] | None,
+    value: float | None,
     dt: float,
     progress: Progress,
 ) -> bool:
-    """Record an epoch's row, its improvement (of the validation loss, or with validation
-    ``scores`` of :func:`~masi_model.training.selection.relative_score`) and early stopping;
-    whether it improved."""
+    """Record an epoch's row, its improvement (of ``value``: the validation loss, or the
+    :func:`~masi_model.training.selection.relative_score` of the validation ``scores``) and
+    early stopping; whether it improved."""
     progress.train_time += dt
-    value = val_loss
-    if scores is not None and progress.start_scores is not None:
-        value = relative_score(scores, progress.start_scores)
     improved = value is None or value < progress.best_val - cfg.min_delta
     if improved:
         progress.best_val = value if value is not None else math.inf

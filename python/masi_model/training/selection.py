@@ -2,22 +2,30 @@
 
 ``"loss"`` keeps the lowest validation loss. ``"metric"`` keeps the best validation *scores*,
 the numbers the user is shown: μ(d_QTC) for F^QTC-4 / F^QTC-6; μ(d_QTC) of F^ts,1 and F^ts,2
-and the ego's ADE for F^ts. The untrained model is the first candidate, its output layer set to zero
-(:func:`start_model`): for masi's models that is exactly QTC persistence (the persistence
-skip alone decides) / constant velocity (the "velocity" residual rule), and a trained epoch replaces
-the kept one only when none of its scores is worse than the untrained model's and the mean
-of its scores relative to the untrained model's is lower. So the evaluated model is never
-worse than its starting point on validation.
+and the ego's ADE for F^ts. The untrained model is the first candidate, its output layer set
+to zero (:func:`start_model`): for masi's models that is exactly QTC persistence (the
+persistence skip alone decides) / constant velocity (the "velocity" residual rule). A trained
+epoch can replace it only when none of its scores is worse than the untrained model's and at
+least one is better by more than ``select_margin`` standard errors of the paired per-window
+difference (validation sets of a small scene are a few hundred overlapping windows: a lucky
+epoch must not pass for a better model); among those, the lowest mean of the scores relative
+to the untrained model's wins. So the evaluated model is never worse than its starting point
+on validation.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import numpy as np
 import torch
 from torch.utils.data import Dataset
 
 from .settings import TrainConfig
+
+#: Per score, the per-window (numerator, denominator) whose sums' ratio is the score.
+Parts = dict[str, tuple[np.ndarray, np.ndarray]]
 
 #: The validation scores of each framework (result name, key of the evaluation entry).
 SCORES: dict[str, tuple[tuple[str, str], ...]] = {
@@ -42,30 +50,80 @@ def start_model(model: torch.nn.Module) -> torch.nn.Module:
     return start
 
 
+def validation_parts(
+    model: torch.nn.Module, val_ds: Dataset, cfg: TrainConfig, device: torch.device
+) -> Parts:
+    """The selection scores of ``model`` on ``val_ds`` window by window, scored exactly as
+    the test split is (:func:`masi_model.evaluation.predict`): per score key ("QTC-4
+    d_qtc_mean", ...) the per-window sums and counts (of label distances, or of the ego's
+    position errors)."""
+    import masi_fast
+
+    from ..evaluation.scoring import predict
+
+    got = predict(model, val_ds, batch_size=cfg.eval_batch_size, device=device)
+    parts: Parts = {}
+    for name, key in SCORES[cfg.spec.name]:
+        if key == "ade_ego":
+            err = np.linalg.norm(got["pred_coords"][:, :, 0] - got["true_coords"][:, :, 0], axis=-1)
+            mask = got["coord_mask"][:, :, 0] & np.isfinite(err)
+            num, den = np.where(mask, err, 0.0).sum(axis=1), mask.sum(axis=1).astype(np.float64)
+        else:
+            true, pred = got["labels"][name]
+            variant = "c1" if name in ("QTC-4", "ts,1") else "c2"
+            d = masi_fast.conceptual_distance(true, pred, variant).astype(np.float64)
+            num = d.reshape(d.shape[0], -1).sum(axis=1)
+            den = np.full(d.shape[0], float(d[0].size))
+        parts[f"{name} {key}"] = (num, den)
+    return parts
+
+
+def scores_of(parts: Parts) -> dict[str, float]:
+    """The scores of :func:`validation_parts` (sum of numerators / sum of denominators)."""
+    return {k: float(num.sum() / max(den.sum(), 1e-300)) for k, (num, den) in parts.items()}
+
+
 def validation_scores(
     model: torch.nn.Module, val_ds: Dataset, cfg: TrainConfig, device: torch.device
 ) -> dict[str, float]:
     """The selection scores of ``model`` on ``val_ds`` ({"QTC-4 d_qtc_mean": ..., ...}),
-    scored exactly as the test split is (:func:`masi_model.evaluation.evaluate`)."""
-    from ..evaluation.scoring import evaluate
-
-    entries = {
-        e["framework"]: e
-        for e in evaluate(model, val_ds, batch_size=cfg.eval_batch_size, device=device)
-    }
-    return {f"{name} {key}": float(entries[name][key]) for name, key in SCORES[cfg.spec.name]}
+    equal to :func:`masi_model.evaluation.evaluate`'s numbers of the same names."""
+    return scores_of(validation_parts(model, val_ds, cfg, device))
 
 
-def relative_score(scores: dict[str, float], start: dict[str, float]) -> float:
-    """The mean of ``scores`` relative to the untrained model's (1.0 = the start), or inf
-    when any score is worse than the start's (or not finite): such a model is never kept."""
-    ratios = []
-    for key, base in start.items():
-        value = scores[key]
-        if not math.isfinite(value) or value > base:
+def relative_score(parts: Parts, start: Parts, margin: float = 0.0) -> float:
+    """The mean of the scores of ``parts`` relative to the untrained model's ``start`` (1.0 =
+    the start), or inf when the candidate may not replace the start: a score worse than the
+    start's (or not finite), or none better by more than ``margin`` standard errors of the
+    paired per-window difference."""
+    ratios, better = [], False
+    for key, (base_num, den) in start.items():
+        num = parts[key][0]
+        total = den.sum()
+        diff = float((num - base_num).sum() / total)
+        if not math.isfinite(diff) or diff > 0:
             return math.inf
+        n = len(num)
+        se = math.sqrt(n * float(np.var(num - base_num))) / total if n > 1 else 0.0
+        better = better or diff + margin * se < 0
+        base, value = float(base_num.sum() / total), float(num.sum() / total)
         ratios.append(value / base if base > 0 else (0.0 if value == 0 else math.inf))
-    return sum(ratios) / len(ratios)
+    if not better:
+        return math.inf
+    return float(sum(ratios) / len(ratios))
+
+
+def parts_to_lists(parts: Parts) -> dict[str, Any]:
+    """``parts`` as plain lists (for a checkpoint: ``torch.load(weights_only=True)``)."""
+    return {k: [num.tolist(), den.tolist()] for k, (num, den) in parts.items()}
+
+
+def parts_from_lists(data: dict[str, Any]) -> Parts:
+    """Inverse of :func:`parts_to_lists`."""
+    return {
+        k: (np.asarray(num, dtype=np.float64), np.asarray(den, dtype=np.float64))
+        for k, (num, den) in data.items()
+    }
 
 
 def uses_metric(cfg: TrainConfig, val_ds: Dataset | None) -> bool:
@@ -73,4 +131,15 @@ def uses_metric(cfg: TrainConfig, val_ds: Dataset | None) -> bool:
     return cfg.select == "metric" and val_ds is not None and len(val_ds) > 0
 
 
-__all__ = ["SCORES", "relative_score", "start_model", "uses_metric", "validation_scores"]
+__all__ = [
+    "SCORES",
+    "Parts",
+    "parts_from_lists",
+    "parts_to_lists",
+    "relative_score",
+    "scores_of",
+    "start_model",
+    "uses_metric",
+    "validation_parts",
+    "validation_scores",
+]

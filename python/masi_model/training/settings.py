@@ -80,7 +80,9 @@ class TrainConfig:
             validation set: μ(d_QTC) for F^QTC; μ(d_QTC) of F^ts,1 and F^ts,2 and the ego's
             ADE for F^ts). With "metric" the untrained model -- exactly persistence / constant
             velocity for masi's models -- is a candidate too, and a trained epoch is kept only
-            when none of its scores is worse than the untrained model's.
+            when none of its scores is worse than the untrained model's and one is better by
+            more than ``select_margin`` standard errors of the paired per-window difference
+            (0 = any improvement counts).
         init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
             random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
             checkpoint itself is a candidate beside the untrained baseline.
@@ -122,6 +124,7 @@ class TrainConfig:
     lr_schedule: str = "constant"
     weight_decay: float = 0.0
     select: str = "loss"
+    select_margin: float = 2.0
     init: str | None = None
     deterministic: bool = True
     progress: bool = True
@@ -172,7 +175,7 @@ class TrainConfig:
                 raise ValueError(
                     f"TrainConfig.{name} must be one of {options}, got {getattr(self, name)!r}"
                 )
-        for name in ("membership_weight", "weight_decay"):
+        for name in ("membership_weight", "weight_decay", "select_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
                 raise ValueError(f"TrainConfig.{name} must be a number >= 0, got {v!r}")
