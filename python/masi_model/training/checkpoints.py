@@ -167,6 +167,48 @@ class Progress:
             "start_parts": self.start_parts or {},
         }
 
+    def end_epoch(
+        self,
+        cfg: TrainConfig,
+        epoch: int,
+        stats: torch.Tensor,
+        val_loss: float | None,
+        scores: dict[str, float] | None,
+        value: float | None,
+        dt: float,
+    ) -> bool:
+        """Record an epoch's row, its improvement (of ``value``: the validation loss, or the
+        :func:`~masi_model.training.selection.relative_score` of the validation ``scores``) and
+        early stopping; whether it improved."""
+        self.train_time += dt
+        improved = value is None or value < self.best_val - cfg.min_delta
+        if improved:
+            self.best_val = value if value is not None else math.inf
+            self.best_epoch, self.bad_epochs = epoch, 0
+            self.best_scores, self.kept = scores, "trained"
+        else:
+            self.bad_epochs += 1
+        row_scores = {} if scores is None else {f"val {k}": v for k, v in scores.items()}
+        if scores is not None:
+            row_scores["val_score"] = value
+        self.history.append(
+            {
+                "epoch": epoch + 1,
+                "train_loss": float(stats[0] / max(float(stats[1]), 1.0)),
+                "val_loss": val_loss,
+                **row_scores,
+                "lr": float(stats[3]),
+                "batches": int(stats[1]),
+                "samples": int(stats[2]),
+                "epoch_time_s": dt,
+                "samples_per_s": float(stats[2]) / dt if dt > 0 else None,
+                "best": improved,
+            }
+        )
+        if cfg.patience is not None and self.bad_epochs >= cfg.patience:
+            self.stopped, self.reason = True, "patience"
+        return improved
+
     @property
     def best_val_loss(self) -> float | None:
         """The validation loss of the kept epoch (None: none, or the untrained model)."""
@@ -221,3 +263,21 @@ def save_start(out: Path, cfg: TrainConfig, model: DARNN, progress: Progress) ->
         **progress.checkpoint(-1),
     }
     save_checkpoint(out / "checkpoints" / "best.pt", state)
+
+
+def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str, Any]:
+    """Load ``cfg.init``'s weights into ``model``; what the run records of where it started."""
+    import hashlib
+
+    path = Path(str(cfg.init))
+    ck = load_checkpoint(path, device)
+    if ck.get("model_args") != model.init_args:
+        theirs = ck.get("model_args") or {}
+        diff = sorted(k for k in model.init_args if theirs.get(k) != model.init_args[k])
+        raise ValueError(
+            f"TrainConfig.init = {path}: that model differs from this run's in {', '.join(diff)}"
+            " (it must be trained on the same experiment: framework, R, T_h, T_f, n*, options)"
+        )
+    model.load_state_dict(ck["model"])
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {"checkpoint": str(path), "sha256": digest, "epoch": int(ck.get("epoch", -1)) + 1}

@@ -45,22 +45,14 @@ from .checkpoints import (
     ResumeMismatch,
     check_resumable,
     load_checkpoint,
+    load_init,
     load_model,
     save_checkpoint,
     save_epoch,
-    save_start,
 )
 from .loaders import base_dataset, check_dataset, make_loaders
 from .losses import loss_terms, objective, validation_loss
-from .selection import (
-    parts_from_lists,
-    parts_to_lists,
-    relative_score,
-    scores_of,
-    start_model,
-    uses_metric,
-    validation_parts,
-)
+from .selection import epoch_scores, first_candidates, uses_metric
 from .settings import TrainConfig
 from .threads import starvation_warning
 
@@ -241,31 +233,21 @@ def _fit(
 
     spec = cfg.spec
     last_path, best_path = out / "checkpoints" / "last.pt", out / "checkpoints" / "best.pt"
-    if val_ds is not None:
-        shapes = (check_dataset(cfg, train_ds, "train_ds"), check_dataset(cfg, val_ds, "val_ds"))
-        if shapes[0] != shapes[1]:
-            raise ValueError(
-                f"train_ds and val_ds differ in (n_series, history, future): {shapes[0]} vs "
-                f"{shapes[1]}"
-            )
+    _check_pair(cfg, train_ds, val_ds)
     model = build_model(cfg, train_ds).to(device)
-    init = _load_init(cfg, model, device) if cfg.init else None
+    init = load_init(cfg, model, device) if cfg.init else None
     if not resume and rank == 0:
         for stale in (last_path, best_path):  # a fresh start never resumes an older run
             stale.unlink(missing_ok=True)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     progress = Progress()
     if resume and last_path.is_file():
-        ck = load_checkpoint(last_path, device)
-        check_resumable(last_path, ck, cfg)
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        progress = Progress.resumed(ck, cfg)
+        progress = _resumed(cfg, last_path, model, opt, device)
     if rank == 0:
         _write_run_config(out, cfg, model, train_ds, val_ds, world, device, init)
     by_metric = uses_metric(cfg, val_ds)
     if by_metric and progress.start_scores is None:
-        _first_candidates(cfg, model, val_ds, device, progress, out, rank)
+        first_candidates(cfg, model, val_ds, device, progress, out, rank)
     net: torch.nn.Module = model
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -283,11 +265,9 @@ def _fit(
         val_loss = validation_loss(net, val_loader, spec, cfg, device, world)
         scores, value = None, val_loss
         if by_metric:
-            parts = validation_parts(model, val_ds, cfg, device)
-            start = parts_from_lists(progress.start_parts or {})
-            scores, value = scores_of(parts), relative_score(parts, start, cfg.select_margin)
-        improved = _end_epoch(
-            cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0, progress
+            scores, value = epoch_scores(model, val_ds, cfg, device, progress)
+        improved = progress.end_epoch(
+            cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0
         )
         if world > 1 and cfg.max_time_s is not None:
             flag = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
@@ -303,6 +283,37 @@ def _fit(
     final = model
     if best_path.is_file():
         final = load_model(best_path, device).to(device)
+    return _result(final, progress, best_path, last_path, out)
+
+
+def _check_pair(cfg: TrainConfig, train_ds: Dataset, val_ds: Dataset | None) -> None:
+    if val_ds is not None:
+        shapes = (check_dataset(cfg, train_ds, "train_ds"), check_dataset(cfg, val_ds, "val_ds"))
+        if shapes[0] != shapes[1]:
+            raise ValueError(
+                f"train_ds and val_ds differ in (n_series, history, future): {shapes[0]} vs "
+                f"{shapes[1]}"
+            )
+
+
+def _resumed(
+    cfg: TrainConfig,
+    last_path: Path,
+    model: DARNN,
+    opt: torch.optim.Optimizer,
+    device: torch.device,
+) -> Progress:
+    """Model, optimizer and progress of ``last.pt`` (checked against ``cfg``)."""
+    ck = load_checkpoint(last_path, device)
+    check_resumable(last_path, ck, cfg)
+    model.load_state_dict(ck["model"])
+    opt.load_state_dict(ck["optimizer"])
+    return Progress.resumed(ck, cfg)
+
+
+def _result(
+    final: DARNN, progress: Progress, best_path: Path, last_path: Path, out: Path
+) -> TrainResult:
     return TrainResult(
         model=final,
         history=progress.history,
@@ -318,52 +329,6 @@ def _fit(
         best_scores=progress.best_scores,
         kept=progress.kept,
     )
-
-
-def _load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str, Any]:
-    """Load ``cfg.init``'s weights into ``model``; what the run records of where it started."""
-    import hashlib
-
-    path = Path(str(cfg.init))
-    ck = load_checkpoint(path, device)
-    if ck.get("model_args") != model.init_args:
-        theirs = ck.get("model_args") or {}
-        diff = sorted(k for k in model.init_args if theirs.get(k) != model.init_args[k])
-        raise ValueError(
-            f"TrainConfig.init = {path}: that model differs from this run's in {', '.join(diff)}"
-            " (it must be trained on the same experiment: framework, R, T_h, T_f, n*, options)"
-        )
-    model.load_state_dict(ck["model"])
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    return {"checkpoint": str(path), "sha256": digest, "epoch": int(ck.get("epoch", -1)) + 1}
-
-
-def _first_candidates(
-    cfg: TrainConfig,
-    model: DARNN,
-    val_ds: Dataset,
-    device: torch.device,
-    progress: Progress,
-    out: Path,
-    rank: int,
-) -> None:
-    """select = "metric": the untrained baseline (and the ``init`` checkpoint) as the first
-    candidates, ``best.pt`` the better of them."""
-    start = start_model(model)
-    start_parts = validation_parts(start, val_ds, cfg, device)
-    progress.start_parts = parts_to_lists(start_parts)
-    progress.start_scores = scores_of(start_parts)
-    progress.best_scores = dict(progress.start_scores)
-    progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, "baseline"
-    best = start
-    if cfg.init:
-        parts = validation_parts(model, val_ds, cfg, device)
-        score = relative_score(parts, start_parts, cfg.select_margin)
-        if score < progress.best_val:
-            progress.best_val, progress.best_scores, progress.kept = score, scores_of(parts), "init"
-            best = model
-    if rank == 0:
-        save_start(out, cfg, best, progress)
 
 
 def _write_run_config(
@@ -461,49 +426,6 @@ def _train_epoch(
         dist.all_reduce(stats)
     last_lr = float(opt.param_groups[0]["lr"])
     return torch.cat([stats, torch.tensor([last_lr], dtype=torch.float64)])
-
-
-def _end_epoch(
-    cfg: TrainConfig,
-    epoch: int,
-    stats: torch.Tensor,
-    val_loss: float | None,
-    scores: dict[str, float] | None,
-    value: float | None,
-    dt: float,
-    progress: Progress,
-) -> bool:
-    """Record an epoch's row, its improvement (of ``value``: the validation loss, or the
-    :func:`~masi_model.training.selection.relative_score` of the validation ``scores``) and
-    early stopping; whether it improved."""
-    progress.train_time += dt
-    improved = value is None or value < progress.best_val - cfg.min_delta
-    if improved:
-        progress.best_val = value if value is not None else math.inf
-        progress.best_epoch, progress.bad_epochs = epoch, 0
-        progress.best_scores, progress.kept = scores, "trained"
-    else:
-        progress.bad_epochs += 1
-    row_scores = {} if scores is None else {f"val {k}": v for k, v in scores.items()}
-    if scores is not None:
-        row_scores["val_score"] = value
-    progress.history.append(
-        {
-            "epoch": epoch + 1,
-            "train_loss": float(stats[0] / max(float(stats[1]), 1.0)),
-            "val_loss": val_loss,
-            **row_scores,
-            "lr": float(stats[3]),
-            "batches": int(stats[1]),
-            "samples": int(stats[2]),
-            "epoch_time_s": dt,
-            "samples_per_s": float(stats[2]) / dt if dt > 0 else None,
-            "best": improved,
-        }
-    )
-    if cfg.patience is not None and progress.bad_epochs >= cfg.patience:
-        progress.stopped, progress.reason = True, "patience"
-    return improved
 
 
 __all__ = [

@@ -126,6 +126,46 @@ def parts_from_lists(data: dict[str, Any]) -> Parts:
     }
 
 
+def first_candidates(
+    cfg: TrainConfig,
+    model: torch.nn.Module,
+    val_ds: Dataset,
+    device: torch.device,
+    progress: Any,
+    out: Any,
+    rank: int,
+) -> None:
+    """select = "metric": the untrained baseline (and the ``init`` checkpoint) as the first
+    candidates, ``best.pt`` the better of them."""
+    start = start_model(model)
+    start_parts = validation_parts(start, val_ds, cfg, device)
+    progress.start_parts = parts_to_lists(start_parts)
+    progress.start_scores = scores_of(start_parts)
+    progress.best_scores = dict(progress.start_scores)
+    progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, "baseline"
+    best = start
+    if cfg.init:
+        parts = validation_parts(model, val_ds, cfg, device)
+        score = relative_score(parts, start_parts, cfg.select_margin)
+        if score < progress.best_val:
+            progress.best_val, progress.best_scores, progress.kept = score, scores_of(parts), "init"
+            best = model
+    if rank == 0:
+        from .checkpoints import save_start
+
+        save_start(out, cfg, best, progress)
+
+
+def epoch_scores(
+    model: torch.nn.Module, val_ds: Dataset, cfg: TrainConfig, device: Any, progress: Any
+) -> tuple[dict[str, float], float]:
+    """A trained epoch's validation scores and its :func:`relative_score` against the
+    untrained model's (kept in ``progress``)."""
+    parts = validation_parts(model, val_ds, cfg, device)
+    start = parts_from_lists(progress.start_parts or {})
+    return scores_of(parts), relative_score(parts, start, cfg.select_margin)
+
+
 def uses_metric(cfg: TrainConfig, val_ds: Dataset | None) -> bool:
     """Whether this training selects by the validation scores."""
     return cfg.select == "metric" and val_ds is not None and len(val_ds) > 0
@@ -134,6 +174,8 @@ def uses_metric(cfg: TrainConfig, val_ds: Dataset | None) -> bool:
 __all__ = [
     "SCORES",
     "Parts",
+    "epoch_scores",
+    "first_candidates",
     "parts_from_lists",
     "parts_to_lists",
     "relative_score",
