@@ -171,6 +171,8 @@ def rescore(runs: list[Path], thresholds: list[float]) -> str:
                 continue
             cells += 1
             model = load_model(run.best_checkpoint(exp.key))
+            summary = (run.train_summary(exp.key) or {}).get("summary", {})
+            baseline = summary.get("kept") == "baseline"  # scored as the baseline (as evaluate)
             for t in thresholds:
                 cfg = base.updated({"samples": {"threshold": float(t)}})
                 test = datasets(cfg, roles, exp)["test"]
@@ -179,6 +181,8 @@ def rescore(runs: list[Path], thresholds: list[float]) -> str:
                     for p in (model, ConstantVelocity(), Persistence())
                     for e in evaluate(p, test, batch_size=256, device="cpu")
                 }
+                if baseline:
+                    got["ts,1"], got["ts,2"] = got["cv,1"], got["cv,2"]
                 for name in names:
                     sums[t][name] += got[name]
                 wins[t][0] += int(got["ts,1"] < got["cv,1"])
