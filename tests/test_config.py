@@ -279,7 +279,7 @@ def test_demo_config_values():
         config.DEFAULTS["samples"], radii=[1.2, 3.7], horizons_s=[3.2, 4.8], max_members=8, stride=5
     )
     assert demo["train"] == dict(
-        config.DEFAULTS["train"], epochs=2, max_batches_per_epoch=16, max_val_samples=1000
+        config.DEFAULTS["train"], epochs=2, max_batches_per_epoch=16, max_val_samples=500
     )
     assert demo["evaluate"] == dict(config.DEFAULTS["evaluate"], batch_size=128, max_samples=2000)
     quick = pipeline.demo_config(quick=True).to_dict()

@@ -37,7 +37,10 @@ def _run_dir(root: Path, framework: str = "QTC-4", membership: str = "history") 
     run = RunDir(root / "run")
     run.path.mkdir(parents=True)
     # A config.toml as a user would write it: the rest is the defaults.
-    run.config_file.write_text(f'[samples]\nmembership = "{membership}"\n')
+    # (the network's size must be the checkpoint's: an edited size is refused)
+    run.config_file.write_text(
+        f'[samples]\nmembership = "{membership}"\n[train]\nhidden = 8\nembedding_dim = 4\n'
+    )
     name = f"{key}_R{R:g}_T{F / FPS:g}"
     exp = {
         "experiment": name,

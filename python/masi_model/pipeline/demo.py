@@ -23,8 +23,9 @@ def demo_config(
             "max_members": 8,
             "stride": 5,
         },
-        # masi's recommended training, cut to 2 x 16 batches of 256 per model (12 models).
-        "train": {"epochs": 2, "max_batches_per_epoch": 16, "max_val_samples": 1000},
+        # masi's recommended training, cut to 2 x 16 batches of 256 per model (12 models),
+        # the kept epoch chosen on 500 validation windows.
+        "train": {"epochs": 2, "max_batches_per_epoch": 16, "max_val_samples": 500},
         "evaluate": {"batch_size": 128, "max_samples": 2000},
     }
     if quick:

@@ -262,10 +262,12 @@ def _fit(
         t0 = time.perf_counter()
         sampler.set_epoch(epoch)
         stats = _train_epoch(net, model, opt, loader, cfg, epoch, device, world, progress, rank, t0)
-        val_loss = validation_loss(net, val_loader, spec, cfg, device, world)
-        scores, value = None, val_loss
-        if by_metric:
+        if by_metric:  # the scores decide: no second validation pass for the loss
+            val_loss = None
             scores, value = epoch_scores(model, val_ds, cfg, device, progress)
+        else:
+            val_loss = validation_loss(net, val_loader, spec, cfg, device, world)
+            scores, value = None, val_loss
         improved = progress.end_epoch(
             cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0
         )
