@@ -157,6 +157,7 @@ def rescore(runs: list[Path], thresholds: list[float]) -> str:
     from masi_model.pipeline.experiments import planned
     from masi_model.rundir import RunDir
     from masi_model.training import load_model
+    from masi_model.training.selection import is_its_baseline_at_zero
 
     names = ("ts,1", "cv,1", "persist,1", "ts,2", "cv,2", "persist,2")
     sums = {t: dict.fromkeys(names, 0.0) for t in thresholds}
@@ -172,7 +173,8 @@ def rescore(runs: list[Path], thresholds: list[float]) -> str:
             cells += 1
             model = load_model(run.best_checkpoint(exp.key))
             summary = (run.train_summary(exp.key) or {}).get("summary", {})
-            baseline = summary.get("kept") == "baseline"  # scored as the baseline (as evaluate)
+            # a kept baseline is scored as the baseline, as the evaluation does
+            baseline = summary.get("kept") == "baseline" and is_its_baseline_at_zero(model)
             for t in thresholds:
                 cfg = base.updated({"samples": {"threshold": float(t)}})
                 test = datasets(cfg, roles, exp)["test"]

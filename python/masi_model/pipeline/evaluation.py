@@ -22,6 +22,7 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
     """Score the trained models and the baselines; write metrics.json and metrics.csv."""
     from ..evaluation import scoring as ev
     from ..evaluation.results import write_metrics
+    from ..training.selection import is_its_baseline_at_zero
 
     run = RunDir(out)
     roles = run.load_scenes(cfg)
@@ -42,7 +43,7 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
                 continue
             test = limit(test, int(e.max_samples), int(cfg.seed))
             entries = ev.evaluate(model, test, batch_size=int(e.batch_size), progress=True, fps=fps)
-            if kept == "baseline":
+            if kept == "baseline" and is_its_baseline_at_zero(model):
                 entries = _as_baseline(exp, test, int(e.batch_size), fps, entries)
             for entry in entries:
                 entry.update(train_time_s=train_time, kept=kept)

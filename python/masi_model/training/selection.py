@@ -35,15 +35,23 @@ SCORES: dict[str, tuple[tuple[str, str], ...]] = {
 }
 
 
+def is_its_baseline_at_zero(model: torch.nn.Module) -> bool:
+    """Whether a zero output layer makes ``model`` exactly its baseline: QTC persistence (the
+    persistence skip) or constant velocity (the "velocity" residual rule)."""
+    return bool(getattr(model, "persistence_skip", False)) or (
+        getattr(model, "residual", "none") == "velocity"
+    )
+
+
 def start_model(model: torch.nn.Module) -> torch.nn.Module:
     """The first candidate: a copy of the untrained ``model`` whose output layer is zero when
-    that makes it its baseline (the persistence skip, a residual rule). Training itself starts
+    that makes it its baseline (:func:`is_its_baseline_at_zero`). Training itself starts
     from the random output layer, which learns faster than a zero one (the layers below it
     get no gradient while it is zero)."""
     import copy
 
     start = copy.deepcopy(model)
-    if getattr(start, "persistence_skip", False) or getattr(start, "residual", "none") != "none":
+    if is_its_baseline_at_zero(start):
         with torch.no_grad():
             start.v_y.weight.zero_()
             start.v_y.bias.zero_()
@@ -174,6 +182,7 @@ def uses_metric(cfg: TrainConfig, val_ds: Dataset | None) -> bool:
 __all__ = [
     "SCORES",
     "Parts",
+    "is_its_baseline_at_zero",
     "epoch_scores",
     "first_candidates",
     "parts_from_lists",
