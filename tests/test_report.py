@@ -67,6 +67,9 @@ def test_notes_say_beats_ties_or_not_and_why():
         lines[1].startswith("ts,2 does NOT beat the cv,2") and "masked μ 3.000 vs 2.000" in lines[1]
     )
     assert lines[2].startswith("QTC-4 ties with the persist,1") and "91% of the 100" in lines[2]
+    kept = [e if e["framework"] != "QTC-4" else {**e, "kept": "baseline"} for e in results]
+    line = notes(cfg, kept)[2]
+    assert line.startswith("QTC-4 ties with") and "kept the untrained model" in line
     assert lines[-1] == (
         "Training: preset masi; epochs 2, batch of the preset, hidden 64, max batches/epoch "
         "all; scale up with configs/cafe_demo_full.toml."  # the simulated café (the default)

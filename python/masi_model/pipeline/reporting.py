@@ -87,6 +87,11 @@ def _rival(results: list[dict], e: dict, base: str) -> dict | None:
 
 def _why(e: dict, b: dict) -> str:
     """The evidence behind a model that does not beat its baseline."""
+    if e.get("kept") == "baseline":
+        return (
+            " -- the model selection kept the untrained model, which is this baseline: no "
+            "trained epoch beat it on the validation windows by the selection's margin"
+        )
     if b["framework"].startswith("persist") and is_finite_number(b.get("accuracy")):
         return (
             f" -- the last observed state is still the true one for {b['accuracy']:.0%} of the "
