@@ -154,6 +154,7 @@ def rescore(runs: list[Path], thresholds: list[float]) -> str:
     from masi_model.evaluation.baselines import ConstantVelocity, Persistence
     from masi_model.pipeline import saved_config
     from masi_model.pipeline.datasets import datasets
+    from masi_model.pipeline.evaluation import scored_as_baseline
     from masi_model.pipeline.experiments import planned
     from masi_model.rundir import RunDir
     from masi_model.training import load_model
@@ -178,13 +179,13 @@ def rescore(runs: list[Path], thresholds: list[float]) -> str:
             for t in thresholds:
                 cfg = base.updated({"samples": {"threshold": float(t)}})
                 test = datasets(cfg, roles, exp)["test"]
-                got = {
-                    e["framework"]: e["d_qtc_mean"]
+                ours, cv, persist = (
+                    evaluate(p, test, batch_size=256, device="cpu")
                     for p in (model, ConstantVelocity(), Persistence())
-                    for e in evaluate(p, test, batch_size=256, device="cpu")
-                }
+                )
                 if baseline:
-                    got["ts,1"], got["ts,2"] = got["cv,1"], got["cv,2"]
+                    ours = scored_as_baseline(ours, cv)
+                got = {e["framework"]: e["d_qtc_mean"] for e in ours + cv + persist}
                 for name in names:
                     sums[t][name] += got[name]
                 wins[t][0] += int(got["ts,1"] < got["cv,1"])

@@ -31,6 +31,14 @@ RESULT_NAMES: tuple[str, ...] = (
     "persist,2",
 )
 #: QTC variant ("c1"/"c2") scored by each result name.
+#: Each model result and its baseline: the one it must beat to be worth its training, and
+#: (for masi's models, untrained) the one it starts as.
+BASELINE_OF: dict[str, str] = {
+    "ts,1": "cv,1",
+    "ts,2": "cv,2",
+    "QTC-4": "persist,1",
+    "QTC-6": "persist,2",
+}
 RESULT_VARIANT: dict[str, str] = {
     "QTC-4": "c1",
     "QTC-6": "c2",
@@ -94,6 +102,7 @@ def get_framework(name: str) -> Framework:
 
 
 __all__ = [
+    "BASELINE_OF",
     "BY_KEY",
     "FRAMEWORKS",
     "KEYS",

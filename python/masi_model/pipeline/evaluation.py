@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import RunConfig
+from ..frameworks import BASELINE_OF
 from ..rundir import RunDir
 from ..windows.build import limit
 from . import samples as smp
@@ -42,13 +43,18 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
             if test is None:
                 continue
             test = limit(test, int(e.max_samples), int(cfg.seed))
-            entries = ev.evaluate(model, test, batch_size=int(e.batch_size), progress=True, fps=fps)
-            if kept == "baseline" and is_its_baseline_at_zero(model):
-                entries = _as_baseline(exp, test, int(e.batch_size), fps, entries)
+            batch = int(e.batch_size)
+            entries = ev.evaluate(model, test, batch_size=batch, progress=True, fps=fps)
+            twin = kept == "baseline" and is_its_baseline_at_zero(model)
+            base = []  # the baseline's entries on this test set, scored once
+            if twin or e.baselines:
+                base = ev.evaluate(baseline_of(exp), test, batch_size=batch, fps=fps)
+            if twin:
+                entries = scored_as_baseline(entries, base)
             for entry in entries:
                 entry.update(train_time_s=train_time, kept=kept)
             if e.baselines:
-                entries += _baselines(exp, test, int(e.batch_size), baseline_done, test_on, fps)
+                entries += _new_baselines(exp, base, baseline_done, test_on)
             for entry in entries:
                 entry.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on=test_on)
             results.extend(entries)
@@ -56,44 +62,33 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
     return results
 
 
-def _as_baseline(
-    exp: Experiment, test: Any, batch_size: int, fps: float, entries: list[dict]
-) -> list[dict]:
-    """A model whose selection kept its untrained baseline (its output layer zero: QTC
-    persistence or constant velocity) is scored as that baseline: the network computes the
-    same prediction in float32 (and, for F^ts, through the heading frame's rotation), and at
-    QTC threshold 0 a rounding error can flip a "0" symbol."""
-    from ..evaluation import scoring as ev
+def baseline_of(exp: Experiment) -> Any:
+    """The baseline an experiment's model is scored beside (and starts as)."""
     from ..evaluation.baselines import ConstantVelocity, Persistence
 
-    predictor = ConstantVelocity() if exp.framework == "ts" else Persistence()
-    base = {b["framework"]: b for b in ev.evaluate(predictor, test, batch_size=batch_size, fps=fps)}
-    prefix = {"ts": "cv", "QTC-4": "persist", "QTC-6": "persist"}[exp.framework]
+    return ConstantVelocity() if exp.framework == "ts" else Persistence()
+
+
+def scored_as_baseline(entries: list[dict], baseline: list[dict]) -> list[dict]:
+    """The entries of a model whose selection kept its untrained baseline (its output layer
+    zero: QTC persistence or constant velocity), scored as that baseline (``baseline``: its
+    entries on the same test set): the network computes the same prediction in float32 (and,
+    for F^ts, through the heading frame's rotation), and at QTC threshold 0 a rounding error
+    can flip a "0" symbol. The names and the network's latencies stay the model's."""
+    by_name = {b["framework"]: b for b in baseline}
     out = []
     for entry in entries:
-        twin = base[f"{prefix},{entry['variant'][1]}"]
         keep = {k: entry[k] for k in ("framework", "latency_ms_per_sample", "latency_ms_per_batch")}
-        out.append({**twin, **keep})
+        out.append({**by_name[BASELINE_OF[entry["framework"]]], **keep})
     return out
 
 
-def _baselines(
-    exp: Experiment, test: Any, batch_size: int, done: set, test_on: str, fps: float
-) -> list[dict]:
-    """The baselines of ``exp``'s framework not yet scored at its radius, horizon and test set."""
-    from ..evaluation import scoring as ev
-    from ..evaluation.baselines import ConstantVelocity, Persistence
-
+def _new_baselines(exp: Experiment, entries: list[dict], done: set, test_on: str) -> list[dict]:
+    """The baselines of ``exp``'s framework (among ``entries``) not yet reported at its
+    radius, horizon and test set."""
     todo = [
         n for n in BASELINES[exp.framework] if (n, exp.radius, exp.horizon_s, test_on) not in done
     ]
-    if not todo:
-        return []
-    predictor = ConstantVelocity() if exp.framework == "ts" else Persistence()
-    entries = [
-        b
-        for b in ev.evaluate(predictor, test, batch_size=batch_size, fps=fps)
-        if b["framework"] in todo
-    ]
-    done.update((b["framework"], exp.radius, exp.horizon_s, test_on) for b in entries)
-    return entries
+    new = [b for b in entries if b["framework"] in todo]
+    done.update((b["framework"], exp.radius, exp.horizon_s, test_on) for b in new)
+    return new

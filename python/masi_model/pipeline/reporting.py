@@ -8,12 +8,10 @@ from pathlib import Path
 from masi_fast.arguments import is_finite_number
 
 from ..config import RunConfig
+from ..frameworks import BASELINE_OF
 from ..rundir import RunDir
 from .experiments import planned
 from .figures import figures, test_replay
-
-#: Each model's result and the baseline it must beat to be worth its training.
-RIVALS = (("ts,1", "cv,1"), ("ts,2", "cv,2"), ("QTC-4", "persist,1"), ("QTC-6", "persist,2"))
 
 
 def report(cfg: RunConfig, out: Path) -> Path:
@@ -44,7 +42,7 @@ def notes(cfg: RunConfig, results: list[dict]) -> list[str]:
     """One line per model result: whether it beats its baseline (and, when it does not, the
     evidence of why); then the training budget."""
     lines = []
-    for fw, base in RIVALS:
+    for fw, base in BASELINE_OF.items():
         for e in results:
             b = _rival(results, e, base) if e["framework"] == fw else None
             if b is None:

@@ -122,11 +122,20 @@ class Progress:
     train_time: float = 0.0
     stopped: bool = False
     reason: str | None = None
-    # select = "metric": the untrained model's validation scores and the kept epoch's
-    start_scores: dict[str, float] | None = None
+    # select = "metric": the untrained model's per-window validation scores, the kept
+    # epoch's scores and what was kept
+    start_parts: dict[str, Any] | None = None
     best_scores: dict[str, float] | None = None
     kept: str = "trained"  # "baseline" (the untrained model), "init" or "trained"
-    start_parts: dict[str, Any] | None = None  # the untrained model's per-window scores
+
+    @property
+    def start_scores(self) -> dict[str, float] | None:
+        """The untrained model's validation scores (None before they are measured)."""
+        if self.start_parts is None:
+            return None
+        from .selection import parts_from_lists, scores_of
+
+        return scores_of(parts_from_lists(self.start_parts))
 
     @classmethod
     def resumed(cls, ck: dict[str, Any], cfg: TrainConfig) -> Progress:
@@ -139,7 +148,6 @@ class Progress:
             train_time=float(ck["train_time_s"]),
             stopped=bool(ck["stopped"]),
             reason=ck.get("stop_reason") or None,
-            start_scores=ck.get("start_scores") or None,
             best_scores=ck.get("best_scores") or None,
             kept=ck.get("kept") or "trained",
             start_parts=ck.get("start_parts") or None,
@@ -161,7 +169,6 @@ class Progress:
             "train_time_s": self.train_time,
             "stopped": self.stopped,
             "stop_reason": self.reason or "",
-            "start_scores": self.start_scores or {},
             "best_scores": self.best_scores or {},
             "kept": self.kept,
             "start_parts": self.start_parts or {},
@@ -212,7 +219,7 @@ class Progress:
     @property
     def best_val_loss(self) -> float | None:
         """The validation loss of the kept epoch (None: none, or the untrained model)."""
-        if self.start_scores is not None:  # best_val is the selection score then
+        if self.start_parts is not None:  # best_val is the selection score then
             rows = [r for r in self.history if r["epoch"] == self.best_epoch + 1]
             return rows[0]["val_loss"] if rows else None
         return None if math.isinf(self.best_val) else self.best_val

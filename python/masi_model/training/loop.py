@@ -246,7 +246,7 @@ def _fit(
     if rank == 0:
         _write_run_config(out, cfg, model, train_ds, val_ds, world, device, init)
     by_metric = uses_metric(cfg, val_ds)
-    if by_metric and progress.start_scores is None:
+    if by_metric and progress.start_parts is None:
         first_candidates(cfg, model, val_ds, device, progress, out, rank)
     net: torch.nn.Module = model
     if world > 1:

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..frameworks import RESULT_VARIANT
 from .settings import TrainConfig
 
 #: Per score, the per-window (numerator, denominator) whose sums' ratio is the score.
@@ -78,8 +79,8 @@ def validation_parts(
             num, den = np.where(mask, err, 0.0).sum(axis=1), mask.sum(axis=1).astype(np.float64)
         else:
             true, pred = got["labels"][name]
-            variant = "c1" if name in ("QTC-4", "ts,1") else "c2"
-            d = masi_fast.conceptual_distance(true, pred, variant).astype(np.float64)
+            d = masi_fast.conceptual_distance(true, pred, RESULT_VARIANT[name])
+            d = d.astype(np.float64)
             num = d.reshape(d.shape[0], -1).sum(axis=1)
             den = np.full(d.shape[0], float(d[0].size))
         parts[f"{name} {key}"] = (num, den)
@@ -148,8 +149,7 @@ def first_candidates(
     start = start_model(model)
     start_parts = validation_parts(start, val_ds, cfg, device)
     progress.start_parts = parts_to_lists(start_parts)
-    progress.start_scores = scores_of(start_parts)
-    progress.best_scores = dict(progress.start_scores)
+    progress.best_scores = scores_of(start_parts)
     progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, "baseline"
     best = start
     if cfg.init:
