@@ -24,9 +24,12 @@ import argparse
 import os
 import time
 
+from typing import Any
+
 import numpy as np
 import torch
 
+import masi_fast
 from masi_model.stream import Predictor
 
 
@@ -60,71 +63,84 @@ def _busy_jiffies() -> int | None:
     return sum(fields) - fields[3] - fields[4]  # everything but idle and iowait
 
 
-def _predictors(args: argparse.Namespace) -> list[Predictor]:
-    """F^ts and constant velocity for every agent, and F^ts for one agent only (the robot's
-    use: its own cluster)."""
-    if args.model:
-        sel = {"radius": args.radius, "horizon_s": args.horizon}
-        ts = Predictor.load(args.model, framework="ts", **sel)
-        cv = Predictor.load(args.model, framework="cv", **sel)
-        one = Predictor.load(args.model, framework="ts", egos=["pedestrian:0"], **sel)
-        one.name = "ts, one ego"
-        return [ts, cv, one]
+def _random_models(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any]]]:
+    """F^ts and F^QTC-6 with the demo's architecture (masi's recommended training) and random
+    weights (the network's cost does not depend on them), with their predictor settings."""
     from masi_model.model import DARNN
 
-    fps, history, n_star = 15.0, 5, 8
+    fps, n_star = 15.0, 8
     future = int(round(args.horizon * fps))
     torch.manual_seed(0)
-    # The architecture of the demo's F^ts (masi's recommended training).
-    model = DARNN(
-        n_star + 1,
-        history,
-        future,
-        hidden=64,
-        residual="velocity",
-        coord_features="motion",
+    common = {"radius": args.radius, "future": future, "n_members": n_star, "fps": fps}
+    ts = DARNN(
+        n_star + 1, 5, future, hidden=64, residual="velocity", coord_features="motion",
         heading_frame=True,
     )
-    common = {
-        "radius": args.radius,
-        "history": history,
-        "future": future,
-        "n_members": n_star,
-        "fps": fps,
-    }
-    ts = Predictor(model, framework="ts", **common)
-    cv = Predictor.constant_velocity(
-        fps=fps, radius=args.radius, history=history, horizon_s=args.horizon, n_members=n_star
+    qtc6 = DARNN(
+        n_star, 10, future, n_classes=730, hidden=64, embedding_dim=16, output="factored",
+        persistence_skip=True, decode="min_distance",
     )
-    one = Predictor(model, framework="ts", egos=["pedestrian:0"], **common)
-    one.name = "ts, one ego"
-    return [ts, cv, one]
+    return {
+        "ts": (ts, {"framework": "ts", "history": 5, **common}),
+        "QTC-6": (qtc6, {"framework": "QTC-6", "history": 10, **common}),
+    }
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--model", help="a run directory with a trained F^ts (default: random weights)")
-    p.add_argument("--agents", type=int, default=60)
-    p.add_argument("--radius", type=float, default=3.7)
-    p.add_argument("--horizon", type=float, default=3.2, help="T_f in seconds")
-    p.add_argument("--frames", type=int, default=900, help="timed frames (default 60 s)")
-    p.add_argument("--warmup", type=int, default=30)
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    preds = _predictors(args)
+def _predictors(args: argparse.Namespace) -> list[Predictor]:
+    """For every agent: F^ts by the Rust kernel and by torch, constant velocity, F^QTC-6 by
+    both (with ``--qtc6``); for one agent (a robot's own cluster): F^ts by both and constant
+    velocity."""
+    one = {"egos": ["pedestrian:0"]}
+    out = []
+    if args.model:
+        sel = {"radius": args.radius, "horizon_s": args.horizon}
+
+        def make(fw: str, engine: str | None, **kw: Any) -> Predictor:
+            return Predictor.load(args.model, framework=fw, engine=engine, **sel, **kw)
+    else:
+        models = _random_models(args)
+
+        def make(fw: str, engine: str | None, **kw: Any) -> Predictor:
+            if fw == "cv":
+                s = models["ts"][1]
+                return Predictor.constant_velocity(
+                    fps=s["fps"], radius=s["radius"], history=s["history"],
+                    horizon_s=args.horizon, n_members=s["n_members"], **kw,
+                )
+            model, settings = models[fw]
+            return Predictor(model, engine=engine, **settings, **kw)
+
+    for name, fw, engine, kw in (
+        ("ts rust", "ts", "rust", {}),
+        ("ts torch", "ts", "torch", {}),
+        ("cv", "cv", None, {}),
+        ("QTC-6 rust", "QTC-6", "rust", {}),
+        ("QTC-6 torch", "QTC-6", "torch", {}),
+        ("ts rust, 1 ego", "ts", "rust", one),
+        ("ts torch, 1 ego", "ts", "torch", one),
+        ("cv, 1 ego", "cv", None, one),
+    ):
+        if fw == "QTC-6" and not args.qtc6:
+            continue
+        p = make(fw, engine, **kw)
+        p.name = name
+        out.append(p)
+    return out
+
+
+def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[str, Any]:
+    """Every frame to every predictor, in alternating order (the same machine load)."""
     fps = preds[0].fps
     total = args.warmup + args.frames
-    tracks, seen = _walkers(args.agents, total, fps, args.seed)
-    ids = np.array([f"pedestrian:{i}" for i in range(args.agents)])
+    tracks, seen = _walkers(agents, total, fps, args.seed)
+    ids = np.array([f"pedestrian:{i}" for i in range(agents)])
     lat = {p.name: [] for p in preds}
     net = {p.name: [] for p in preds}
     egos = []
-    load0, busy0 = os.getloadavg(), _busy_jiffies()
-    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for p in preds:
+        p.reset()
     for f in range(total):
-        order = preds if f % 2 == 0 else preds[::-1]  # the same load for every predictor
+        order = preds if f % 2 == 0 else preds[::-1]
         for p in order:
             t0 = time.perf_counter()
             out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
@@ -132,33 +148,60 @@ def main() -> None:
             if f >= args.warmup:
                 lat[p.name].append(dt)
                 net[p.name].append(out.model_seconds)
-            if f >= args.warmup and p is preds[0]:
-                egos.append(len(out.egos))
+                if p is preds[0]:
+                    egos.append(len(out.egos))
+    return {"lat": lat, "net": net, "egos": int(np.median(egos)) if egos else 0}
+
+
+def _report(preds: list[Predictor], agents: int, res: dict[str, Any]) -> None:
+    fps = preds[0].fps
+    print(f"\n{agents} agents: egos per frame median {res['egos']}")
+    print(f"{'predictor':>17} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'network':>8}  / cv")
+    med = {p.name: float(np.median(res["lat"][p.name])) for p in preds}
+    for p in preds:
+        ms = 1e3 * np.array(res["lat"][p.name])
+        share = float(np.median(1e3 * np.array(res["net"][p.name])))
+        cv = "cv, 1 ego" if "1 ego" in p.name else "cv"
+        ratio = med[p.name] / med[cv]
+        print(
+            f"{p.name:>17} {np.median(ms):7.2f}ms {np.percentile(ms, 90):7.2f}ms "
+            f"{np.percentile(ms, 99):7.2f}ms {ms.max():7.2f}ms {share:7.2f}ms  {ratio:5.2f}x"
+        )
+    budget = 1e3 / fps
+    worst = max(np.percentile(1e3 * np.array(v), 99) for v in res["lat"].values())
+    print(f"frame period at {fps:g} Hz: {budget:.1f} ms; largest p99 {worst:.1f} ms "
+          f"({worst / budget:.0%} of it)")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--model", help="a run directory with a trained F^ts (default: random weights)")
+    p.add_argument("--agents", type=int, nargs="+", default=[20, 60, 150])
+    p.add_argument("--radius", type=float, default=3.7)
+    p.add_argument("--horizon", type=float, default=3.2, help="T_f in seconds")
+    p.add_argument("--frames", type=int, default=300, help="timed frames per agent count")
+    p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--qtc6", action="store_true", help="also F^QTC-6 (factored, 730 states)")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    preds = _predictors(args)
+    print(
+        f"{preds[0].fps:g} Hz, R = {args.radius:g} m, T_f = {args.horizon:g} s, "
+        f"{args.frames} frames per count, n* = {preds[0].n_members}; torch threads "
+        f"{args.threads}, Rust kernel threads {masi_fast._masi_fast.thread_count()}; "
+        f"{'trained model ' + args.model if args.model else 'random weights (demo sizes)'}"
+    )
+    load0, busy0 = os.getloadavg(), _busy_jiffies()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for agents in args.agents:
+        _report(preds, agents, _run(preds, agents, args))
     wall = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     busy1, load1 = _busy_jiffies(), os.getloadavg()
-    print(
-        f"{args.agents} agents at {fps:g} Hz, R = {args.radius:g} m, T_f = {args.horizon:g} s, "
-        f"{args.frames} frames; egos per frame: median {int(np.median(egos))}, "
-        f"n* = {preds[0].n_members}; torch threads {args.threads}; "
-        f"{'trained model ' + args.model if args.model else 'random weights (demo sizes)'}"
-    )
-    print(f"{'predictor':>16} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8}   network share")
-    med = {}
-    for p in preds:
-        ms = 1e3 * np.array(lat[p.name])
-        med[p.name] = float(np.median(ms))
-        share = float(np.median(1e3 * np.array(net[p.name])))
-        print(
-            f"{p.name:>16} {np.median(ms):7.2f}ms {np.percentile(ms, 90):7.2f}ms "
-            f"{np.percentile(ms, 99):7.2f}ms {ms.max():7.2f}ms   {share:.2f} ms median"
-        )
-    ts, cv = preds[0].name, preds[1].name
-    print(f"F^ts / constant velocity, every agent (medians): {med[ts] / med[cv]:.1f}x")
-    budget = 1e3 / fps
-    print(f"frame budget at {fps:g} Hz: {budget:.1f} ms; F^ts median uses {med[ts] / budget:.0%}")
     cores = os.cpu_count() or 1
-    line = f"machine: {cores} cores; load average {load0[0]:.2f} before, {load1[0]:.2f} after"
+    line = f"\nmachine: {cores} cores; load average {load0[0]:.2f} before, {load1[0]:.2f} after"
     if busy0 is not None and busy1 is not None:
         hz = os.sysconf("SC_CLK_TCK")
         others = max(0.0, (busy1 - busy0) / hz - cpu) / wall

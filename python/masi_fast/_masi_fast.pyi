@@ -113,3 +113,32 @@ def qtc_from_coords(
     threshold: float,
     angle_threshold: float,
 ) -> npt.NDArray[np.uint16]: ...
+
+# --- darnn (masi_model.model.fast is the documented entry point) ---------------------------
+def thread_count() -> int: ...
+
+class DarnnKernel:
+    """A trained DA-RNN's prediction path, built from ``masi_model.model.fast.export_weights``."""
+
+    def __new__(
+        cls,
+        weights: dict[str, npt.NDArray[np.float32]],
+        history: int,
+        n_series: int,
+        feedback: str,
+        residual: str = "none",
+        motion: bool = False,
+        heading: bool = False,
+        embedding: npt.NDArray[np.float32] | None = None,
+    ) -> DarnnKernel: ...
+    def forward(
+        self,
+        feats: npt.NDArray[np.float32],
+        future: int,
+        skip: npt.NDArray[np.float32] | None = None,
+        start: npt.NDArray[np.float32] | None = None,
+        velocity: npt.NDArray[np.float32] | None = None,
+    ) -> npt.NDArray[np.float32]: ...
+    def forward_coords(
+        self, x: npt.NDArray[np.float32], mask: npt.NDArray[np.bool_], future: int
+    ) -> npt.NDArray[np.float32]: ...

@@ -5,6 +5,7 @@
 pub mod bc;
 pub mod chain;
 pub mod cluster;
+pub mod darnn;
 pub mod error;
 pub mod qtc;
 pub mod transform;

@@ -31,6 +31,7 @@ from torch.utils.data import DataLoader, Dataset, Subset
 from masi_fast.arguments import is_positive_number
 
 from ..frameworks import BY_KEY, RESULT_VARIANT
+from ..model import fast
 from ..model.darnn import DARNN
 from ..model.devices import resolve_device, sync
 from ..windows.dataset import dataset_attr
@@ -106,6 +107,7 @@ def predict_batch(
     device: torch.device | None = None,
     with_probs: bool = False,
     options: QtcOptions = DEFAULT_OPTIONS,
+    engine: str | None = None,
 ) -> BatchPrediction:
     """Predict one batch of a ``ClusterDataset`` (the dict of its batched tensors).
 
@@ -114,17 +116,18 @@ def predict_batch(
     agree exactly. ``framework`` is the dataset's key ("qtc4", "qtc6", "ts"), ``radius`` and
     ``future`` its R and T_f, ``options`` the QTC options its true labels were made with
     (:meth:`QtcOptions.of` the dataset): predicted coordinates and persistence are labelled
-    with the same.
+    with the same. ``engine`` picks the network's path (:mod:`masi_model.model.fast`: "auto",
+    "rust", "torch"; None = the default).
     """
     spec = BY_KEY[framework]
     if isinstance(predictor, DARNN):
         dev = device or torch.device("cpu")
         x = batch["x"].to(dev)
-        extra = {} if spec.categorical else {"x_mask": batch["x_mask"].to(dev)}
+        mask = None if spec.categorical else batch["x_mask"].to(dev)
         sync(dev)
         t0 = time.perf_counter()
         with torch.no_grad():
-            out = predictor(x, **extra)
+            out = fast.forward(predictor, x, mask, engine)
             pred = predictor.decode(out).cpu().numpy() if spec.categorical else None
         sync(dev)
         seconds = time.perf_counter() - t0

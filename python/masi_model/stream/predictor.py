@@ -47,6 +47,8 @@ class Predictor:
         config: the run's config (the dataset settings the model was trained with, its QTC
             options included).
         device: torch device of the network.
+        engine: the network's path (:mod:`masi_model.model.fast`): "auto" (the Rust kernel
+            on the CPU, the default), "rust" or "torch"; None = the process default.
     """
 
     def __init__(
@@ -66,8 +68,10 @@ class Predictor:
         near_m: float = NEAR_M,
         config: RunConfig | None = None,
         device: str | torch.device = "cpu",
+        engine: str | None = None,
     ) -> None:
         from ..model.darnn import DARNN
+        from ..model.fast import check_engine
         from ..model.devices import resolve_device
 
         if framework not in PREDICTORS:
@@ -96,6 +100,7 @@ class Predictor:
         else:
             self.device = torch.device("cpu")
         self.model = model
+        self.engine = None if engine is None else check_engine(engine)
         self.fps = float(fps)
         self.near_m = float(near_m)
         self.robot_id = robot_id
@@ -380,6 +385,7 @@ class Predictor:
             device=self.device,
             with_probs=True,
             options=self.qtc_options,
+            engine=self.engine,
         )
         members = np.where(samples.members >= 0, ids_arr[np.maximum(samples.members, 0)], "")
         coords = None

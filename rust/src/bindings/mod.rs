@@ -12,6 +12,7 @@ use crate::error::KernelError;
 mod chain;
 mod cluster;
 mod common;
+mod darnn;
 mod qtc;
 mod transform;
 
@@ -49,6 +50,7 @@ fn _masi_fast(m: &Bound<'_, PyModule>) -> PyResult<()> {
     transform::register(m)?;
     cluster::register(m)?;
     chain::register(m)?;
+    darnn::register(m)?;
     m.add("ShapeError", m.py().get_type::<ShapeError>())?;
     m.add("DTypeError", m.py().get_type::<DTypeError>())?;
     Ok(())

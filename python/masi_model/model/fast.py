@@ -1,0 +1,217 @@
+"""Prediction with a trained DA-RNN through masi_fast's Rust kernel instead of torch.
+
+Online prediction is 5 encoder and T_f decoder steps of small products, where torch spends
+most of its time per operation rather than on arithmetic; the kernel
+(``masi_fast._masi_fast.DarnnKernel``, ``rust/src/darnn/``) runs the same recurrences with
+the same folded decoder (:mod:`masi_model.model.folded`) in f32, split over rayon's threads.
+For QTC indices the embeddings and the persistence skip are still computed by the torch
+model's own functions (a few cheap operations), the kernel returns the output layer and the
+factored head's logits are torch's again. For coordinates the kernel also makes the inputs
+and turns the positions back from the heading frame (``rust/src/darnn/coords.rs``, the rules
+of :mod:`masi_model.model.motion`): about twenty small torch operations would otherwise cost
+as much as the network for one ego. The result equals the torch path up to float rounding
+(``tests/test_fast.py``); within the kernel every sample's arithmetic is the same whatever
+else is in its batch.
+
+Which path predicts: ``engine`` "auto" (the default: the kernel for a float32 model on the
+CPU, torch otherwise), "rust" (the kernel, an error where it cannot run) or "torch" (always
+torch, e.g. to compare). The default comes from the environment variable ``MASI_ENGINE`` and
+can be changed with :func:`set_engine` or for a block with :func:`using`; the CLI's
+``--engine`` sets it. Training always uses torch (gradients).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import weakref
+from collections.abc import Iterator
+
+import numpy as np
+import torch
+
+
+ENGINES = ("auto", "rust", "torch")
+_engine = os.environ.get("MASI_ENGINE", "auto")
+_kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def check_engine(name: str) -> str:
+    """``name`` if it is an engine, else ValueError naming the choices."""
+    if name not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {name!r}")
+    return name
+
+
+def set_engine(name: str) -> None:
+    """The default engine of every prediction ("auto", "rust" or "torch")."""
+    global _engine
+    _engine = check_engine(name)
+
+
+def current_engine() -> str:
+    """The default engine now (``MASI_ENGINE`` or the last :func:`set_engine`)."""
+    return check_engine(_engine)
+
+
+@contextlib.contextmanager
+def using(name: str | None) -> Iterator[None]:
+    """Predict with engine ``name`` inside the block (None: leave the default)."""
+    global _engine
+    if name is None:
+        yield
+        return
+    old, _engine = _engine, check_engine(name)
+    try:
+        yield
+    finally:
+        _engine = old
+
+
+def _kernel_class():
+    try:
+        from masi_fast._masi_fast import DarnnKernel
+    except ImportError:  # an extension built before the kernel existed
+        return None
+    return DarnnKernel
+
+
+def _why_not(model: torch.nn.Module, x: torch.Tensor) -> str | None:
+    """Why the kernel cannot run this forward pass (None: it can). A model's parameters
+    share one device and dtype (``Module.to``), so its first one stands for all."""
+    if _kernel_class() is None:
+        return "this masi_fast has no DarnnKernel (rebuild it: pip install .)"
+    first = next(model.parameters())
+    if x.device.type != "cpu" or first.device.type != "cpu":
+        return "the model or its input is not on the CPU"
+    if first.dtype != torch.float32:
+        return "the model is not float32"
+    return None
+
+
+def uses_kernel(model: torch.nn.Module, x: torch.Tensor, engine: str | None = None) -> bool:
+    """Whether ``engine`` (None: the default) predicts ``x`` with the Rust kernel."""
+    name = check_engine(engine or _engine)
+    if name == "torch":
+        return False
+    why = _why_not(model, x)
+    if why is not None and name == "rust":
+        raise ValueError(f"engine 'rust' cannot predict here: {why}")
+    return why is None
+
+
+def forward(
+    model: torch.nn.Module,
+    x: torch.Tensor,
+    x_mask: torch.Tensor | None = None,
+    engine: str | None = None,
+) -> torch.Tensor:
+    """``model(x, x_mask=x_mask)`` without gradients, by ``engine`` (None: the default): logits
+    (B, T_f, n, C) for QTC indices, coordinates (B, T_f, n, 2) for F^ts."""
+    with torch.no_grad():
+        if not uses_kernel(model, x, engine):
+            return model(x) if model.categorical else model(x, x_mask=x_mask)
+        model._check(x, x_mask)
+        if model.categorical:
+            return _forward_qtc(model, x)
+        return _forward_coords(model, x, x_mask)
+
+
+def _np(t: torch.Tensor) -> np.ndarray:
+    return np.ascontiguousarray(t.detach().to(torch.float32).numpy())
+
+
+def _forward_qtc(model, x: torch.Tensor) -> torch.Tensor:
+    feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
+    skip = model._skip(x[:, -1])
+    out = kernel_of(model).forward(
+        _np(feats), model.future, skip=None if skip is None else _np(skip)
+    )
+    out = torch.from_numpy(out)
+    return model.head.logits(out) if model.head is not None else out
+
+
+def _forward_coords(model, x: torch.Tensor, x_mask: torch.Tensor | None) -> torch.Tensor:
+    mask = torch.ones(x.shape[:3], dtype=torch.bool) if x_mask is None else x_mask.bool()
+    out = kernel_of(model).forward_coords(_np(x), mask.numpy(), model.future)
+    return torch.from_numpy(out)
+
+
+def _state_key(model: torch.nn.Module) -> tuple:
+    """Changes whenever a parameter is replaced or changed in place (torch's version counter)."""
+    return tuple((p.data_ptr(), p._version) for p in model.parameters())
+
+
+def kernel_of(model: torch.nn.Module):
+    """The model's Rust kernel, exported once and again after its weights change."""
+    key = _state_key(model)
+    cached = _kernels.get(model)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    kernel = _build(model)
+    _kernels[model] = (key, kernel)
+    return kernel
+
+
+def export_weights(model: torch.nn.Module) -> dict[str, np.ndarray]:
+    """The named float32 matrices of ``DarnnKernel``: every map laid out for row vectors
+    (``x @ W``) and the decoder folded as :class:`~masi_model.model.folded.FoldedDecoder`
+    folds it (what depends on the encoder states is applied to them in the kernel)."""
+    h = model.hidden
+    ia, ta = model.input_attention, model.temporal_attention
+    enc, cell, dec_in = model.encoder, model.decoder, model.dec_in
+    with torch.no_grad():
+        w_prev, w_ctx = dec_in.weight[:, :-h], dec_in.weight[:, -h:]
+        out = model.v_y.weight @ model.w_y.weight  # (n O, 2H)
+        out_bias = model.v_y.weight @ model.w_y.bias + model.v_y.bias
+        gates_bias = cell.weight_ih @ dec_in.bias + cell.bias_ih + cell.bias_hh
+        named = {
+            "w_e": ia.w_e.weight.t(),
+            "u_e": ia.u_e.weight.t(),
+            "u_e_bias": ia.u_e.bias,
+            "v_e": ia.v_e.weight[0],
+            "enc_ih": enc.weight_ih.t(),
+            "enc_hh": enc.weight_hh.t(),
+            "enc_bias": enc.bias_ih + enc.bias_hh,
+            "u_d": ta.u_d.weight.t(),
+            "u_d_bias": ta.u_d.bias,
+            "w_d": ta.w_d.weight.t(),
+            "v_d": ta.v_d.weight[0],
+            "dec_prev": (cell.weight_ih @ w_prev).t(),
+            "dec_hh": cell.weight_hh.t(),
+            "ctx": torch.cat([cell.weight_ih @ w_ctx, out[:, h:]]).t(),
+            "ctx_bias": torch.cat([gates_bias, out_bias]),
+            "out_d": out[:, :h].t(),
+        }
+        return {k: _np(v) for k, v in named.items()}
+
+
+def _build(model: torch.nn.Module):
+    kernel = _kernel_class()
+    weights = export_weights(model)
+    common = {"history": model.history, "n_series": model.n_series}
+    if not model.categorical:
+        return kernel(
+            weights,
+            feedback="coords",
+            residual=model.residual,
+            motion=model.coord_features == "motion",
+            heading=model.heading_frame,
+            **common,
+        )
+    if model.head is not None:
+        return kernel(weights, feedback="factored", embedding=_np(model.head.vectors), **common)
+    return kernel(weights, feedback="dictionary", embedding=_np(model.embedding.weight), **common)
+
+
+__all__ = [
+    "ENGINES",
+    "check_engine",
+    "current_engine",
+    "export_weights",
+    "forward",
+    "kernel_of",
+    "set_engine",
+    "using",
+    "uses_kernel",
+]

@@ -1,0 +1,185 @@
+//! Binding of the DA-RNN prediction kernel: a `Network` built once from a trained model's
+//! exported weights (`masi_model.model.export`), then called per batch with the GIL released.
+//! The Python side checks what a user passes; what stays here are the kernel's own shape checks.
+
+use numpy::PyReadonlyArray4;
+use numpy::{IntoPyArray, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::darnn::{Feedback, Mat, Network, Residual, Weights};
+use crate::error::KernelError;
+
+fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
+    let item = weights
+        .get_item(name)?
+        .ok_or_else(|| KernelError::Value(format!("weights: no {name:?} entry")))?;
+    let arr: PyReadonlyArray2<f32> = item.extract().map_err(|_| {
+        KernelError::Shape(format!("weights[{name:?}] must be a 2-D float32 array"))
+    })?;
+    let a = arr.as_array();
+    Ok(Mat::new(
+        a.iter().copied().collect(),
+        a.nrows(),
+        a.ncols(),
+        name,
+    )?)
+}
+
+fn vector(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Vec<f32>> {
+    let item = weights
+        .get_item(name)?
+        .ok_or_else(|| KernelError::Value(format!("weights: no {name:?} entry")))?;
+    let arr: PyReadonlyArray1<f32> = item.extract().map_err(|_| {
+        KernelError::Shape(format!("weights[{name:?}] must be a 1-D float32 array"))
+    })?;
+    Ok(arr.as_array().to_vec())
+}
+
+fn weights_of(w: &Bound<'_, PyDict>) -> PyResult<Weights> {
+    Ok(Weights {
+        w_e: matrix(w, "w_e")?,
+        u_e: matrix(w, "u_e")?,
+        u_e_bias: vector(w, "u_e_bias")?,
+        v_e: vector(w, "v_e")?,
+        enc_ih: matrix(w, "enc_ih")?,
+        enc_hh: matrix(w, "enc_hh")?,
+        enc_bias: vector(w, "enc_bias")?,
+        u_d: matrix(w, "u_d")?,
+        u_d_bias: vector(w, "u_d_bias")?,
+        w_d: matrix(w, "w_d")?,
+        v_d: vector(w, "v_d")?,
+        dec_prev: matrix(w, "dec_prev")?,
+        dec_hh: matrix(w, "dec_hh")?,
+        ctx: matrix(w, "ctx")?,
+        ctx_bias: vector(w, "ctx_bias")?,
+        out_d: matrix(w, "out_d")?,
+    })
+}
+
+/// A trained DA-RNN's prediction path (see `masi_model.model.fast`).
+#[pyclass(frozen, module = "masi_fast._masi_fast")]
+struct DarnnKernel {
+    net: Network,
+}
+
+#[pymethods]
+impl DarnnKernel {
+    /// `weights`: the named float32 matrices of `masi_model.model.export`; `feedback`:
+    /// "coords" (with `residual` and `motion`), "dictionary" or "factored" (with `embedding`,
+    /// the states' vectors (C or K, F)).
+    #[new]
+    #[pyo3(signature = (
+        weights, history, n_series, feedback, residual="none", motion=false, heading=false,
+        embedding=None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        weights: &Bound<'_, PyDict>,
+        history: usize,
+        n_series: usize,
+        feedback: &str,
+        residual: &str,
+        motion: bool,
+        heading: bool,
+        embedding: Option<PyReadonlyArray2<'_, f32>>,
+    ) -> PyResult<Self> {
+        let w = weights_of(weights)?;
+        let table = || {
+            embedding
+                .as_ref()
+                .map(|e| {
+                    let a = e.as_array();
+                    Mat::new(
+                        a.iter().copied().collect(),
+                        a.nrows(),
+                        a.ncols(),
+                        "embedding",
+                    )
+                })
+                .unwrap_or_else(|| {
+                    Err(KernelError::Value(format!(
+                        "feedback {feedback:?} needs embedding"
+                    )))
+                })
+        };
+        let fb = match feedback {
+            "coords" => Feedback::Coords {
+                residual: Residual::parse(residual)?,
+                motion,
+                heading,
+            },
+            "dictionary" => Feedback::Dictionary {
+                embedding: table()?,
+            },
+            "factored" => Feedback::Factored { vectors: table()? },
+            other => {
+                return Err(KernelError::Value(format!(
+                    "feedback must be 'coords', 'dictionary' or 'factored', got {other:?}"
+                ))
+                .into())
+            }
+        };
+        Ok(DarnnKernel {
+            net: Network::new(w, history, n_series, fb)?,
+        })
+    }
+
+    /// Predictions (B, future, n, out) float32 of `feats` (B, T_h, n, F) float32 (see
+    /// `Network::forward` for `skip`, `start` and `velocity`).
+    #[pyo3(signature = (feats, future, skip=None, start=None, velocity=None))]
+    fn forward<'py>(
+        &self,
+        py: Python<'py>,
+        feats: Bound<'py, PyAny>,
+        future: usize,
+        skip: Option<PyReadonlyArray3<'py, f32>>,
+        start: Option<PyReadonlyArray3<'py, f32>>,
+        velocity: Option<PyReadonlyArray3<'py, f32>>,
+    ) -> PyResult<Bound<'py, PyArray4<f32>>> {
+        let feats: PyReadonlyArray4<f32> = feats
+            .extract()
+            .map_err(|_| KernelError::Shape("feats must be a 4-D float32 array".into()))?;
+        let start = match (&start, &velocity) {
+            (Some(p), Some(v)) => Some((p.as_array(), v.as_array())),
+            (None, None) => None,
+            _ => {
+                return Err(
+                    KernelError::Value("give both start and velocity, or neither".into()).into(),
+                )
+            }
+        };
+        let (f, sk) = (feats.as_array(), skip.as_ref().map(|k| k.as_array()));
+        let net = &self.net;
+        let out = py.detach(|| net.forward(f, sk, start, future))?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// F^ts's positions (B, future, n, 2) float32 from coordinates `x` (B, T_h, n, 2) float32
+    /// and `mask` (B, T_h, n) bool, inputs and heading frame made in the kernel.
+    fn forward_coords<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray4<'py, f32>,
+        mask: PyReadonlyArray3<'py, bool>,
+        future: usize,
+    ) -> PyResult<Bound<'py, PyArray4<f32>>> {
+        let (x, mask) = (x.as_array(), mask.as_array());
+        let net = &self.net;
+        let out = py.detach(|| net.forward_coords(x, mask, future))?;
+        Ok(out.into_pyarray(py))
+    }
+}
+
+/// The number of threads the kernels split their work over (rayon's pool: the cores, or
+/// `RAYON_NUM_THREADS`).
+#[pyfunction]
+fn thread_count() -> usize {
+    rayon::current_num_threads()
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<DarnnKernel>()?;
+    m.add_function(wrap_pyfunction!(thread_count, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,235 @@
+//! What a decoder step's output becomes, and what it feeds to the next step: the residual
+//! rules and features of the coordinates (`masi_model/model/motion.py`), the expected
+//! embedding of the QTC frameworks' two output layers (`darnn.py`, `qtc_head.py`).
+
+use super::math::{self, gemm_acc};
+use super::{steps, Mat};
+use crate::error::{KernelError, KernelResult};
+
+/// The most QTC symbols a factored output layer may have (QTC_C2 has 6).
+const MAX_SYMBOLS: usize = 16;
+
+/// How the coordinates' output layer becomes the next position.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Residual {
+    /// The output is the position.
+    None,
+    /// The output is the step from the previous position.
+    Position,
+    /// The output (a, b) scales and turns the last velocity v: step = (1 + a) v + b v_perp.
+    Velocity,
+}
+
+impl Residual {
+    pub fn parse(name: &str) -> KernelResult<Self> {
+        match name {
+            "none" => Ok(Residual::None),
+            "position" => Ok(Residual::Position),
+            "velocity" => Ok(Residual::Velocity),
+            _ => Err(KernelError::Value(format!(
+                "residual must be 'none', 'position' or 'velocity', got {name:?}"
+            ))),
+        }
+    }
+}
+
+/// The feedback rule of a framework.
+#[derive(Clone, Debug)]
+pub enum Feedback {
+    /// F^ts: positions by `residual`; fed back as (x, y) or, with `motion`, as (x, y, vx, vy,
+    /// present = 1); `heading`: the inputs are turned into the ego's heading frame
+    /// ([`super::Network::forward_coords`]).
+    Coords {
+        residual: Residual,
+        motion: bool,
+        heading: bool,
+    },
+    /// QTC with a free vector per state: the expected embedding softmax(logits) E, E (C, F).
+    Dictionary { embedding: Mat },
+    /// QTC through the states' symbols: K = 3m + 1 scores, vectors (K, F).
+    Factored { vectors: Mat },
+}
+
+/// What the rule carries from step to step: the coordinates' previous positions and last
+/// velocities (b n 2 each), the QTC frameworks' probabilities (b n, C or K).
+pub struct State {
+    pos: Vec<f32>,
+    vel: Vec<f32>,
+    probs: Vec<f32>,
+}
+
+impl Feedback {
+    /// Refuse a rule that does not fit the network's features and outputs per series.
+    pub fn check(&self, features: usize, outputs: usize) -> KernelResult<()> {
+        let ok = match self {
+            Feedback::Coords { motion, .. } => {
+                outputs == 2 && features == if *motion { 5 } else { 2 }
+            }
+            Feedback::Dictionary { embedding } => {
+                [embedding.rows, embedding.cols] == [outputs, features]
+            }
+            Feedback::Factored { vectors } => {
+                [vectors.rows, vectors.cols] == [outputs, features]
+                    && outputs >= 4
+                    && (outputs - 1) % 3 == 0
+                    && (outputs - 1) / 3 <= MAX_SYMBOLS
+            }
+        };
+        if ok {
+            return Ok(());
+        }
+        Err(KernelError::Shape(format!(
+            "the feedback rule does not fit {features} features and {outputs} outputs per series"
+        )))
+    }
+
+    /// Values per series and step of the predictions.
+    pub fn out_dim(&self, outputs: usize) -> usize {
+        match self {
+            Feedback::Coords { .. } => 2,
+            _ => outputs,
+        }
+    }
+
+    /// Coordinates need the residual start, the QTC frameworks none.
+    pub fn check_start(&self, given: bool) -> KernelResult<()> {
+        let coords = matches!(self, Feedback::Coords { .. });
+        if coords == given {
+            return Ok(());
+        }
+        Err(KernelError::Value(if coords {
+            "coordinates need start and velocity".into()
+        } else {
+            "start and velocity are for coordinates only".into()
+        }))
+    }
+
+    /// The state at the first decoder step of a chunk of `b` samples of `n` series.
+    pub fn start(&self, start: Option<&(Vec<f32>, Vec<f32>)>, b: usize, n: usize) -> State {
+        let (pos, vel) = start.cloned().unwrap_or_default();
+        let probs = match self {
+            Feedback::Coords { .. } => Vec::new(),
+            Feedback::Dictionary { embedding: e } | Feedback::Factored { vectors: e } => {
+                vec![0.0; b * n * e.rows]
+            }
+        };
+        State { pos, vel, probs }
+    }
+
+    /// Step `t` of `future` (n series): its predictions into `preds` (b, future, n, out_dim)
+    /// and the next decoder input into `prev` (b, n F), from the output layer `out` (b, n O).
+    pub fn apply(
+        &self,
+        out: &[f32],
+        state: &mut State,
+        prev: &mut [f32],
+        preds: &mut [f32],
+        (t, future, n): (usize, usize, usize),
+    ) -> KernelResult<()> {
+        let table = match self {
+            Feedback::Coords {
+                residual, motion, ..
+            } => {
+                coords_step(*residual, *motion, out, state, prev, preds, (t, future, n));
+                return Ok(());
+            }
+            Feedback::Dictionary { embedding } => {
+                let o = embedding.rows;
+                for (p, l) in state.probs.chunks_exact_mut(o).zip(out.chunks_exact(o)) {
+                    p.copy_from_slice(l);
+                    steps::softmax(p);
+                }
+                embedding
+            }
+            Feedback::Factored { vectors } => {
+                let o = vectors.rows;
+                for (p, l) in state.probs.chunks_exact_mut(o).zip(out.chunks_exact(o)) {
+                    factored_probs(l, p);
+                }
+                vectors
+            }
+        };
+        let o = table.rows;
+        let row = n * o;
+        for (i, values) in out.chunks_exact(row).enumerate() {
+            let at = (i * future + t) * row;
+            preds[at..at + row].copy_from_slice(values);
+        }
+        // the expected embedding probs E is the next input (b n rows of F = b rows of n F)
+        prev.fill(0.0);
+        gemm_acc(&state.probs, o, &table.data, table.cols, prev);
+        Ok(())
+    }
+}
+
+fn coords_step(
+    residual: Residual,
+    motion: bool,
+    out: &[f32],
+    state: &mut State,
+    prev: &mut [f32],
+    preds: &mut [f32],
+    (t, future, n): (usize, usize, usize),
+) {
+    let f = if motion { 5 } else { 2 };
+    let b = out.len() / (2 * n).max(1);
+    for i in 0..b {
+        for k in 0..n {
+            let r = i * n + k;
+            let (a, c) = (out[2 * r], out[2 * r + 1]);
+            let (px, py) = (state.pos[2 * r], state.pos[2 * r + 1]);
+            let (x, y) = match residual {
+                Residual::None => (a, c),
+                Residual::Position => (px + a, py + c),
+                Residual::Velocity => {
+                    let (vx, vy) = (state.vel[2 * r], state.vel[2 * r + 1]);
+                    // prev + v (1 + a) + perp b, perp = (-vy, vx): motion.Stepper's order
+                    (px + vx * (1.0 + a) + -vy * c, py + vy * (1.0 + a) + vx * c)
+                }
+            };
+            let at = ((i * future + t) * n + k) * 2;
+            preds[at] = x;
+            preds[at + 1] = y;
+            prev[r * f] = x;
+            prev[r * f + 1] = y;
+            if motion {
+                prev[r * f + 2] = x - px;
+                prev[r * f + 3] = y - py;
+                prev[r * f + 4] = 1.0;
+            }
+            state.pos[2 * r] = x;
+            state.pos[2 * r + 1] = y;
+        }
+    }
+}
+
+fn logsumexp(xs: &[f32]) -> f32 {
+    let top = xs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    if top == f32::NEG_INFINITY {
+        return top;
+    }
+    top + xs.iter().map(|x| math::exp(x - top)).sum::<f32>().ln()
+}
+
+/// The factored distribution's marginals (3m per-symbol values, then "impossible") of the
+/// scores theta (3m + 1): p(symbol i = v) = p(real) softmax_v(theta_i), p(impossible) =
+/// exp(theta_imp) / Z with log Z = logaddexp(sum_i lse_i, theta_imp) (`qtc_head._parts`).
+fn factored_probs(scores: &[f32], probs: &mut [f32]) {
+    let k = scores.len();
+    let m = (k - 1) / 3;
+    let imp = scores[k - 1];
+    let mut real = 0.0f32;
+    let mut lse = [0.0f32; MAX_SYMBOLS];
+    for (i, l) in lse.iter_mut().enumerate().take(m) {
+        *l = logsumexp(&scores[3 * i..3 * i + 3]);
+        real += *l;
+    }
+    let log_z = logsumexp(&[real, imp]);
+    let log_real = real - log_z;
+    for (i, &l) in lse.iter().enumerate().take(m) {
+        for v in 0..3 {
+            probs[3 * i + v] = math::exp(scores[3 * i + v] - l + log_real);
+        }
+    }
+    probs[k - 1] = math::exp(imp - log_z);
+}

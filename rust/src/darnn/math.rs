@@ -1,0 +1,161 @@
+//! The arithmetic of the DA-RNN's steps on plain f32 slices, written so that the compiler
+//! vectorises it: a register-tiled matrix product for the small products of one step (a
+//! general sgemm packs both operands on every call, which costs more than these products),
+//! and branch-free `exp` and `tanh` (libm's are scalar calls, and one decoder step takes
+//! hundreds per sample). Every function is `#[inline(always)]`, so it is compiled into each
+//! caller, among them the AVX2 + FMA copy of the step loop (`super::Network::run_chunk`): the
+//! same operations in the same order on every CPU, only wider. The products' sums are fused
+//! multiply-adds (`f32::mul_add`, one rounding), one instruction with FMA and a (slow but
+//! equal) library call without it.
+
+/// `out (rows, n) += x (rows, k) w (k, n)`, all row-major. Each output adds its sum over k,
+/// taken in order from zero, whatever the tile: tiles of 4 rows x 16 columns keep their
+/// sums in registers (the compiler vectorises the 16 columns), the edges go one row and one
+/// column block at a time.
+#[inline(always)]
+pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
+    if k == 0 || n == 0 {
+        return;
+    }
+    let rows = (x.len() / k).min(out.len() / n);
+    let mut i = 0;
+    while i + 4 <= rows {
+        let xs = [0, 1, 2, 3].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
+        let mut j = 0;
+        while j + TILE <= n {
+            let sums = tile4(xs, w, n, j);
+            for (r, s) in sums.iter().enumerate() {
+                let o = &mut out[(i + r) * n + j..(i + r) * n + j + TILE];
+                for (o, v) in o.iter_mut().zip(s) {
+                    *o += v;
+                }
+            }
+            j += TILE;
+        }
+        for (r, xr) in xs.iter().enumerate() {
+            edge(xr, w, n, j, &mut out[(i + r) * n..(i + r + 1) * n]);
+        }
+        i += 4;
+    }
+    for r in i..rows {
+        edge(
+            &x[r * k..(r + 1) * k],
+            w,
+            n,
+            0,
+            &mut out[r * n..(r + 1) * n],
+        );
+    }
+}
+
+const TILE: usize = 16;
+
+/// The sums over k of 4 rows times columns `j .. j + TILE` of w.
+#[inline(always)]
+fn tile4(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f32; TILE]; 4] {
+    let (mut a0, mut a1, mut a2, mut a3) = ([0.0f32; TILE], [0.0; TILE], [0.0; TILE], [0.0; TILE]);
+    let rows = xs[0].iter().zip(xs[1]).zip(xs[2]).zip(xs[3]);
+    for ((((&v0, &v1), &v2), &v3), wrow) in rows.zip(w.chunks_exact(n)) {
+        let Some(wr) = wrow.get(j..j + TILE) else {
+            break;
+        };
+        for c in 0..TILE {
+            a0[c] = v0.mul_add(wr[c], a0[c]);
+            a1[c] = v1.mul_add(wr[c], a1[c]);
+            a2[c] = v2.mul_add(wr[c], a2[c]);
+            a3[c] = v3.mul_add(wr[c], a3[c]);
+        }
+    }
+    [a0, a1, a2, a3]
+}
+
+/// One row's columns `from..n` (the same sums as [`tile4`]): a whole row in blocks of up to
+/// 256 columns, a tile row's last columns (fewer than TILE) in one block of TILE.
+#[inline(always)]
+fn edge(xr: &[f32], w: &[f32], n: usize, from: usize, out: &mut [f32]) {
+    if n - from < TILE {
+        edge_block::<TILE>(xr, w, n, from, out);
+        return;
+    }
+    let mut j = from;
+    while j < n {
+        j = edge_block::<256>(xr, w, n, j, out);
+    }
+}
+
+/// Columns `j .. j + min(B, n - j)` of one row; returns where the block ends.
+#[inline(always)]
+fn edge_block<const B: usize>(xr: &[f32], w: &[f32], n: usize, j: usize, out: &mut [f32]) -> usize {
+    let width = B.min(n - j);
+    let mut acc = [0.0f32; B];
+    let acc = &mut acc[..width];
+    for (&xv, wrow) in xr.iter().zip(w.chunks_exact(n)) {
+        for (a, &wv) in acc.iter_mut().zip(&wrow[j..j + width]) {
+            *a = xv.mul_add(wv, *a);
+        }
+    }
+    for (o, a) in out[j..j + width].iter_mut().zip(acc.iter()) {
+        *o += a;
+    }
+    j + width
+}
+
+/// e^x for f32, within about 2 ulp over the normal range; 0 below -87.3, +inf above 88.7,
+/// NaN for NaN. Cody-Waite reduction x = k ln2 + r, |r| <= ln2 / 2, then a degree-6
+/// polynomial for e^r and k added to the exponent bits.
+#[inline(always)]
+pub fn exp(x: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let xc = x.clamp(-87.33, 88.72);
+    // k = round(x / ln2) by adding 1.5 * 2^23: the sum's low mantissa bits are k itself
+    // (integer operations on the bits vectorise; f32::round and `as i32` do not)
+    const SHIFT: f32 = 12_582_912.0;
+    let shifted = xc * std::f32::consts::LOG2_E + SHIFT;
+    let k = shifted - SHIFT;
+    let r = (xc - k * LN2_HI) - k * LN2_LO;
+    // Taylor coefficients 1/n! (the remainder over |r| <= 0.347 is below 1e-8 relative)
+    let p = 1.0 / 720.0;
+    let p = p * r + 1.0 / 120.0;
+    let p = p * r + 1.0 / 24.0;
+    let p = p * r + 1.0 / 6.0;
+    let p = p * r + 0.5;
+    let p = p * r + 1.0;
+    let p = p * r + 1.0;
+    // 2^k as 2 * 2^(k - 1): k reaches 128, whose own exponent bits would be infinity; k - 1 +
+    // 127 = bits - 0x4B40_0000 + 126 >= 0 after the clamp
+    let biased = shifted
+        .to_bits()
+        .wrapping_sub(0x4B40_0000)
+        .wrapping_add(126);
+    let scale = f32::from_bits(biased << 23);
+    let y = p * scale * 2.0;
+    let y = if x < -87.33 { 0.0 } else { y };
+    let y = if x > 88.72 { f32::INFINITY } else { y };
+    if x.is_nan() {
+        x
+    } else {
+        y
+    }
+}
+
+/// tanh for f32 through e^{-2|x|}: tanh|x| = (1 - e) / (1 + e), with the odd Taylor series
+/// below |x| = 0.25 where that quotient loses digits; NaN for NaN.
+#[inline(always)]
+pub fn tanh(x: f32) -> f32 {
+    let a = x.abs();
+    let e = exp(-2.0 * a);
+    let big = (1.0 - e) / (1.0 + e);
+    let a2 = a * a;
+    // x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835: below 0.25 the rest is under 1e-8 relative
+    let series = -17.0 / 315.0 + a2 * (62.0 / 2835.0);
+    let small = a * (1.0 + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 + a2 * series)));
+    let t = if a < 0.25 { small } else { big };
+    t.copysign(x)
+}
+
+/// The logistic function 1 / (1 + e^{-x}).
+#[inline(always)]
+pub fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + exp(-x))
+}

@@ -1,0 +1,408 @@
+//! Prediction with a trained DA-RNN (masi_model's `DARNN`) without torch: the same encoder and
+//! the same folded decoder (`masi_model/model/folded.py`), in f32, over a batch of samples split
+//! across rayon's threads.
+//!
+//! The weights come from the Python side already laid out for row-vector products `x W`
+//! (`masi_model.model.fast.export_weights`), the decoder's linear maps folded as there. What
+//! the network computes per step is computed here; what a forward pass computes once (the
+//! input features of every series, the persistence skip, the residual rule's start) comes with
+//! the call, so those have one implementation (torch's) and this kernel runs the recurrences.
+//!
+//! Shapes: B samples, T_h history steps, n series, F features per series and step, H the LSTM
+//! size, O the output layer's values per series (2 coordinates, C logits or K factored scores).
+
+mod coords;
+mod feedback;
+mod math;
+mod steps;
+
+use ndarray::{Array4, ArrayView3, ArrayView4, Axis};
+
+use coords::Prepared;
+use rayon::prelude::*;
+
+pub use feedback::{Feedback, Residual};
+
+use crate::error::{filled, shape_str, KernelError, KernelResult};
+use steps::Buffers;
+
+/// A row-major f32 matrix.
+#[derive(Clone, Debug)]
+pub struct Mat {
+    pub data: Vec<f32>,
+    pub rows: usize,
+    pub cols: usize,
+}
+
+impl Mat {
+    /// `data` (rows x cols values, row by row), or a shape error naming `what`.
+    pub fn new(data: Vec<f32>, rows: usize, cols: usize, what: &str) -> KernelResult<Self> {
+        if rows.checked_mul(cols) != Some(data.len()) {
+            return Err(KernelError::Shape(format!(
+                "{what}: {} values for a {rows} x {cols} matrix",
+                data.len()
+            )));
+        }
+        Ok(Mat { data, rows, cols })
+    }
+
+    fn shape(&self) -> [usize; 2] {
+        [self.rows, self.cols]
+    }
+}
+
+/// The trained weights, every matrix (inputs, outputs) so that a row of inputs times it gives
+/// a row of outputs.
+#[derive(Clone, Debug)]
+pub struct Weights {
+    /// Input attention: W_e (2H, A_i), U_e (T_h F, A_i) with its bias (A_i), v_e (A_i).
+    pub w_e: Mat,
+    pub u_e: Mat,
+    pub u_e_bias: Vec<f32>,
+    pub v_e: Vec<f32>,
+    /// Encoder LSTM: input (n F, 4H), recurrent (H, 4H) and the summed biases (4H).
+    pub enc_ih: Mat,
+    pub enc_hh: Mat,
+    pub enc_bias: Vec<f32>,
+    /// Temporal attention: U_d (H, A_t) with its bias, W_d (2H, A_t), v_d (A_t).
+    pub u_d: Mat,
+    pub u_d_bias: Vec<f32>,
+    pub w_d: Mat,
+    pub v_d: Vec<f32>,
+    /// Folded decoder: previous output -> gates (n F, 4H), recurrent (H, 4H), what an encoder
+    /// state brings to the gates and the output layer (H, 4H + n O) with its bias, and the
+    /// decoder state -> output layer (H, n O).
+    pub dec_prev: Mat,
+    pub dec_hh: Mat,
+    pub ctx: Mat,
+    pub ctx_bias: Vec<f32>,
+    pub out_d: Mat,
+}
+
+/// A DA-RNN ready to predict: its weights, sizes and the rule that feeds each step's output
+/// back to the decoder.
+#[derive(Debug)]
+pub struct Network {
+    w: Weights,
+    feedback: Feedback,
+    sizes: Sizes,
+}
+
+/// The sizes the weights imply.
+#[derive(Clone, Copy, Debug)]
+struct Sizes {
+    history: usize,
+    n: usize,
+    features: usize,
+    hidden: usize,
+    outputs: usize,
+}
+
+fn expect(what: &str, got: &[usize], want: &[usize]) -> KernelResult<()> {
+    if got == want {
+        return Ok(());
+    }
+    Err(KernelError::Shape(format!(
+        "{what} must have shape {}, got {}",
+        shape_str(want),
+        shape_str(got)
+    )))
+}
+
+impl Network {
+    /// Checks that the weights fit together (a [`KernelError::Shape`] naming the first that
+    /// does not) and that the feedback rule fits the output layer.
+    pub fn new(w: Weights, history: usize, n: usize, feedback: Feedback) -> KernelResult<Self> {
+        let hidden = w.enc_hh.rows;
+        let features = w.enc_ih.rows / n.max(1);
+        if n == 0 || history < 2 || hidden == 0 || features == 0 || features * n != w.enc_ih.rows {
+            return Err(KernelError::Shape(format!(
+                "weights: n_series {n}, history {history} and enc_ih {} do not fit",
+                shape_str(&w.enc_ih.shape())
+            )));
+        }
+        let g = 4 * hidden;
+        let no = w.out_d.cols;
+        if no == 0 || no % n != 0 {
+            return Err(KernelError::Shape(format!(
+                "out_d's {no} columns are not a positive multiple of n_series {n}"
+            )));
+        }
+        let (ai, at) = (w.u_e.cols, w.u_d.cols);
+        expect("w_e", &w.w_e.shape(), &[2 * hidden, ai])?;
+        expect("u_e", &w.u_e.shape(), &[history * features, ai])?;
+        expect("u_e_bias", &[w.u_e_bias.len()], &[ai])?;
+        expect("v_e", &[w.v_e.len()], &[ai])?;
+        expect("enc_hh", &w.enc_hh.shape(), &[hidden, g])?;
+        expect("enc_bias", &[w.enc_bias.len()], &[g])?;
+        expect("u_d", &w.u_d.shape(), &[hidden, at])?;
+        expect("u_d_bias", &[w.u_d_bias.len()], &[at])?;
+        expect("w_d", &w.w_d.shape(), &[2 * hidden, at])?;
+        expect("v_d", &[w.v_d.len()], &[at])?;
+        expect("dec_prev", &w.dec_prev.shape(), &[n * features, g])?;
+        expect("dec_hh", &w.dec_hh.shape(), &[hidden, g])?;
+        expect("ctx", &w.ctx.shape(), &[hidden, g + no])?;
+        expect("ctx_bias", &[w.ctx_bias.len()], &[g + no])?;
+        expect("out_d", &w.out_d.shape(), &[hidden, no])?;
+        let sizes = Sizes {
+            history,
+            n,
+            features,
+            hidden,
+            outputs: no / n,
+        };
+        feedback.check(sizes.features, sizes.outputs)?;
+        Ok(Network { w, feedback, sizes })
+    }
+
+    /// Values per series and step of [`Network::forward`]'s output: 2 positions for
+    /// coordinates, else the output layer's size.
+    pub fn out_dim(&self) -> usize {
+        self.feedback.out_dim(self.sizes.outputs)
+    }
+
+    /// Predict `future` steps of every series of `feats` (B, T_h, n, F).
+    ///
+    /// `skip` (B, n, O) is added to the output layer at every step (the persistence skip);
+    /// `start` = (position, velocity), each (B, n, 2), is where the coordinates' residual rule
+    /// starts (each series' last position and velocity). Returns (B, future, n, out_dim): the
+    /// positions for coordinates, else the output layer (skip included).
+    pub fn forward(
+        &self,
+        feats: ArrayView4<f32>,
+        skip: Option<ArrayView3<f32>>,
+        start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
+        future: usize,
+    ) -> KernelResult<Array4<f32>> {
+        let sz = self.sizes;
+        let b = feats.shape()[0];
+        expect("feats", feats.shape(), &[b, sz.history, sz.n, sz.features])?;
+        if let Some(skip) = &skip {
+            expect("skip", skip.shape(), &[b, sz.n, sz.outputs])?;
+        }
+        if let Some((pos, vel)) = &start {
+            expect("start", pos.shape(), &[b, sz.n, 2])?;
+            expect("velocity", vel.shape(), &[b, sz.n, 2])?;
+        }
+        self.feedback.check_start(start.is_some())?;
+        if future == 0 {
+            return Err(KernelError::Value("future must be >= 1".into()));
+        }
+        let d = self.out_dim();
+        let len = b.checked_mul(future).and_then(|v| v.checked_mul(sz.n * d));
+        let out = filled(len, 0.0f32, "DA-RNN predictions")?;
+        let mut out = Array4::from_shape_vec((b, future, sz.n, d), out)
+            .map_err(|e| KernelError::Shape(e.to_string()))?;
+        if b == 0 {
+            return Ok(out);
+        }
+        // One chunk of samples per thread: a chunk's steps are small products whose rows
+        // share every weight they read.
+        let chunk = b.div_ceil(rayon::current_num_threads().max(1)).clamp(1, 64);
+        out.axis_chunks_iter_mut(Axis(0), chunk)
+            .into_par_iter()
+            .enumerate()
+            .try_for_each(|(i, mut part)| {
+                let (lo, hi) = (i * chunk, i * chunk + part.shape()[0]);
+                let input = Chunk::gather(feats, skip, start, lo, hi);
+                let preds = self.run_chunk(&input, future)?;
+                for (dst, src) in part.iter_mut().zip(&preds) {
+                    *dst = *src;
+                }
+                Ok(())
+            })?;
+        Ok(out)
+    }
+
+    /// F^ts from coordinates `x` (B, T_h, n, 2) and their `mask` (B, T_h, n): the inputs made
+    /// as `masi_model.model.motion` makes them (`coords`), [`Network::forward`], and the
+    /// positions turned back from the heading frame. Returns (B, future, n, 2).
+    pub fn forward_coords(
+        &self,
+        x: ArrayView4<f32>,
+        mask: ArrayView3<bool>,
+        future: usize,
+    ) -> KernelResult<Array4<f32>> {
+        let Feedback::Coords {
+            residual,
+            motion,
+            heading,
+        } = self.feedback
+        else {
+            return Err(KernelError::Value(
+                "forward_coords is for coordinates (F^ts)".into(),
+            ));
+        };
+        let (b, th, n) = (x.shape()[0], self.sizes.history, self.sizes.n);
+        expect("x", x.shape(), &[b, th, n, 2])?;
+        expect("mask", mask.shape(), &[b, th, n])?;
+        let Prepared {
+            feats,
+            start,
+            velocity,
+            rotation,
+        } = coords::prepare(x, mask, heading, motion, residual == Residual::None);
+        let start = Some((start.view(), velocity.view()));
+        let mut preds = self.forward(feats.view(), None, start, future)?;
+        if let Some(rot) = rotation {
+            coords::rotate_back(preds.view_mut(), &rot);
+        }
+        Ok(preds)
+    }
+
+    /// One chunk's predictions (b, future, n, out_dim) in C order, with the step loop compiled
+    /// for AVX2 and FMA where the CPU has them (the same operations, wider and fused in one
+    /// instruction).
+    fn run_chunk(&self, input: &Chunk, future: usize) -> KernelResult<Vec<f32>> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
+                return unsafe { self.run_chunk_avx2(input, future) };
+            }
+        }
+        self.chunk_body(input, future)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn run_chunk_avx2(&self, input: &Chunk, future: usize) -> KernelResult<Vec<f32>> {
+        self.chunk_body(input, future)
+    }
+
+    /// The encoder, then the decoder rolled forward (sizes checked by `forward`).
+    #[inline(always)]
+    fn chunk_body(&self, input: &Chunk, future: usize) -> KernelResult<Vec<f32>> {
+        let sz = self.sizes;
+        let (b, n, f, th) = (input.b, sz.n, sz.features, sz.history);
+        let (w, h, g) = (&self.w, sz.hidden, 4 * sz.hidden);
+        let mut buf = Buffers::new(b, n, f, h, sz.outputs, th, [w.u_e.cols, w.u_d.cols]);
+        let enc = self.encode(input, &mut buf);
+        // what every encoder state brings to the attention scores and to the context maps
+        let uh = steps::affine(&enc, &w.u_d, &w.u_d_bias);
+        let maps = steps::affine(&enc, &w.ctx, &w.ctx_bias);
+        // y_0: the last observed value of every series
+        let step = n * f;
+        let mut prev: Vec<f32> = (0..b)
+            .flat_map(|i| input.feats[(i * th + th - 1) * step..(i * th + th) * step].iter())
+            .copied()
+            .collect();
+        let d = self.out_dim();
+        let mut preds = vec![0.0f32; b * future * n * d];
+        let mut state = self.feedback.start(input.start.as_ref(), b, n);
+        buf.reset();
+        let co = g + n * sz.outputs;
+        for t in 0..future {
+            let state_now = (&buf.h[..], &buf.s[..]);
+            steps::attention(
+                state_now,
+                &w.w_d,
+                &uh,
+                &w.v_d,
+                &mut buf.q_dec,
+                &mut buf.beta,
+            );
+            steps::weighted_rows(&buf.beta, th, &maps, &mut buf.ctx);
+            for i in 0..b {
+                buf.gates[i * g..(i + 1) * g].copy_from_slice(&buf.ctx[i * co..i * co + g]);
+                let out = &mut buf.out[i * n * sz.outputs..(i + 1) * n * sz.outputs];
+                out.copy_from_slice(&buf.ctx[i * co + g..(i + 1) * co]);
+            }
+            steps::mul_add(&prev, &w.dec_prev, &mut buf.gates);
+            steps::mul_add(&buf.h, &w.dec_hh, &mut buf.gates);
+            steps::lstm_update(&buf.gates, &mut buf.h, &mut buf.s, h);
+            steps::mul_add(&buf.h, &w.out_d, &mut buf.out);
+            if let Some(skip) = &input.skip {
+                for (o, s) in buf.out.iter_mut().zip(skip) {
+                    *o += s;
+                }
+            }
+            self.feedback
+                .apply(&buf.out, &mut state, &mut prev, &mut preds, (t, future, n))?;
+        }
+        Ok(preds)
+    }
+
+    /// The encoder states (b T_h, H) of a chunk, row i T_h + t (Qin et al. eqs. 8-11).
+    #[inline(always)]
+    fn encode(&self, input: &Chunk, buf: &mut Buffers) -> Vec<f32> {
+        let sz = self.sizes;
+        let (b, n, f, th, h) = (input.b, sz.n, sz.features, sz.history, sz.hidden);
+        let w = &self.w;
+        // x^k: the whole history of series k, row i n + k
+        let mut series = vec![0.0f32; b * n * th * f];
+        for i in 0..b {
+            for t in 0..th {
+                for k in 0..n {
+                    let src = ((i * th + t) * n + k) * f;
+                    let dst = ((i * n + k) * th + t) * f;
+                    series[dst..dst + f].copy_from_slice(&input.feats[src..src + f]);
+                }
+            }
+        }
+        let ux = steps::affine(&series, &w.u_e, &w.u_e_bias);
+        let mut enc = vec![0.0f32; b * th * h];
+        for t in 0..th {
+            let state = (&buf.h[..], &buf.s[..]);
+            steps::attention(state, &w.w_e, &ux, &w.v_e, &mut buf.q_enc, &mut buf.alpha);
+            for i in 0..b {
+                for k in 0..n {
+                    let a = buf.alpha[i * n + k];
+                    let src = ((i * th + t) * n + k) * f;
+                    for j in 0..f {
+                        buf.x_tilde[(i * n + k) * f + j] = a * input.feats[src + j];
+                    }
+                }
+            }
+            for i in 0..b {
+                buf.gates[i * 4 * h..(i + 1) * 4 * h].copy_from_slice(&w.enc_bias);
+            }
+            steps::mul_add(&buf.x_tilde, &w.enc_ih, &mut buf.gates);
+            steps::mul_add(&buf.h, &w.enc_hh, &mut buf.gates);
+            steps::lstm_update(&buf.gates, &mut buf.h, &mut buf.s, h);
+            for i in 0..b {
+                enc[(i * th + t) * h..(i * th + t + 1) * h]
+                    .copy_from_slice(&buf.h[i * h..(i + 1) * h]);
+            }
+        }
+        enc
+    }
+}
+
+/// One chunk's inputs in C order: feats (b, T_h, n, F), skip (b, n O), start (b, n, 2) x 2.
+struct Chunk {
+    b: usize,
+    feats: Vec<f32>,
+    skip: Option<Vec<f32>>,
+    start: Option<(Vec<f32>, Vec<f32>)>,
+}
+
+impl Chunk {
+    fn gather(
+        feats: ArrayView4<f32>,
+        skip: Option<ArrayView3<f32>>,
+        start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
+        lo: usize,
+        hi: usize,
+    ) -> Chunk {
+        let rows = |a: ArrayView3<f32>| -> Vec<f32> {
+            a.slice(ndarray::s![lo..hi, .., ..])
+                .iter()
+                .copied()
+                .collect()
+        };
+        Chunk {
+            b: hi - lo,
+            feats: feats
+                .slice(ndarray::s![lo..hi, .., .., ..])
+                .iter()
+                .copied()
+                .collect(),
+            skip: skip.map(rows),
+            start: start.map(|(p, v)| (rows(p), rows(v))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,196 @@
+//! The kernel's arithmetic against f64 (the network itself is compared with torch in
+//! `tests/test_fast.py`).
+
+use super::math;
+
+fn ulps(a: f32, b: f64) -> f64 {
+    let b32 = b as f32;
+    ((a - b32).abs() as f64) / (b32.abs().max(f32::MIN_POSITIVE) as f64 * f32::EPSILON as f64)
+}
+
+#[test]
+fn exp_within_a_few_ulp() {
+    let mut worst = 0.0f64;
+    for i in -865_000..=887_000 {
+        let x = i as f32 * 1e-4;
+        worst = worst.max(ulps(math::exp(x), (x as f64).exp()));
+    }
+    assert!(worst < 3.0, "exp: {worst} ulp");
+    assert_eq!(math::exp(-200.0), 0.0);
+    assert_eq!(math::exp(100.0), f32::INFINITY);
+    assert!(math::exp(f32::NAN).is_nan());
+    assert_eq!(math::exp(0.0), 1.0);
+}
+
+#[test]
+fn tanh_and_sigmoid_close_to_f64() {
+    let (mut t_abs, mut t_rel, mut s_abs) = (0.0f64, 0.0f64, 0.0f64);
+    for i in -200_000..=200_000 {
+        let x = i as f32 * 1e-4;
+        let want = (x as f64).tanh();
+        let got = math::tanh(x) as f64;
+        t_abs = t_abs.max((got - want).abs());
+        if want != 0.0 {
+            t_rel = t_rel.max(((got - want) / want).abs());
+        }
+        let sig = 1.0 / (1.0 + (-(x as f64)).exp());
+        s_abs = s_abs.max((math::sigmoid(x) as f64 - sig).abs());
+    }
+    assert!(
+        t_abs < 2e-7 && t_rel < 6e-7,
+        "tanh: {t_abs} abs, {t_rel} rel"
+    );
+    assert!(s_abs < 2e-7, "sigmoid: {s_abs}");
+    assert_eq!(math::tanh(50.0), 1.0);
+    assert_eq!(math::tanh(-50.0), -1.0);
+    assert!(math::tanh(f32::NAN).is_nan());
+    assert_eq!(math::tanh(0.0), 0.0);
+}
+
+#[test]
+fn gemm_matches_the_naive_product() {
+    for &(rows, k, n) in &[
+        (1, 3, 5),
+        (4, 16, 16),
+        (7, 45, 256),
+        (9, 64, 18),
+        (5, 1, 33),
+    ] {
+        let x: Vec<f32> = (0..rows * k)
+            .map(|i| ((i * 7919) % 97) as f32 / 97.0 - 0.5)
+            .collect();
+        let w: Vec<f32> = (0..k * n)
+            .map(|i| ((i * 104_729) % 89) as f32 / 89.0 - 0.5)
+            .collect();
+        let mut out: Vec<f32> = (0..rows * n).map(|i| i as f32 * 0.01).collect();
+        let mut want = out.clone();
+        for i in 0..rows {
+            for j in 0..n {
+                let mut acc = 0.0f64;
+                for kk in 0..k {
+                    acc += x[i * k + kk] as f64 * w[kk * n + j] as f64;
+                }
+                want[i * n + j] += acc as f32;
+            }
+        }
+        math::gemm_acc(&x, k, &w, n, &mut out);
+        for (a, b) in out.iter().zip(&want) {
+            assert!(
+                (a - b).abs() < 1e-5 * (1.0 + b.abs()),
+                "{rows}x{k}x{n}: {a} vs {b}"
+            );
+        }
+    }
+}
+
+fn random_network(
+    n: usize,
+    th: usize,
+    f: usize,
+    h: usize,
+    o: usize,
+    fb: super::Feedback,
+) -> super::Network {
+    use super::{Mat, Weights};
+    let mut seed = 12345u64;
+    let mut mat = |rows: usize, cols: usize| {
+        let data = (0..rows * cols)
+            .map(|_| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.3
+            })
+            .collect();
+        Mat::new(data, rows, cols, "m").unwrap()
+    };
+    let (ai, at, g) = (th, h, 4 * h);
+    let w = Weights {
+        w_e: mat(2 * h, ai),
+        u_e: mat(th * f, ai),
+        u_e_bias: mat(1, ai).data,
+        v_e: mat(1, ai).data,
+        enc_ih: mat(n * f, g),
+        enc_hh: mat(h, g),
+        enc_bias: mat(1, g).data,
+        u_d: mat(h, at),
+        u_d_bias: mat(1, at).data,
+        w_d: mat(2 * h, at),
+        v_d: mat(1, at).data,
+        dec_prev: mat(n * f, g),
+        dec_hh: mat(h, g),
+        ctx: mat(h, g + n * o),
+        ctx_bias: mat(1, g + n * o).data,
+        out_d: mat(h, n * o),
+    };
+    super::Network::new(w, th, n, fb).unwrap()
+}
+
+fn coords_network() -> super::Network {
+    let fb = super::Feedback::Coords {
+        residual: super::Residual::Velocity,
+        motion: true,
+        heading: true,
+    };
+    random_network(3, 4, 5, 8, 2, fb)
+}
+
+fn walk(b: usize) -> (ndarray::Array4<f32>, ndarray::Array3<bool>) {
+    let x = ndarray::Array4::from_shape_fn((b, 4, 3, 2), |(i, t, k, d)| {
+        ((i * 7 + t * 3 + k * 5 + d) % 11) as f32 * 0.1 - 0.5
+    });
+    let mask = ndarray::Array3::from_shape_fn((b, 4, 3), |(i, t, k)| (i + t + k) % 5 != 0);
+    (x, mask)
+}
+
+#[test]
+fn a_sample_is_predicted_alike_alone_and_in_any_batch() {
+    // within the kernel a sample's arithmetic never depends on the others (tiles or edges,
+    // chunks or threads): what keeps online and offline predictions equal
+    let net = coords_network();
+    let (x, mask) = walk(13);
+    let all = net.forward_coords(x.view(), mask.view(), 6).unwrap();
+    for i in [0, 5, 12] {
+        let one = net
+            .forward_coords(
+                x.slice(ndarray::s![i..i + 1, .., .., ..]),
+                mask.slice(ndarray::s![i..i + 1, .., ..]),
+                6,
+            )
+            .unwrap();
+        assert_eq!(
+            one.index_axis(ndarray::Axis(0), 0),
+            all.index_axis(ndarray::Axis(0), i)
+        );
+    }
+    assert!(all.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn wrong_shapes_are_errors_not_panics() {
+    use crate::error::KernelError;
+    let net = coords_network();
+    let (x, mask) = walk(2);
+    let short = x.slice(ndarray::s![.., ..3, .., ..]);
+    assert!(matches!(
+        net.forward_coords(short, mask.view(), 6),
+        Err(KernelError::Shape(_))
+    ));
+    assert!(matches!(
+        net.forward_coords(x.view(), mask.view(), 0),
+        Err(KernelError::Value(_))
+    ));
+    let feats = ndarray::Array4::<f32>::zeros((2, 4, 3, 5));
+    assert!(matches!(
+        net.forward(feats.view(), None, None, 6),
+        Err(KernelError::Value(_))
+    ));
+    let empty = net
+        .forward_coords(
+            x.slice(ndarray::s![..0, .., .., ..]),
+            mask.slice(ndarray::s![..0, .., ..]),
+            6,
+        )
+        .unwrap();
+    assert_eq!(empty.shape(), &[0, 6, 3, 2]);
+}
