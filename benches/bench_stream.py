@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import os
 import time
-
 from typing import Any
 
 import numpy as np
@@ -73,12 +72,24 @@ def _random_models(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, A
     torch.manual_seed(0)
     common = {"radius": args.radius, "future": future, "n_members": n_star, "fps": fps}
     ts = DARNN(
-        n_star + 1, 5, future, hidden=64, residual="velocity", coord_features="motion",
+        n_star + 1,
+        5,
+        future,
+        hidden=64,
+        residual="velocity",
+        coord_features="motion",
         heading_frame=True,
     )
     qtc6 = DARNN(
-        n_star, 10, future, n_classes=730, hidden=64, embedding_dim=16, output="factored",
-        persistence_skip=True, decode="min_distance",
+        n_star,
+        10,
+        future,
+        n_classes=730,
+        hidden=64,
+        embedding_dim=16,
+        output="factored",
+        persistence_skip=True,
+        decode="min_distance",
     )
     return {
         "ts": (ts, {"framework": "ts", "history": 5, **common}),
@@ -104,8 +115,12 @@ def _predictors(args: argparse.Namespace) -> list[Predictor]:
             if fw == "cv":
                 s = models["ts"][1]
                 return Predictor.constant_velocity(
-                    fps=s["fps"], radius=s["radius"], history=s["history"],
-                    horizon_s=args.horizon, n_members=s["n_members"], **kw,
+                    fps=s["fps"],
+                    radius=s["radius"],
+                    history=s["history"],
+                    horizon_s=args.horizon,
+                    n_members=s["n_members"],
+                    **kw,
                 )
             model, settings = models[fw]
             return Predictor(model, engine=engine, **settings, **kw)
@@ -169,8 +184,10 @@ def _report(preds: list[Predictor], agents: int, res: dict[str, Any]) -> None:
         )
     budget = 1e3 / fps
     worst = max(np.percentile(1e3 * np.array(v), 99) for v in res["lat"].values())
-    print(f"frame period at {fps:g} Hz: {budget:.1f} ms; largest p99 {worst:.1f} ms "
-          f"({worst / budget:.0%} of it)")
+    print(
+        f"frame period at {fps:g} Hz: {budget:.1f} ms; largest p99 {worst:.1f} ms "
+        f"({worst / budget:.0%} of it)"
+    )
 
 
 def main() -> None:

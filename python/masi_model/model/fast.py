@@ -30,7 +30,6 @@ from collections.abc import Iterator
 import numpy as np
 import torch
 
-
 ENGINES = ("auto", "rust", "torch")
 _engine = os.environ.get("MASI_ENGINE", "auto")
 _kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

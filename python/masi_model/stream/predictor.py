@@ -71,8 +71,8 @@ class Predictor:
         engine: str | None = None,
     ) -> None:
         from ..model.darnn import DARNN
-        from ..model.fast import check_engine
         from ..model.devices import resolve_device
+        from ..model.fast import check_engine
 
         if framework not in PREDICTORS:
             raise ValueError(f"framework must be one of {PREDICTORS}, got {framework!r}")

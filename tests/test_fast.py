@@ -1,0 +1,332 @@
+"""The Rust prediction path of the DA-RNN (masi_model.model.fast) against the torch path:
+every model option, metre-scale inputs with missing points, trained weights, the batch
+predictions the evaluation and the stream use, the engine switch and bad input."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import masi_fast
+from masi_model.evaluation.scoring import predict_batch
+from masi_model.model import DARNN, fast
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+TOL_M = 1e-5  # coordinates: the issue's bound
+COORD_OPTIONS = list(
+    itertools.product(("none", "position", "velocity"), ("position", "motion"), (False, True))
+)
+QTC_OPTIONS = list(
+    itertools.product(
+        (82, 730), ("dictionary", "factored"), (False, True), ("argmax", "min_distance")
+    )
+)
+
+
+@pytest.fixture(autouse=True)
+def _seeded():
+    torch.manual_seed(0)  # the layers' initialisation: tests do not depend on their order
+
+
+def _perturbed(model: DARNN, seed: int, scale: float = 0.03) -> DARNN:
+    """Weights moved off their start (the residual rules' output layer starts at zero), by
+    little enough that predicted people stay within metres of the scene (f32 rounding of
+    positions tens of metres away alone exceeds 1e-5 m after 48 steps)."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(scale * torch.randn(p.shape, generator=g))
+    return model.eval()
+
+
+def _walks(b: int, history: int, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """People within a cluster's few metres walking at ~1 m/s at 15 Hz, relative to the ego's
+    last position, with missing points (fill value 0, as ClusterDataset writes) and some
+    standing still."""
+    g = torch.Generator().manual_seed(seed)
+    start = 2.0 * torch.randn(b, 1, n, 2, generator=g)
+    step = 0.05 * torch.randn(b, 1, n, 2, generator=g) * (torch.rand(b, 1, n, 1, generator=g) > 0.2)
+    x = start + step * torch.arange(history).view(1, -1, 1, 1)
+    x = x - x[:, -1:, :1]  # relative to the ego's last position
+    mask = torch.rand(b, history, n, generator=g) > 0.15
+    mask[:, -1, 0] = True
+    return torch.where(mask[..., None], x, torch.zeros_like(x)), mask
+
+
+def _f64_error(model: DARNN, x: torch.Tensor, mask: torch.Tensor, got: torch.Tensor) -> float:
+    """Largest distance of ``got`` from the same network in float64 (the exact answer, for
+    f32's purposes)."""
+    exact = copy.deepcopy(model).double()(x.double(), x_mask=mask).detach()
+    return (got.double() - exact).abs().max().item()
+
+
+@pytest.mark.parametrize("residual,features,heading", COORD_OPTIONS)
+def test_coordinates_equal_the_torch_path(residual, features, heading):
+    """Within 1e-5 m of torch, or (where positions are integrated over 48 steps in f32,
+    whose rounding alone moves them by more) as close to torch as torch is to the float64
+    answer, and no farther from that answer than torch."""
+    model = _perturbed(
+        DARNN(
+            9, 5, 48, hidden=32, residual=residual, coord_features=features, heading_frame=heading
+        ),
+        seed=1,
+    )
+    x, mask = _walks(40, 5, 9, seed=2)
+    want = fast.forward(model, x, mask, engine="torch")
+    got = fast.forward(model, x, mask, engine="rust")
+    assert got.shape == want.shape == (40, 48, 9, 2)
+    assert torch.isfinite(got).all()
+    torch_err = _f64_error(model, x, mask, want)
+    assert (got - want).abs().max().item() <= max(TOL_M, 2 * torch_err)
+    assert _f64_error(model, x, mask, got) <= max(TOL_M, 1.5 * torch_err)
+    # the torch path is the training path without gradients (the paper's decoder)
+    with torch.enable_grad():
+        train_path = model(x, x_mask=mask).detach()
+    assert (want - train_path).abs().max().item() <= max(TOL_M, 2 * torch_err)
+
+
+@pytest.mark.parametrize("classes,output,skip,decode", QTC_OPTIONS)
+def test_qtc_logits_and_states_equal_the_torch_path(classes, output, skip, decode):
+    model = _perturbed(
+        DARNN(
+            8,
+            6,
+            20,
+            n_classes=classes,
+            hidden=24,
+            embedding_dim=8,
+            output=output,
+            persistence_skip=skip,
+            decode=decode,
+        ),
+        seed=3,
+    )
+    g = torch.Generator().manual_seed(4)
+    x = torch.randint(0, classes, (30, 6, 8), generator=g)
+    x[:5] = classes - 1  # fake series: impossible over the whole history
+    want = fast.forward(model, x, engine="torch")
+    got = fast.forward(model, x, engine="rust")
+    assert got.shape == want.shape == (30, 20, 8, classes)
+    assert (got - want).abs().max().item() < 1e-4
+    _same_states_but_near_ties(model, got, want)
+
+
+def _same_states_but_near_ties(model: DARNN, got: torch.Tensor, want: torch.Tensor) -> None:
+    """The decoded states agree, except (at most 1 in 1,000) where torch's own decision is a
+    near tie: a float difference of 1e-6 in the logits decides it either way."""
+    a, b = model.decode(got), model.decode(want)
+    differ = a != b
+    assert differ.float().mean().item() <= 1e-3
+    if not differ.any():
+        return
+    if model.decode_rule == "argmax":
+        score = want.log_softmax(-1)
+    else:
+        m, f = (t.double() for t in model._factors)
+        score = -(want.double().softmax(-1) @ m) @ f  # minus the expected d_QTC
+    pick = lambda s: score.gather(-1, s[..., None])[..., 0]  # noqa: E731
+    assert (pick(b) - pick(a))[differ].abs().max().item() < 1e-4
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    b=st.integers(1, 9),
+    n=st.integers(1, 5),
+    history=st.integers(2, 6),
+    future=st.integers(1, 7),
+    hidden=st.integers(1, 20),
+    option=st.sampled_from(COORD_OPTIONS),
+    seed=st.integers(0, 2**16),
+)
+def test_random_sizes_equal_the_torch_path(b, n, history, future, hidden, option, seed):
+    residual, features, heading = option
+    with pytest.warns(UserWarning) if n == 1 else _nothing():
+        model = DARNN(
+            n,
+            history,
+            future,
+            hidden=hidden,
+            residual=residual,
+            coord_features=features,
+            heading_frame=heading,
+        )
+    _perturbed(model, seed)
+    x, mask = _walks(b, history, n, seed + 1)
+    got = fast.forward(model, x, mask, engine="rust")
+    want = fast.forward(model, x, mask, engine="torch")
+    assert got.shape == want.shape == (b, future, n, 2)
+    bound = max(TOL_M, 2 * _f64_error(model, x, mask, want))
+    assert (got - want).abs().max().item() <= bound
+    # an empty batch (the torch path's folded decoder cannot reshape one)
+    assert fast.forward(model, x[:0], mask[:0], engine="rust").shape == (0, future, n, 2)
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_a_sample_alone_equals_it_in_a_batch_bit_for_bit():
+    """The kernel's arithmetic per sample never depends on the others in its batch: the
+    stream, which predicts the egos of one frame, and the evaluation, which predicts batches
+    of windows, give a window the same numbers."""
+    model = _perturbed(
+        DARNN(
+            9, 5, 24, hidden=16, residual="velocity", coord_features="motion", heading_frame=True
+        ),
+        seed=5,
+    )
+    x, mask = _walks(23, 5, 9, seed=6)
+    all_ = fast.forward(model, x, mask, engine="rust")
+    for i in (0, 7, 22):
+        one = fast.forward(model, x[i : i + 1], mask[i : i + 1], engine="rust")
+        assert torch.equal(one[0], all_[i])
+
+
+def test_changed_weights_are_exported_again():
+    model = _perturbed(DARNN(3, 4, 5, hidden=8, residual="velocity"), seed=7)
+    x, mask = _walks(4, 4, 3, seed=8)
+    before = fast.forward(model, x, mask, engine="rust")
+    with torch.no_grad():
+        model.v_y.weight.mul_(2.0)  # in place: torch's version counter moves
+    after = fast.forward(model, x, mask, engine="rust")
+    assert not torch.equal(before, after)
+    assert (after - fast.forward(model, x, mask, engine="torch")).abs().max() < TOL_M
+    model.load_state_dict({k: v.clone() * 0.5 for k, v in model.state_dict().items()})
+    assert (fast.forward(model, x, mask, engine="rust") - model(x, x_mask=mask)).abs().max() < TOL_M
+
+
+def _dataset(framework: str):
+    from masi_model.windows.dataset import ClusterDataset
+
+    rng = np.random.default_rng(0)
+    t, n = 60, 7
+    tracks = np.cumsum(rng.normal(0, 0.08, (t, n, 2)), axis=0) + rng.uniform(0, 4, (1, n, 2))
+    tracks[rng.random((t, n)) < 0.05] = np.nan
+    history = 5 if framework == "ts" else 6
+    samples = masi_fast.build_samples(tracks, 3.7, history, 12, max_members=4)
+    return ClusterDataset(tracks, samples, framework)
+
+
+@pytest.mark.parametrize("framework", ["ts", "qtc4", "qtc6"])
+def test_batch_predictions_equal_the_torch_path(framework):
+    """What the evaluation and the stream compute: predict_batch's labels (and coordinates)."""
+    ds = _dataset(framework)
+    batch = ds.get_batch(np.arange(len(ds)))
+    if framework == "ts":
+        model = DARNN(
+            5, 5, 12, hidden=16, residual="velocity", coord_features="motion", heading_frame=True
+        )
+    else:
+        classes = 82 if framework == "qtc4" else 730
+        model = DARNN(
+            4,
+            6,
+            12,
+            n_classes=classes,
+            hidden=16,
+            embedding_dim=8,
+            output="factored",
+            persistence_skip=True,
+            decode="min_distance",
+        )
+    _perturbed(model, seed=9)
+    args = {"framework": framework, "radius": 3.7, "future": 12, "with_probs": True}
+    want = predict_batch(model, batch, engine="torch", **args)
+    got = predict_batch(model, batch, engine="rust", **args)
+    assert len(ds) > 50 and set(got.labels) == set(want.labels)
+    for name in want.labels:
+        # labels of coordinates flip only where a QTC comparison is within float noise of 0
+        same = got.labels[name] == want.labels[name]
+        assert same.mean() >= 0.999, name
+    if framework == "ts":
+        assert np.abs(got.coords - want.coords).max() < TOL_M
+    else:
+        assert np.abs(got.probs - want.probs).max() < 1e-5
+
+
+def test_trained_demo_models_equal_the_torch_path(quick_demo):
+    """Every trained model of a ``masi demo --quick`` run, on its own test windows."""
+    from masi_model.frameworks import get_framework
+    from masi_model.pipeline.datasets import datasets
+    from masi_model.pipeline.experiments import planned
+    from masi_model.rundir import RunDir
+
+    run = RunDir(quick_demo)
+    cfg = run.saved_config()
+    roles = run.load_scenes(cfg)
+    checked = 0
+    for exp in planned(cfg, roles, run.preprocess_record()):
+        model = run.load_model(cfg, exp.key)
+        test = datasets(cfg, roles, exp)["test"]
+        batch = test.get_batch(np.arange(min(len(test), 200)))
+        key = get_framework(exp.framework).key
+        args = {"framework": key, "radius": exp.radius, "future": model.future}
+        if model.categorical:
+            x = batch["x"]
+            got, want = (fast.forward(model, x, engine=e) for e in ("rust", "torch"))
+            assert (got - want).abs().max().item() < 1e-4
+            _same_states_but_near_ties(model, got, want)
+        else:
+            want = predict_batch(model, batch, engine="torch", **args)
+            got = predict_batch(model, batch, engine="rust", **args)
+            assert np.abs(got.coords - want.coords).max() < TOL_M
+            # labels of coordinates flip where a member's predicted step is within float noise
+            # of 0 (a standing member's position turned into the heading frame and back moves
+            # by one ulp, by a different ulp in each path); 0.2 % of them on this run
+            for name in want.labels:
+                assert (got.labels[name] == want.labels[name]).mean() >= 0.995, name
+        checked += 1
+    assert checked >= 6
+
+
+def test_engine_switch_and_refusals():
+    model = DARNN(3, 4, 5, hidden=8)
+    x, mask = _walks(2, 4, 3, seed=10)
+    with pytest.raises(ValueError, match="engine must be one of"):
+        fast.forward(model, x, mask, engine="onnx")
+    with pytest.raises(ValueError, match="engine must be one of"):
+        fast.set_engine("fast")
+    assert fast.uses_kernel(model, x) and not fast.uses_kernel(model, x, "torch")
+    with fast.using("torch"):
+        assert fast.current_engine() == "torch" and not fast.uses_kernel(model, x)
+    assert fast.current_engine() == "auto"
+    double = DARNN(3, 4, 5, hidden=8).double()
+    assert not fast.uses_kernel(double, x.double())  # auto falls back to torch
+    with pytest.raises(ValueError, match="not float32"):
+        fast.forward(double, x.double(), mask, engine="rust")
+    with pytest.raises(ValueError, match="x must have shape"):
+        fast.forward(model, x[:, :3], mask[:, :3], engine="rust")
+
+
+def test_kernel_refuses_bad_arrays_with_python_errors():
+    model = DARNN(3, 4, 5, hidden=8, residual="velocity")
+    kernel = fast.kernel_of(model)
+    good = np.zeros((2, 4, 3, 2), np.float32)
+    with pytest.raises(masi_fast.ShapeError, match="x must have shape"):
+        kernel.forward_coords(good[:, :3], np.ones((2, 3, 3), bool), 5)
+    with pytest.raises(TypeError):
+        kernel.forward_coords(good.astype(np.float64), np.ones((2, 4, 3), bool), 5)
+    with pytest.raises(ValueError, match="future must be >= 1"):
+        kernel.forward_coords(good, np.ones((2, 4, 3), bool), 0)
+    with pytest.raises(ValueError, match="need start and velocity"):
+        kernel.forward(np.zeros((2, 4, 3, 2), np.float32), 5)
+    weights = fast.export_weights(model)
+    weights["dec_hh"] = weights["dec_hh"][:, :-1].copy()
+    with pytest.raises(masi_fast.ShapeError, match="dec_hh must have shape"):
+        masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords", residual="velocity")
+    del weights["dec_hh"]
+    with pytest.raises(ValueError, match='no "dec_hh" entry'):
+        masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords")
+    with pytest.raises(ValueError, match="residual must be"):
+        masi_fast._masi_fast.DarnnKernel(fast.export_weights(model), 4, 3, "coords", residual="x")
