@@ -544,9 +544,10 @@ def test_predictor_from_a_checkpoint(quick_demo, tmp_path, one_torch_thread):
     for t, ids, pos, kinds in stream_frames(scene, start=300, stop=320):
         ra = a.update(t, ids, pos, kinds=kinds)
         rc = c.update(t, ids, pos, kinds=kinds)
-    assert ra.probs.shape[-1] == 82 and len(ra.egos) > 0
+    assert ra.state_probs.shape == ra.labels["QTC-4"].shape and len(ra.egos) > 0
+    assert ra.probs is None  # the whole distribution only with full_probs=True
     np.testing.assert_array_equal(ra.labels["QTC-4"], rc.labels["QTC-4"])
-    np.testing.assert_array_equal(ra.probs, rc.probs)
+    np.testing.assert_array_equal(ra.state_probs, rc.state_probs)
 
 
 def test_stream_and_replay_refuse_what_they_cannot_use(tmp_path, capsys, quick_demo):

@@ -105,7 +105,7 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
     offline = ClusterDataset(scene.tracks, samples, key)
     # Gaps in a recorded scene stay gaps with the scene's own resampling rule (consecutive
     # frames only); the default 0.5 s would bridge the three missing steps of agent 3.
-    online = _predictor(model, framework, scene, max_gap_s=1.5 / FPS)
+    online = _predictor(model, framework, scene, max_gap_s=1.5 / FPS, full_probs=True)
     compared = same = 0
     for f, frame in enumerate(replay_frames(scene)):
         out = online.update(*_movers(frame))
@@ -137,8 +137,11 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
             else:
                 np.testing.assert_allclose(out.coords[at], world, rtol=0, atol=1e-5)
         if ref.probs is not None:
+            picked = np.take_along_axis(ref.probs, ref.labels[framework][..., None], -1)
+            np.testing.assert_allclose(ref.state_probs, picked[..., 0], rtol=0, atol=1e-6)
             if exact:
                 np.testing.assert_array_equal(out.probs[at], ref.probs)
+                np.testing.assert_array_equal(out.state_probs[at], ref.state_probs)
             else:
                 np.testing.assert_allclose(out.probs[at], ref.probs, rtol=0, atol=1e-5)
     assert compared >= 40 and same >= 20

@@ -87,6 +87,8 @@ class BatchPrediction:
         coords: predicted coordinates (B, T_f, 1 + n*, 2) float64 in the batch's frame
             (relative to the ego's last observed position), for F^ts and constant velocity.
         probs: the categorical models' softmax (B, T_f, n*, classes) float32, when asked for.
+        state_probs: the categorical models' probability of each predicted state (B, T_f,
+            n*) float32.
         seconds: wall time of the prediction itself (forward pass or extrapolation).
     """
 
@@ -94,6 +96,7 @@ class BatchPrediction:
     truth: dict[str, str]
     coords: np.ndarray | None = None
     probs: np.ndarray | None = None
+    state_probs: np.ndarray | None = None
     seconds: float = 0.0
 
 
@@ -126,17 +129,22 @@ def predict_batch(
         mask = None if spec.categorical else batch["x_mask"].to(dev)
         sync(dev)
         t0 = time.perf_counter()
-        with torch.no_grad():
+        if not spec.categorical:
             out = fast.forward(predictor, x, mask, engine)
-            pred = predictor.decode(out).cpu().numpy() if spec.categorical else None
+            sync(dev)
+            seconds = time.perf_counter() - t0
+            return _from_coords("ts", out.float().cpu().numpy(), batch, radius, seconds, options)
+        pred, chosen, probs = _states(predictor, x, engine, with_probs)
         sync(dev)
         seconds = time.perf_counter() - t0
-        out = out.float().cpu()
-        if not spec.categorical:
-            return _from_coords("ts", out.numpy(), batch, radius, seconds, options)
-        probs = torch.softmax(out, dim=-1).numpy() if with_probs else None
-        _fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs)
-        return BatchPrediction({spec.name: pred}, {spec.name: "y"}, probs=probs, seconds=seconds)
+        _fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs, chosen)
+        return BatchPrediction(
+            {spec.name: pred},
+            {spec.name: "y"},
+            probs=probs,
+            state_probs=chosen,
+            seconds=seconds,
+        )
     if isinstance(predictor, ConstantVelocity):
         t0 = time.perf_counter()
         pred = predictor.predict_coords(batch["x"], batch["x_mask"], future)
@@ -156,8 +164,33 @@ def predict_batch(
     return BatchPrediction(labels, truth, seconds=time.perf_counter() - t0)
 
 
+def _states(
+    model: DARNN, x: torch.Tensor, engine: str | None, with_probs: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(predicted states (B, T_f, n) int64, their probabilities float32, the softmax over
+    the dictionary (B, T_f, n, C) float32 when asked for) of a categorical model. The
+    factored output is decoded from its symbol scores (:meth:`FactoredHead.decode`), never
+    through the C logits unless ``with_probs``."""
+    with torch.no_grad():
+        if model.head is not None:
+            scores = fast.forward(model, x, engine=engine, raw=True)
+            pred, log_p = model.head.decode(scores, model.decode_rule)
+            logits = model.head.logits(scores) if with_probs else None
+        else:
+            logits = fast.forward(model, x, engine=engine)
+            pred = model.decode(logits)
+            log_p = torch.log_softmax(logits, dim=-1).gather(-1, pred[..., None])[..., 0]
+        probs = torch.softmax(logits.float(), dim=-1).cpu().numpy() if with_probs else None
+        chosen = log_p.exp().float().cpu().numpy()
+    return pred.cpu().numpy(), chosen, probs
+
+
 def _fake_series_absent(
-    x: np.ndarray, impossible: int, pred: np.ndarray, probs: np.ndarray | None
+    x: np.ndarray,
+    impossible: int,
+    pred: np.ndarray,
+    probs: np.ndarray | None,
+    chosen: np.ndarray | None = None,
 ) -> None:
     """A series impossible over the whole history (a fake series: no member there) is
     predicted impossible over the horizon, as the labels of F^ts rule a series missing at the
@@ -169,6 +202,8 @@ def _fake_series_absent(
         return
     b, j = fake.nonzero()
     pred[b, :, j] = impossible
+    if chosen is not None:
+        chosen[b, :, j] = 1.0
     if probs is not None:
         probs[b, :, j] = 0.0
         probs[b, :, j, impossible] = 1.0

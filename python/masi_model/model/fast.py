@@ -104,15 +104,18 @@ def forward(
     x: torch.Tensor,
     x_mask: torch.Tensor | None = None,
     engine: str | None = None,
+    *,
+    raw: bool = False,
 ) -> torch.Tensor:
-    """``model(x, x_mask=x_mask)`` without gradients, by ``engine`` (None: the default): logits
-    (B, T_f, n, C) for QTC indices, coordinates (B, T_f, n, 2) for F^ts."""
+    """``model(x, x_mask=x_mask, raw=raw)`` without gradients, by ``engine`` (None: the
+    default): logits (B, T_f, n, C) for QTC indices (with ``raw``, the factored output's
+    symbol scores (B, T_f, n, K)), coordinates (B, T_f, n, 2) for F^ts."""
     with torch.no_grad():
         if not uses_kernel(model, x, engine):
-            return model(x) if model.categorical else model(x, x_mask=x_mask)
+            return model(x, raw=raw) if model.categorical else model(x, x_mask=x_mask)
         model._check(x, x_mask)
         if model.categorical:
-            return _forward_qtc(model, x)
+            return _forward_qtc(model, x, raw)
         return _forward_coords(model, x, x_mask)
 
 
@@ -120,14 +123,14 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return np.ascontiguousarray(t.detach().to(torch.float32).numpy())
 
 
-def _forward_qtc(model, x: torch.Tensor) -> torch.Tensor:
+def _forward_qtc(model, x: torch.Tensor, raw: bool) -> torch.Tensor:
     feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
     skip = model._skip(x[:, -1])
     out = kernel_of(model).forward(
         _np(feats), model.future, skip=None if skip is None else _np(skip)
     )
     out = torch.from_numpy(out)
-    return model.head.logits(out) if model.head is not None else out
+    return model.head.logits(out) if model.head is not None and not raw else out
 
 
 def _forward_coords(model, x: torch.Tensor, x_mask: torch.Tensor | None) -> torch.Tensor:

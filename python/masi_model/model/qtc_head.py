@@ -56,6 +56,7 @@ class FactoredHead(nn.Module):
     def __init__(self, variant: str, embedding_dim: int) -> None:
         super().__init__()
         onehots = torch.from_numpy(symbol_onehots(variant))
+        self.variant = variant
         self.register_buffer("onehots", onehots, persistent=False)
         self.n_classes, self.n_scores = onehots.shape
         self.m = (self.n_scores - 1) // 3
@@ -98,6 +99,46 @@ class FactoredHead(nn.Module):
         real_lp = (log_sym.flatten(-2) * hot[..., :-1]).sum(dim=-1) + log_real
         is_imp = hot[..., -1] > 0
         return -torch.where(is_imp, log_imp, real_lp)
+
+    def decode(self, scores: torch.Tensor, rule: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """(states (...) int64, log p(state) (...)) of (..., K) scores by ``rule``, without
+        the C logits: the dictionary is the full lattice of symbol values, so the most
+        probable state ("argmax") and the state of least expected d_QTC ("min_distance",
+        d_QTC a sum over symbols) are chosen symbol by symbol and then compared with
+        "impossible". Ties go to the lower dictionary index, as argmax / argmin over the
+        dictionary do (the dictionary is lexicographic in (-, 0, +), impossible last)."""
+        log_sym, log_real, log_imp = self._parts(scores)
+        sym = scores[..., :-1].unflatten(-1, (self.m, 3))
+        if rule == "argmax":
+            best = sym.argmax(dim=-1)  # (..., m)
+            impossible = scores[..., -1] > sym.amax(dim=-1).sum(dim=-1)
+        elif rule == "min_distance":
+            best, impossible = self._least_distance(log_sym, log_real, log_imp)
+        else:
+            raise ValueError(f"rule must be 'argmax' or 'min_distance', got {rule!r}")
+        chosen = log_sym.gather(-1, best.unsqueeze(-1)).squeeze(-1).sum(dim=-1) + log_real
+        values = torch.tensor(_VALUES, dtype=torch.int8, device=scores.device)[best]
+        index = masi_fast.qtc_index(values.cpu().numpy(), self.variant).astype(np.int64)
+        states = torch.from_numpy(index).to(scores.device)
+        states = torch.where(impossible, torch.full_like(states, self.n_classes - 1), states)
+        return states, torch.where(impossible, log_imp, chosen)
+
+    @staticmethod
+    def _least_distance(
+        log_sym: torch.Tensor, log_real: torch.Tensor, log_imp: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per symbol the value u of least E|q - u| (q = 10 when the state is impossible),
+        and whether "impossible" costs less than the real state they make."""
+        p_sym = log_sym.exp()  # (..., m, 3)
+        p_real, p_imp = log_real.exp()[..., None, None], log_imp.exp()[..., None, None]
+        values = torch.tensor(_VALUES, dtype=p_sym.dtype, device=p_sym.device)
+        gap = (values[:, None] - values[None, :]).abs()  # |v - u|
+        far = (masi_fast.IMPOSSIBLE - values).abs()  # |10 - u|
+        cost = p_real * (p_sym @ gap) + p_imp * far  # (..., m, 3): expected cost of u
+        best = cost.argmin(dim=-1)
+        real_cost = cost.amin(dim=-1).sum(dim=-1)
+        imp_cost = (p_real[..., 0] * (p_sym @ far[:, None])[..., 0]).sum(dim=-1)
+        return best, imp_cost < real_cost
 
 
 __all__ = ["OUTPUTS", "FactoredHead", "symbol_onehots"]

@@ -22,7 +22,10 @@ class FramePrediction:
         members: (E, n*) str ids of each ego's members, "" for a fake member.
         labels: result name ("ts,1", "ts,2", "QTC-4", "cv,1", ...) -> (E, T_f, n*) int64
             predicted QTC indices of (ego, member j) at steps ``step + 1 .. step + T_f``.
-        probs: (E, T_f, n*, classes) float32 softmax of F^QTC-4 / F^QTC-6, else None.
+        probs: (E, T_f, n*, classes) float32 softmax of F^QTC-4 / F^QTC-6 when the predictor
+            was made with ``full_probs=True``, else None.
+        state_probs: (E, T_f, n*) float32 probability of each predicted state (F^QTC-4 /
+            F^QTC-6), else None.
         coords: (E, T_f, 1 + n*, 2) float64 predicted world positions (slot 0 the ego) for
             F^ts and constant velocity, else None.
         events: one dict per predicted approach: ``ego``, ``member`` (the cluster),
@@ -43,6 +46,7 @@ class FramePrediction:
     members: np.ndarray
     labels: dict[str, np.ndarray]
     probs: np.ndarray | None = None
+    state_probs: np.ndarray | None = None
     coords: np.ndarray | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     summary: list[str] = field(default_factory=list)
@@ -70,10 +74,8 @@ class FramePrediction:
             if self.coords is not None:
                 slots = np.concatenate([[True], real])
                 item["coords"] = r(self.coords[e][:, slots])
-            if self.probs is not None:
-                name = next(iter(self.labels))
-                pick = np.take_along_axis(self.probs[e], self.labels[name][e][..., None], -1)
-                item["prob"] = r(pick[..., 0][:, real])
+            if self.state_probs is not None:
+                item["prob"] = r(self.state_probs[e][:, real])
             egos.append(item)
         return {
             "t": self.timestamp,

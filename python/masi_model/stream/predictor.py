@@ -49,6 +49,10 @@ class Predictor:
         device: torch device of the network.
         engine: the network's path (:mod:`masi_model.model.fast`): "auto" (the Rust kernel
             on the CPU, the default), "rust" or "torch"; None = the process default.
+        full_probs: also give F^QTC-4 / F^QTC-6's whole distribution over the dictionary in
+            :attr:`FramePrediction.probs` (E x T_f x n* x 730 floats per frame for F^QTC-6,
+            most of its cost); the probability of each predicted state is always there
+            (:attr:`FramePrediction.state_probs`).
     """
 
     def __init__(
@@ -69,6 +73,7 @@ class Predictor:
         config: RunConfig | None = None,
         device: str | torch.device = "cpu",
         engine: str | None = None,
+        full_probs: bool = False,
     ) -> None:
         from ..model.darnn import DARNN
         from ..model.devices import resolve_device
@@ -101,6 +106,7 @@ class Predictor:
             self.device = torch.device("cpu")
         self.model = model
         self.engine = None if engine is None else check_engine(engine)
+        self.full_probs = bool(full_probs)
         self.fps = float(fps)
         self.near_m = float(near_m)
         self.robot_id = robot_id
@@ -383,7 +389,7 @@ class Predictor:
             radius=self.radius,
             future=self.future,
             device=self.device,
-            with_probs=True,
+            with_probs=self.full_probs,
             options=self.qtc_options,
             engine=self.engine,
         )
@@ -400,6 +406,7 @@ class Predictor:
             members,
             {k: np.asarray(v, dtype=np.int64) for k, v in pred.labels.items()},
             probs=pred.probs,
+            state_probs=pred.state_probs,
             coords=coords,
             inputs=batch,
             model_seconds=pred.seconds,
