@@ -330,3 +330,45 @@ def test_kernel_refuses_bad_arrays_with_python_errors():
         masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords")
     with pytest.raises(ValueError, match="residual must be"):
         masi_fast._masi_fast.DarnnKernel(fast.export_weights(model), 4, 3, "coords", residual="x")
+
+
+def test_cli_engine_switch(tmp_path, quick_demo, capsys):
+    """``--engine torch`` and the default give the same stream answers (up to float noise in
+    the coordinates); an unknown engine is refused by the parser."""
+    import io
+    import json
+    import sys
+
+    from masi_model.cli import main
+
+    frames = "".join(
+        json.dumps(
+            {
+                "t": i / 15,
+                "agents": [
+                    {"id": a, "x": 1.0 + 0.05 * i + a, "y": 2.0 - 0.3 * a} for a in range(4)
+                ],
+            }
+        )
+        + "\n"
+        for i in range(12)
+    )
+    answers = {}
+    for engine in ("torch", "rust"):
+        old = sys.stdin
+        sys.stdin = io.StringIO(frames)
+        try:
+            assert main(["stream", "--model", str(quick_demo), "--engine", engine]) == 0
+        finally:
+            sys.stdin = old
+            fast.set_engine("auto")
+        answers[engine] = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert len(answers["rust"]) == len(answers["torch"]) == 12
+    last_r, last_t = answers["rust"][-1]["egos"], answers["torch"][-1]["egos"]
+    assert last_r and [e["id"] for e in last_r] == [e["id"] for e in last_t]
+    for a, b in zip(last_r, last_t):
+        np.testing.assert_allclose(
+            np.array(a["coords"], float), np.array(b["coords"], float), atol=2e-3
+        )  # rounded to the millimetre in the JSON
+    with pytest.raises(SystemExit):
+        main(["stream", "--model", str(quick_demo), "--engine", "onnx"])

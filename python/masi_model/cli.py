@@ -24,7 +24,18 @@ EPILOG_CONFIG = (
 )
 
 
+def _add_engine(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--engine",
+        choices=("auto", "rust", "torch"),
+        help="the trained network's prediction path: auto (masi_fast's Rust kernel on the "
+        "CPU, torch elsewhere; the default, or MASI_ENGINE), rust, or torch (training always "
+        "uses torch)",
+    )
+
+
 def _add_run_args(p: argparse.ArgumentParser, *, config_required: bool) -> None:
+    _add_engine(p)
     p.add_argument(
         "--config",
         "-c",
@@ -57,6 +68,7 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--threads", type=int, default=1, help="torch threads (default 1, the steadiest latency)"
     )
+    _add_engine(p)
 
 
 def _add_demo(sub: Any) -> None:
@@ -77,6 +89,7 @@ def _add_demo(sub: Any) -> None:
         "--seed", type=int, default=0, help="seed of the scene and the training (default 0)"
     )
     demo.add_argument("--config", "-c", help="TOML overrides of the demo's settings")
+    _add_engine(demo)
 
 
 def _add_encode(sub: Any) -> None:
@@ -274,6 +287,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    if getattr(args, "engine", None):
+        from .model.fast import set_engine
+
+        set_engine(args.engine)
     if args.command == "encode":
         from .pipeline.encoding import encode_scene
 

@@ -134,10 +134,12 @@ class FactoredHead(nn.Module):
         values = torch.tensor(_VALUES, dtype=p_sym.dtype, device=p_sym.device)
         gap = (values[:, None] - values[None, :]).abs()  # |v - u|
         far = (masi_fast.IMPOSSIBLE - values).abs()  # |10 - u|
-        cost = p_real * (p_sym @ gap) + p_imp * far  # (..., m, 3): expected cost of u
+        flat = p_sym.reshape(-1, 3)  # one 2-D product (a batch of 3 x 3 products is slow)
+        spread = (flat @ gap).view(p_sym.shape)
+        cost = p_real * spread + p_imp * far  # (..., m, 3): expected cost of u
         best = cost.argmin(dim=-1)
         real_cost = cost.amin(dim=-1).sum(dim=-1)
-        imp_cost = (p_real[..., 0] * (p_sym @ far[:, None])[..., 0]).sum(dim=-1)
+        imp_cost = p_real[..., 0, 0] * (flat @ far).view(p_sym.shape[:-1]).sum(dim=-1)
         return best, imp_cost < real_cost
 
 

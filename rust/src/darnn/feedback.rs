@@ -118,6 +118,9 @@ impl Feedback {
 
     /// Step `t` of `future` (n series): its predictions into `preds` (b, future, n, out_dim)
     /// and the next decoder input into `prev` (b, n F), from the output layer `out` (b, n O).
+    /// Inlined into the step loop, so that its products are compiled with the loop's CPU
+    /// features (`f32::mul_add` is a slow library call without FMA).
+    #[inline(always)]
     pub fn apply(
         &self,
         out: &[f32],
@@ -162,6 +165,7 @@ impl Feedback {
     }
 }
 
+#[inline(always)]
 fn coords_step(
     residual: Residual,
     motion: bool,
@@ -203,6 +207,7 @@ fn coords_step(
     }
 }
 
+#[inline(always)]
 fn logsumexp(xs: &[f32]) -> f32 {
     let top = xs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     if top == f32::NEG_INFINITY {
@@ -214,6 +219,7 @@ fn logsumexp(xs: &[f32]) -> f32 {
 /// The factored distribution's marginals (3m per-symbol values, then "impossible") of the
 /// scores theta (3m + 1): p(symbol i = v) = p(real) softmax_v(theta_i), p(impossible) =
 /// exp(theta_imp) / Z with log Z = logaddexp(sum_i lse_i, theta_imp) (`qtc_head._parts`).
+#[inline(always)]
 fn factored_probs(scores: &[f32], probs: &mut [f32]) {
     let k = scores.len();
     let m = (k - 1) / 3;
