@@ -26,6 +26,9 @@ pub use feedback::{Feedback, Residual};
 use crate::error::{filled, shape_str, KernelError, KernelResult};
 use steps::Buffers;
 
+/// Batches up to this size are predicted on the calling thread.
+const SEQUENTIAL_MAX: usize = 8;
+
 /// A row-major f32 matrix.
 #[derive(Clone, Debug)]
 pub struct Mat {
@@ -196,8 +199,17 @@ impl Network {
         if b == 0 {
             return Ok(out);
         }
-        // One chunk of samples per thread: a chunk's steps are small products whose rows
-        // share every weight they read.
+        // A few samples stay on the calling thread (waking rayon's pool costs more than their
+        // work on a busy machine); else one chunk of samples per thread: a chunk's steps are
+        // small products whose rows share every weight they read.
+        if b <= SEQUENTIAL_MAX {
+            let input = Chunk::gather(feats, skip, start, 0, b);
+            let preds = self.run_chunk(&input, future)?;
+            for (dst, src) in out.iter_mut().zip(&preds) {
+                *dst = *src;
+            }
+            return Ok(out);
+        }
         let chunk = b.div_ceil(rayon::current_num_threads().max(1)).clamp(1, 64);
         out.axis_chunks_iter_mut(Axis(0), chunk)
             .into_par_iter()
