@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import torch
 
-import masi_fast
+import masi_fast.darnn
 from masi_model.stream import Predictor
 
 
@@ -207,7 +207,7 @@ def main() -> None:
     print(
         f"{preds[0].fps:g} Hz, R = {args.radius:g} m, T_f = {args.horizon:g} s, "
         f"{args.frames} frames per count, n* = {preds[0].n_members}; torch threads "
-        f"{args.threads}, Rust kernel threads {masi_fast._masi_fast.thread_count()}; "
+        f"{args.threads}, Rust kernel threads {masi_fast.darnn.thread_count()}; "
         f"{'trained model ' + args.model if args.model else 'random weights (demo sizes)'}"
     )
     load0, busy0 = os.getloadavg(), _busy_jiffies()

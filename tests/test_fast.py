@@ -372,3 +372,44 @@ def test_cli_engine_switch(tmp_path, quick_demo, capsys):
         )  # rounded to the millimetre in the JSON
     with pytest.raises(SystemExit):
         main(["stream", "--model", str(quick_demo), "--engine", "onnx"])
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    variant=st.sampled_from(["c1", "c2"]),
+    rule=st.sampled_from(["argmax", "min_distance"]),
+    rows=st.integers(0, 300),
+    spread=st.floats(0.1, 8.0),
+    seed=st.integers(0, 2**16),
+)
+def test_rust_factored_decoding_equals_the_torch_one(variant, rule, rows, spread, seed):
+    """masi_fast's decoding of the factored output against FactoredHead.decode (itself tested
+    against the decoding over all C logits): the same states but at near-ties, the same
+    log-probabilities; with ties on purpose (equal scores) the same lower-index choice."""
+    from masi_model.model.qtc_head import FactoredHead
+
+    head = FactoredHead(variant, 4)
+    g = torch.Generator().manual_seed(seed)
+    scores = spread * torch.randn(rows, 5, head.n_scores, generator=g)
+    scores[: rows // 4, :, :3] = 0.5  # exact ties between a symbol's values
+    want, want_lp = head.decode(scores, rule)
+    got, got_lp = fast.decode_factored(scores, rule)
+    assert got.shape == want.shape == (rows, 5) and got.dtype == torch.int64
+    differ = got != want
+    assert differ.float().mean().item() <= 1e-3 if rows else True
+    if rows:
+        assert (got_lp - want_lp)[~differ].abs().max().item() < 1e-4
+    # the logits route agrees where the two are not at a near-tie
+    logits = head.logits(scores)
+    full = logits.argmax(-1) if rule == "argmax" else None
+    if full is not None and rows:
+        margin = logits.topk(2, dim=-1).values
+        clear = (margin[..., 0] - margin[..., 1]) > 1e-4
+        assert torch.equal(got[clear], full[clear])
+
+
+def test_rust_factored_decoding_refuses_bad_scores():
+    with pytest.raises(masi_fast.ShapeError, match="3m \\+ 1 columns"):
+        masi_fast._masi_fast.decode_factored(np.zeros((3, 5), np.float32), "argmax")
+    with pytest.raises(ValueError, match="rule must be"):
+        masi_fast._masi_fast.decode_factored(np.zeros((3, 7), np.float32), "mode")

@@ -116,6 +116,9 @@ def qtc_from_coords(
 
 # --- darnn (masi_model.model.fast is the documented entry point) ---------------------------
 def thread_count() -> int: ...
+def decode_factored(
+    scores: npt.NDArray[np.float32], rule: str
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float32]]: ...
 
 class DarnnKernel:
     """A trained DA-RNN's prediction path, built from ``masi_model.model.fast.export_weights``."""

@@ -38,6 +38,7 @@ from ..windows.dataset import dataset_attr
 from .baselines import ConstantVelocity, Persistence
 from .labels import DEFAULT_OPTIONS, QtcOptions, qtc_from_coords
 from .metrics import displacement_errors, label_scores
+from .states import fake_series_absent, states
 
 
 def _ds_attr(ds: Dataset, name: str) -> Any:
@@ -134,10 +135,10 @@ def predict_batch(
             sync(dev)
             seconds = time.perf_counter() - t0
             return _from_coords("ts", out.float().cpu().numpy(), batch, radius, seconds, options)
-        pred, chosen, probs = _states(predictor, x, engine, with_probs)
+        pred, chosen, probs = states(predictor, x, engine, with_probs)
         sync(dev)
         seconds = time.perf_counter() - t0
-        _fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs, chosen)
+        fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs, chosen)
         return BatchPrediction(
             {spec.name: pred},
             {spec.name: "y"},
@@ -162,51 +163,6 @@ def predict_batch(
         )
         truth[name] = f"y_qtc{variant[1]}"
     return BatchPrediction(labels, truth, seconds=time.perf_counter() - t0)
-
-
-def _states(
-    model: DARNN, x: torch.Tensor, engine: str | None, with_probs: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """(predicted states (B, T_f, n) int64, their probabilities float32, the softmax over
-    the dictionary (B, T_f, n, C) float32 when asked for) of a categorical model. The
-    factored output is decoded from its symbol scores (:meth:`FactoredHead.decode`), never
-    through the C logits unless ``with_probs``."""
-    with torch.no_grad():
-        if model.head is not None:
-            scores = fast.forward(model, x, engine=engine, raw=True)
-            pred, log_p = model.head.decode(scores, model.decode_rule)
-            logits = model.head.logits(scores) if with_probs else None
-        else:
-            logits = fast.forward(model, x, engine=engine)
-            pred = model.decode(logits)
-            log_p = torch.log_softmax(logits, dim=-1).gather(-1, pred[..., None])[..., 0]
-        probs = torch.softmax(logits.float(), dim=-1).cpu().numpy() if with_probs else None
-        chosen = log_p.exp().float().cpu().numpy()
-    return pred.cpu().numpy(), chosen, probs
-
-
-def _fake_series_absent(
-    x: np.ndarray,
-    impossible: int,
-    pred: np.ndarray,
-    probs: np.ndarray | None,
-    chosen: np.ndarray | None = None,
-) -> None:
-    """A series impossible over the whole history (a fake series: no member there) is
-    predicted impossible over the horizon, as the labels of F^ts rule a series missing at the
-    last observed step absent: the network learns nothing about such series (``mask_fake``
-    leaves them out of the loss), and persistence says the same. ``pred`` (B, T_f, n) and
-    ``probs`` (B, T_f, n, C) are changed in place."""
-    fake = (x == impossible).all(axis=1)  # (B, n)
-    if not fake.any():
-        return
-    b, j = fake.nonzero()
-    pred[b, :, j] = impossible
-    if chosen is not None:
-        chosen[b, :, j] = 1.0
-    if probs is not None:
-        probs[b, :, j] = 0.0
-        probs[b, :, j, impossible] = 1.0
 
 
 def _from_coords(

@@ -2,7 +2,7 @@
 
 Online prediction is 5 encoder and T_f decoder steps of small products, where torch spends
 most of its time per operation rather than on arithmetic; the kernel
-(``masi_fast._masi_fast.DarnnKernel``, ``rust/src/darnn/``) runs the same recurrences with
+(:class:`masi_fast.darnn.DarnnKernel`, ``rust/src/darnn/``) runs the same recurrences with
 the same folded decoder (:mod:`masi_model.model.folded`) in f32, split over rayon's threads.
 For QTC indices the embeddings and the persistence skip are still computed by the torch
 model's own functions (a few cheap operations), the kernel returns the output layer and the
@@ -69,7 +69,7 @@ def using(name: str | None) -> Iterator[None]:
 
 def _kernel_class():
     try:
-        from masi_fast._masi_fast import DarnnKernel
+        from masi_fast.darnn import DarnnKernel
     except ImportError:  # an extension built before the kernel existed
         return None
     return DarnnKernel
@@ -137,6 +137,17 @@ def _forward_coords(model, x: torch.Tensor, x_mask: torch.Tensor | None) -> torc
     mask = torch.ones(x.shape[:3], dtype=torch.bool) if x_mask is None else x_mask.bool()
     out = kernel_of(model).forward_coords(_np(x), mask.numpy(), model.future)
     return torch.from_numpy(out)
+
+
+def decode_factored(scores: torch.Tensor, rule: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """:meth:`~masi_model.model.qtc_head.FactoredHead.decode` by masi_fast (the same rule
+    and ties): (states (...) int64, log p(state) (...) float32) of (..., K) scores."""
+    from masi_fast.darnn import decode_factored as rust_decode
+
+    flat = scores.detach().float().cpu().reshape(-1, scores.shape[-1]).numpy()
+    states, log_p = rust_decode(np.ascontiguousarray(flat), rule)
+    shape = tuple(scores.shape[:-1])
+    return torch.from_numpy(states).view(shape), torch.from_numpy(log_p).view(shape)
 
 
 def _state_key(model: torch.nn.Module) -> tuple:
@@ -210,6 +221,7 @@ __all__ = [
     "ENGINES",
     "check_engine",
     "current_engine",
+    "decode_factored",
     "export_weights",
     "forward",
     "kernel_of",

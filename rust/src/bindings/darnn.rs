@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonl
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::darnn::{Feedback, Mat, Network, Residual, Weights};
+use crate::darnn::{Feedback, Mat, Network, Residual, Rule, Weights};
 use crate::error::KernelError;
 
 fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
@@ -171,6 +171,26 @@ impl DarnnKernel {
     }
 }
 
+/// What `decode_factored` returns: states and their log-probabilities.
+type Decoded<'py> = (
+    Bound<'py, numpy::PyArray1<i64>>,
+    Bound<'py, numpy::PyArray1<f32>>,
+);
+
+/// (states (N,) int64, log p(state) (N,) float32) of the factored QTC output's `scores`
+/// (N, 3m + 1) float32 by `rule` ("argmax" or "min_distance").
+#[pyfunction]
+fn decode_factored<'py>(
+    py: Python<'py>,
+    scores: PyReadonlyArray2<'py, f32>,
+    rule: &str,
+) -> PyResult<Decoded<'py>> {
+    let rule = Rule::parse(rule)?;
+    let s = scores.as_array();
+    let (states, log_p) = py.detach(|| crate::darnn::decode_factored(s, rule))?;
+    Ok((states.into_pyarray(py), log_p.into_pyarray(py)))
+}
+
 /// The number of threads the kernels split their work over (rayon's pool: the cores, or
 /// `RAYON_NUM_THREADS`).
 #[pyfunction]
@@ -181,5 +201,6 @@ fn thread_count() -> usize {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<DarnnKernel>()?;
     m.add_function(wrap_pyfunction!(thread_count, m)?)?;
+    m.add_function(wrap_pyfunction!(decode_factored, m)?)?;
     Ok(())
 }

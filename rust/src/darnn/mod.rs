@@ -12,6 +12,7 @@
 //! size, O the output layer's values per series (2 coordinates, C logits or K factored scores).
 
 mod coords;
+mod decode;
 mod feedback;
 mod math;
 mod steps;
@@ -21,6 +22,7 @@ use ndarray::{Array4, ArrayView3, ArrayView4, Axis};
 use coords::Prepared;
 use rayon::prelude::*;
 
+pub use decode::{decode_factored, Rule};
 pub use feedback::{Feedback, Residual};
 
 use crate::error::{filled, shape_str, KernelError, KernelResult};

@@ -1,0 +1,138 @@
+//! The factored QTC output's decoding, row by row (`masi_model.model.qtc_head.FactoredHead.decode`
+//! is its torch twin and reference): the dictionary is the full lattice of symbol values
+//! (lexicographic in -, 0, +; impossible last, index 3^m), so the most probable state and the
+//! state of least expected d_QTC are chosen symbol by symbol, then compared with "impossible".
+//! Ties go to the lower dictionary index, as argmax / argmin over the dictionary do.
+
+use ndarray::ArrayView2;
+use rayon::prelude::*;
+
+use crate::error::{KernelError, KernelResult};
+
+/// How scores become a state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rule {
+    /// The most probable state.
+    Argmax,
+    /// The state of least expected conceptual distance.
+    MinDistance,
+}
+
+impl Rule {
+    pub fn parse(name: &str) -> KernelResult<Self> {
+        match name {
+            "argmax" => Ok(Rule::Argmax),
+            "min_distance" => Ok(Rule::MinDistance),
+            _ => Err(KernelError::Value(format!(
+                "rule must be 'argmax' or 'min_distance', got {name:?}"
+            ))),
+        }
+    }
+}
+
+/// The impossible state's symbol value in d_QTC.
+const FAR: f32 = 10.0;
+const VALUES: [f32; 3] = [-1.0, 0.0, 1.0];
+
+/// (state indices, log p(state)) of every row of `scores` (N, 3m + 1).
+pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec<i64>, Vec<f32>)> {
+    let (rows, k) = scores.dim();
+    if k < 4 || (k - 1) % 3 != 0 || (k - 1) / 3 > 6 {
+        return Err(KernelError::Shape(format!(
+            "scores must have 3m + 1 columns (m = 1..6 symbols), got {k}"
+        )));
+    }
+    let mut states = crate::error::filled(Some(rows), 0i64, "decoded states")?;
+    let mut log_p = crate::error::filled(Some(rows), 0.0f32, "decoded log-probabilities")?;
+    let scores = scores.as_standard_layout();
+    let flat = scores
+        .as_slice()
+        .ok_or_else(|| KernelError::Value("scores: not contiguous".into()))?;
+    states
+        .par_chunks_mut(1024)
+        .zip(log_p.par_chunks_mut(1024))
+        .enumerate()
+        .for_each(|(c, (st, lp))| {
+            for (r, (s, l)) in st.iter_mut().zip(lp.iter_mut()).enumerate() {
+                let row = c * 1024 + r;
+                (*s, *l) = decode_row(&flat[row * k..(row + 1) * k], rule);
+            }
+        });
+    Ok((states, log_p))
+}
+
+fn logsumexp(xs: &[f32]) -> f32 {
+    let top = xs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    if top == f32::NEG_INFINITY {
+        return top;
+    }
+    top + xs.iter().map(|x| (x - top).exp()).sum::<f32>().ln()
+}
+
+/// Index of the first largest (`largest`) or smallest value of three.
+fn first_extreme(v: [f32; 3], largest: bool) -> usize {
+    let mut best = 0;
+    for j in 1..3 {
+        let better = if largest {
+            v[j] > v[best]
+        } else {
+            v[j] < v[best]
+        };
+        if better {
+            best = j;
+        }
+    }
+    best
+}
+
+fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
+    let k = theta.len();
+    let m = (k - 1) / 3;
+    let imp = theta[k - 1];
+    let mut lse = [0.0f32; 6];
+    let mut real = 0.0f32;
+    for (i, l) in lse.iter_mut().enumerate().take(m) {
+        *l = logsumexp(&theta[3 * i..3 * i + 3]);
+        real += *l;
+    }
+    let log_z = logsumexp(&[real, imp]);
+    let (log_real, log_imp) = (real - log_z, imp - log_z);
+    let sym = |i: usize| [theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]];
+    let mut best = [0usize; 6];
+    let impossible = match rule {
+        Rule::Argmax => {
+            let mut top = 0.0f32;
+            for (i, b) in best.iter_mut().enumerate().take(m) {
+                *b = first_extreme(sym(i), true);
+                top += sym(i)[*b];
+            }
+            imp > top
+        }
+        Rule::MinDistance => {
+            let (p_real, p_imp) = (log_real.exp(), log_imp.exp());
+            let (mut real_cost, mut imp_cost) = (0.0f32, 0.0f32);
+            for (i, b) in best.iter_mut().enumerate().take(m) {
+                let p = sym(i).map(|t| (t - lse[i]).exp());
+                let mut cost = [0.0f32; 3];
+                for (u, c) in cost.iter_mut().enumerate() {
+                    let spread: f32 = (0..3).map(|v| p[v] * (VALUES[v] - VALUES[u]).abs()).sum();
+                    *c = p_real * spread + p_imp * (FAR - VALUES[u]).abs();
+                }
+                *b = first_extreme(cost, false);
+                real_cost += cost[*b];
+                imp_cost += (0..3).map(|v| p[v] * (FAR - VALUES[v]).abs()).sum::<f32>();
+            }
+            p_real * imp_cost < real_cost
+        }
+    };
+    if impossible {
+        return (3i64.pow(m as u32), log_imp);
+    }
+    let mut index = 0i64;
+    let mut chosen = log_real;
+    for (i, &b) in best.iter().enumerate().take(m) {
+        index = index * 3 + b as i64;
+        chosen += theta[3 * i + b] - lse[i];
+    }
+    (index, chosen)
+}
