@@ -5,7 +5,6 @@
 //! Ties go to the lower dictionary index, as argmax / argmin over the dictionary do.
 
 use ndarray::ArrayView2;
-use rayon::prelude::*;
 
 use crate::error::{KernelError, KernelResult};
 
@@ -48,16 +47,15 @@ pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec
     let flat = scores
         .as_slice()
         .ok_or_else(|| KernelError::Value("scores: not contiguous".into()))?;
-    states
-        .par_chunks_mut(1024)
-        .zip(log_p.par_chunks_mut(1024))
-        .enumerate()
-        .for_each(|(c, (st, lp))| {
-            for (r, (s, l)) in st.iter_mut().zip(lp.iter_mut()).enumerate() {
-                let row = c * 1024 + r;
-                (*s, *l) = decode_row(&flat[row * k..(row + 1) * k], rule);
-            }
-        });
+    // one pass on the calling thread: a few microseconds per thousand rows, less than waking
+    // a thread pool costs
+    for ((s, l), row) in states
+        .iter_mut()
+        .zip(log_p.iter_mut())
+        .zip(flat.chunks_exact(k))
+    {
+        (*s, *l) = decode_row(row, rule);
+    }
     Ok((states, log_p))
 }
 

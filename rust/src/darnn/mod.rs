@@ -17,10 +17,10 @@ mod feedback;
 mod math;
 mod steps;
 
-use ndarray::{Array4, ArrayView3, ArrayView4, Axis};
+use ndarray::{Array4, ArrayView3, ArrayView4};
 
 use coords::Prepared;
-use rayon::prelude::*;
+use std::sync::Mutex;
 
 pub use decode::{decode_factored, Rule};
 pub use feedback::{Feedback, Residual};
@@ -28,8 +28,13 @@ pub use feedback::{Feedback, Residual};
 use crate::error::{filled, shape_str, KernelError, KernelResult};
 use steps::Buffers;
 
-/// Batches up to this size are predicted on the calling thread.
-const SEQUENTIAL_MAX: usize = 8;
+/// Samples per unit of work: enough rows for the 4-row product tiles, few enough that two
+/// threads share a frame's egos evenly.
+const CHUNK: usize = 8;
+
+fn poisoned() -> KernelError {
+    KernelError::Value("DA-RNN: a prediction thread failed".into())
+}
 
 /// A row-major f32 matrix.
 #[derive(Clone, Debug)]
@@ -201,30 +206,36 @@ impl Network {
         if b == 0 {
             return Ok(out);
         }
-        // A few samples stay on the calling thread (waking rayon's pool costs more than their
-        // work on a busy machine); else one chunk of samples per thread: a chunk's steps are
-        // small products whose rows share every weight they read.
-        if b <= SEQUENTIAL_MAX {
-            let input = Chunk::gather(feats, skip, start, 0, b);
-            let preds = self.run_chunk(&input, future)?;
-            for (dst, src) in out.iter_mut().zip(&preds) {
-                *dst = *src;
-            }
-            return Ok(out);
-        }
-        let chunk = b.div_ceil(rayon::current_num_threads().max(1)).clamp(1, 64);
-        out.axis_chunks_iter_mut(Axis(0), chunk)
-            .into_par_iter()
-            .enumerate()
-            .try_for_each(|(i, mut part)| {
-                let (lo, hi) = (i * chunk, i * chunk + part.shape()[0]);
+        // Chunks of CHUNK samples from a shared queue, taken by the calling thread and by
+        // helpers it starts: a helper that starts late (a sleeping core of a VM can take
+        // milliseconds to wake) leaves its share to the caller instead of stalling it, as a
+        // blocking thread pool would. A batch of one chunk stays on the calling thread.
+        let per = future * sz.n * d;
+        let flat = out
+            .as_slice_mut()
+            .ok_or_else(|| KernelError::Value("DA-RNN predictions: not contiguous".into()))?;
+        let queue = Mutex::new(flat.chunks_mut(CHUNK * per).enumerate());
+        let work = || -> KernelResult<()> {
+            loop {
+                let next = queue.lock().map_err(|_| poisoned())?.next();
+                let Some((i, part)) = next else {
+                    return Ok(());
+                };
+                let (lo, hi) = (i * CHUNK, (i * CHUNK + CHUNK).min(b));
                 let input = Chunk::gather(feats, skip, start, lo, hi);
-                let preds = self.run_chunk(&input, future)?;
-                for (dst, src) in part.iter_mut().zip(&preds) {
-                    *dst = *src;
-                }
-                Ok(())
-            })?;
+                part.copy_from_slice(&self.run_chunk(&input, future)?);
+            }
+        };
+        let helpers = (rayon::current_num_threads().max(1) - 1).min(b.div_ceil(CHUNK) - 1);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..helpers).map(|_| scope.spawn(work)).collect();
+            let mine = work();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err(poisoned())))
+                .chain(std::iter::once(mine))
+                .collect::<KernelResult<Vec<()>>>()
+        })?;
         Ok(out)
     }
 
