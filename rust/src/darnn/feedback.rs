@@ -207,35 +207,43 @@ fn coords_step(
     }
 }
 
-#[inline(always)]
-fn logsumexp(xs: &[f32]) -> f32 {
-    let top = xs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    if top == f32::NEG_INFINITY {
-        return top;
-    }
-    top + xs.iter().map(|x| math::exp(x - top)).sum::<f32>().ln()
-}
-
 /// The factored distribution's marginals (3m per-symbol values, then "impossible") of the
 /// scores theta (3m + 1): p(symbol i = v) = p(real) softmax_v(theta_i), p(impossible) =
-/// exp(theta_imp) / Z with log Z = logaddexp(sum_i lse_i, theta_imp) (`qtc_head._parts`).
+/// exp(theta_imp) / Z, Z = prod_i sum_v exp(theta_iv) + exp(theta_imp) (`qtc_head._parts`,
+/// there in logs). Here without logarithms (a library call each): with top_i the largest
+/// score of symbol i, S_i = sum_v exp(theta_iv - top_i) in [1, 3] and T = sum_i top_i, the
+/// odds of "real" against "impossible" are prod_i S_i exp(T - theta_imp), taken from the side
+/// whose exponent is not positive (no overflow).
 #[inline(always)]
 fn factored_probs(scores: &[f32], probs: &mut [f32]) {
     let k = scores.len();
     let m = (k - 1) / 3;
-    let imp = scores[k - 1];
-    let mut real = 0.0f32;
-    let mut lse = [0.0f32; MAX_SYMBOLS];
-    for (i, l) in lse.iter_mut().enumerate().take(m) {
-        *l = logsumexp(&scores[3 * i..3 * i + 3]);
-        real += *l;
+    let (mut total, mut product) = (0.0f32, 1.0f32);
+    let mut sums = [0.0f32; MAX_SYMBOLS];
+    for (i, s) in sums.iter_mut().enumerate().take(m) {
+        let sym = &scores[3 * i..3 * i + 3];
+        let top = sym[0].max(sym[1]).max(sym[2]);
+        let e = &mut probs[3 * i..3 * i + 3];
+        for (p, &x) in e.iter_mut().zip(sym) {
+            *p = math::exp(x - top);
+        }
+        *s = e[0] + e[1] + e[2];
+        total += top;
+        product *= *s;
     }
-    let log_z = logsumexp(&[real, imp]);
-    let log_real = real - log_z;
-    for (i, &l) in lse.iter().enumerate().take(m) {
-        for v in 0..3 {
-            probs[3 * i + v] = math::exp(scores[3 * i + v] - l + log_real);
+    let gap = scores[k - 1] - total;
+    let (p_real, p_imp) = if gap > 0.0 {
+        let odds = math::exp(-gap) * product; // real : impossible
+        (odds / (1.0 + odds), 1.0 / (1.0 + odds))
+    } else {
+        let odds = math::exp(gap) / product; // impossible : real
+        (1.0 / (1.0 + odds), odds / (1.0 + odds))
+    };
+    for (i, &s) in sums.iter().enumerate().take(m) {
+        let scale = p_real / s;
+        for p in &mut probs[3 * i..3 * i + 3] {
+            *p *= scale;
         }
     }
-    probs[k - 1] = math::exp(imp - log_z);
+    probs[k - 1] = p_imp;
 }
