@@ -10,13 +10,24 @@ use pyo3::types::PyDict;
 use crate::darnn::{Feedback, Mat, Network, Residual, Rule, Weights};
 use crate::error::KernelError;
 
-fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
+/// `weights[name]` as a float32 array of `ndim` dimensions (an error naming the entry).
+fn entry<'py, T: FromPyObjectOwned<'py>>(
+    weights: &Bound<'py, PyDict>,
+    name: &str,
+    ndim: usize,
+) -> PyResult<T> {
     let item = weights
         .get_item(name)?
         .ok_or_else(|| KernelError::Value(format!("weights: no {name:?} entry")))?;
-    let arr: PyReadonlyArray2<f32> = item.extract().map_err(|_| {
-        KernelError::Shape(format!("weights[{name:?}] must be a 2-D float32 array"))
-    })?;
+    Ok(item.extract().map_err(|_| {
+        KernelError::Shape(format!(
+            "weights[{name:?}] must be a {ndim}-D float32 array"
+        ))
+    })?)
+}
+
+fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
+    let arr: PyReadonlyArray2<f32> = entry(weights, name, 2)?;
     let a = arr.as_array();
     Ok(Mat::new(
         a.iter().copied().collect(),
@@ -27,12 +38,7 @@ fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
 }
 
 fn vector(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Vec<f32>> {
-    let item = weights
-        .get_item(name)?
-        .ok_or_else(|| KernelError::Value(format!("weights: no {name:?} entry")))?;
-    let arr: PyReadonlyArray1<f32> = item.extract().map_err(|_| {
-        KernelError::Shape(format!("weights[{name:?}] must be a 1-D float32 array"))
-    })?;
+    let arr: PyReadonlyArray1<f32> = entry(weights, name, 1)?;
     Ok(arr.as_array().to_vec())
 }
 
