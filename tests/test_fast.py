@@ -4,6 +4,7 @@ predictions the evaluation and the stream use, the engine switch and bad input."
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import itertools
 
@@ -147,7 +148,7 @@ def _same_states_but_near_ties(model: DARNN, got: torch.Tensor, want: torch.Tens
 )
 def test_random_sizes_equal_the_torch_path(b, n, history, future, hidden, option, seed):
     residual, features, heading = option
-    with pytest.warns(UserWarning) if n == 1 else _nothing():
+    with pytest.warns(UserWarning) if n == 1 else contextlib.nullcontext():
         model = DARNN(
             n,
             history,
@@ -166,14 +167,6 @@ def test_random_sizes_equal_the_torch_path(b, n, history, future, hidden, option
     assert (got - want).abs().max().item() <= bound
     # an empty batch (the torch path's folded decoder cannot reshape one)
     assert fast.forward(model, x[:0], mask[:0], engine="rust").shape == (0, future, n, 2)
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def test_a_sample_alone_equals_it_in_a_batch_bit_for_bit():

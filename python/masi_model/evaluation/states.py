@@ -17,10 +17,11 @@ def states(
     the dictionary (B, T_f, n, C) float32 when asked for) of a categorical model. The
     factored output is decoded from its symbol scores (:meth:`FactoredHead.decode`, or its
     Rust twin with the Rust engine), never through the C logits unless ``with_probs``."""
+    engine = "rust" if fast.uses_kernel(model, x, engine) else "torch"
     with torch.no_grad():
         if model.head is not None:
             scores = fast.forward(model, x, engine=engine, raw=True)
-            if fast.uses_kernel(model, x, engine):  # masi_fast's decoding, the same rule
+            if engine == "rust":  # masi_fast's decoding, the same rule
                 pred, log_p = fast.decode_factored(scores, model.decode_rule)
             else:
                 pred, log_p = model.head.decode(scores, model.decode_rule)
@@ -39,20 +40,20 @@ def fake_series_absent(
     impossible: int,
     pred: np.ndarray,
     probs: np.ndarray | None,
-    chosen: np.ndarray | None = None,
+    chosen: np.ndarray,
 ) -> None:
     """A series impossible over the whole history (a fake series: no member there) is
     predicted impossible over the horizon, as the labels of F^ts rule a series missing at the
     last observed step absent: the network learns nothing about such series (``mask_fake``
-    leaves them out of the loss), and persistence says the same. ``pred`` (B, T_f, n) and
-    ``probs`` (B, T_f, n, C) are changed in place."""
+    leaves them out of the loss), and persistence says the same. ``pred`` (B, T_f, n), the
+    predicted states' probabilities ``chosen`` (B, T_f, n) and ``probs`` (B, T_f, n, C) are
+    changed in place."""
     fake = (x == impossible).all(axis=1)  # (B, n)
     if not fake.any():
         return
     b, j = fake.nonzero()
     pred[b, :, j] = impossible
-    if chosen is not None:
-        chosen[b, :, j] = 1.0
+    chosen[b, :, j] = 1.0
     if probs is not None:
         probs[b, :, j] = 0.0
         probs[b, :, j, impossible] = 1.0

@@ -3,7 +3,8 @@
 Online prediction is 5 encoder and T_f decoder steps of small products, where torch spends
 most of its time per operation rather than on arithmetic; the kernel
 (:class:`masi_fast.darnn.DarnnKernel`, ``rust/src/darnn/``) runs the same recurrences with
-the same folded decoder (:mod:`masi_model.model.folded`) in f32, split over rayon's threads.
+the same folded decoder (:mod:`masi_model.model.folded`) in f32, a batch's chunks shared
+by the calling thread and helper threads.
 For QTC indices the embeddings and the persistence skip are still computed by the torch
 model's own functions (a few cheap operations), the kernel returns the output layer and the
 factored head's logits are torch's again. For coordinates the kernel also makes the inputs
@@ -145,7 +146,7 @@ def decode_factored(scores: torch.Tensor, rule: str) -> tuple[torch.Tensor, torc
     from masi_fast.darnn import decode_factored as rust_decode
 
     flat = scores.detach().float().cpu().reshape(-1, scores.shape[-1]).numpy()
-    states, log_p = rust_decode(np.ascontiguousarray(flat), rule)
+    states, log_p = rust_decode(flat, rule)
     shape = tuple(scores.shape[:-1])
     return torch.from_numpy(states).view(shape), torch.from_numpy(log_p).view(shape)
 

@@ -105,8 +105,8 @@ impl Feedback {
     }
 
     /// The state at the first decoder step of a chunk of `b` samples of `n` series.
-    pub fn start(&self, start: Option<&(Vec<f32>, Vec<f32>)>, b: usize, n: usize) -> State {
-        let (pos, vel) = start.cloned().unwrap_or_default();
+    pub fn start(&self, start: Option<(Vec<f32>, Vec<f32>)>, b: usize, n: usize) -> State {
+        let (pos, vel) = start.unwrap_or_default();
         let probs = match self {
             Feedback::Coords { .. } => Vec::new(),
             Feedback::Dictionary { embedding: e } | Feedback::Factored { vectors: e } => {

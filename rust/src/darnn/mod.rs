@@ -200,43 +200,37 @@ impl Network {
         }
         let d = self.out_dim();
         let len = b.checked_mul(future).and_then(|v| v.checked_mul(sz.n * d));
-        let out = filled(len, 0.0f32, "DA-RNN predictions")?;
-        let mut out = Array4::from_shape_vec((b, future, sz.n, d), out)
-            .map_err(|e| KernelError::Shape(e.to_string()))?;
-        if b == 0 {
-            return Ok(out);
-        }
+        let mut out = filled(len, 0.0f32, "DA-RNN predictions")?;
         // Chunks of CHUNK samples from a shared queue, taken by the calling thread and by
         // helpers it starts: a helper that starts late (a sleeping core of a VM can take
         // milliseconds to wake) leaves its share to the caller instead of stalling it, as a
         // blocking thread pool would. A batch of one chunk stays on the calling thread.
         let per = future * sz.n * d;
-        let flat = out
-            .as_slice_mut()
-            .ok_or_else(|| KernelError::Value("DA-RNN predictions: not contiguous".into()))?;
-        let queue = Mutex::new(flat.chunks_mut(CHUNK * per).enumerate());
-        let work = || -> KernelResult<()> {
-            loop {
-                let next = queue.lock().map_err(|_| poisoned())?.next();
-                let Some((i, part)) = next else {
-                    return Ok(());
-                };
-                let (lo, hi) = (i * CHUNK, (i * CHUNK + CHUNK).min(b));
-                let input = Chunk::gather(feats, skip, start, lo, hi);
-                part.copy_from_slice(&self.run_chunk(&input, future)?);
-            }
-        };
-        let helpers = (rayon::current_num_threads().max(1) - 1).min(b.div_ceil(CHUNK) - 1);
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = (0..helpers).map(|_| scope.spawn(work)).collect();
-            let mine = work();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_else(|_| Err(poisoned())))
-                .chain(std::iter::once(mine))
-                .collect::<KernelResult<Vec<()>>>()
-        })?;
-        Ok(out)
+        if per > 0 && b > 0 {
+            let queue = Mutex::new(out.chunks_mut(CHUNK * per).enumerate());
+            let work = || -> KernelResult<()> {
+                loop {
+                    let next = queue.lock().map_err(|_| poisoned())?.next();
+                    let Some((i, part)) = next else {
+                        return Ok(());
+                    };
+                    let (lo, hi) = (i * CHUNK, (i * CHUNK + CHUNK).min(b));
+                    self.run_chunk(Chunk::gather(feats, skip, start, lo, hi), future, part)?;
+                }
+            };
+            let helpers = (rayon::current_num_threads().max(1) - 1).min(b.div_ceil(CHUNK) - 1);
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = (0..helpers).map(|_| scope.spawn(work)).collect();
+                let mine = work();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|_| Err(poisoned())))
+                    .chain(std::iter::once(mine))
+                    .collect::<KernelResult<Vec<()>>>()
+            })?;
+        }
+        Array4::from_shape_vec((b, future, sz.n, d), out)
+            .map_err(|e| KernelError::Shape(e.to_string()))
     }
 
     /// F^ts from coordinates `x` (B, T_h, n, 2) and their `mask` (B, T_h, n): the inputs made
@@ -275,34 +269,39 @@ impl Network {
         Ok(preds)
     }
 
-    /// One chunk's predictions (b, future, n, out_dim) in C order, with the step loop compiled
-    /// for AVX2 and FMA where the CPU has them (the same operations, wider and fused in one
-    /// instruction).
-    fn run_chunk(&self, input: &Chunk, future: usize) -> KernelResult<Vec<f32>> {
+    /// One chunk's predictions (b, future, n, out_dim) into `preds` in C order, with the step
+    /// loop compiled for AVX2 and FMA where the CPU has them (the same operations, wider and
+    /// fused in one instruction).
+    fn run_chunk(&self, input: Chunk, future: usize, preds: &mut [f32]) -> KernelResult<()> {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                 // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
-                return unsafe { self.run_chunk_avx2(input, future) };
+                return unsafe { self.run_chunk_avx2(input, future, preds) };
             }
         }
-        self.chunk_body(input, future)
+        self.chunk_body(input, future, preds)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn run_chunk_avx2(&self, input: &Chunk, future: usize) -> KernelResult<Vec<f32>> {
-        self.chunk_body(input, future)
+    unsafe fn run_chunk_avx2(
+        &self,
+        input: Chunk,
+        future: usize,
+        preds: &mut [f32],
+    ) -> KernelResult<()> {
+        self.chunk_body(input, future, preds)
     }
 
     /// The encoder, then the decoder rolled forward (sizes checked by `forward`).
     #[inline(always)]
-    fn chunk_body(&self, input: &Chunk, future: usize) -> KernelResult<Vec<f32>> {
+    fn chunk_body(&self, input: Chunk, future: usize, preds: &mut [f32]) -> KernelResult<()> {
         let sz = self.sizes;
         let (b, n, f, th) = (input.b, sz.n, sz.features, sz.history);
         let (w, h, g) = (&self.w, sz.hidden, 4 * sz.hidden);
         let mut buf = Buffers::new(b, n, f, h, sz.outputs, th, [w.u_e.cols, w.u_d.cols]);
-        let enc = self.encode(input, &mut buf);
+        let enc = self.encode(&input, &mut buf);
         // what every encoder state brings to the attention scores and to the context maps
         let uh = steps::affine(&enc, &w.u_d, &w.u_d_bias);
         let maps = steps::affine(&enc, &w.ctx, &w.ctx_bias);
@@ -312,9 +311,7 @@ impl Network {
             .flat_map(|i| input.feats[(i * th + th - 1) * step..(i * th + th) * step].iter())
             .copied()
             .collect();
-        let d = self.out_dim();
-        let mut preds = vec![0.0f32; b * future * n * d];
-        let mut state = self.feedback.start(input.start.as_ref(), b, n);
+        let mut state = self.feedback.start(input.start, b, n);
         buf.reset();
         let co = g + n * sz.outputs;
         for t in 0..future {
@@ -343,9 +340,9 @@ impl Network {
                 }
             }
             self.feedback
-                .apply(&buf.out, &mut state, &mut prev, &mut preds, (t, future, n))?;
+                .apply(&buf.out, &mut state, &mut prev, preds, (t, future, n))?;
         }
-        Ok(preds)
+        Ok(())
     }
 
     /// The encoder states (b T_h, H) of a chunk, row i T_h + t (Qin et al. eqs. 8-11).
