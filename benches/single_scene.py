@@ -94,11 +94,13 @@ def _entries(run: Path) -> dict[tuple[str, float, float], dict]:
 
 
 def _kept(run: Path, key: str) -> str:
-    """The kept epoch of an experiment (0 = the untrained model, its baseline)."""
+    """The kept epoch of an experiment (0 = the untrained model, its baseline; "v" = the
+    untrained model with the velocity skip alone: the QTC states of constant velocity)."""
     path = run / "train" / key / "train_metrics.json"
     if not path.is_file():
         return "–"
-    return str(json.loads(path.read_text())["summary"]["best_epoch"])
+    summary = json.loads(path.read_text())["summary"]
+    return "v" if summary.get("kept") == "velocity" else str(summary["best_epoch"])
 
 
 def _pair(a: float | None, b: float | None) -> tuple[str, int]:

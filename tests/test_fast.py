@@ -266,8 +266,8 @@ def test_trained_demo_models_equal_the_torch_path(quick_demo):
         key = get_framework(exp.framework).key
         args = {"framework": key, "radius": exp.radius, "future": model.future}
         if model.categorical:
-            x = batch["x"]
-            got, want = (fast.forward(model, x, engine=e) for e in ("rust", "torch"))
+            x, prior = batch["x"], batch.get("prior")
+            got, want = (fast.forward(model, x, engine=e, prior=prior) for e in ("rust", "torch"))
             assert (got - want).abs().max().item() < 1e-4
             _same_states_but_near_ties(model, got, want)
         else:

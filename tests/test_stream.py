@@ -58,6 +58,8 @@ def _model(framework: str, **options) -> DARNN:
 OPTIONS = {
     "ts": {"residual": "velocity", "coord_features": "motion", "heading_frame": True},
     "QTC-6": {"output": "factored", "persistence_skip": True, "decode": "min_distance"},
+    # the velocity skip reads the constant-velocity states of the history's coordinates
+    "QTC-4": {"persistence_skip": True, "velocity_skip": True},
 }
 
 
@@ -87,6 +89,7 @@ def _movers(frame):
         ("ts", False),
         ("ts", True),
         ("QTC-4", False),
+        ("QTC-4", True),
         ("QTC-6", True),
         ("cv", False),
         ("persist", False),
@@ -102,7 +105,8 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
     model = {"cv": ConstantVelocity(), "persist": Persistence()}.get(framework)
     model = model or _model(framework, **(OPTIONS[framework] if options else {}))
     samples = masi_fast.build_samples(scene.tracks, R, H, F, max_members=NSTAR, static=scene.static)
-    offline = ClusterDataset(scene.tracks, samples, key)
+    velocity = bool(getattr(model, "velocity_skip", False))
+    offline = ClusterDataset(scene.tracks, samples, key, velocity_prior=velocity)
     # Gaps in a recorded scene stay gaps with the scene's own resampling rule (consecutive
     # frames only); the default 0.5 s would bridge the three missing steps of agent 3.
     online = _predictor(model, framework, scene, max_gap_s=1.5 / FPS, full_probs=True)

@@ -103,6 +103,8 @@ DEFAULTS: dict[str, Any] = {
         # persists", decoding argmax | min_distance
         "output": _MASI["output"],
         "persistence_skip": _MASI["persistence_skip"],
+        # ... and from the QTC states of constant velocity (the network weighs both)
+        "velocity_skip": True,
         "decode": _MASI["decode"],
         "num_threads": 0,  # torch CPU threads while training; 0 = masi's default
         "device": "auto",  # auto (CUDA when present) | cpu | cuda | cuda:N
@@ -140,6 +142,7 @@ PAPER_TRAIN: dict[str, Any] = {
     "ts_loss": "rmse",
     "membership_weight": 0.0,
     "persistence_skip": False,
+    "velocity_skip": False,
     "decode": "argmax",
     "output": "dictionary",
     "select": "loss",

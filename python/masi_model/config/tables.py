@@ -90,6 +90,7 @@ class TrainTable:
     membership_tau: float
     output: str
     persistence_skip: bool
+    velocity_skip: bool
     decode: str
     num_threads: int
     device: str

@@ -82,4 +82,27 @@ class Persistence:
         return np.repeat(last[:, None, :], future, axis=1)
 
 
-__all__ = ["ConstantVelocity", "Persistence"]
+def velocity_prior(
+    windows: np.ndarray,
+    history: int,
+    future: int,
+    variant: str,
+    radius: float,
+    options: QtcOptions = DEFAULT_OPTIONS,
+) -> np.ndarray:
+    """The QTC states (B, T_f, n*) int64 of constant velocity from coordinate windows
+    (B, >= history, 1 + n*, 2) (NaN = missing; :meth:`masi_fast.SampleIndex.coord_windows`):
+    exactly the ``cv,1`` / ``cv,2`` labels of the same samples -- the coordinates rounded to
+    float32 as a ``ts`` batch holds them, extrapolated and labelled by the same rule. What
+    the velocity skip of a QTC model starts from (:mod:`masi_model.model.skips`)."""
+    from .scoring import coords_to_labels
+
+    hist = np.asarray(windows)[:, :history].astype(np.float32)
+    mask = ~np.isnan(hist[..., 0])
+    pred = ConstantVelocity().predict_coords(torch.from_numpy(hist), torch.from_numpy(mask), future)
+    anchor = hist[:, -1]
+    labels = coords_to_labels(anchor, mask[:, -1], pred, mask, variant, radius, options)
+    return labels.astype(np.int64)
+
+
+__all__ = ["ConstantVelocity", "Persistence", "velocity_prior"]

@@ -135,10 +135,13 @@ def predict_batch(
             sync(dev)
             seconds = time.perf_counter() - t0
             return _from_coords("ts", out.float().cpu().numpy(), batch, radius, seconds, options)
-        pred, chosen, probs = states(predictor, x, engine, with_probs)
+        prior = batch.get("prior")
+        prior = None if prior is None else prior.to(dev)
+        pred, chosen, probs = states(predictor, x, engine, with_probs, prior)
         sync(dev)
         seconds = time.perf_counter() - t0
-        fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs, chosen)
+        given = None if prior is None else batch["prior"].numpy()
+        fake_series_absent(batch["x"].numpy(), spec.n_classes - 1, pred, probs, chosen, given)
         return BatchPrediction(
             {spec.name: pred},
             {spec.name: "y"},

@@ -34,7 +34,6 @@ the defaults.
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -45,6 +44,7 @@ from torch import nn
 from . import decoding, motion, qtc_head
 from .folded import FoldedDecoder
 from .options import check_options, check_sizes, residual_rule
+from .skips import init_skips, skip_scores
 
 
 class InputAttention(nn.Module):
@@ -109,6 +109,10 @@ class DARNN(nn.Module):
             state has about 90 % of the probability): the network learns the changes from
             "nothing changes". With the factored output the skip raises each symbol's last
             value (and "impossible" when the last state was impossible).
+        velocity_skip: QTC only, add ``w_v * onehot(prior[t])`` at each future step t, where
+            ``prior`` are the QTC states of constant velocity (:mod:`masi_model.model.skips`;
+            ``forward`` then needs ``prior``). Alone, a zero output layer is the QTC labels
+            of constant velocity; with the persistence skip, the network weighs both.
         output: QTC only, the embedding and output layer (:mod:`masi_model.model.qtc_head`):
             "dictionary" (a free vector / logit per state, the paper) or "factored" (through
             the states' symbol values; the same softmax over the dictionary, far cheaper for
@@ -133,6 +137,7 @@ class DARNN(nn.Module):
         coord_features: str = "position",
         heading_frame: bool = False,
         persistence_skip: bool = False,
+        velocity_skip: bool = False,
         decode: str = "argmax",
         output: str = "dictionary",
     ) -> None:
@@ -153,7 +158,7 @@ class DARNN(nn.Module):
             self.residual,
             coord_features,
             heading_frame,
-            persistence_skip,
+            persistence_skip or velocity_skip,
             decode,
             coord_dim,
         )
@@ -161,6 +166,7 @@ class DARNN(nn.Module):
         self.n_classes, self.hidden = n_classes, hidden
         self.coord_dim, self.coord_features = coord_dim, coord_features
         self.heading_frame, self.persistence_skip = bool(heading_frame), bool(persistence_skip)
+        self.velocity_skip = bool(velocity_skip)
         self.decode_rule = decode
         self.features = embedding_dim if self.categorical else motion.FEATURES[coord_features]
         self.output, self.embedding_dim = output, embedding_dim
@@ -185,22 +191,10 @@ class DARNN(nn.Module):
         if self.residual != "none":
             nn.init.zeros_(self.v_y.weight)
             nn.init.zeros_(self.v_y.bias)
-        self._init_skip()
+        init_skips(self)
         self._factors = None
         if self.categorical and decode == "min_distance":
             self._factors = decoding.distance_factors(decoding.variant_of(n_classes))
-
-    def _init_skip(self) -> None:
-        """The learned weights of the persistence skip (None without it)."""
-        n_classes = self.n_classes
-        self.skip_weight = self.skip_impossible = None
-        if self.persistence_skip:
-            # the last state starts with ~90 % (per symbol, for the factored output)
-            self.skip_weight = nn.Parameter(
-                torch.tensor(math.log(9.0 * (2 if self.head is not None else n_classes - 1)))
-            )
-            if self.head is not None:
-                self.skip_impossible = nn.Parameter(torch.tensor(math.log(9.0 * (n_classes - 1))))
 
     # -- construction arguments (saved with checkpoints) -------------------------------------
     @property
@@ -220,6 +214,7 @@ class DARNN(nn.Module):
             "coord_features": self.coord_features,
             "heading_frame": self.heading_frame,
             "persistence_skip": self.persistence_skip,
+            "velocity_skip": self.velocity_skip,
             "decode": self.decode_rule,
             "output": self.output,
         }
@@ -230,7 +225,9 @@ class DARNN(nn.Module):
             raise TypeError("decode() is for the categorical (QTC) frameworks")
         return decoding.decode(logits, self.decode_rule, self._factors)
 
-    def _check(self, x: torch.Tensor, x_mask: torch.Tensor | None) -> None:
+    def _check(
+        self, x: torch.Tensor, x_mask: torch.Tensor | None, prior: torch.Tensor | None = None
+    ) -> None:
         want = (self.history, self.n_series) + (() if self.categorical else (self.coord_dim,))
         if x.dim() != len(want) + 1 or tuple(x.shape[1:]) != want:
             raise ValueError(
@@ -245,6 +242,12 @@ class DARNN(nn.Module):
             raise ValueError(
                 f"x_mask must have shape {tuple(x.shape[:3])} (B, T_h, n), got "
                 f"{tuple(x_mask.shape)}"
+            )
+        want_prior = (x.shape[0], self.future, self.n_series)
+        if prior is not None and (tuple(prior.shape) != want_prior or prior.is_floating_point()):
+            raise ValueError(
+                f"prior must be integer QTC states of shape {want_prior} (B, T_f, n), got "
+                f"{tuple(prior.shape)} {prior.dtype}"
             )
 
     def _encode(self, feats: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
@@ -273,6 +276,7 @@ class DARNN(nn.Module):
         generator: torch.Generator | None = None,
         return_attention: bool = False,
         raw: bool = False,
+        prior: torch.Tensor | None = None,
     ) -> torch.Tensor | tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Predict T_f steps of every series.
 
@@ -288,11 +292,13 @@ class DARNN(nn.Module):
             return_attention: also return {"input": (B, T_h, n), "temporal": (B, T_f, T_h)}.
             raw: the factored output's symbol scores (B, T_f, n, 3m + 1) instead of the
                 logits (what the training loss reads; see :mod:`masi_model.model.qtc_head`).
+            prior: QTC with the velocity skip only, (B, T_f, n) int64: the QTC states of
+                constant velocity (``batch["prior"]``; see :mod:`masi_model.model.skips`).
 
         Returns:
             logits (B, T_f, n, n_classes) or coordinates (B, T_f, n, 2) [, attention].
         """
-        self._check(x, x_mask)
+        self._check(x, x_mask, prior)
         if teacher_forcing > 0:
             if y is None:
                 raise ValueError("teacher_forcing > 0 needs the true future y")
@@ -300,7 +306,7 @@ class DARNN(nn.Module):
             if tuple(y.shape) != want_y:
                 raise ValueError(f"y must have shape {want_y}, got {tuple(y.shape)}")
         if self.categorical:
-            pred, alphas, betas = self._forward_qtc(x, y, teacher_forcing, generator, raw)
+            pred, alphas, betas = self._forward_qtc(x, y, teacher_forcing, generator, raw, prior)
         else:
             pred, alphas, betas = self._forward_coords(x, x_mask, y, teacher_forcing, generator)
         if return_attention:
@@ -335,24 +341,17 @@ class DARNN(nn.Module):
             return self.head.embed(indices)
         return self.embedding(indices.long())
 
-    def _skip(self, last: torch.Tensor) -> torch.Tensor | None:
-        """What the persistence skip adds to the output layer, (B, n, out) or None."""
-        if self.skip_weight is None:
-            return None
-        if self.head is None:
-            return self.skip_weight * nn.functional.one_hot(last.long(), self.n_classes)
-        hot = self.head.skip(last)
-        weights = torch.cat(
-            [self.skip_weight.expand(hot.shape[-1] - 1), self.skip_impossible[None]]
-        )
-        return hot * weights
+    def _skip(self, last: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor | None:
+        """What the skips add to the output layer, (B, S, n, out) or None
+        (:func:`~masi_model.model.skips.skip_scores`)."""
+        return skip_scores(self, last, prior)
 
-    def _forward_qtc(self, x, y, teacher_forcing, generator, raw):
+    def _forward_qtc(self, x, y, teacher_forcing, generator, raw, prior):
         feats = self._embed(x)  # (B, T_h, n, E)
         b = feats.shape[0]
         enc, alphas = self._encode(feats)
         uh = self.temporal_attention.u_d(enc)
-        skip = self._skip(x[:, -1])
+        skip = self._skip(x[:, -1], prior)
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
         outputs, betas = [], []
@@ -360,7 +359,7 @@ class DARNN(nn.Module):
         for t in range(self.future):
             out, state, beta = step(prev, state)
             if skip is not None:
-                out = out + skip
+                out = out + skip[:, min(t, skip.shape[1] - 1)]
             outputs.append(out)
             betas.append(beta)
             if self._use_true(t, teacher_forcing, generator):

@@ -5,7 +5,7 @@ most of its time per operation rather than on arithmetic; the kernel
 (:class:`masi_fast.darnn.DarnnKernel`, ``rust/src/darnn/``) runs the same recurrences with
 the same folded decoder (:mod:`masi_model.model.folded`) in f32, a batch's chunks shared
 by the calling thread and helper threads.
-For QTC indices the embeddings and the persistence skip are still computed by the torch
+For QTC indices the embeddings and the skips are still computed by the torch
 model's own functions (a few cheap operations), the kernel returns the output layer and the
 factored head's logits are torch's again. For coordinates the kernel also makes the inputs
 and turns the positions back from the heading frame (``rust/src/darnn/coords.rs``, the rules
@@ -107,16 +107,19 @@ def forward(
     engine: str | None = None,
     *,
     raw: bool = False,
+    prior: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """``model(x, x_mask=x_mask, raw=raw)`` without gradients, by ``engine`` (None: the
-    default): logits (B, T_f, n, C) for QTC indices (with ``raw``, the factored output's
-    symbol scores (B, T_f, n, K)), coordinates (B, T_f, n, 2) for F^ts."""
+    """``model(x, x_mask=x_mask, raw=raw, prior=prior)`` without gradients, by ``engine``
+    (None: the default): logits (B, T_f, n, C) for QTC indices (with ``raw``, the factored
+    output's symbol scores (B, T_f, n, K)), coordinates (B, T_f, n, 2) for F^ts."""
     with torch.no_grad():
         if not uses_kernel(model, x, engine):
-            return model(x, raw=raw) if model.categorical else model(x, x_mask=x_mask)
-        model._check(x, x_mask)
+            if model.categorical:
+                return model(x, raw=raw, prior=prior)
+            return model(x, x_mask=x_mask)
+        model._check(x, x_mask, prior)
         if model.categorical:
-            return _forward_qtc(model, x, raw)
+            return _forward_qtc(model, x, raw, prior)
         return _forward_coords(model, x, x_mask)
 
 
@@ -124,9 +127,9 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return np.ascontiguousarray(t.detach().to(torch.float32).numpy())
 
 
-def _forward_qtc(model, x: torch.Tensor, raw: bool) -> torch.Tensor:
+def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
     feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
-    skip = model._skip(x[:, -1])
+    skip = model._skip(x[:, -1], prior)  # (B, 1 or T_f, n, out)
     out = kernel_of(model).forward(
         _np(feats), model.future, skip=None if skip is None else _np(skip)
     )

@@ -65,7 +65,9 @@ def check_options(
             )
         return
     if persistence_skip or decode != "argmax":
-        raise ValueError("persistence_skip and decode are for QTC indices (n_classes set) only")
+        raise ValueError(
+            "persistence_skip, velocity_skip and decode are for QTC indices (n_classes set) only"
+        )
     if coord_dim != 2 and (residual == "velocity" or heading_frame or coord_features != "position"):
         raise ValueError("the motion features, heading frame and velocity rule need coord_dim=2")
 

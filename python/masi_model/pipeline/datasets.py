@@ -9,6 +9,7 @@ per scene.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any
 
 from ..config import RunConfig
@@ -40,6 +41,9 @@ def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict
     fps = smp.run_fps(roles)
     kind = get_framework(exp.framework).key
     options = cfg.samples.qtc_options()
+    # QTC batches carry the constant-velocity states when the models read them
+    prior = kind != "ts" and bool(cfg.train.velocity_skip)
+    make = partial(cluster_dataset, kind, options=options, velocity_prior=prior)
     parts: dict[str, list[Any]] = {name: [] for name in PARTS}
     for role, scenes in roles.items():
         for sc in scenes:
@@ -52,7 +56,7 @@ def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict
             if found is None or len(found) == 0:
                 continue
             if role != "all":
-                parts[role].append(cluster_dataset(kind, sc.tracks, found, options=options))
+                parts[role].append(make(sc.tracks, found))
                 continue
             rows = split_rows(
                 found,
@@ -63,9 +67,7 @@ def _parts(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> dict
             )
             for name, r in zip(("train", "val", "test"), rows):
                 if len(r):
-                    parts[name].append(
-                        cluster_dataset(kind, sc.tracks, found, rows=r, options=options)
-                    )
+                    parts[name].append(make(sc.tracks, found, rows=r))
     return parts
 
 

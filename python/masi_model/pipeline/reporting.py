@@ -85,6 +85,12 @@ def _rival(results: list[dict], e: dict, base: str) -> dict | None:
 
 def _why(e: dict, b: dict) -> str:
     """The evidence behind a model that does not beat its baseline."""
+    if e.get("kept") == "velocity":
+        return (
+            " -- the model selection kept the untrained model with the velocity skip alone "
+            "(the QTC states of constant velocity), which beat persistence on the validation "
+            "windows"
+        )
     if e.get("kept") == "baseline":
         return (
             " -- the model selection kept the untrained model, which is this baseline: no "

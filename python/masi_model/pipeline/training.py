@@ -30,6 +30,7 @@ _PASSED = (
     "membership_weight",
     "membership_tau",
     "persistence_skip",
+    "velocity_skip",
     "decode",
     "output",
     "select",

@@ -420,7 +420,15 @@ class Predictor:
     def _dataset(self, tracks: np.ndarray, samples: masi_fast.Samples) -> Any:
         from ..windows.build import cluster_dataset
 
-        return cluster_dataset(self.key, tracks, samples, options=self.qtc_options)
+        prior = bool(getattr(self.model, "velocity_skip", False))
+        return cluster_dataset(
+            self.key,
+            tracks,
+            samples,
+            options=self.qtc_options,
+            velocity_prior=prior,
+            prior_future=self.future,
+        )
 
     def __repr__(self) -> str:
         return (

@@ -60,8 +60,9 @@ def augment(
     if framework in ("qtc4", "qtc6"):
         if mirror:
             table = mirror_table("c1" if framework == "qtc4" else "c2")
-            for key in ("x", "y"):
-                out[key] = torch.where(flip.view(-1, 1, 1), table[batch[key]], batch[key])
+            for key in ("x", "y", "prior"):
+                if key in batch:
+                    out[key] = torch.where(flip.view(-1, 1, 1), table[batch[key]], batch[key])
         return out
     angle = (
         torch.rand(b, generator=generator, dtype=torch.float64) * (2 * math.pi) if rotate else None

@@ -126,7 +126,7 @@ class Progress:
     # epoch's scores and what was kept
     start_parts: dict[str, Any] | None = None
     best_scores: dict[str, float] | None = None
-    kept: str = "trained"  # "baseline" (the untrained model), "init" or "trained"
+    kept: str = "trained"  # "baseline" / "velocity" (untrained models), "init" or "trained"
 
     @property
     def start_scores(self) -> dict[str, float] | None:

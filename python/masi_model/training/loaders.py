@@ -34,6 +34,12 @@ def check_dataset(cfg: TrainConfig, ds: Dataset, name: str) -> tuple[int, int, i
             raise ValueError(
                 f"TrainConfig.{field_name} = {want} but {name} has {field_name} = {got}"
             )
+    if fw.categorical and cfg.velocity_skip and not getattr(ds, "velocity_prior", False):
+        raise ValueError(
+            f"TrainConfig.velocity_skip needs the constant-velocity states in the batches: "
+            f"build {name} with velocity_prior=True (ClusterDataset / cluster_dataset), or "
+            "set velocity_skip=False"
+        )
     return int(_attr(ds, "n_series")), history, future
 
 

@@ -75,7 +75,7 @@ class TrainResult:
     # (best_epoch 0: the untrained baseline or the init checkpoint was kept, see ``kept``)
     start_scores: dict[str, float] | None = None
     best_scores: dict[str, float] | None = None
-    kept: str = "trained"  # "baseline", "init" or "trained"
+    kept: str = "trained"  # "baseline", "velocity", "init" or "trained"
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -106,6 +106,7 @@ def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
     if fw.categorical:
         options = {
             "persistence_skip": cfg.persistence_skip,
+            "velocity_skip": cfg.velocity_skip,
             "decode": cfg.decode,
             "output": cfg.output,
         }

@@ -28,6 +28,8 @@ def _outputs(
     extra: dict[str, Any] = {}
     if not spec.categorical and "x_mask" in batch:
         extra["x_mask"] = batch["x_mask"].to(dev)
+    if spec.categorical and "prior" in batch:
+        extra["prior"] = batch["prior"].to(dev)
     if _head(model) is not None:
         extra["raw"] = True  # symbol scores: the loss needs no dictionary-wide softmax
     return model(x, y=y, teacher_forcing=teacher_forcing, generator=generator, **extra)

@@ -4,7 +4,10 @@
 the numbers the user is shown: μ(d_QTC) for F^QTC-4 / F^QTC-6; μ(d_QTC) of F^ts,1 and F^ts,2
 and the ego's ADE for F^ts. The untrained model is the first candidate, its output layer set
 to zero (:func:`start_model`): for masi's models that is exactly QTC persistence (the
-persistence skip alone decides) / constant velocity (the "velocity" residual rule). A trained
+persistence skip alone decides) / constant velocity (the "velocity" residual rule). A QTC
+model with the velocity skip has a second untrained candidate, the velocity skip alone (the
+QTC states of constant velocity, ``kept = "velocity"``), which replaces persistence as the
+starting point when it beats it on validation by the same rule as a trained epoch. A trained
 epoch can replace it only when none of its scores is worse than the untrained model's and at
 least one is better by more than ``select_margin`` standard errors of the paired per-window
 difference (validation sets of a small scene are a few hundred overlapping windows: a lucky
@@ -44,19 +47,40 @@ def is_its_baseline_at_zero(model: torch.nn.Module) -> bool:
     )
 
 
-def start_model(model: torch.nn.Module) -> torch.nn.Module:
-    """The first candidate: a copy of the untrained ``model`` whose output layer is zero when
-    that makes it its baseline (:func:`is_its_baseline_at_zero`). Training itself starts
-    from the random output layer, which learns faster than a zero one (the layers below it
-    get no gradient while it is zero)."""
+def start_model(model: torch.nn.Module, kind: str = "baseline") -> torch.nn.Module:
+    """An untrained candidate: a copy of the untrained ``model`` whose output layer is zero
+    when that makes it a baseline. ``kind`` "baseline": its baseline
+    (:func:`is_its_baseline_at_zero`; the velocity skip, if any, set to zero); "velocity":
+    the velocity skip alone (the persistence skip set to zero), the QTC states of constant
+    velocity. Training itself starts from the random output layer, which learns faster than
+    a zero one (the layers below it get no gradient while it is zero)."""
     import copy
 
+    from ..model.skips import SKIPS
+
     start = copy.deepcopy(model)
-    if is_its_baseline_at_zero(start):
+    velocity = bool(getattr(start, "velocity_skip", False))
+    if kind == "velocity" and not velocity:
+        raise ValueError("kind='velocity' needs a model with the velocity skip")
+    off = {"baseline": "velocity_skip", "velocity": "persistence_skip"}[kind]
+    if kind == "velocity" or is_its_baseline_at_zero(start):
         with torch.no_grad():
             start.v_y.weight.zero_()
             start.v_y.bias.zero_()
+            for flag, *weights in SKIPS:
+                for name in weights if flag == off else ():
+                    if getattr(start, name, None) is not None:
+                        getattr(start, name).zero_()
     return start
+
+
+def start_kinds(model: torch.nn.Module) -> tuple[str, ...]:
+    """The untrained candidates of ``model`` (:func:`start_model`'s kinds), the first the
+    default starting point."""
+    velocity = bool(getattr(model, "velocity_skip", False))
+    if not velocity:
+        return ("baseline",)
+    return ("baseline", "velocity") if model.persistence_skip else ("velocity",)
 
 
 def validation_parts(
@@ -144,13 +168,22 @@ def first_candidates(
     out: Any,
     rank: int,
 ) -> None:
-    """select = "metric": the untrained baseline (and the ``init`` checkpoint) as the first
-    candidates, ``best.pt`` the better of them."""
-    start = start_model(model)
+    """select = "metric": the untrained baselines (and the ``init`` checkpoint) as the first
+    candidates, ``best.pt`` the better of them. The starting point every later candidate
+    must beat is the first baseline, or the second (the velocity skip alone) where it beats
+    the first by the selection's rule."""
+    kinds = start_kinds(model)
+    start = start_model(model, kinds[0])
     start_parts = validation_parts(start, val_ds, cfg, device)
+    kept = kinds[0]
+    for kind in kinds[1:]:
+        cand = start_model(model, kind)
+        parts = validation_parts(cand, val_ds, cfg, device)
+        if relative_score(parts, start_parts, cfg.select_margin) < math.inf:
+            start, start_parts, kept = cand, parts, kind
     progress.start_parts = parts_to_lists(start_parts)
     progress.best_scores = scores_of(start_parts)
-    progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, "baseline"
+    progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, kept
     best = start
     if cfg.init:
         parts = validation_parts(model, val_ds, cfg, device)
@@ -189,6 +222,7 @@ __all__ = [
     "parts_to_lists",
     "relative_score",
     "scores_of",
+    "start_kinds",
     "start_model",
     "uses_metric",
     "validation_parts",

@@ -66,6 +66,13 @@ class TrainConfig:
             present) at every future step -- what the QTC labels of F^ts depend on (a member
             outside R, or gone, is "impossible"). The ego's position is held fixed in it.
         persistence_skip: F^QTC only: logits start from "the last observed state persists".
+        velocity_skip: F^QTC only: logits also start from the QTC states of constant velocity
+            (:mod:`masi_model.model.skips`; the datasets must be built with
+            ``velocity_prior=True``). With ``select = "metric"`` the untrained model with
+            this skip alone -- exactly the ``cv,1`` / ``cv,2`` labels -- is a candidate too.
+            On in a run config's masi preset (``[train] velocity_skip``), whose datasets
+            carry the prior; off in :meth:`recommended`, which cannot know that a dataset
+            built by hand does.
         decode: F^QTC only: "argmax" (the paper) or "min_distance" (the least expected d_QTC).
         output: F^QTC only: "dictionary" (the paper's embedding and output layer) or
             "factored" (through the states' symbols, :mod:`masi_model.model.qtc_head`).
@@ -117,6 +124,7 @@ class TrainConfig:
     membership_weight: float = 0.0
     membership_tau: float = 0.3
     persistence_skip: bool = False
+    velocity_skip: bool = False
     decode: str = "argmax"
     output: str = "dictionary"
     augment_mirror: bool = False

@@ -20,20 +20,38 @@ DS_ATTRS = (
     "definition",
     "threshold",
     "angle_threshold",
+    "velocity_prior",
+    "prior_future",
 )
 
 
 def cluster_dataset(
-    kind: str, tracks: Any, samples: Any, rows: Any = None, options: Any = None
+    kind: str,
+    tracks: Any,
+    samples: Any,
+    rows: Any = None,
+    options: Any = None,
+    velocity_prior: bool = False,
+    prior_future: int | None = None,
 ) -> Any:
     """The ``ClusterDataset`` of a run's settings: every dataset the pipeline makes, and the
     online predictor's batch of a frame (:mod:`masi_model.stream`), comes from here, so that a
     model sees its inputs built by one rule. ``options``: the run's
-    :class:`~masi_model.evaluation.labels.QtcOptions` (None: the defaults)."""
+    :class:`~masi_model.evaluation.labels.QtcOptions` (None: the defaults); ``velocity_prior``:
+    QTC batches hold the constant-velocity states a model with the velocity skip reads (over
+    ``prior_future`` steps: default, the samples' future)."""
     from .dataset import ClusterDataset
 
     qtc = {} if options is None else options.as_kwargs()
-    return ClusterDataset(tracks, samples, kind, rows=rows, **qtc)
+    return ClusterDataset(
+        tracks,
+        samples,
+        kind,
+        rows=rows,
+        velocity_prior=velocity_prior,
+        prior_future=prior_future,
+        **qtc,
+    )
 
 
 def limit(ds: Any, max_samples: int, seed: int) -> Any:

@@ -70,8 +70,12 @@ class _BatchedItems(torch.utils.data.Dataset):
     definition: str
     threshold: float
     angle_threshold: float
+    velocity_prior: bool
+    prior_future: int
 
-    def _windows(self, pos: np.ndarray) -> np.ndarray:
+    def _windows(self, pos: np.ndarray, coords: bool = False) -> np.ndarray:
+        """The raw windows of the samples at ``pos``: the framework's (QTC indices or
+        coordinates), or coordinates whatever the framework (``coords``)."""
         raise NotImplementedError
 
     def _qtc_options(self) -> dict[str, Any]:
@@ -87,11 +91,15 @@ class _BatchedItems(torch.utils.data.Dataset):
         """The items ``idxs`` (dataset positions) as one dict of batched tensors (leading B).
         ``future=False`` (online prediction: no future exists yet) leaves out the true
         future's keys and the work of their QTC labels."""
-        windows = self._windows(_positions(idxs, len(self)))
+        pos = _positions(idxs, len(self))
+        windows = self._windows(pos)
         h = self.history
-        if BY_KEY[self.framework].variant is not None:
+        variant = BY_KEY[self.framework].variant
+        if variant is not None:
             q = windows.astype(np.int64)
             x = {"x": torch.from_numpy(q[:, :h].copy())}
+            if self.velocity_prior:
+                x["prior"] = torch.from_numpy(self._prior(pos, variant))
             return {**x, "y": torch.from_numpy(q[:, h:].copy())} if future else x
         # The kernel writes absent points as NaN in both coordinates: x alone decides.
         mask = ~np.isnan(windows[..., 0])
@@ -112,6 +120,16 @@ class _BatchedItems(torch.utils.data.Dataset):
         batch["y"] = torch.from_numpy(filled[:, h:].copy())
         batch["y_mask"] = torch.from_numpy(mask[:, h:].copy())
         return batch
+
+    def _prior(self, pos: np.ndarray, variant: str) -> np.ndarray:
+        """The QTC states of constant velocity (B, T_f, n*) of the samples at ``pos``."""
+        from ..evaluation.baselines import velocity_prior
+        from ..evaluation.labels import QtcOptions
+
+        coords = self._windows(pos, coords=True)
+        options = QtcOptions(**self._qtc_options())
+        steps = self.prior_future
+        return velocity_prior(coords, self.history, steps, variant, self.radius, options)
 
     def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
         """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
@@ -145,6 +163,11 @@ class ClusterDataset(_BatchedItems):
             None = all samples.
         fill: value replacing missing coordinates in the ``ts`` tensors.
         definition, threshold, angle_threshold: QTC options (see :func:`masi_fast.encode_qtc`).
+        velocity_prior: qtc4 / qtc6 only: batches also hold ``prior`` int64 (future, n*), the
+            QTC states of the members' constant-velocity extrapolation (the ``cv,1`` /
+            ``cv,2`` labels), which a model with the velocity skip reads.
+        prior_future: the prior's steps (default: the samples' future; online prediction
+            builds samples without a future and gives the model's T_f).
 
     Items are dicts of tensors. qtc4 / qtc6: ``x`` int64 (history, n*), ``y`` int64
     (future, n*). ts: ``x`` float32 (history, 1 + n*, 2), ``x_mask`` bool (history, 1 + n*),
@@ -164,6 +187,8 @@ class ClusterDataset(_BatchedItems):
         definition: str = "paper",
         threshold: float = 0.0,
         angle_threshold: float = 0.0,
+        velocity_prior: bool = False,
+        prior_future: int | None = None,
     ) -> None:
         if not isinstance(samples, masi_fast.Samples):
             raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
@@ -185,8 +210,19 @@ class ClusterDataset(_BatchedItems):
         self.definition = choice(definition, "definition", masi_fast.DEFINITIONS)
         self.threshold = non_negative(threshold, "threshold")
         self.angle_threshold = non_negative(angle_threshold, "angle_threshold")
+        if not isinstance(velocity_prior, bool):
+            raise TypeError(f"velocity_prior must be a bool, got {type(velocity_prior).__name__}")
+        if velocity_prior and BY_KEY[self.framework].variant is None:
+            raise ValueError("velocity_prior is for the QTC frameworks (qtc4, qtc6) only")
+        self.velocity_prior = velocity_prior
         self.history = samples.history
         self.future = samples.future
+        self.prior_future = self.future if prior_future is None else int(prior_future)
+        if velocity_prior and self.prior_future < 1:
+            raise ValueError(
+                f"the velocity prior needs >= 1 future steps, got {self.prior_future}: give "
+                "prior_future for samples without a future"
+            )
         self.radius = samples.radius
         self.n_members = samples.n_members
         self.n_series = self.n_members + (1 if framework == "ts" else 0)
@@ -195,10 +231,10 @@ class ClusterDataset(_BatchedItems):
     def __len__(self) -> int:
         return int(self.rows.shape[0])
 
-    def _windows(self, pos: np.ndarray) -> np.ndarray:
+    def _windows(self, pos: np.ndarray, coords: bool = False) -> np.ndarray:
         sel = self.rows[pos]
         variant = BY_KEY[self.framework].variant
-        if variant is not None:
+        if variant is not None and not coords:
             return self.index.qtc_windows(variant, rows=sel, **self._qtc_options())
         return self.index.coord_windows(sel)
 
@@ -217,6 +253,8 @@ SHARED_ATTRS = (
     "definition",
     "threshold",
     "angle_threshold",
+    "velocity_prior",
+    "prior_future",
 )
 
 
@@ -231,9 +269,9 @@ class ClusterConcat(_BatchedItems):
 
     Args:
         parts: ClusterDatasets (or ClusterConcats) sharing ``framework``, ``history``,
-            ``future``, ``radius``, ``n_members``, ``n_series``, ``n_classes``, ``fill`` and
-            the QTC options (``definition``, ``threshold``, ``angle_threshold``), which the
-            concatenation exposes too.
+            ``future``, ``radius``, ``n_members``, ``n_series``, ``n_classes``, ``fill``,
+            the QTC options (``definition``, ``threshold``, ``angle_threshold``) and
+            ``velocity_prior``, which the concatenation exposes too.
     """
 
     def __init__(self, parts: Sequence[ClusterDataset | ClusterConcat]) -> None:
@@ -262,16 +300,16 @@ class ClusterConcat(_BatchedItems):
     def __len__(self) -> int:
         return int(self.ends[-1])
 
-    def _windows(self, pos: np.ndarray) -> np.ndarray:
+    def _windows(self, pos: np.ndarray, coords: bool = False) -> np.ndarray:
         part_of = np.searchsorted(self.ends, pos, side="right")
         touched = np.unique(part_of)
         if touched.size <= 1:  # one part (or an empty batch): its windows are already in order
             k = int(touched[0]) if touched.size else 0
-            return self.parts[k]._windows(pos - self.starts[k])
+            return self.parts[k]._windows(pos - self.starts[k], coords)
         out = None
         for k in touched.tolist():
             where = np.flatnonzero(part_of == k)
-            got = self.parts[k]._windows(pos[where] - self.starts[k])
+            got = self.parts[k]._windows(pos[where] - self.starts[k], coords)
             if out is None:
                 out = np.empty((pos.size, *got.shape[1:]), dtype=got.dtype)
             out[where] = got

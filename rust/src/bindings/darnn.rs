@@ -139,7 +139,7 @@ impl DarnnKernel {
         py: Python<'py>,
         feats: Bound<'py, PyAny>,
         future: usize,
-        skip: Option<PyReadonlyArray3<'py, f32>>,
+        skip: Option<Bound<'py, PyAny>>,
         start: Option<PyReadonlyArray3<'py, f32>>,
         velocity: Option<PyReadonlyArray3<'py, f32>>,
     ) -> PyResult<Bound<'py, PyArray4<f32>>> {
@@ -155,6 +155,10 @@ impl DarnnKernel {
                 )
             }
         };
+        let skip: Option<PyReadonlyArray4<f32>> = skip
+            .map(|k| k.extract())
+            .transpose()
+            .map_err(|_| KernelError::Shape("skip must be a 4-D float32 array".into()))?;
         let (f, sk) = (feats.as_array(), skip.as_ref().map(|k| k.as_array()));
         let net = &self.net;
         let out = py.detach(|| net.forward(f, sk, start, future))?;

@@ -173,14 +173,16 @@ impl Network {
 
     /// Predict `future` steps of every series of `feats` (B, T_h, n, F).
     ///
-    /// `skip` (B, n, O) is added to the output layer at every step (the persistence skip);
+    /// `skip` (B, S, n, O) is added to the output layer: step t adds `skip[:, min(t, S - 1)]`
+    /// (S = 1: the persistence skip, the same at every step; S = `future`: one per step, the
+    /// velocity skip);
     /// `start` = (position, velocity), each (B, n, 2), is where the coordinates' residual rule
     /// starts (each series' last position and velocity). Returns (B, future, n, out_dim): the
     /// positions for coordinates, else the output layer (skip included).
     pub fn forward(
         &self,
         feats: ArrayView4<f32>,
-        skip: Option<ArrayView3<f32>>,
+        skip: Option<ArrayView4<f32>>,
         start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
         future: usize,
     ) -> KernelResult<Array4<f32>> {
@@ -188,7 +190,13 @@ impl Network {
         let b = feats.shape()[0];
         expect("feats", feats.shape(), &[b, sz.history, sz.n, sz.features])?;
         if let Some(skip) = &skip {
-            expect("skip", skip.shape(), &[b, sz.n, sz.outputs])?;
+            let steps = skip.shape()[1];
+            if steps != 1 && steps != future {
+                return Err(KernelError::Shape(format!(
+                    "skip must have 1 or future = {future} steps, got {steps}"
+                )));
+            }
+            expect("skip", skip.shape(), &[b, steps, sz.n, sz.outputs])?;
         }
         if let Some((pos, vel)) = &start {
             expect("start", pos.shape(), &[b, sz.n, 2])?;
@@ -334,9 +342,14 @@ impl Network {
             steps::mul_add(&buf.h, &w.dec_hh, &mut buf.gates);
             steps::lstm_update(&buf.gates, &mut buf.h, &mut buf.s, h);
             steps::mul_add(&buf.h, &w.out_d, &mut buf.out);
-            if let Some(skip) = &input.skip {
-                for (o, s) in buf.out.iter_mut().zip(skip) {
-                    *o += s;
+            if let Some((skip, len)) = &input.skip {
+                // sample i's rows of step t: (i S + min(t, S - 1)) n O onwards
+                let (per, at) = (n * sz.outputs, t.min(len - 1));
+                for (i, out) in buf.out.chunks_mut(per).enumerate() {
+                    let row = &skip[(i * len + at) * per..(i * len + at + 1) * per];
+                    for (o, s) in out.iter_mut().zip(row) {
+                        *o += s;
+                    }
                 }
             }
             self.feedback
@@ -391,18 +404,19 @@ impl Network {
     }
 }
 
-/// One chunk's inputs in C order: feats (b, T_h, n, F), skip (b, n O), start (b, n, 2) x 2.
+/// One chunk's inputs in C order: feats (b, T_h, n, F), skip (b, S, n, O) with its S,
+/// start (b, n, 2) x 2.
 struct Chunk {
     b: usize,
     feats: Vec<f32>,
-    skip: Option<Vec<f32>>,
+    skip: Option<(Vec<f32>, usize)>,
     start: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl Chunk {
     fn gather(
         feats: ArrayView4<f32>,
-        skip: Option<ArrayView3<f32>>,
+        skip: Option<ArrayView4<f32>>,
         start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
         lo: usize,
         hi: usize,
@@ -420,7 +434,10 @@ impl Chunk {
                 .iter()
                 .copied()
                 .collect(),
-            skip: skip.map(rows),
+            skip: skip.map(|k| {
+                let part = k.slice(ndarray::s![lo..hi, .., .., ..]);
+                (part.iter().copied().collect(), k.shape()[1])
+            }),
             start: start.map(|(p, v)| (rows(p), rows(v))),
         }
     }

@@ -1,0 +1,199 @@
+"""The velocity skip of the QTC frameworks: the prior a batch carries is exactly the ``cv,1`` /
+``cv,2`` labels, the untrained model with the skip alone scores exactly as constant velocity,
+the two engines agree, the selection's second starting point, mirroring, and bad input. On
+the shipped crowds_zara01 excerpt."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import masi_fast  # noqa: E402
+from masi_model.evaluation import evaluate, predict_batch  # noqa: E402
+from masi_model.evaluation.baselines import ConstantVelocity, Persistence  # noqa: E402
+from masi_model.model import fast  # noqa: E402
+from masi_model.model.darnn import DARNN  # noqa: E402
+from masi_model.training import TrainConfig, build_model, fit  # noqa: E402
+from masi_model.training.augment import augment, mirror_table  # noqa: E402
+from masi_model.training.selection import start_kinds, start_model  # noqa: E402
+from masi_model.windows.build import cluster_dataset  # noqa: E402
+from masi_model.windows.dataset import split_rows  # noqa: E402
+
+EXCERPT = Path(__file__).parent / "data" / "ethucy" / "crowds_zara01_excerpt.txt"
+VARIANT = {"QTC-4": ("qtc4", "1"), "QTC-6": ("qtc6", "2")}
+
+
+def _scene(mirror: bool = False):
+    tracks = masi_fast.load_ethucy(EXCERPT).tracks.copy()
+    if mirror:
+        tracks[..., 1] *= -1.0
+    return tracks
+
+
+def _datasets(framework: str, radius: float, tracks=None, **options):
+    tracks = _scene() if tracks is None else tracks
+    samples = masi_fast.build_samples(tracks, radius, 8, 8, max_members=8)
+    key = VARIANT[framework][0]
+    qtc = cluster_dataset(key, tracks, samples, velocity_prior=True, options=options.get("qtc"))
+    return qtc, cluster_dataset("ts", tracks, samples, options=options.get("qtc"))
+
+
+def _by_name(entries):
+    return {e["framework"]: e for e in entries}
+
+
+@pytest.mark.parametrize("radius", [1.2, 3.7])
+@pytest.mark.parametrize("framework", ["QTC-4", "QTC-6"])
+def test_the_prior_is_the_constant_velocity_labels(framework, radius):
+    from masi_model.evaluation.labels import QtcOptions
+
+    for options in (None, QtcOptions(threshold=0.05, angle_threshold=0.1)):
+        qtc, ts = _datasets(framework, radius, qtc=options)
+        batch = qtc.get_batch(np.arange(len(qtc)))
+        tb = ts.get_batch(np.arange(len(ts)))
+        v = VARIANT[framework][1]
+        got = predict_batch(
+            ConstantVelocity(),
+            tb,
+            framework="ts",
+            radius=radius,
+            future=8,
+            options=options or QtcOptions(),
+        )
+        assert batch["prior"].dtype == torch.int64
+        assert np.array_equal(batch["prior"].numpy(), got.labels[f"cv,{v}"])
+        assert np.array_equal(batch["y"].numpy(), tb[f"y_qtc{v}"].numpy())
+        imp = masi_fast.impossible_index(f"c{v}")
+        assert 0 < (batch["prior"] == imp).float().mean() < 1  # both kinds of states occur
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"output": "dictionary"}, {"decode": "argmax"}, {"persistence_skip": False}],
+)
+@pytest.mark.parametrize("framework", ["QTC-4", "QTC-6"])
+def test_the_untrained_velocity_model_is_constant_velocity(framework, options):
+    """Zero output layer, the velocity skip alone: exactly the cv labels' scores (a member
+    that has just come within R is extrapolated, not ruled fake); the other starting point of
+    a model with both skips is exactly persistence."""
+    qtc, ts = _datasets(framework, 3.7)
+    cfg = TrainConfig.recommended(framework, history=8, future=8, velocity_skip=True, **options)
+    model = build_model(cfg, qtc)
+    v = VARIANT[framework][1]
+    cv = _by_name(evaluate(ConstantVelocity(), ts, device="cpu"))[f"cv,{v}"]
+    ours = _by_name(evaluate(start_model(model, "velocity"), qtc, device="cpu"))[framework]
+    assert ours["samples"] == cv["samples"] > 50
+    assert ours["d_qtc_mean"] == cv["d_qtc_mean"]
+    assert ours["accuracy"] == cv["accuracy"]
+    if model.persistence_skip:
+        assert start_kinds(model) == ("baseline", "velocity")
+        base = _by_name(evaluate(start_model(model), qtc, device="cpu"))[framework]
+        persist = evaluate(Persistence(), qtc, device="cpu")[0]
+        assert base["d_qtc_mean"] == persist["d_qtc_mean"] != cv["d_qtc_mean"]
+    else:
+        assert start_kinds(model) == ("velocity",)
+
+
+@pytest.mark.parametrize("output", ["factored", "dictionary"])
+def test_the_engines_agree_with_the_velocity_skip(output):
+    qtc, _ = _datasets("QTC-6" if output == "factored" else "QTC-4", 3.7)
+    cfg = TrainConfig.recommended(
+        "QTC-6" if output == "factored" else "QTC-4",
+        history=8,
+        future=8,
+        velocity_skip=True,
+        output=output,
+    )
+    torch.manual_seed(1)
+    model = build_model(cfg, qtc)
+    with torch.no_grad():  # trained-looking weights: the skips differ from their start
+        model.vskip_weight.fill_(1.3)
+        model.skip_weight.fill_(0.7)
+    batch = qtc.get_batch(np.arange(min(len(qtc), 40)))
+    with fast.using("torch"):
+        a = fast.forward(model, batch["x"], raw=True, prior=batch["prior"])
+    with fast.using("rust"):
+        b = fast.forward(model, batch["x"], raw=True, prior=batch["prior"])
+    assert a.shape == b.shape == (len(batch["x"]), 8, model.n_series, model.out_per_series)
+    assert float((a - b).abs().max()) < 1e-4
+    # the prior matters: another prior gives other outputs
+    with fast.using("rust"):
+        c = fast.forward(model, batch["x"], raw=True, prior=torch.zeros_like(batch["prior"]))
+    assert float((b - c).abs().max()) > 0.1
+
+
+def test_mirroring_a_batch_mirrors_its_prior():
+    """The mirror augmentation relabels the prior as it relabels x and y: a mirrored batch
+    equals the batch of the mirrored scene."""
+    qtc, _ = _datasets("QTC-6", 3.7)
+    mirrored, _ = _datasets("QTC-6", 3.7, tracks=_scene(mirror=True))
+    idx = np.arange(len(qtc))
+    batch = qtc.get_batch(idx)
+    flipped = augment(
+        {**batch}, "qtc6", mirror=True, rotate=False, generator=torch.Generator().manual_seed(0)
+    )
+    want = mirrored.get_batch(idx)
+    table = mirror_table("c2")
+    assert torch.equal(table[batch["prior"]], want["prior"])
+    flip = ~torch.eq(flipped["prior"], batch["prior"]).all(dim=(1, 2))
+    assert 0 < flip.float().mean() < 1
+    assert torch.equal(flipped["prior"][flip], want["prior"][flip])
+    assert torch.equal(flipped["x"][flip], want["x"][flip])
+
+
+def test_the_selection_never_keeps_a_model_worse_than_both_baselines(tmp_path):
+    """With both skips the starting point is the better baseline on validation (persistence,
+    or the QTC states of constant velocity where they beat it by the margin), and the kept
+    model is never worse than it there."""
+    tracks = _scene()
+    samples = masi_fast.build_samples(tracks, 3.7, 8, 8, max_members=8)
+    rows = split_rows(samples, "chronological", (0.6, 0.2, 0.2), seed=0, n_steps=len(tracks))
+    train, val, _ = (
+        cluster_dataset("qtc4", tracks, samples, rows=r, velocity_prior=True) for r in rows
+    )
+    cfg = TrainConfig.recommended(
+        "QTC-4",
+        history=8,
+        future=8,
+        velocity_skip=True,
+        epochs=2,
+        batch_size=64,
+        progress=False,
+        num_threads=1,
+    )
+    res = fit(cfg, train, val, tmp_path / "run")
+    persist = evaluate(Persistence(), val, device="cpu")[0]["d_qtc_mean"]
+    velocity = _by_name(evaluate(start_model(res.model, "velocity"), val, device="cpu"))
+    start = res.start_scores["QTC-4 d_qtc_mean"]
+    # at R = 3.7 m constant velocity's states are far better than persistence's here: they
+    # are the starting point, and the kept model is at or below them
+    assert velocity["QTC-4"]["d_qtc_mean"] < 0.5 * persist
+    assert start == pytest.approx(velocity["QTC-4"]["d_qtc_mean"], rel=1e-12)
+    assert res.kept in ("velocity", "trained")
+    assert res.best_scores["QTC-4 d_qtc_mean"] <= start
+
+
+def test_bad_input_names_the_prior():
+    qtc, _ = _datasets("QTC-4", 1.2)
+    model = DARNN(8, 8, 8, n_classes=82, hidden=8, embedding_dim=4, velocity_skip=True)
+    x = qtc.get_batch(np.arange(4))["x"]
+    with pytest.raises(ValueError, match="prior"):
+        model(x)
+    with pytest.raises(ValueError, match="prior must be integer QTC states of shape"):
+        model(x, prior=torch.zeros(4, 7, 8, dtype=torch.int64))
+    with pytest.raises(ValueError, match="prior must be integer"):
+        model(x, prior=torch.zeros(4, 8, 8))
+    with pytest.raises(ValueError, match="QTC indices"):
+        DARNN(8, 8, 8, hidden=8, velocity_skip=True)
+    tracks = _scene()
+    samples = masi_fast.build_samples(tracks, 1.2, 8, 8, max_members=8)
+    with pytest.raises(ValueError, match="velocity_prior is for the QTC"):
+        cluster_dataset("ts", tracks, samples, velocity_prior=True)
+    plain = cluster_dataset("qtc4", tracks, samples)
+    cfg = TrainConfig.recommended("QTC-4", history=8, future=8, velocity_skip=True)
+    with pytest.raises(ValueError, match="velocity_prior=True"):
+        build_model(cfg, plain)
