@@ -34,7 +34,9 @@ def _add_engine(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_run_args(p: argparse.ArgumentParser, *, config_required: bool) -> None:
+def _add_run_args(
+    p: argparse.ArgumentParser, *, config_required: bool, out_required: bool = True
+) -> None:
     _add_engine(p)
     p.add_argument(
         "--config",
@@ -45,7 +47,7 @@ def _add_run_args(p: argparse.ArgumentParser, *, config_required: bool) -> None:
             + ("" if config_required else "; default: the <out>/config.toml an earlier step saved")
         ),
     )
-    p.add_argument("--out", "-o", required=True, help="run directory (created if missing)")
+    p.add_argument("--out", "-o", required=out_required, help="run directory (created if missing)")
 
 
 def _add_model_args(p: argparse.ArgumentParser) -> None:
@@ -53,8 +55,9 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
         "--model",
         "-m",
         required=True,
-        help="a run directory, a checkpoint (train/<experiment>/checkpoints/best.pt) or 'cv' "
-        "(constant velocity, no model: give --fps and --radius)",
+        help="a run directory, a shipped set 'pretrained:<name>' ('masi pretrained' lists "
+        "them), a checkpoint (train/<experiment>/checkpoints/best.pt) or 'cv' (constant "
+        "velocity, no model: give --fps and --radius)",
     )
     p.add_argument(
         "--framework",
@@ -238,7 +241,18 @@ def build_parser() -> argparse.ArgumentParser:
         ("report", "write report.md, metrics.csv and the plots from metrics.json"),
     ):
         p = sub.add_parser(name, help=text, description=text + ". " + EPILOG_CONFIG)
-        _add_run_args(p, config_required=name == "preprocess")
+        _add_run_args(p, config_required=name == "preprocess", out_required=name != "evaluate")
+        if name == "evaluate":
+            p.add_argument(
+                "--model",
+                "-m",
+                help="zero-shot instead: score this run directory or shipped set "
+                "('pretrained:<name>') on --scene, every window a test window, beside the "
+                "baselines (metrics.json into --out when given)",
+            )
+            p.add_argument(
+                "--scene", help="with --model: the scene file (.txt, .csv, .ndjson, .npz)"
+            )
 
     run = sub.add_parser(
         "run", help="preprocess, train, evaluate and report in one go", description=EPILOG_CONFIG
@@ -249,6 +263,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_stream(sub)
     _add_replay(sub)
     _add_simulate(sub)
+    pre = sub.add_parser(
+        "pretrained",
+        help="list the pretrained models shipped with masi (pretrained:<name>)",
+        description=(
+            "The pretrained sets shipped in the package: each works wherever a run directory "
+            "does (masi stream/replay --model pretrained:<name>, train.init). --verify checks "
+            "every file against the set's card."
+        ),
+    )
+    pre.add_argument("--verify", action="store_true", help="check the files' sha256")
     return parser
 
 
@@ -313,6 +337,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command in ("stream", "replay"):
         return _online(args)
+    if args.command == "pretrained":
+        return _pretrained(args.verify)
 
     from . import config as cfgmod
     from . import pipeline, require_torch
@@ -323,6 +349,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         cfg = pipeline.demo_config(quick=args.quick, seed=args.seed, overrides=args.config)
         pipeline.run_all(cfg, Path(args.out))
         return 0
+    if args.command == "evaluate" and (args.model or args.scene):
+        return _zero_shot(args)
+    if args.out is None:
+        raise ValueError("--out is required (or --model and --scene for a zero-shot score)")
     out = Path(args.out)
     cfg = cfgmod.load(args.config) if args.config else pipeline.saved_config(out)
     steps = {
@@ -334,6 +364,41 @@ def _dispatch(args: argparse.Namespace) -> int:
     }
     steps[args.command](cfg, out)
     return 0
+
+
+def _zero_shot(args: argparse.Namespace) -> int:
+    """``masi evaluate --model M --scene FILE``: the table on stdout."""
+    from .pipeline.zero_shot import table, zero_shot
+
+    if not (args.model and args.scene):
+        raise ValueError("a zero-shot score needs both --model and --scene")
+    print(table(zero_shot(args.model, args.scene, out=args.out)))
+    return 0
+
+
+def _pretrained(verify: bool) -> int:
+    """``masi pretrained``: one paragraph per shipped set."""
+    from . import pretrained
+
+    bad = 0
+    for name in pretrained.available():
+        card = pretrained.card(name)
+        exps = ", ".join(
+            f"{e['framework']} R {e['radius_m']:g} m T_f {e['horizon_s']:g} s"
+            for e in card["experiments"]
+        )
+        print(f"{pretrained.PREFIX}{name}: {card.get('summary', '')}")
+        print(f"  data: {card.get('data', '')}\n  models: {exps}")
+        if verify:
+            problems = pretrained.verify(name)
+            bad += bool(problems)
+            print(
+                "  files: "
+                + ("; ".join(problems) if problems else "intact (sha256 as on the card)")
+            )
+    if not pretrained.available():
+        print("no pretrained sets are shipped in this install")
+    return 1 if bad else 0
 
 
 def _predictor(args: argparse.Namespace, **options: object) -> object:
@@ -378,8 +443,10 @@ def _online(args: argparse.Namespace) -> int:
         from .replay import replay
 
         scene = load_scene_file(args.scene)
-        if args.radius is None and Path(args.model).is_dir():
-            args.radius = _largest_radius(Path(args.model))  # the bigger clusters show more
+        from .pretrained import resolve
+
+        if args.radius is None and resolve(args.model).is_dir():
+            args.radius = _largest_radius(resolve(args.model))  # the bigger clusters show more
         models = [_predictor(args)]
         if models[0].framework != "cv":
             models.append(_predictor(argparse.Namespace(**{**vars(args), "framework": "cv"})))

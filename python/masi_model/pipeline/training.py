@@ -65,7 +65,9 @@ def training_settings(cfg: RunConfig, exp: Experiment) -> Any:
 def init_checkpoint(cfg: RunConfig, exp: Experiment) -> Path:
     """The checkpoint ``train.init`` gives an experiment: a checkpoint file as it is, or the
     same experiment's ``best.pt`` in a run directory."""
-    root = Path(cfg.train.init)
+    from ..pretrained import resolve
+
+    root = resolve(cfg.train.init)
     path = root if root.is_file() else root / "train" / exp.key / "checkpoints" / "best.pt"
     if not path.is_file():
         raise cfgmod.ConfigError(

@@ -148,7 +148,8 @@ class Predictor:
         """A predictor from a run directory or a checkpoint.
 
         Args:
-            source: a run directory (``masi demo`` / ``masi run`` output), or a checkpoint
+            source: a run directory (``masi demo`` / ``masi run`` output), a shipped set
+                ``"pretrained:<name>"`` (:mod:`masi_model.pretrained`), or a checkpoint
                 (``train/<experiment>/checkpoints/best.pt``: inside a run directory its
                 experiment is read from there; elsewhere ``radius`` and ``fps`` are needed).
             framework: "ts", "QTC-4", "QTC-6", "cv" (constant velocity: no model at all, the
@@ -159,10 +160,11 @@ class Predictor:
             objects: key objects; default: those of the run's scenes (the café's).
             options: the other arguments of :class:`Predictor` (egos, max_gap_s, device, ...).
         """
+        from ..pretrained import resolve
         from ..rundir import RunDir
         from ..training.checkpoints import load_model
 
-        path = Path(source)
+        path = resolve(source)
         if path.is_file():
             run_dir = path.parents[3] if len(path.parents) > 3 else None
             if run_dir is not None and (run_dir / "preprocess.json").is_file():

@@ -278,8 +278,11 @@ def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str,
 
     path = Path(str(cfg.init))
     ck = load_checkpoint(path, device)
-    if ck.get("model_args") != model.init_args:
-        theirs = ck.get("model_args") or {}
+    try:  # the checkpoint's arguments with today's defaults (options added since it was made)
+        theirs = DARNN(**ck["model_args"]).init_args
+    except (TypeError, ValueError) as exc:
+        raise DamagedCheckpoint(path, f"its model cannot be rebuilt: {exc}") from None
+    if theirs != model.init_args:
         diff = sorted(k for k in model.init_args if theirs.get(k) != model.init_args[k])
         raise ValueError(
             f"TrainConfig.init = {path}: that model differs from this run's in {', '.join(diff)}"

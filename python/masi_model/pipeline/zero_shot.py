@@ -1,0 +1,94 @@
+"""Zero-shot scores: a trained run (or a shipped set, ``pretrained:<name>``) on a scene file it
+never saw, every window of the scene a test window, beside the baselines
+(``masi evaluate --model M --scene FILE``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from masi_fast.atomic import write_json
+
+
+def zero_shot(
+    source: str | Path,
+    scene_file: str | Path,
+    *,
+    out: str | Path | None = None,
+    batch_size: int = 64,
+    baselines: bool = True,
+) -> list[dict[str, Any]]:
+    """Score every experiment of the run ``source`` on the whole scene ``scene_file`` (any file
+    the loaders read: .txt ETH/UCY, .csv, .ndjson, .npz), resampled to the run's frame rate,
+    with the run's windows (T_h, T_f, n*), QTC options and key objects left out (the new
+    place has its own). Returns the entries (one per model and baseline, as
+    :func:`masi_model.evaluation.evaluate`), also written to ``out/metrics.json`` when given.
+    """
+    from ..evaluation import evaluate
+    from ..pretrained import resolve
+    from ..rundir import RunDir
+    from ..windows.build import cluster_dataset
+    from . import samples as smp
+    from .evaluation import baseline_of
+    from .experiments import Experiment
+    from .scenes import load_scene_file
+
+    run = RunDir(resolve(source))
+    cfg = run.saved_config()
+    record = run.preprocess_record()
+    if record is None:
+        raise FileNotFoundError(f"{run.path} is not a trained run directory (no preprocess.json)")
+    fps = float(record["fps"])
+    scene = load_scene_file(scene_file)
+    if abs(float(scene.fps) - fps) > 1e-9:
+        scene = scene.resample(fps)
+    options = cfg.samples.qtc_options()
+    results: list[dict[str, Any]] = []
+    for entry in record["experiments"]:
+        exp = Experiment.from_record(entry)
+        found = smp.build(cfg, scene, exp.radius, exp.history, exp.future, exp.n_members)
+        if found is None or len(found) == 0:
+            continue
+        kind = {"QTC-4": "qtc4", "QTC-6": "qtc6"}.get(exp.framework, "ts")
+        model = run.load_model(cfg, exp.key)
+        prior = bool(getattr(model, "velocity_skip", False))
+        test = cluster_dataset(kind, scene.tracks, found, options=options, velocity_prior=prior)
+        entries = evaluate(model, test, batch_size=batch_size, fps=fps)
+        if baselines:  # cv,1 / cv,2 beside F^ts, persist,1 / persist,2 beside F^QTC
+            entries += evaluate(baseline_of(exp), test, batch_size=batch_size, fps=fps)
+        for e in entries:
+            e.update(radius_m=exp.radius, horizon_s=exp.horizon_s, test_on="zero-shot")
+        results.extend(entries)
+    if not results:
+        raise ValueError(
+            f"{scene_file}: no window of the run's experiments fits the scene "
+            f"({scene.tracks.shape[0]} steps at {fps:g} fps)"
+        )
+    if out is not None:
+        write_json(
+            Path(out) / "metrics.json",
+            {"model": str(source), "scene": str(scene_file), "fps": fps, "results": results},
+        )
+    return results
+
+
+def table(results: list[dict[str, Any]]) -> str:
+    """The entries as a Markdown table (μ(d_QTC), ego ADE / FDE where there are coordinates)."""
+    lines = [
+        "| framework | R | T_f | d_QTC mean | ego ADE | ego FDE | samples |",
+        "|---|---|---|---|---|---|---|",
+    ]
+
+    def num(v: Any) -> str:
+        return "–" if v is None else f"{float(v):.3f}"
+
+    for e in results:
+        lines.append(
+            f"| {e['framework']} | {e['radius_m']:g} m | {e['horizon_s']:g} s | "
+            f"{num(e.get('d_qtc_mean'))} | {num(e.get('ade_ego'))} | {num(e.get('fde_ego'))} | "
+            f"{e.get('samples', '–')} |"
+        )
+    return "\n".join(lines)
+
+
+__all__ = ["table", "zero_shot"]

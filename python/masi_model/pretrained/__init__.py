@@ -1,0 +1,198 @@
+"""Pretrained models shipped inside the package: a name ``pretrained:<set>`` works wherever a
+run directory does (``Predictor.load``, ``masi stream --model``, ``masi replay --model``,
+``train.init``).
+
+A set is a folder beside this file laid out as a run directory (``config.toml``,
+``preprocess.json``, ``train/<experiment>/checkpoints/best.pt`` and its
+``train_metrics.json``), with ``card.json`` (data, settings, command, commit, licence,
+validation and test numbers, and the sha256 of every file) and ``card.md`` beside it. Sets are
+made from a finished run by :func:`package` (``python benches/package_pretrained.py``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+#: The prefix that names a shipped set instead of a path.
+PREFIX = "pretrained:"
+ROOT = Path(__file__).parent
+
+
+def available() -> list[str]:
+    """The names of the shipped sets (``pretrained:<name>``)."""
+    return sorted(p.name for p in ROOT.iterdir() if (p / "card.json").is_file())
+
+
+def is_name(source: Any) -> bool:
+    """Whether ``source`` names a shipped set ("pretrained:...")."""
+    return isinstance(source, str) and source.startswith(PREFIX)
+
+
+def resolve(source: str | os.PathLike) -> Path:
+    """The run directory ``source`` names: a shipped set's folder for ``pretrained:<name>``,
+    else ``source`` itself as a path."""
+    if not is_name(source):
+        return Path(source)
+    name = str(source)[len(PREFIX) :]
+    path = ROOT / name
+    if not name or "/" in name or not (path / "card.json").is_file():
+        have = ", ".join(PREFIX + n for n in available()) or "none"
+        raise FileNotFoundError(f"no pretrained set {source!r}; masi ships: {have}")
+    return path
+
+
+def card(name: str) -> dict[str, Any]:
+    """The card (``card.json``) of a shipped set, by name (with or without the prefix)."""
+    path = resolve(name if is_name(name) else PREFIX + name)
+    return json.loads((path / "card.json").read_text())
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def verify(name: str) -> list[str]:
+    """What is wrong with a shipped set: files whose sha256 differs from its card, files
+    missing or not on the card (an empty list when it is intact)."""
+    path = resolve(name if is_name(name) else PREFIX + name)
+    files = card(name)["files"]
+    problems = []
+    for rel, digest in sorted(files.items()):
+        f = path / rel
+        if not f.is_file():
+            problems.append(f"{rel}: missing")
+        elif _sha256(f) != digest:
+            problems.append(f"{rel}: sha256 differs from the card")
+    for f in sorted(path.rglob("*")):
+        rel = f.relative_to(path).as_posix()
+        if f.is_file() and rel not in files and rel not in ("card.json", "card.md"):
+            problems.append(f"{rel}: not on the card")
+    return problems
+
+
+#: What a shipped checkpoint keeps: the weights and how to rebuild the network.
+_KEEP = ("model", "model_args", "config", "epoch")
+
+
+def package(
+    run_dir: str | os.PathLike,
+    name: str,
+    info: dict[str, Any],
+    dest: str | os.PathLike = ROOT,
+) -> Path:
+    """Copy a finished run into a set ``dest/<name>``: its config, preprocess record, every
+    experiment's ``best.pt`` (weights only: no optimizer state) and training summary, and a
+    card built from ``info`` (data, command, commit, licence, ...) and the run's numbers. The
+    set is written beside and moved into place in one step."""
+    import torch
+
+    from ..training.checkpoints import load_checkpoint
+
+    run = Path(run_dir)
+    record = json.loads((run / "preprocess.json").read_text())
+    metrics = json.loads((run / "metrics.json").read_text())["results"]
+    out = Path(dest) / name
+    tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=dest))
+    try:
+        shutil.copy2(run / "config.toml", tmp / "config.toml")
+        clean = {k: record[k] for k in ("fps", "experiments", "scenes")}
+        (tmp / "preprocess.json").write_text(json.dumps(clean, indent=1) + "\n")
+        experiments = []
+        for exp in record["experiments"]:
+            key = exp["experiment"]
+            src = run / "train" / key
+            ck = load_checkpoint(src / "checkpoints" / "best.pt")
+            (tmp / "train" / key / "checkpoints").mkdir(parents=True)
+            torch.save(
+                {k: ck[k] for k in _KEEP if k in ck},
+                tmp / "train" / key / "checkpoints" / "best.pt",
+            )
+            summary = json.loads((src / "train_metrics.json").read_text())
+            (tmp / "train" / key / "train_metrics.json").write_text(
+                json.dumps({"summary": summary["summary"]}, indent=1) + "\n"
+            )
+            experiments.append(_experiment_card(exp, summary["summary"], ck, metrics))
+        files = {
+            f.relative_to(tmp).as_posix(): _sha256(f) for f in sorted(tmp.rglob("*")) if f.is_file()
+        }
+        data = {**info, "name": PREFIX + name, "experiments": experiments, "files": files}
+        (tmp / "card.json").write_text(json.dumps(data, indent=1) + "\n")
+        (tmp / "card.md").write_text(card_markdown(data))
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+    return out
+
+
+def _experiment_card(exp: dict, summary: dict, ck: dict, metrics: list[dict]) -> dict:
+    """One experiment's entry of a card: settings, the kept epoch and its validation scores,
+    and the test numbers of the run (the model's and its baselines')."""
+    test = [
+        {k: e.get(k) for k in ("framework", "d_qtc_mean", "ade_ego", "fde_ego", "samples")}
+        for e in metrics
+        if e.get("test_on", "split") == "split"
+        and abs(float(e["radius_m"]) - exp["radius_m"]) < 1e-9
+        and abs(float(e["horizon_s"]) - exp["horizon_s"]) < 1e-9
+    ]
+    return {
+        "experiment": exp["experiment"],
+        "framework": exp["framework"],
+        "radius_m": exp["radius_m"],
+        "horizon_s": exp["horizon_s"],
+        "history": exp["history"],
+        "future": exp["future"],
+        "n_members": exp["n_members"],
+        "model_args": ck["model_args"],
+        "kept": summary.get("kept"),
+        "best_epoch": summary.get("best_epoch"),
+        "validation": summary.get("best_scores"),
+        "test": test,
+    }
+
+
+def card_markdown(data: dict[str, Any]) -> str:
+    """The human-readable card of a set."""
+    lines = [
+        f"# {data['name']}",
+        "",
+        data.get("summary", ""),
+        "",
+        f"- Data: {data.get('data', '')}",
+        f"- Licence of the data: {data.get('licence', '')}",
+        f"- Made by: `{data.get('command', '')}` at commit {data.get('commit', '')}",
+        f"- Settings: {data.get('settings', '')}",
+        "",
+        "| experiment | kept | validation | test (model / baselines) |",
+        "|---|---|---|---|",
+    ]
+    for e in data["experiments"]:
+        val = ", ".join(f"{k} {v:.3f}" for k, v in (e.get("validation") or {}).items())
+        test = ", ".join(
+            f"{t['framework']} "
+            + (f"d_QTC {t['d_qtc_mean']:.3f}" if t.get("d_qtc_mean") is not None else "")
+            + (f" ADE {t['ade_ego']:.3f}" if t.get("ade_ego") is not None else "")
+            for t in e["test"]
+        )
+        lines.append(f"| {e['experiment']} | {e['kept']} | {val} | {test} |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = [
+    "PREFIX",
+    "available",
+    "card",
+    "card_markdown",
+    "is_name",
+    "package",
+    "resolve",
+    "verify",
+]

@@ -1,0 +1,123 @@
+"""The pretrained set shipped in the package (``pretrained:ethucy``): its files are those of its
+card, its settings those of its config and checkpoints, and the name works wherever a run
+directory does -- with no ../shared beside the install."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from masi_model import pretrained  # noqa: E402
+from masi_model.rundir import RunDir  # noqa: E402
+from masi_model.stream import Predictor  # noqa: E402
+from masi_model.training.checkpoints import load_model  # noqa: E402
+
+NAME = "pretrained:ethucy"
+
+
+def test_the_set_is_shipped_intact_and_as_its_card_says():
+    assert "ethucy" in pretrained.available()
+    assert pretrained.verify("ethucy") == []
+    card = pretrained.card(NAME)
+    root = pretrained.resolve(NAME)
+    cfg = RunDir(root).saved_config()
+    assert cfg.samples.radii == [1.2, 3.7] and cfg.samples.horizons_s == [4.8]
+    assert cfg.samples.history_ts == cfg.samples.history_qtc == 8
+    got = {(e["framework"], e["radius_m"]) for e in card["experiments"]}
+    assert got == {(f, r) for f in ("QTC-4", "QTC-6", "ts") for r in (1.2, 3.7)}
+    for e in card["experiments"]:
+        assert (e["history"], e["future"], e["n_members"], e["horizon_s"]) == (8, 12, 8, 4.8)
+        model = load_model(root / "train" / e["experiment"] / "checkpoints" / "best.pt")
+        assert model.init_args == e["model_args"]
+        assert (model.history, model.future) == (8, 12)
+        assert e["kept"] in ("baseline", "velocity", "trained")
+        assert e["test"] and all(t["samples"] for t in e["test"])
+    assert sum(f.stat().st_size for f in root.rglob("*") if f.is_file()) < 8e6
+    for key in ("data", "licence", "command", "commit", "summary"):
+        assert card[key], key
+
+
+def test_a_changed_file_is_caught(tmp_path, monkeypatch):
+    copy = tmp_path / "ethucy"
+    shutil.copytree(pretrained.resolve(NAME), copy)
+    monkeypatch.setattr(pretrained, "ROOT", tmp_path)
+    assert pretrained.verify("ethucy") == []
+    best = next(copy.rglob("best.pt"))
+    best.write_bytes(best.read_bytes()[:-1] + b"\0")
+    (copy / "extra.txt").write_text("x")
+    problems = pretrained.verify("ethucy")
+    assert any("sha256 differs" in p for p in problems)
+    assert any("extra.txt: not on the card" in p for p in problems)
+
+
+def test_unknown_names_list_what_is_shipped():
+    with pytest.raises(FileNotFoundError, match="pretrained:ethucy"):
+        pretrained.resolve("pretrained:nope")
+    with pytest.raises(FileNotFoundError, match="masi ships"):
+        Predictor.load("pretrained:")
+
+
+@pytest.mark.parametrize("framework", ["ts", "QTC-4", "QTC-6"])
+def test_the_name_loads_a_predictor(framework, one_torch_thread):
+    p = Predictor.load(NAME, framework=framework, radius=3.7)
+    assert (p.history, p.future, p.fps, p.radius) == (8, 12, 2.5, 3.7)
+    rng = np.random.default_rng(0)
+    start = rng.uniform(0, 3, (4, 2))
+    for k in range(10):
+        out = p.update(k / 2.5, ["a", "b", "c", "d"], start + 0.4 * k * np.array([1.0, 0.2]))
+    assert len(out.egos) == 4
+    for labels in out.labels.values():
+        assert labels.shape == (4, 12, 8)
+    if out.coords is not None:
+        assert np.isfinite(out.coords[:, :, 0]).all()
+
+
+def test_fine_tuning_starts_from_the_name():
+    from masi_model import config
+    from masi_model.pipeline.experiments import Experiment
+    from masi_model.pipeline.training import init_checkpoint
+
+    cfg = config.load(pretrained.resolve(NAME) / "config.toml").updated({"train": {"init": NAME}})
+    exp = Experiment("ts", 3.7, 4.8)
+    path = init_checkpoint(cfg, exp)
+    assert path == pretrained.resolve(NAME) / "train" / "ts_R3.7_T4.8" / "checkpoints" / "best.pt"
+
+
+def test_masi_stream_answers_with_the_shipped_model(tmp_path):
+    """A fresh process, run outside the repository: the set comes from the installed package."""
+    frames = [
+        {
+            "t": k / 15.0,
+            "agents": [{"id": "a", "x": 0.1 * k, "y": 0.0}, {"id": "b", "x": 1.0, "y": 0.5}],
+        }
+        for k in range(40)
+    ]
+    lines = "\n".join(json.dumps(f) for f in frames) + "\n"
+    proc = subprocess.run(
+        [sys.executable, "-m", "masi_model.cli", "stream", "--model", NAME, "--radius", "1.2"],
+        input=lines,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = [json.loads(line) for line in proc.stdout.splitlines()]
+    assert len(out) == len(frames)
+    assert "error" not in out[-1] and out[-1]["egos"]
+
+
+def test_masi_pretrained_lists_and_verifies(capsys):
+    from masi_model.cli import main
+
+    assert main(["pretrained", "--verify"]) == 0
+    said = capsys.readouterr().out
+    assert NAME in said and "intact" in said and "QTC-6 R 3.7 m T_f 4.8 s" in said
