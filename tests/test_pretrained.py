@@ -8,6 +8,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,3 +122,35 @@ def test_masi_pretrained_lists_and_verifies(capsys):
     assert main(["pretrained", "--verify"]) == 0
     said = capsys.readouterr().out
     assert NAME in said and "intact" in said and "QTC-6 R 3.7 m T_f 4.8 s" in said
+
+
+EXCERPT = Path(__file__).parent / "data" / "ethucy" / "crowds_zara01_excerpt.txt"
+
+
+def test_zero_shot_scores_a_scene_file_beside_the_baselines(tmp_path, capsys):
+    """Every window of a scene none of the set's training saw, with the baselines on the same
+    windows (checked against a dataset built by hand); ``masi evaluate --model --scene``."""
+    import masi_fast
+    from masi_model.cli import main
+    from masi_model.evaluation import evaluate
+    from masi_model.evaluation.baselines import ConstantVelocity
+    from masi_model.pipeline.zero_shot import zero_shot
+    from masi_model.windows.build import cluster_dataset
+
+    got = zero_shot(NAME, EXCERPT, out=tmp_path)
+    names = {(e["framework"], e["radius_m"]) for e in got}
+    for r in (1.2, 3.7):
+        for name in ("QTC-4", "QTC-6", "ts,1", "ts,2", "persist,1", "persist,2", "cv,1", "cv,2"):
+            assert (name, r) in names
+    scene = masi_fast.load_ethucy(EXCERPT)
+    samples = masi_fast.build_samples(scene.tracks, 1.2, 8, 12, max_members=8)
+    cv = evaluate(ConstantVelocity(), cluster_dataset("ts", scene.tracks, samples))
+    mine = {e["framework"]: e for e in got if e["radius_m"] == 1.2}
+    assert mine["cv,1"]["d_qtc_mean"] == cv[0]["d_qtc_mean"]
+    assert mine["cv,1"]["samples"] == len(samples) > 50
+    assert json.loads((tmp_path / "metrics.json").read_text())["results"] == json.loads(
+        json.dumps(got)
+    )
+    assert main(["evaluate", "--model", NAME, "--scene", str(EXCERPT)]) == 0
+    assert "| QTC-6 | 3.7 m | 4.8 s |" in capsys.readouterr().out
+    assert main(["evaluate", "--model", NAME]) == 1
