@@ -127,6 +127,7 @@ class Progress:
     start_parts: dict[str, Any] | None = None
     best_scores: dict[str, float] | None = None
     kept: str = "trained"  # "baseline" / "velocity" (untrained models), "init" or "trained"
+    start: str = "baseline"  # the untrained model a candidate must beat: "baseline" / "velocity"
 
     @property
     def start_scores(self) -> dict[str, float] | None:
@@ -150,6 +151,7 @@ class Progress:
             reason=ck.get("stop_reason") or None,
             best_scores=ck.get("best_scores") or None,
             kept=ck.get("kept") or "trained",
+            start=ck.get("start") or "baseline",
             start_parts=ck.get("start_parts") or None,
         )
         if progress.reason == "time" and (
@@ -171,6 +173,7 @@ class Progress:
             "stop_reason": self.reason or "",
             "best_scores": self.best_scores or {},
             "kept": self.kept,
+            "start": self.start,
             "start_parts": self.start_parts or {},
         }
 
@@ -254,6 +257,7 @@ def save_epoch(
         "stopped_early": progress.stopped,
         "stop_reason": progress.reason,
         "select": cfg.select,
+        "start": progress.start,
         "start_scores": progress.start_scores,
         "best_scores": progress.best_scores,
         "kept": progress.kept,

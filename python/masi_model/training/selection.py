@@ -184,6 +184,7 @@ def first_candidates(
     progress.start_parts = parts_to_lists(start_parts)
     progress.best_scores = scores_of(start_parts)
     progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, kept
+    progress.start = kept
     best = start
     if cfg.init:
         parts = validation_parts(model, val_ds, cfg, device)
