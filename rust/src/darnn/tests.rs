@@ -194,3 +194,51 @@ fn wrong_shapes_are_errors_not_panics() {
         .unwrap();
     assert_eq!(empty.shape(), &[0, 6, 3, 2]);
 }
+
+#[test]
+fn a_skip_of_every_step_adds_at_its_own_step() {
+    use crate::error::KernelError;
+    // QTC through a dictionary: n 3 series, T_h 4, F 2 features, H 8, C 5 classes
+    let emb = super::Mat::new((0..10).map(|i| i as f32 * 0.1).collect(), 5, 2, "e").unwrap();
+    let net = random_network(
+        3,
+        4,
+        2,
+        8,
+        5,
+        super::Feedback::Dictionary { embedding: emb },
+    );
+    let feats = ndarray::Array4::from_shape_fn((2, 4, 3, 2), |(i, t, k, d)| {
+        ((i + 2 * t + 3 * k + d) % 7) as f32 * 0.1
+    });
+    let once = ndarray::Array4::from_shape_fn((2, 1, 3, 5), |(i, _, k, c)| (i + k + c) as f32);
+    let every = once
+        .broadcast((2, 6, 3, 5))
+        .unwrap()
+        .as_standard_layout()
+        .to_owned();
+    let a = net
+        .forward(feats.view(), Some(once.view()), None, 6)
+        .unwrap();
+    let b = net
+        .forward(feats.view(), Some(every.view()), None, 6)
+        .unwrap();
+    assert_eq!(a, b);
+    // a different skip at step 3 only changes the outputs from step 3 on
+    let mut later = every.clone();
+    later
+        .slice_mut(ndarray::s![.., 3, .., ..])
+        .mapv_inplace(|v| v + 1.0);
+    let c = net
+        .forward(feats.view(), Some(later.view()), None, 6)
+        .unwrap();
+    let s = ndarray::s![.., ..3, .., ..];
+    assert_eq!(a.slice(s), c.slice(s));
+    let at3 = &c.slice(ndarray::s![.., 3, .., ..]) - &a.slice(ndarray::s![.., 3, .., ..]);
+    assert!(at3.iter().all(|d| (d - 1.0).abs() < 1e-5));
+    let bad = ndarray::Array4::<f32>::zeros((2, 4, 3, 5));
+    assert!(matches!(
+        net.forward(feats.view(), Some(bad.view()), None, 6),
+        Err(KernelError::Shape(_))
+    ));
+}
