@@ -6,6 +6,8 @@
     python benches/single_scene.py --out runs/single --table --thresholds 0 0.02 0.05 0.1
     masi run --config configs/single_scene_pretrain.toml --out runs/single_pretrain
     python benches/single_scene.py --out runs/single_finetuned --init runs/single_pretrain
+    python benches/single_scene.py --out runs/single_ft_ethucy --init pretrained:ethucy \
+        --horizons 4.8                                       # the shipped set's T_f only
 
 Every scene runs ``configs/single_scene.toml`` with ``scene.path`` set to the file (first 80 %
 of its time for training, 10 % validation, last 10 % test; ``--split random`` for the paper's
@@ -62,7 +64,13 @@ def data_root() -> Path:
     return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
-def run_scene(name: str, out: Path, split: str, init: Path | None = None) -> Path:
+def run_scene(
+    name: str,
+    out: Path,
+    split: str,
+    init: str | None = None,
+    horizons: list[float] | None = None,
+) -> Path:
     from masi_model import config
     from masi_model.pipeline.running import run_all
 
@@ -75,8 +83,12 @@ def run_scene(name: str, out: Path, split: str, init: Path | None = None) -> Pat
         "scene": {"path": str(path)},
         "split": {"how": split},
     }
-    if init is not None:
-        changes["train"] = {"init": str(init.resolve())}
+    if init is not None:  # a run directory, or a shipped set "pretrained:<name>"
+        changes["train"] = {
+            "init": init if init.startswith("pretrained:") else str(Path(init).resolve())
+        }
+    if horizons:
+        changes["samples"] = {"horizons_s": [float(h) for h in horizons]}
     cfg = base.updated(changes)
     run = out / name
     if not (run / "metrics.json").is_file():
@@ -205,7 +217,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "single")
     ap.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
     ap.add_argument("--split", choices=("chronological", "random"), default="chronological")
-    ap.add_argument("--init", type=Path, help="fine-tune from this run directory's models")
+    ap.add_argument(
+        "--init", help="fine-tune from this run directory's models, or 'pretrained:<name>'"
+    )
+    ap.add_argument(
+        "--horizons",
+        type=float,
+        nargs="+",
+        help="only these T_f (s), e.g. 4.8 for pretrained:ethucy",
+    )
     ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
     ap.add_argument(
         "--thresholds", type=float, nargs="+", help="also rescore at these QTC thresholds (m)"
@@ -215,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.scenes:
         run = args.out / name
         if not args.table:
-            run = run_scene(name, args.out, args.split, args.init)
+            run = run_scene(name, args.out, args.split, args.init, args.horizons)
         if (run / "metrics.json").is_file():
             runs.append(run)
     text = table(runs)
