@@ -43,8 +43,9 @@ def main() -> None:
     ap.add_argument("run", type=Path, help="a finished run directory (masi run)")
     ap.add_argument("--name", default="ethucy", help="the set's name (pretrained:<name>)")
     ap.add_argument("--dest", type=Path, default=ROOT, help="where sets live (the package)")
+    ap.add_argument("--commit", help="the commit the run was trained at (default: HEAD)")
     args = ap.parse_args()
-    commit = subprocess.run(
+    commit = args.commit or subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
     ).stdout.strip()
     info = {

@@ -29,7 +29,7 @@ def test_the_set_is_shipped_intact_and_as_its_card_says():
     card = pretrained.card(NAME)
     root = pretrained.resolve(NAME)
     cfg = RunDir(root).saved_config()
-    assert cfg.samples.radii == [1.2, 3.7] and cfg.samples.horizons_s == [4.8]
+    assert tuple(cfg.samples.radii) == (1.2, 3.7) and tuple(cfg.samples.horizons_s) == (4.8,)
     assert cfg.samples.history_ts == cfg.samples.history_qtc == 8
     got = {(e["framework"], e["radius_m"]) for e in card["experiments"]}
     assert got == {(f, r) for f in ("QTC-4", "QTC-6", "ts") for r in (1.2, 3.7)}
@@ -51,7 +51,8 @@ def test_a_changed_file_is_caught(tmp_path, monkeypatch):
     monkeypatch.setattr(pretrained, "ROOT", tmp_path)
     assert pretrained.verify("ethucy") == []
     best = next(copy.rglob("best.pt"))
-    best.write_bytes(best.read_bytes()[:-1] + b"\0")
+    data = best.read_bytes()
+    best.write_bytes(data[:-1] + bytes([data[-1] ^ 1]))
     (copy / "extra.txt").write_text("x")
     problems = pretrained.verify("ethucy")
     assert any("sha256 differs" in p for p in problems)
@@ -89,6 +90,16 @@ def test_fine_tuning_starts_from_the_name():
     exp = Experiment("ts", 3.7, 4.8)
     path = init_checkpoint(cfg, exp)
     assert path == pretrained.resolve(NAME) / "train" / "ts_R3.7_T4.8" / "checkpoints" / "best.pt"
+    from masi_model.model.darnn import DARNN
+    from masi_model.training import TrainConfig
+    from masi_model.training.checkpoints import load_init
+
+    shipped = load_model(path)
+    fresh = DARNN(**shipped.init_args)
+    record = load_init(TrainConfig.recommended("ts", init=str(path)), fresh, torch.device("cpu"))
+    assert len(record["sha256"]) == 64
+    for a, b in zip(fresh.state_dict().values(), shipped.state_dict().values()):
+        assert torch.equal(a, b)
 
 
 def test_masi_stream_answers_with_the_shipped_model(tmp_path):
@@ -98,7 +109,7 @@ def test_masi_stream_answers_with_the_shipped_model(tmp_path):
             "t": k / 15.0,
             "agents": [{"id": "a", "x": 0.1 * k, "y": 0.0}, {"id": "b", "x": 1.0, "y": 0.5}],
         }
-        for k in range(40)
+        for k in range(80)  # 5.3 s: more than the 3.2 s of history
     ]
     lines = "\n".join(json.dumps(f) for f in frames) + "\n"
     proc = subprocess.run(

@@ -133,13 +133,22 @@ def package(
     return out
 
 
+#: The test entries a card shows beside each framework: its own, then its baselines'.
+SHOWN = {
+    "QTC-4": ("QTC-4", "persist,1", "cv,1"),
+    "QTC-6": ("QTC-6", "persist,2", "cv,2"),
+    "ts": ("ts,1", "ts,2", "cv,1", "cv,2"),
+}
+
+
 def _experiment_card(exp: dict, summary: dict, ck: dict, metrics: list[dict]) -> dict:
     """One experiment's entry of a card: settings, the kept epoch and its validation scores,
     and the test numbers of the run (the model's and its baselines')."""
     test = [
         {k: e.get(k) for k in ("framework", "d_qtc_mean", "ade_ego", "fde_ego", "samples")}
         for e in metrics
-        if e.get("test_on", "split") == "split"
+        if e["framework"] in SHOWN[exp["framework"]]
+        and e.get("test_on", "split") == "split"
         and abs(float(e["radius_m"]) - exp["radius_m"]) < 1e-9
         and abs(float(e["horizon_s"]) - exp["horizon_s"]) < 1e-9
     ]
