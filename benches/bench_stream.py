@@ -89,6 +89,7 @@ def _random_models(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, A
         embedding_dim=16,
         output="factored",
         persistence_skip=True,
+        velocity_skip=True,  # masi's run default: each frame also labels constant velocity
         decode="min_distance",
     )
     return {

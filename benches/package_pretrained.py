@@ -45,9 +45,12 @@ def main() -> None:
     ap.add_argument("--dest", type=Path, default=ROOT, help="where sets live (the package)")
     ap.add_argument("--commit", help="the commit the run was trained at (default: HEAD)")
     args = ap.parse_args()
-    commit = args.commit or subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
-    ).stdout.strip()
+    commit = (
+        args.commit
+        or subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
+        ).stdout.strip()
+    )
     info = {
         **INFO.get(args.name, {}),
         "command": f"masi run --config configs/pretrain_{args.name}.toml --out {args.run}",

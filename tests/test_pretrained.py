@@ -25,7 +25,7 @@ NAME = "pretrained:ethucy"
 
 def test_the_set_is_shipped_intact_and_as_its_card_says():
     assert "ethucy" in pretrained.available()
-    assert pretrained.verify("ethucy") == []
+    assert pretrained.verify_set("ethucy") == []
     card = pretrained.card(NAME)
     root = pretrained.resolve(NAME)
     cfg = RunDir(root).saved_config()
@@ -49,12 +49,12 @@ def test_a_changed_file_is_caught(tmp_path, monkeypatch):
     copy = tmp_path / "ethucy"
     shutil.copytree(pretrained.resolve(NAME), copy)
     monkeypatch.setattr(pretrained, "ROOT", tmp_path)
-    assert pretrained.verify("ethucy") == []
+    assert pretrained.verify_set("ethucy") == []
     best = next(copy.rglob("best.pt"))
     data = best.read_bytes()
     best.write_bytes(data[:-1] + bytes([data[-1] ^ 1]))
     (copy / "extra.txt").write_text("x")
-    problems = pretrained.verify("ethucy")
+    problems = pretrained.verify_set("ethucy")
     assert any("sha256 differs" in p for p in problems)
     assert any("extra.txt: not on the card" in p for p in problems)
 
@@ -159,7 +159,7 @@ def test_zero_shot_scores_a_scene_file_beside_the_baselines(tmp_path, capsys):
     mine = {e["framework"]: e for e in got if e["radius_m"] == 1.2}
     assert mine["cv,1"]["d_qtc_mean"] == cv[0]["d_qtc_mean"]
     assert mine["cv,1"]["samples"] == len(samples) > 50
-    assert json.loads((tmp_path / "metrics.json").read_text())["results"] == json.loads(
+    assert json.loads((tmp_path / "zero_shot.json").read_text())["results"] == json.loads(
         json.dumps(got)
     )
     assert main(["evaluate", "--model", NAME, "--scene", str(EXCERPT)]) == 0

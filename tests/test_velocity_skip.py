@@ -139,10 +139,15 @@ def test_mirroring_a_batch_mirrors_its_prior():
     want = mirrored.get_batch(idx)
     table = mirror_table("c2")
     assert torch.equal(table[batch["prior"]], want["prior"])
-    flip = ~torch.eq(flipped["prior"], batch["prior"]).all(dim=(1, 2))
-    assert 0 < flip.float().mean() < 1
-    assert torch.equal(flipped["prior"][flip], want["prior"][flip])
-    assert torch.equal(flipped["x"][flip], want["x"][flip])
+    # which samples the augmentation flipped: those whose x became the mirrored scene's
+    flip = torch.eq(flipped["x"], want["x"]).all(dim=(1, 2)) & ~torch.eq(
+        flipped["x"], batch["x"]
+    ).all(dim=(1, 2))
+    same = torch.eq(flipped["x"], batch["x"]).all(dim=(1, 2))
+    assert 0.2 < flip.float().mean() < 0.8 and bool((flip | same).all())
+    for key in ("x", "y", "prior"):  # every flipped sample whole, every other one untouched
+        assert torch.equal(flipped[key][flip], want[key][flip]), key
+        assert torch.equal(flipped[key][~flip], batch[key][~flip]), key
 
 
 def test_the_selection_never_keeps_a_model_worse_than_both_baselines(tmp_path):
@@ -166,6 +171,12 @@ def test_the_selection_never_keeps_a_model_worse_than_both_baselines(tmp_path):
         num_threads=1,
     )
     res = fit(cfg, train, val, tmp_path / "run")
+    import json
+
+    summary = json.loads((tmp_path / "run" / "train_metrics.json").read_text())["summary"]
+    assert summary["start"] == "velocity"  # which untrained model the epochs had to beat
+    ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=True)
+    assert ck["start"] == "velocity"  # and a resumed run knows it
     persist = evaluate(Persistence(), val, device="cpu")[0]["d_qtc_mean"]
     velocity = _by_name(evaluate(start_model(res.model, "velocity"), val, device="cpu"))
     start = res.start_scores["QTC-4 d_qtc_mean"]
@@ -175,6 +186,21 @@ def test_the_selection_never_keeps_a_model_worse_than_both_baselines(tmp_path):
     assert start == pytest.approx(velocity["QTC-4"]["d_qtc_mean"], rel=1e-12)
     assert res.kept in ("velocity", "trained")
     assert res.best_scores["QTC-4 d_qtc_mean"] <= start
+
+
+def test_a_config_file_keeps_a_shipped_name_and_old_checkpoints_resume(tmp_path):
+    """``train.init = "pretrained:..."`` in a TOML file is a name, not a path relative to the
+    file; a checkpoint written before ``velocity_skip`` existed resumes as velocity_skip off."""
+    from masi_model import config
+
+    path = tmp_path / "run.toml"
+    path.write_text('[train]\ninit = "pretrained:ethucy"\n')
+    assert config.load(path).train.init == "pretrained:ethucy"
+    cfg = TrainConfig.recommended("QTC-4")
+    old = {k: v for k, v in cfg.to_dict().items() if k != "velocity_skip"}
+    assert cfg.resume_differences(old) == []
+    on = TrainConfig.recommended("QTC-4", velocity_skip=True)
+    assert on.resume_differences(old) == ["velocity_skip"]
 
 
 def test_bad_input_names_the_prior():

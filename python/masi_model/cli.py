@@ -248,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
                 "-m",
                 help="zero-shot instead: score this run directory or shipped set "
                 "('pretrained:<name>') on --scene, every window a test window, beside the "
-                "baselines (metrics.json into --out when given)",
+                "baselines (zero_shot.json into --out when given)",
             )
             p.add_argument(
                 "--scene", help="with --model: the scene file (.txt, .csv, .ndjson, .npz)"
@@ -338,7 +338,11 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command in ("stream", "replay"):
         return _online(args)
     if args.command == "pretrained":
-        return _pretrained(args.verify)
+        from .pretrained import listing
+
+        text, intact = listing(args.verify)
+        print(text)
+        return 0 if intact else 1
 
     from . import config as cfgmod
     from . import pipeline, require_torch
@@ -350,7 +354,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         pipeline.run_all(cfg, Path(args.out))
         return 0
     if args.command == "evaluate" and (args.model or args.scene):
-        return _zero_shot(args)
+        from .pipeline.zero_shot import from_cli
+
+        print(from_cli(args.model, args.scene, args.out, args.config))
+        return 0
     if args.out is None:
         raise ValueError("--out is required (or --model and --scene for a zero-shot score)")
     out = Path(args.out)
@@ -364,41 +371,6 @@ def _dispatch(args: argparse.Namespace) -> int:
     }
     steps[args.command](cfg, out)
     return 0
-
-
-def _zero_shot(args: argparse.Namespace) -> int:
-    """``masi evaluate --model M --scene FILE``: the table on stdout."""
-    from .pipeline.zero_shot import table, zero_shot
-
-    if not (args.model and args.scene):
-        raise ValueError("a zero-shot score needs both --model and --scene")
-    print(table(zero_shot(args.model, args.scene, out=args.out)))
-    return 0
-
-
-def _pretrained(verify: bool) -> int:
-    """``masi pretrained``: one paragraph per shipped set."""
-    from . import pretrained
-
-    bad = 0
-    for name in pretrained.available():
-        card = pretrained.card(name)
-        exps = ", ".join(
-            f"{e['framework']} R {e['radius_m']:g} m T_f {e['horizon_s']:g} s"
-            for e in card["experiments"]
-        )
-        print(f"{pretrained.PREFIX}{name}: {card.get('summary', '')}")
-        print(f"  data: {card.get('data', '')}\n  models: {exps}")
-        if verify:
-            problems = pretrained.verify(name)
-            bad += bool(problems)
-            print(
-                "  files: "
-                + ("; ".join(problems) if problems else "intact (sha256 as on the card)")
-            )
-    if not pretrained.available():
-        print("no pretrained sets are shipped in this install")
-    return 1 if bad else 0
 
 
 def _predictor(args: argparse.Namespace, **options: object) -> object:

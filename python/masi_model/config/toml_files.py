@@ -31,7 +31,8 @@ def read(path: str | Path) -> dict[str, Any]:
 
 def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, Any]:
     """Make relative data paths (scene/test_scene ``path`` and ``objects``, ``train.init``)
-    relative to ``folder`` (the config file's), in place; returns ``cfg``."""
+    relative to ``folder`` (the config file's), in place; returns ``cfg``. A shipped set's
+    name (``train.init = "pretrained:ethucy"``) stays a name."""
     for section, key in (
         ("scene", "path"),
         ("scene", "objects"),
@@ -40,6 +41,8 @@ def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, An
         ("train", "init"),
     ):
         value = cfg[section].get(key)
+        if isinstance(value, str) and value.startswith("pretrained:"):
+            continue  # a shipped set's name, not a path
         if value and not Path(value).is_absolute():
             cfg[section][key] = str((Path(folder) / value).resolve())
     return cfg

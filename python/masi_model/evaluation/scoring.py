@@ -135,7 +135,8 @@ def predict_batch(
             sync(dev)
             seconds = time.perf_counter() - t0
             return _from_coords("ts", out.float().cpu().numpy(), batch, radius, seconds, options)
-        prior = batch.get("prior")
+        # the constant-velocity states matter only to a model that reads them
+        prior = batch.get("prior") if predictor.velocity_skip else None
         prior = None if prior is None else prior.to(dev)
         pred, chosen, probs = states(predictor, x, engine, with_probs, prior)
         sync(dev)

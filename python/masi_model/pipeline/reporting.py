@@ -88,8 +88,8 @@ def _why(e: dict, b: dict) -> str:
     if e.get("kept") == "velocity":
         return (
             " -- the model selection kept the untrained model with the velocity skip alone "
-            "(the QTC states of constant velocity), which beat persistence on the validation "
-            "windows"
+            "(the QTC states of constant velocity): no trained epoch beat it on the validation "
+            "windows by the selection's margin"
         )
     if e.get("kept") == "baseline":
         return (

@@ -22,7 +22,8 @@ def zero_shot(
     the loaders read: .txt ETH/UCY, .csv, .ndjson, .npz), resampled to the run's frame rate,
     with the run's windows (T_h, T_f, n*), QTC options and key objects left out (the new
     place has its own). Returns the entries (one per model and baseline, as
-    :func:`masi_model.evaluation.evaluate`), also written to ``out/metrics.json`` when given.
+    :func:`masi_model.evaluation.evaluate`), also written to ``out/zero_shot.json`` when
+    given (never a run's own ``metrics.json``).
     """
     from ..evaluation import evaluate
     from ..pretrained import resolve
@@ -66,7 +67,7 @@ def zero_shot(
         )
     if out is not None:
         write_json(
-            Path(out) / "metrics.json",
+            Path(out) / "zero_shot.json",
             {"model": str(source), "scene": str(scene_file), "fps": fps, "results": results},
         )
     return results
@@ -91,4 +92,13 @@ def table(results: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["table", "zero_shot"]
+def from_cli(model: str | None, scene: str | None, out: str | None, config: str | None) -> str:
+    """``masi evaluate --model M --scene FILE [--out DIR]``: the table it prints."""
+    if not (model and scene):
+        raise ValueError("a zero-shot score needs both --model and --scene")
+    if config:
+        raise ValueError("--config is not used with --model: the model's run carries its own")
+    return table(zero_shot(model, scene, out=out))
+
+
+__all__ = ["from_cli", "table", "zero_shot"]

@@ -26,7 +26,11 @@ ROOT = Path(__file__).parent
 
 def available() -> list[str]:
     """The names of the shipped sets (``pretrained:<name>``)."""
-    return sorted(p.name for p in ROOT.iterdir() if (p / "card.json").is_file())
+    return sorted(
+        p.name
+        for p in ROOT.iterdir()
+        if not p.name.startswith((".", "_")) and (p / "card.json").is_file()
+    )
 
 
 def is_name(source: Any) -> bool:
@@ -57,7 +61,7 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def verify(name: str) -> list[str]:
+def verify_set(name: str) -> list[str]:
     """What is wrong with a shipped set: files whose sha256 differs from its card, files
     missing or not on the card (an empty list when it is intact)."""
     path = resolve(name if is_name(name) else PREFIX + name)
@@ -74,6 +78,25 @@ def verify(name: str) -> list[str]:
         if f.is_file() and rel not in files and rel not in ("card.json", "card.md"):
             problems.append(f"{rel}: not on the card")
     return problems
+
+
+def listing(verify: bool = False) -> tuple[str, bool]:
+    """``masi pretrained``: a paragraph per shipped set (with ``verify``, whether its files
+    match its card), and whether every checked set is intact."""
+    lines, intact = [], True
+    for name in available():
+        data = card(name)
+        exps = ", ".join(
+            f"{e['framework']} R {e['radius_m']:g} m T_f {e['horizon_s']:g} s"
+            for e in data["experiments"]
+        )
+        lines += [f"{PREFIX}{name}: {data.get('summary', '')}"]
+        lines += [f"  data: {data.get('data', '')}", f"  models: {exps}"]
+        if verify:
+            problems = verify_set(name)
+            intact = intact and not problems
+            lines.append("  files: " + ("; ".join(problems) or "intact (sha256 as on the card)"))
+    return "\n".join(lines) or "no pretrained sets are shipped in this install", intact
 
 
 #: What a shipped checkpoint keeps: the weights and how to rebuild the network.
@@ -100,7 +123,7 @@ def package(
     out = Path(dest) / name
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=dest))
     try:
-        shutil.copy2(run / "config.toml", tmp / "config.toml")
+        (tmp / "config.toml").write_text(_portable_config(run / "config.toml"))
         clean = {k: record[k] for k in ("fps", "experiments", "scenes")}
         (tmp / "preprocess.json").write_text(json.dumps(clean, indent=1) + "\n")
         experiments = []
@@ -124,9 +147,12 @@ def package(
         data = {**info, "name": PREFIX + name, "experiments": experiments, "files": files}
         (tmp / "card.json").write_text(json.dumps(data, indent=1) + "\n")
         (tmp / "card.md").write_text(card_markdown(data))
-        if out.exists():
-            shutil.rmtree(out)
+        old = tmp.with_name(tmp.name + ".old")
+        if out.exists():  # the old set stays whole until the new one is in place
+            out.rename(old)
         tmp.rename(out)
+        if old.exists():
+            shutil.rmtree(old)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp)
@@ -139,6 +165,19 @@ SHOWN = {
     "QTC-6": ("QTC-6", "persist,2", "cv,2"),
     "ts": ("ts,1", "ts,2", "cv,1", "cv,2"),
 }
+
+
+def _portable_config(path: Path) -> str:
+    """A run's config.toml with the scene's path cut to its last two parts (where the data
+    came from, e.g. ``ethucy/all_data``, not the packaging machine's folders)."""
+    from .. import config as cfgmod
+    from ..config.toml_files import dumps_toml
+
+    cfg = cfgmod.load(path)
+    changes: dict[str, Any] = {"scene": {"path": "/".join(Path(cfg.scene.path).parts[-2:])}}
+    if cfg.train.init:
+        changes["train"] = {"init": ""}
+    return dumps_toml(cfg.updated(changes))
 
 
 def _experiment_card(exp: dict, summary: dict, ck: dict, metrics: list[dict]) -> dict:
@@ -201,7 +240,8 @@ __all__ = [
     "card",
     "card_markdown",
     "is_name",
+    "listing",
     "package",
     "resolve",
-    "verify",
+    "verify_set",
 ]

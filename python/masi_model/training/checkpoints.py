@@ -290,7 +290,8 @@ def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str,
         diff = sorted(k for k in model.init_args if theirs.get(k) != model.init_args[k])
         raise ValueError(
             f"TrainConfig.init = {path}: that model differs from this run's in {', '.join(diff)}"
-            " (it must be trained on the same experiment: framework, R, T_h, T_f, n*, options)"
+            " (it must be trained on the same experiment: framework, R, T_h, T_f, n*, options;"
+            " a checkpoint made before the velocity skip needs train.velocity_skip = false)"
         )
     model.load_state_dict(ck["model"])
     digest = hashlib.sha256(path.read_bytes()).hexdigest()

@@ -34,7 +34,8 @@ def check_dataset(cfg: TrainConfig, ds: Dataset, name: str) -> tuple[int, int, i
             raise ValueError(
                 f"TrainConfig.{field_name} = {want} but {name} has {field_name} = {got}"
             )
-    if fw.categorical and cfg.velocity_skip and not getattr(ds, "velocity_prior", False):
+    carries_prior = getattr(base_dataset(ds), "velocity_prior", False)  # through Subsets
+    if fw.categorical and cfg.velocity_skip and not carries_prior:
         raise ValueError(
             f"TrainConfig.velocity_skip needs the constant-velocity states in the batches: "
             f"build {name} with velocity_prior=True (ClusterDataset / cluster_dataset), or "

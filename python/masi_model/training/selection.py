@@ -62,7 +62,9 @@ def start_model(model: torch.nn.Module, kind: str = "baseline") -> torch.nn.Modu
     velocity = bool(getattr(start, "velocity_skip", False))
     if kind == "velocity" and not velocity:
         raise ValueError("kind='velocity' needs a model with the velocity skip")
-    off = {"baseline": "velocity_skip", "velocity": "persistence_skip"}[kind]
+    off = {"baseline": "velocity_skip", "velocity": "persistence_skip"}.get(kind)
+    if off is None:
+        raise ValueError(f"kind must be 'baseline' or 'velocity', got {kind!r}")
     if kind == "velocity" or is_its_baseline_at_zero(start):
         with torch.no_grad():
             start.v_y.weight.zero_()

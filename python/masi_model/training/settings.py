@@ -21,6 +21,8 @@ RESUME_FREE = frozenset(
         "eval_batch_size",
     }
 )
+#: Fields added after checkpoints were first written, with the value those checkpoints had.
+ADDED_SINCE: dict[str, Any] = {"velocity_skip": False}
 
 
 @dataclass
@@ -249,6 +251,7 @@ class TrainConfig:
     def resume_differences(self, saved: dict[str, Any]) -> list[str]:
         """The fields in which ``saved`` (a checkpoint's config) differs from this config,
         leaving out those that change nothing in the trajectory (epochs, device, ...)."""
+        saved = {**ADDED_SINCE, **saved}  # a checkpoint older than an option had its old value
         then = {k: v for k, v in saved.items() if k not in RESUME_FREE}
         now = {k: v for k, v in self.to_dict().items() if k not in RESUME_FREE}
         return sorted(k for k in set(then) | set(now) if then.get(k) != now.get(k))
