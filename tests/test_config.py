@@ -174,7 +174,7 @@ def test_every_shipped_config_is_checked():
     names = {p.stem for p in CONFIGS.glob("*.toml")}
     assert names == {"cafe_table1", "poster_domain_shift", "cafe_demo_full"} | {
         f"ethucy_{s}" for s in ETHUCY_SPLITS
-    } | {"ethucy_zara1_paper", "single_scene", "single_scene_pretrain"}
+    } | {"ethucy_zara1_paper", "single_scene", "single_scene_pretrain", "pretrain_ethucy"}
 
 
 def test_cafe_table1():
@@ -242,6 +242,25 @@ def test_single_scene_is_one_ethucy_file_split_in_time():
     budget = dict(batch_size=64, epochs=20, max_batches_per_epoch=15, patience=8)
     assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=600, **budget)
     assert cfg["train"]["select"] == "metric" and cfg["report"]["replay"] is False
+
+
+def test_pretrain_ethucy_is_the_shipped_sets_config():
+    """The config that makes pretrained:ethucy says what its card and the README say: all
+    eight files split in time, R 1.2 / 3.7 m, T_f 4.8 s, T_h 8, n* 8, masi's settings; the
+    shipped set's own config is this one (but for the scene's folder, cut to its last two
+    parts, and the budget-free fields)."""
+    from masi_model import pretrained
+
+    cfg = config.load(CONFIGS / "pretrain_ethucy.toml").to_dict()
+    want = CONFIGS.parent.parent / "shared" / "data" / "ethucy" / "all_data"
+    assert cfg["scene"]["path"] == str(want.resolve())
+    assert cfg["samples"]["radii"] == [1.2, 3.7] and cfg["samples"]["horizons_s"] == [4.8]
+    assert (cfg["samples"]["history_ts"], cfg["samples"]["history_qtc"]) == (8, 8)
+    assert cfg["split"] == {"how": "chronological", "fractions": [0.8, 0.1, 0.1]}
+    assert cfg["train"]["preset"] == "masi" and cfg["train"]["velocity_skip"] is True
+    shipped = config.load(pretrained.resolve("pretrained:ethucy") / "config.toml").to_dict()
+    for key in ("samples", "split", "train", "seed"):
+        assert shipped[key] == cfg[key], key
 
 
 def test_ethucy_zara1_paper_differs_from_masis_only_in_training():
