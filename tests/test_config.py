@@ -174,7 +174,13 @@ def test_every_shipped_config_is_checked():
     names = {p.stem for p in CONFIGS.glob("*.toml")}
     assert names == {"cafe_table1", "poster_domain_shift", "cafe_demo_full"} | {
         f"ethucy_{s}" for s in ETHUCY_SPLITS
-    } | {"ethucy_zara1_paper", "single_scene", "single_scene_pretrain", "pretrain_ethucy"}
+    } | {
+        "ethucy_zara1_paper",
+        "single_scene",
+        "single_scene_pretrain",
+        "pretrain_ethucy",
+        "shift_cafe_to_ethucy",
+    }
 
 
 def test_cafe_table1():
@@ -261,6 +267,20 @@ def test_pretrain_ethucy_is_the_shipped_sets_config():
     shipped = config.load(pretrained.resolve("pretrained:ethucy") / "config.toml").to_dict()
     for key in ("samples", "split", "train", "seed"):
         assert shipped[key] == cfg[key], key
+
+
+def test_shift_cafe_to_ethucy_trains_on_the_cafe_and_tests_on_all_of_ethucy():
+    cfg = config.load(CONFIGS / "shift_cafe_to_ethucy.toml").to_dict()
+    assert cfg["scene"] == dict(
+        config.DEFAULTS["scene"], source="simulate", duration_s=600.0, people=80, fps=2.5
+    )
+    want = CONFIGS.parent.parent / "shared" / "data" / "ethucy" / "all_data"
+    assert cfg["test_scene"] == dict(
+        config.DEFAULTS["scene"], source="ethucy", path=str(want.resolve())
+    )
+    # the windows of the shipped ETH/UCY set, so the two directions compare
+    shipped = config.load(CONFIGS / "pretrain_ethucy.toml").to_dict()
+    assert cfg["samples"] == shipped["samples"] and cfg["split"] == shipped["split"]
 
 
 def test_ethucy_zara1_paper_differs_from_masis_only_in_training():
