@@ -14,8 +14,9 @@ scene's cells).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
+
+from single_scene import _entries  # the bench's own reader of a run's test entries
 
 COLS = (
     ("QTC-4", "d_qtc_mean", "persist,1"),
@@ -23,15 +24,6 @@ COLS = (
     ("ts,1", "d_qtc_mean", "cv,1"),
     ("ts,1", "ade_ego", "cv,1"),
 )
-
-
-def _entries(run: Path) -> dict:
-    data = json.loads((run / "metrics.json").read_text())["results"]
-    return {
-        (e["framework"], float(e["radius_m"]), round(float(e["horizon_s"]), 3)): e
-        for e in data
-        if e.get("test_on", "split") == "split"
-    }
 
 
 def _pretrained_scores(run: Path, source: str) -> dict:

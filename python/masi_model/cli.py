@@ -417,8 +417,9 @@ def _online(args: argparse.Namespace) -> int:
         scene = load_scene_file(args.scene)
         from .pretrained import resolve
 
-        if args.radius is None and resolve(args.model).is_dir():
-            args.radius = _largest_radius(resolve(args.model))  # the bigger clusters show more
+        run_dir = resolve(args.model)
+        if args.radius is None and run_dir.is_dir():
+            args.radius = _largest_radius(run_dir)  # the bigger clusters show more
         models = [_predictor(args)]
         if models[0].framework != "cv":
             models.append(_predictor(argparse.Namespace(**{**vars(args), "framework": "cv"})))

@@ -29,21 +29,26 @@ class ConstantVelocity:
     def predict_coords(self, x: torch.Tensor, x_mask: torch.Tensor, future: int) -> np.ndarray:
         """(B, T_h, S, 2) history + mask -> (B, T_f, S, 2) float64 prediction (NaN: unseen)."""
         xs = x.detach().cpu().numpy().astype(np.float64)
-        m = x_mask.detach().cpu().numpy().astype(bool)
-        xs = np.where(m[..., None], xs, np.nan)
-        th = xs.shape[1]
-        # last seen position of every series (NaN if never seen)
-        seen = m.any(axis=1)
-        last_idx = np.where(m, np.arange(th)[None, :, None], -1).max(axis=1)  # (B, S)
-        last = np.take_along_axis(xs, np.clip(last_idx, 0, None)[:, None, :, None], axis=1)[:, 0]
-        last[~seen] = np.nan
-        vel = np.zeros_like(last)
-        if th >= 2:
-            v = xs[:, -1] - xs[:, -2]
-            ok = m[:, -1] & m[:, -2]
-            vel[ok] = v[ok]
-        steps = np.arange(1, future + 1, dtype=np.float64)[None, :, None, None]
-        return last[:, None] + steps * vel[:, None]
+        return extrapolate(xs, x_mask.detach().cpu().numpy().astype(bool), future)
+
+
+def extrapolate(xs: np.ndarray, m: np.ndarray, future: int) -> np.ndarray:
+    """:meth:`ConstantVelocity.predict_coords` on arrays: history (B, T_h, S, 2) float64 and
+    mask (B, T_h, S) -> (B, T_f, S, 2) float64 (NaN: never seen)."""
+    xs = np.where(m[..., None], xs, np.nan)
+    th = xs.shape[1]
+    # last seen position of every series (NaN if never seen)
+    seen = m.any(axis=1)
+    last_idx = np.where(m, np.arange(th)[None, :, None], -1).max(axis=1)  # (B, S)
+    last = np.take_along_axis(xs, np.clip(last_idx, 0, None)[:, None, :, None], axis=1)[:, 0]
+    last[~seen] = np.nan
+    vel = np.zeros_like(last)
+    if th >= 2:
+        v = xs[:, -1] - xs[:, -2]
+        ok = m[:, -1] & m[:, -2]
+        vel[ok] = v[ok]
+    steps = np.arange(1, future + 1, dtype=np.float64)[None, :, None, None]
+    return last[:, None] + steps * vel[:, None]
 
 
 class Persistence:
@@ -99,10 +104,10 @@ def velocity_prior(
 
     hist = np.asarray(windows)[:, :history].astype(np.float32)
     mask = ~np.isnan(hist[..., 0])
-    pred = ConstantVelocity().predict_coords(torch.from_numpy(hist), torch.from_numpy(mask), future)
+    pred = extrapolate(hist.astype(np.float64), mask, future)
     anchor = hist[:, -1]
     labels = coords_to_labels(anchor, mask[:, -1], pred, mask, variant, radius, options)
     return labels.astype(np.int64)
 
 
-__all__ = ["ConstantVelocity", "Persistence", "velocity_prior"]
+__all__ = ["ConstantVelocity", "Persistence", "extrapolate", "velocity_prior"]

@@ -26,6 +26,7 @@ def zero_shot(
     given (never a run's own ``metrics.json``).
     """
     from ..evaluation import evaluate
+    from ..frameworks import get_framework
     from ..pretrained import resolve
     from ..rundir import RunDir
     from ..windows.build import cluster_dataset
@@ -50,7 +51,7 @@ def zero_shot(
         found = smp.build(cfg, scene, exp.radius, exp.history, exp.future, exp.n_members)
         if found is None or len(found) == 0:
             continue
-        kind = {"QTC-4": "qtc4", "QTC-6": "qtc6"}.get(exp.framework, "ts")
+        kind = get_framework(exp.framework).key
         model = run.load_model(cfg, exp.key)
         prior = bool(getattr(model, "velocity_skip", False))
         test = cluster_dataset(kind, scene.tracks, found, options=options, velocity_prior=prior)

@@ -58,21 +58,19 @@ def start_model(model: torch.nn.Module, kind: str = "baseline") -> torch.nn.Modu
 
     from ..model.skips import SKIPS
 
-    start = copy.deepcopy(model)
-    velocity = bool(getattr(start, "velocity_skip", False))
-    if kind == "velocity" and not velocity:
-        raise ValueError("kind='velocity' needs a model with the velocity skip")
     off = {"baseline": "velocity_skip", "velocity": "persistence_skip"}.get(kind)
     if off is None:
         raise ValueError(f"kind must be 'baseline' or 'velocity', got {kind!r}")
+    if kind == "velocity" and not getattr(model, "velocity_skip", False):
+        raise ValueError("kind='velocity' needs a model with the velocity skip")
+    start = copy.deepcopy(model)
     if kind == "velocity" or is_its_baseline_at_zero(start):
+        # the skip's own weights: those of the flag being switched off
+        names = next(names for flag, *names in SKIPS if flag == off)
         with torch.no_grad():
-            start.v_y.weight.zero_()
-            start.v_y.bias.zero_()
-            for flag, *weights in SKIPS:
-                for name in weights if flag == off else ():
-                    if getattr(start, name, None) is not None:
-                        getattr(start, name).zero_()
+            for p in (start.v_y.weight, start.v_y.bias, *(getattr(start, n, None) for n in names)):
+                if p is not None:
+                    p.zero_()
     return start
 
 
