@@ -82,7 +82,7 @@ def _add_demo(sub: Any) -> None:
         description=(
             "The whole pipeline on the built-in simulated café: F^QTC-4, F^QTC-6 and F^ts with "
             "small budgets plus the baselines, the paper's Table I layout and a report. About "
-            "5 minutes on 2 quiet CPU cores; --quick about 19 seconds. Scale up with --config "
+            "5 minutes on 2 quiet CPU cores; --quick about 15 seconds. Scale up with --config "
             "(see configs/cafe_demo_full.toml) or by raising epochs and the scene size."
         ),
     )
