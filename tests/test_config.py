@@ -180,7 +180,7 @@ def test_every_shipped_config_is_checked():
         "single_scene_pretrain",
         "pretrain_ethucy",
         "shift_cafe_to_ethucy",
-    }
+    } | {f"shift_ethucy_{s}" for s in ETHUCY_SPLITS}
 
 
 def test_cafe_table1():
@@ -281,6 +281,27 @@ def test_shift_cafe_to_ethucy_trains_on_the_cafe_and_tests_on_all_of_ethucy():
     # the windows of the shipped ETH/UCY set, so the two directions compare
     shipped = config.load(CONFIGS / "pretrain_ethucy.toml").to_dict()
     assert cfg["samples"] == shipped["samples"] and cfg["split"] == shipped["split"]
+
+
+@pytest.mark.parametrize("split", ETHUCY_SPLITS)
+def test_shift_ethucy_trains_without_the_held_out_scene_and_tests_on_all_of_it(split):
+    """Table II's layout for a leave-one-out split: the other scenes' train parts split in
+    time (their last 10 % the in-domain test), the held-out scene whole as the shift; R
+    1.2 m and both horizons as in Table II, the LOO runs' windows otherwise."""
+    cfg = config.load(CONFIGS / f"shift_ethucy_{split}.toml").to_dict()
+    assert cfg["name"] == f"domain shift: ETH/UCY without {split} -> {split}"
+    root = (CONFIGS.parent.parent / "shared" / "data" / "ethucy" / split).resolve()
+    assert cfg["scene"] == dict(config.DEFAULTS["scene"], source="ethucy", path=str(root / "train"))
+    assert cfg["test_scene"] == dict(
+        config.DEFAULTS["scene"], source="ethucy", path=str(root / "test")
+    )
+    loo = config.load(CONFIGS / f"ethucy_{split}.toml").to_dict()
+    assert cfg["samples"] == dict(loo["samples"], radii=[1.2], horizons_s=[3.2, 4.8])
+    assert cfg["split"] == {"how": "chronological", "fractions": [0.8, 0.1, 0.1]}
+    assert cfg["train"] == dict(
+        config.DEFAULTS["train"], epochs=4, max_val_samples=2000, num_threads=2
+    )
+    assert cfg["train"]["velocity_skip"] is True and cfg["report"]["replay"] is False
 
 
 def test_ethucy_zara1_paper_differs_from_masis_only_in_training():

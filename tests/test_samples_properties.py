@@ -4,10 +4,17 @@ with gaps, static objects, stationary agents, coincident points, ties, one agent
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from masi_fast import build_samples, coord_windows, qtc_from_coords, qtc_windows
+from masi_fast import (
+    build_samples,
+    coord_windows,
+    qtc_from_coords,
+    qtc_windows,
+    velocity_states,
+)
 from masi_fast.reference import cluster as ref
 
 SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -122,6 +129,71 @@ def test_qtc_from_coords_matches_reference(b, t, slots, seed, variant, threshold
     np.testing.assert_array_equal(got, want)
 
 
+@SETTINGS
+@given(
+    st.integers(0, 4),
+    st.integers(1, 5),
+    st.integers(0, 4),
+    st.integers(1, 5),
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["c1", "c2"]),
+    st.sampled_from(["paper", "qsrlib"]),
+    st.floats(0.0, 0.3),
+)
+def test_velocity_states_match_reference(
+    b, history, extra, slots, seed, variant, definition, threshold
+):
+    """Constant velocity's states (the velocity skip's prior) equal the pure-Python twin: a
+    coarse lattice makes stationary series and coincident points common, NaN gaps make
+    series that appear, vanish or miss the step before; one agent (slots 1), no samples (b
+    0), a history of one step and windows longer than the history included."""
+    rng = np.random.default_rng(seed)
+    windows = rng.integers(-3, 4, (b, history + extra, slots, 2)) * 0.5
+    windows[rng.random(windows.shape[:3]) < 0.2] = np.nan
+    future = int(rng.integers(0, 6))
+    kw = {"definition": definition, "threshold": threshold}
+    got = velocity_states(windows, history, future, variant, 1.5, **kw)
+    want = ref.velocity_states(windows, history, future, variant, 1.5, **kw)
+    assert got.shape == (b, future, slots - 1) and got.dtype == np.uint16
+    np.testing.assert_array_equal(got, want)
+
+
+def test_velocity_states_are_the_labels_of_the_extrapolated_coordinates():
+    """The kernel equals masi_model's own route (extrapolate, then the true labels' rule)
+    on real-looking windows with gaps, at float32-rounded coordinates."""
+    pytest.importorskip("torch")
+    from masi_model.evaluation.baselines import extrapolate
+    from masi_model.evaluation.scoring import coords_to_labels
+
+    rng = np.random.default_rng(3)
+    windows = np.cumsum(rng.normal(0, 0.37, (40, 9, 6, 2)), axis=1)
+    windows[rng.random((40, 9, 6)) < 0.15] = np.nan
+    hist = windows[:, :5].astype(np.float32)
+    mask = ~np.isnan(hist[..., 0])
+    pred = extrapolate(hist.astype(np.float64), mask, 7)
+    for variant in ("c1", "c2"):
+        want = coords_to_labels(hist[:, -1], mask[:, -1], pred, mask, variant, 3.0)
+        got = velocity_states(windows, 5, 7, variant, 3.0)
+        np.testing.assert_array_equal(got, want)
+        assert (got != 3 ** (4 if variant == "c1" else 6)).mean() > 0.3  # real states
+
+
+def test_velocity_states_refuse_bad_input():
+    ok = np.zeros((2, 3, 2, 2))
+    with pytest.raises(ValueError, match=r"windows must have shape \(B, T >= history = 4"):
+        velocity_states(ok, 4, 2, "c1", 1.0)
+    with pytest.raises(TypeError, match="windows must be a real float array"):
+        velocity_states(ok.astype(str), 2, 2, "c1", 1.0)
+    with pytest.raises(ValueError, match="found inf"):
+        velocity_states(np.full((1, 2, 2, 2), np.inf), 2, 2, "c1", 1.0)
+    with pytest.raises(ValueError, match="history must be >= 1"):
+        velocity_states(ok, 0, 2, "c1", 1.0)
+    with pytest.raises(ValueError, match="radius must be > 0"):
+        velocity_states(ok, 2, 2, "c1", 0.0)
+    with pytest.raises(ValueError, match="variant"):
+        velocity_states(ok, 2, 2, "c3", 1.0)
+
+
 def test_reference_never_calls_the_extension(monkeypatch):
     """The oracle must not depend on the code under test: with every function of the compiled
     extension replaced by one that fails, the reference still gives the Rust answers."""
@@ -132,6 +204,7 @@ def test_reference_never_calls_the_extension(monkeypatch):
     tracks[3, 2] = np.nan
     s = build_samples(tracks, 1.5, 3, 2)
     want = (coord_windows(tracks, s), qtc_windows(tracks, s, "c2"))
+    want_cv = velocity_states(want[0], 3, 2, "c1", 1.5)
     assert len(s) > 0 and (want[1] != 3**6).any()  # real states, not only impossible ones
 
     def boom(*args, **kwargs):
@@ -144,3 +217,4 @@ def test_reference_never_calls_the_extension(monkeypatch):
     np.testing.assert_array_equal(r.members, s.members)
     np.testing.assert_array_equal(ref.coord_windows(tracks, r), want[0])
     np.testing.assert_array_equal(ref.qtc_windows(tracks, r, "c2"), want[1])
+    np.testing.assert_array_equal(ref.velocity_states(want[0], 3, 2, "c1", 1.5), want_cv)

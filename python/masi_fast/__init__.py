@@ -68,6 +68,7 @@ from .samples import (
     qtc_from_coords,
     qtc_windows,
 )
+from .velocity import velocity_states
 
 __version__ = "0.1.0"
 
@@ -105,6 +106,7 @@ __all__ = [
     "coord_windows",
     "frame_samples",
     "qtc_from_coords",
+    "velocity_states",
     "qtc_windows",
     # --- scenes
     "Scene",

@@ -113,6 +113,16 @@ def qtc_from_coords(
     threshold: float,
     angle_threshold: float,
 ) -> npt.NDArray[np.uint16]: ...
+def velocity_states(
+    windows: npt.NDArray[np.float64],
+    history: int,
+    future: int,
+    radius: float,
+    variant: str,
+    definition: str,
+    threshold: float,
+    angle_threshold: float,
+) -> npt.NDArray[np.uint16]: ...
 
 # --- darnn (masi_model.model.fast is the documented entry point) ---------------------------
 def thread_count() -> int: ...

@@ -510,7 +510,7 @@ fn fill_relative(
 ///
 /// `active[j] == false` declares member j fake: its column is impossible without reading its
 /// coordinates (which would be NaN, giving the same answer).
-fn labels_into(
+pub(crate) fn labels_into(
     coords: &[f64],
     slots: usize,
     active: Option<&ArrayView1<i64>>,

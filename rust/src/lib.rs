@@ -1,6 +1,6 @@
-//! masi's Rust core. Domain kernels (`qtc`, `bc`, `chain`, `transform`, `cluster`) are plain
-//! Rust on ndarray views and return [`error::KernelResult`]; `bindings` is the only module that
-//! knows about Python.
+//! masi's Rust core. Domain kernels (`qtc`, `bc`, `chain`, `transform`, `cluster`, `velocity`,
+//! `darnn`) are plain Rust on ndarray views and return [`error::KernelResult`]; `bindings` is
+//! the only module that knows about Python.
 
 pub mod bc;
 pub mod chain;
@@ -9,5 +9,6 @@ pub mod darnn;
 pub mod error;
 pub mod qtc;
 pub mod transform;
+pub mod velocity;
 
 mod bindings;

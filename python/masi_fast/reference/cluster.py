@@ -223,6 +223,39 @@ def qtc_from_coords(
     return out
 
 
+def velocity_states(
+    windows: Any,
+    history: int,
+    future: int,
+    variant: str,
+    radius: float,
+    **options: Any,
+) -> np.ndarray:
+    """Reference of :func:`masi_fast.velocity_states`: per sample and series, the last
+    history position (float32-rounded, as a batch holds it) plus (t + 1) times the last step,
+    in float64; absent throughout when x is missing at the last step; labelled by
+    :func:`qtc_from_coords` above."""
+    win = np.asarray(windows, dtype=np.float64)
+    n_b, _, slots, _ = win.shape
+    pts = win[:, :history].astype(np.float32).astype(np.float64).tolist()
+    out = np.full((n_b, 1 + future, slots, 2), np.nan)
+    last = history - 1
+    for b in range(n_b):
+        for s in range(slots):
+            now = pts[b][last][s]
+            if math.isnan(now[0]):
+                continue
+            before = pts[b][last - 1][s] if history >= 2 else [math.nan, math.nan]
+            moving = not math.isnan(before[0])
+            for d in range(2):
+                v = now[d] - before[d] if moving else 0.0
+                out[b, 0, s, d] = now[d]
+                for t in range(future):
+                    y = now[d] + (t + 1) * v
+                    out[b, 1 + t, s, d] = y if math.isfinite(y) else math.nan
+    return qtc_from_coords(out, variant, radius, **options)
+
+
 def qtc_windows(
     tracks: Any,
     samples: Samples,

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+import masi_fast
+
 from .labels import DEFAULT_OPTIONS, QtcOptions, qtc_from_coords
 
 
@@ -99,14 +101,12 @@ def velocity_prior(
     (B, >= history, 1 + n*, 2) (NaN = missing; :meth:`masi_fast.SampleIndex.coord_windows`):
     exactly the ``cv,1`` / ``cv,2`` labels of the same samples -- the coordinates rounded to
     float32 as a ``ts`` batch holds them, extrapolated and labelled by the same rule. What
-    the velocity skip of a QTC model starts from (:mod:`masi_model.model.skips`)."""
-    from .scoring import coords_to_labels
-
-    hist = np.asarray(windows)[:, :history].astype(np.float32)
-    mask = ~np.isnan(hist[..., 0])
-    pred = extrapolate(hist.astype(np.float64), mask, future)
-    anchor = hist[:, -1]
-    labels = coords_to_labels(anchor, mask[:, -1], pred, mask, variant, radius, options)
+    the velocity skip of a QTC model starts from (:mod:`masi_model.model.skips`). One Rust
+    pass (:func:`masi_fast.velocity_states`; tests compare it with :func:`extrapolate` and
+    the labels of :func:`~masi_model.evaluation.scoring.coords_to_labels`)."""
+    labels = masi_fast.velocity_states(
+        windows, history, future, variant, radius, **options.as_kwargs()
+    )
     return labels.astype(np.int64)
 
 

@@ -1,8 +1,9 @@
 //! Bindings of the cluster / sample kernels: `build_samples`, `frame_samples`,
-//! `qtc_from_coords` and the `SampleIndex` class behind the window kernels. The Python wrapper
-//! (`masi_fast/samples.py`) converts dtypes and checks the user-facing arguments (radius,
-//! counts, thresholds); the kernels refuse, as [`KernelError`]s, anything that would make them
-//! index out of bounds (shapes, flags per column, windows that do not fit, sample rows).
+//! `qtc_from_coords`, `velocity_states` and the `SampleIndex` class behind the window
+//! kernels. The Python wrapper (`masi_fast/samples.py`) converts dtypes and checks the
+//! user-facing arguments (radius, counts, thresholds); the kernels refuse, as
+//! [`KernelError`]s, anything that would make them index out of bounds (shapes, flags per
+//! column, windows that do not fit, sample rows).
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1,
@@ -293,10 +294,31 @@ fn qtc_from_coords<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// Constant velocity's QTC states (B, future, n*) of coordinate windows (B, T, 1 + n*, 2).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn velocity_states<'py>(
+    py: Python<'py>,
+    windows: PyReadonlyArray4<'py, f64>,
+    history: usize,
+    future: usize,
+    radius: f64,
+    variant: &str,
+    definition: &str,
+    threshold: f64,
+    angle_threshold: f64,
+) -> PyResult<Bound<'py, PyArray3<u16>>> {
+    let p = window_params(variant, definition, threshold, angle_threshold)?;
+    let view = windows.as_array();
+    let out = py.detach(|| crate::velocity::velocity_states(view, history, future, radius, &p))?;
+    Ok(out.into_pyarray(py))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_samples, m)?)?;
     m.add_function(wrap_pyfunction!(frame_samples, m)?)?;
     m.add_class::<SampleIndex>()?;
     m.add_function(wrap_pyfunction!(qtc_from_coords, m)?)?;
+    m.add_function(wrap_pyfunction!(velocity_states, m)?)?;
     Ok(())
 }

@@ -5,6 +5,7 @@
 //! Ties go to the lower dictionary index, as argmax / argmin over the dictionary do.
 
 use ndarray::ArrayView2;
+use rayon::prelude::*;
 
 use crate::error::{KernelError, KernelResult};
 
@@ -29,6 +30,9 @@ impl Rule {
     }
 }
 
+/// Rows decoded by one rayon task.
+const ROWS: usize = 2048;
+
 /// The impossible state's symbol value in d_QTC.
 const FAR: f32 = 10.0;
 const VALUES: [f32; 3] = [-1.0, 0.0, 1.0];
@@ -47,14 +51,22 @@ pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec
     let flat = scores
         .as_slice()
         .ok_or_else(|| KernelError::Value("scores: not contiguous".into()))?;
-    // one pass on the calling thread: a few microseconds per thousand rows, less than waking
-    // a thread pool costs
-    for ((s, l), row) in states
-        .iter_mut()
-        .zip(log_p.iter_mut())
-        .zip(flat.chunks_exact(k))
-    {
-        (*s, *l) = decode_row(row, rule);
+    // rows are independent: blocks of ROWS over rayon's threads (a frame of 60 people at
+    // T_f 48 is 23,040 rows, a few milliseconds on one thread); a single block stays on the
+    // calling thread, which costs less than waking the pool
+    let block = |((s, l), rows): ((&mut [i64], &mut [f32]), &[f32])| {
+        for ((s, l), row) in s.iter_mut().zip(l.iter_mut()).zip(rows.chunks_exact(k)) {
+            (*s, *l) = decode_row(row, rule);
+        }
+    };
+    if rows <= ROWS {
+        block(((&mut states, &mut log_p), flat));
+    } else {
+        states
+            .par_chunks_mut(ROWS)
+            .zip(log_p.par_chunks_mut(ROWS))
+            .zip(flat.par_chunks(ROWS * k))
+            .for_each(block);
     }
     Ok((states, log_p))
 }

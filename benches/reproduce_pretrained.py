@@ -1,0 +1,71 @@
+"""Check that a fresh run reproduces a shipped pretrained set bit for bit.
+
+    masi run --config configs/pretrain_ethucy.toml --out runs/pretrain_repro
+    python benches/reproduce_pretrained.py runs/pretrain_repro --name ethucy
+
+Packages the run as ``package_pretrained.py`` does, into a temporary folder, and compares every
+file's sha256 with the shipped card's (weights, config, preprocess record, training summaries;
+the card itself names the commit and command, so it is not compared). Where a checkpoint
+differs it says by how much (the largest absolute difference of any weight). Exit status 0 when
+every file is identical, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from masi_model.pretrained import package, resolve
+
+SKIP = ("card.json", "card.md")
+
+
+def _largest_difference(a: Path, b: Path) -> str:
+    from masi_model.training.checkpoints import load_checkpoint
+
+    sa, sb = load_checkpoint(a)["model"], load_checkpoint(b)["model"]
+    if sa.keys() != sb.keys():
+        return "different parameters"
+    worst = max(float((sa[k].float() - sb[k].float()).abs().max()) for k in sa)
+    return f"largest weight difference {worst:.3g}"
+
+
+def compare(run: Path, name: str) -> list[str]:
+    """The lines of the comparison; the first word of each is "same" or "DIFFERS"."""
+    shipped = resolve(f"pretrained:{name}")
+    card = json.loads((shipped / "card.json").read_text())
+    lines = []
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = package(run, name, {"commit": "fresh", "command": "reproduce"}, tmp)
+        mine = json.loads((fresh / "card.json").read_text())["files"]
+        for path in sorted(set(card["files"]) | set(mine)):
+            if path in SKIP:
+                continue
+            want, got = card["files"].get(path), mine.get(path)
+            if want == got:
+                lines.append(f"same     {path}")
+                continue
+            why = "missing" if want is None or got is None else "sha256"
+            if why == "sha256" and path.endswith(".pt"):
+                why = _largest_difference(shipped / path, fresh / path)
+            lines.append(f"DIFFERS  {path} ({why})")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="a finished run of the set's config (masi run)")
+    ap.add_argument("--name", default="ethucy", help="the shipped set (pretrained:<name>)")
+    args = ap.parse_args()
+    lines = compare(args.run, args.name)
+    print("\n".join(lines))
+    bad = sum(line.startswith("DIFFERS") for line in lines)
+    print(f"{len(lines) - bad} of {len(lines)} files identical to pretrained:{args.name}")
+    sys.exit(1 if bad else 0)
+
+
+if __name__ == "__main__":
+    main()
