@@ -5,9 +5,10 @@
 
 Packages the run as ``package_pretrained.py`` does, into a temporary folder, and compares every
 file's sha256 with the shipped card's (weights, config, preprocess record, training summaries;
-the card itself names the commit and command, so it is not compared). Where a checkpoint
-differs it says by how much (the largest absolute difference of any weight). Exit status 0 when
-every file is identical, 1 otherwise.
+the card itself names the commit and command, so it is not compared; a training summary counts
+as the same when it differs only in its wall time and in fields added after the set was made).
+Where a checkpoint differs it says by how much (the largest absolute difference of any
+weight). Exit status 0 when every file is identical, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from pathlib import Path
 from masi_model.pretrained import package, resolve
 
 SKIP = ("card.json", "card.md")
+#: Fields of a training summary that say how long, not what: never compared.
+TIMINGS = ("train_time_s",)
 
 
 def _largest_difference(a: Path, b: Path) -> str:
@@ -31,6 +34,19 @@ def _largest_difference(a: Path, b: Path) -> str:
         return "different parameters"
     worst = max(float((sa[k].float() - sb[k].float()).abs().max()) for k in sa)
     return f"largest weight difference {worst:.3g}"
+
+
+def _same_summary(a: Path, b: Path) -> str | None:
+    """Why two training summaries count as the same (None: they differ): equal but for the
+    timings and for fields newer than the shipped set."""
+    old = json.loads(a.read_text())["summary"]
+    new = json.loads(b.read_text())["summary"]
+    added = sorted(set(new) - set(old))
+    keep = [k for k in old if k not in TIMINGS]
+    if any(old[k] != new.get(k) for k in keep):
+        return None
+    extra = f"; fields newer than the set: {', '.join(added)}" if added else ""
+    return f"but {', '.join(TIMINGS)}{extra}"
 
 
 def compare(run: Path, name: str) -> list[str]:
@@ -49,6 +65,11 @@ def compare(run: Path, name: str) -> list[str]:
                 lines.append(f"same     {path}")
                 continue
             why = "missing" if want is None or got is None else "sha256"
+            if why == "sha256" and path.endswith("train_metrics.json"):
+                same = _same_summary(shipped / path, fresh / path)
+                if same is not None:
+                    lines.append(f"same     {path} ({same})")
+                    continue
             if why == "sha256" and path.endswith(".pt"):
                 why = _largest_difference(shipped / path, fresh / path)
             lines.append(f"DIFFERS  {path} ({why})")

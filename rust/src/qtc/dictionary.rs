@@ -118,7 +118,10 @@ pub fn indices_of(symbols: ArrayViewD<i8>, variant: Variant) -> KernelResult<Arr
     }
 }
 
-/// Symbols (..., m) of an index array, in parallel.
+/// Indices [`symbols_of`] converts on the calling thread, at most.
+const SERIAL_INDICES: usize = 65_536;
+
+/// Symbols (..., m) of an index array, in parallel when it is large.
 ///
 /// # Errors
 /// [`KernelError::Value`] naming the flat position and value of the first index outside the
@@ -144,13 +147,20 @@ pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> KernelResult<Ar
     shape.push(m);
     let flat: Vec<i64> = indices.iter().copied().collect();
     let mut out = vec![0i8; flat.len() * m];
-    out.par_chunks_mut(m.max(1) * 4096)
-        .zip(flat.par_chunks(4096))
-        .for_each(|(dst, src)| {
-            for (cell, &i) in dst.chunks_exact_mut(m).zip(src) {
-                cell.copy_from_slice(&table[i as usize][..m]);
-            }
-        });
+    let copy = |(dst, src): (&mut [i8], &[i64])| {
+        for (cell, &i) in dst.chunks_exact_mut(m).zip(src) {
+            cell.copy_from_slice(&table[i as usize][..m]);
+        }
+    };
+    if flat.len() <= SERIAL_INDICES || m == 0 {
+        // a few nanoseconds an index: below this, waking rayon's pool costs more (an online
+        // frame's 20,000 states take 0.1 ms here and could wait milliseconds for the pool)
+        copy((&mut out, &flat));
+    } else {
+        out.par_chunks_mut(m * 4096)
+            .zip(flat.par_chunks(4096))
+            .for_each(copy);
+    }
     shaped(shape, out, "qtc_symbols")
 }
 
