@@ -7,6 +7,7 @@
 use ndarray::ArrayView2;
 use rayon::prelude::*;
 
+use super::math;
 use crate::error::{KernelError, KernelResult};
 
 /// How scores become a state.
@@ -76,7 +77,7 @@ fn logsumexp(xs: &[f32]) -> f32 {
     if top == f32::NEG_INFINITY {
         return top;
     }
-    top + xs.iter().map(|x| (x - top).exp()).sum::<f32>().ln()
+    top + xs.iter().map(|x| math::exp(x - top)).sum::<f32>().ln()
 }
 
 /// Index of the first largest (`largest`) or smallest value of three.
@@ -99,11 +100,24 @@ fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
     let k = theta.len();
     let m = (k - 1) / 3;
     let imp = theta[k - 1];
+    // per symbol its log-normaliser and softmax from one set of exponentials (math::exp,
+    // inlined: libm's are calls, and a frame decodes tens of thousands of rows)
     let mut lse = [0.0f32; 6];
+    let mut probs = [[0.0f32; 3]; 6];
     let mut real = 0.0f32;
-    for (i, l) in lse.iter_mut().enumerate().take(m) {
-        *l = logsumexp(&theta[3 * i..3 * i + 3]);
-        real += *l;
+    for i in 0..m {
+        let s = [theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]];
+        let top = s[0].max(s[1]).max(s[2]);
+        let e = s.map(|x| math::exp(x - top));
+        let sum = e[0] + e[1] + e[2];
+        // all three -inf: log-normaliser -inf (no probability), as logsumexp gives
+        lse[i] = if top == f32::NEG_INFINITY {
+            top
+        } else {
+            top + sum.ln()
+        };
+        probs[i] = e.map(|x| x / sum);
+        real += lse[i];
     }
     let log_z = logsumexp(&[real, imp]);
     let (log_real, log_imp) = (real - log_z, imp - log_z);
@@ -119,10 +133,10 @@ fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
             imp > top
         }
         Rule::MinDistance => {
-            let (p_real, p_imp) = (log_real.exp(), log_imp.exp());
+            let (p_real, p_imp) = (math::exp(log_real), math::exp(log_imp));
             let (mut real_cost, mut imp_cost) = (0.0f32, 0.0f32);
             for (i, b) in best.iter_mut().enumerate().take(m) {
-                let p = sym(i).map(|t| (t - lse[i]).exp());
+                let p = probs[i];
                 let mut cost = [0.0f32; 3];
                 for (u, c) in cost.iter_mut().enumerate() {
                     let spread: f32 = (0..3).map(|v| p[v] * (VALUES[v] - VALUES[u]).abs()).sum();
