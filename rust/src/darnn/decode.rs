@@ -100,25 +100,37 @@ fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
     let k = theta.len();
     let m = (k - 1) / 3;
     let imp = theta[k - 1];
-    // per symbol its log-normaliser and softmax from one set of exponentials (math::exp,
-    // inlined: libm's are calls, and a frame decodes tens of thousands of rows)
-    let mut lse = [0.0f32; 6];
-    let mut probs = [[0.0f32; 3]; 6];
-    let mut real = 0.0f32;
+    // every symbol's scores less their largest, then all 18 exponentials in one fixed-size
+    // loop the compiler vectorises (math::exp is branch-free; unused symbols give e^0)
+    let mut top = [0.0f32; 6];
+    let mut shifted = [0.0f32; 18];
     for i in 0..m {
-        let s = [theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]];
-        let top = s[0].max(s[1]).max(s[2]);
-        let e = s.map(|x| math::exp(x - top));
-        let sum = e[0] + e[1] + e[2];
-        // all three -inf: log-normaliser -inf (no probability), as logsumexp gives
-        lse[i] = if top == f32::NEG_INFINITY {
-            top
-        } else {
-            top + sum.ln()
-        };
-        probs[i] = e.map(|x| x / sum);
-        real += lse[i];
+        let s = &theta[3 * i..3 * i + 3];
+        top[i] = s[0].max(s[1]).max(s[2]);
+        for v in 0..3 {
+            shifted[3 * i + v] = s[v] - top[i];
+        }
     }
+    let mut e = [0.0f32; 18];
+    for (e, &x) in e.iter_mut().zip(&shifted) {
+        *e = math::exp(x);
+    }
+    // log p(real) = sum_i (top_i + ln S_i), one logarithm of the product of the S_i in
+    // [1, 3]^m (all three scores -inf: no probability, as logsumexp gives)
+    let mut probs = [[0.0f32; 3]; 6];
+    let (mut tops, mut product) = (0.0f32, 1.0f32);
+    for i in 0..m {
+        let sum = e[3 * i] + e[3 * i + 1] + e[3 * i + 2];
+        probs[i] = [e[3 * i] / sum, e[3 * i + 1] / sum, e[3 * i + 2] / sum];
+        tops += top[i];
+        product *= sum;
+    }
+    let log_product = product.ln();
+    let real = if tops == f32::NEG_INFINITY {
+        tops
+    } else {
+        tops + log_product
+    };
     let log_z = logsumexp(&[real, imp]);
     let (log_real, log_imp) = (real - log_z, imp - log_z);
     let sym = |i: usize| [theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]];
@@ -153,10 +165,10 @@ fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
         return (3i64.pow(m as u32), log_imp);
     }
     let mut index = 0i64;
-    let mut chosen = log_real;
+    let mut chosen = log_real - log_product;
     for (i, &b) in best.iter().enumerate().take(m) {
         index = index * 3 + b as i64;
-        chosen += theta[3 * i + b] - lse[i];
+        chosen += shifted[3 * i + b];
     }
     (index, chosen)
 }
