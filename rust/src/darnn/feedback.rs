@@ -220,15 +220,21 @@ fn factored_probs(scores: &[f32], probs: &mut [f32]) {
     let m = (k - 1) / 3;
     let (mut total, mut product) = (0.0f32, 1.0f32);
     let mut sums = [0.0f32; MAX_SYMBOLS];
-    for (i, s) in sums.iter_mut().enumerate().take(m) {
+    // the scores less their symbol's largest, then all exponentials in one loop (vectorised;
+    // the same values as one symbol at a time)
+    for i in 0..m {
         let sym = &scores[3 * i..3 * i + 3];
         let top = sym[0].max(sym[1]).max(sym[2]);
-        let e = &mut probs[3 * i..3 * i + 3];
-        for (p, &x) in e.iter_mut().zip(sym) {
-            *p = math::exp(x - top);
+        for v in 0..3 {
+            probs[3 * i + v] = sym[v] - top;
         }
-        *s = e[0] + e[1] + e[2];
         total += top;
+    }
+    for p in &mut probs[..3 * m] {
+        *p = math::exp(*p);
+    }
+    for (i, s) in sums.iter_mut().enumerate().take(m) {
+        *s = probs[3 * i] + probs[3 * i + 1] + probs[3 * i + 2];
         product *= *s;
     }
     let gap = scores[k - 1] - total;
