@@ -8,6 +8,8 @@
     python benches/single_scene.py --out runs/single_finetuned --init runs/single_pretrain
     python benches/single_scene.py --out runs/single_ft_ethucy --init pretrained:ethucy \
         --horizons 4.8                                       # the shipped set's T_f only
+    python benches/single_scene.py --out runs/single_ft_lr --init pretrained:ethucy \
+        --horizons 4.8 --lr 1e-4                             # fine-tuning at a tenth of the rate
 
 Every scene runs ``configs/single_scene.toml`` with ``scene.path`` set to the file (first 80 %
 of its time for training, 10 % validation, last 10 % test; ``--split random`` for the paper's
@@ -70,6 +72,7 @@ def run_scene(
     split: str,
     init: str | None = None,
     horizons: list[float] | None = None,
+    lr: float | None = None,
 ) -> Path:
     from masi_model import config
     from masi_model.pipeline.running import run_all
@@ -83,10 +86,13 @@ def run_scene(
         "scene": {"path": str(path)},
         "split": {"how": split},
     }
+    train: dict = {}
     if init is not None:  # a run directory, or a shipped set "pretrained:<name>"
-        changes["train"] = {
-            "init": init if init.startswith("pretrained:") else str(Path(init).resolve())
-        }
+        train["init"] = init if init.startswith("pretrained:") else str(Path(init).resolve())
+    if lr is not None:
+        train["lr"] = lr
+    if train:
+        changes["train"] = train
     if horizons:
         changes["samples"] = {"horizons_s": [float(h) for h in horizons]}
     cfg = base.updated(changes)
@@ -226,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         help="only these T_f (s), e.g. 4.8 for pretrained:ethucy",
     )
+    ap.add_argument("--lr", type=float, help="train.lr (default the config's, 1e-3)")
     ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
     ap.add_argument(
         "--thresholds", type=float, nargs="+", help="also rescore at these QTC thresholds (m)"
@@ -235,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.scenes:
         run = args.out / name
         if not args.table:
-            run = run_scene(name, args.out, args.split, args.init, args.horizons)
+            run = run_scene(name, args.out, args.split, args.init, args.horizons, args.lr)
         if (run / "metrics.json").is_file():
             runs.append(run)
     text = table(runs)
