@@ -20,15 +20,11 @@ import argparse
 import json
 from pathlib import Path
 
+import ethucy_table
 from ethucy_table import _pair
 
-PAIRS = (
-    ("ts,1", "cv,1", "d_qtc_mean"),
-    ("ts,2", "cv,2", "d_qtc_mean"),
-    ("QTC-4", "persist,1", "d_qtc_mean"),
-    ("QTC-6", "persist,2", "d_qtc_mean"),
-    ("ts,1", "cv,1", "ade_ego"),
-)
+#: μ(d_QTC) of the four frameworks and the ego's ADE (the LOO table's columns but FDE).
+PAIRS = ethucy_table.PAIRS[:5]
 MODELS = ("QTC-4", "QTC-6", "ts,1")
 WHERE = {"split": "in domain (10 %)", "shift": "held out (100 %)"}
 HEADER = (
