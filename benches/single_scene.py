@@ -8,8 +8,8 @@
     python benches/single_scene.py --out runs/single_finetuned --init runs/single_pretrain
     python benches/single_scene.py --out runs/single_ft_ethucy --init pretrained:ethucy \
         --horizons 4.8                                       # the shipped set's T_f only
-    python benches/single_scene.py --out runs/single_ft_lr --init pretrained:ethucy \
-        --horizons 4.8 --lr 1e-4                             # fine-tuning at a tenth of the rate
+    python benches/single_scene.py --out runs/single_ft_lr2 --init pretrained:ethucy \
+        --horizons 4.8 --lr 2e-4                             # fine-tuning at a tenth of the rate
 
 Every scene runs ``configs/single_scene.toml`` with ``scene.path`` set to the file (first 80 %
 of its time for training, 10 % validation, last 10 % test; ``--split random`` for the paper's
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         help="only these T_f (s), e.g. 4.8 for pretrained:ethucy",
     )
-    ap.add_argument("--lr", type=float, help="train.lr (default the config's, 1e-3)")
+    ap.add_argument("--lr", type=float, help="train.lr (default the config's: masi's 2e-3)")
     ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
     ap.add_argument(
         "--thresholds", type=float, nargs="+", help="also rescore at these QTC thresholds (m)"

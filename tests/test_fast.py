@@ -371,7 +371,7 @@ def test_cli_engine_switch(tmp_path, quick_demo, capsys):
 @given(
     variant=st.sampled_from(["c1", "c2"]),
     rule=st.sampled_from(["argmax", "min_distance"]),
-    rows=st.integers(0, 300),
+    rows=st.integers(0, 1000),  # up to 5,000 rows: past one block of rayon's split (2,048)
     spread=st.floats(0.1, 8.0),
     seed=st.integers(0, 2**16),
 )

@@ -158,22 +158,31 @@ def test_velocity_states_match_reference(
     np.testing.assert_array_equal(got, want)
 
 
-def test_velocity_states_are_the_labels_of_the_extrapolated_coordinates():
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"definition": "qsrlib", "threshold": 0.05, "angle_threshold": 0.1}],
+)
+def test_velocity_states_are_the_labels_of_the_extrapolated_coordinates(options):
     """The kernel equals masi_model's own route (extrapolate, then the true labels' rule)
-    on real-looking windows with gaps, at float32-rounded coordinates."""
+    on random-walk windows with whole-point gaps and half-missing points (x or y alone NaN),
+    enough samples for the kernel's parallel split, at float32-rounded coordinates."""
     pytest.importorskip("torch")
     from masi_model.evaluation.baselines import extrapolate
+    from masi_model.evaluation.labels import QtcOptions
     from masi_model.evaluation.scoring import coords_to_labels
 
     rng = np.random.default_rng(3)
-    windows = np.cumsum(rng.normal(0, 0.37, (40, 9, 6, 2)), axis=1)
-    windows[rng.random((40, 9, 6)) < 0.15] = np.nan
+    windows = np.cumsum(rng.normal(0, 0.37, (300, 9, 6, 2)), axis=1)
+    windows[rng.random((300, 9, 6)) < 0.15] = np.nan
+    windows[..., 0][rng.random((300, 9, 6)) < 0.03] = np.nan  # x alone missing
+    windows[..., 1][rng.random((300, 9, 6)) < 0.03] = np.nan  # y alone missing
     hist = windows[:, :5].astype(np.float32)
     mask = ~np.isnan(hist[..., 0])
     pred = extrapolate(hist.astype(np.float64), mask, 7)
+    opts = QtcOptions(**options)
     for variant in ("c1", "c2"):
-        want = coords_to_labels(hist[:, -1], mask[:, -1], pred, mask, variant, 3.0)
-        got = velocity_states(windows, 5, 7, variant, 3.0)
+        want = coords_to_labels(hist[:, -1], mask[:, -1], pred, mask, variant, 3.0, opts)
+        got = velocity_states(windows, 5, 7, variant, 3.0, **options)
         np.testing.assert_array_equal(got, want)
         assert (got != 3 ** (4 if variant == "c1" else 6)).mean() > 0.3  # real states
 
@@ -192,6 +201,9 @@ def test_velocity_states_refuse_bad_input():
         velocity_states(ok, 2, 2, "c1", 0.0)
     with pytest.raises(ValueError, match="variant"):
         velocity_states(ok, 2, 2, "c3", 1.0)
+    for future in (2**40, 2**63 + 1):  # too long for memory, or its size overflows
+        with pytest.raises(MemoryError, match="velocity_states"):
+            velocity_states(ok, 2, future, "c1", 1.0)
 
 
 def test_reference_never_calls_the_extension(monkeypatch):

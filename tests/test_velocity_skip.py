@@ -223,3 +223,13 @@ def test_bad_input_names_the_prior():
     cfg = TrainConfig.recommended("QTC-4", history=8, future=8, velocity_skip=True)
     with pytest.raises(ValueError, match="velocity_prior=True"):
         build_model(cfg, plain)
+
+
+def test_velocity_prior_refuses_what_the_old_route_refused():
+    from masi_model.evaluation.baselines import velocity_prior
+
+    windows = np.zeros((2, 4, 3, 2))
+    with pytest.raises(ValueError, match="variant must be 'c1' or 'c2'"):
+        velocity_prior(windows, 3, 2, "b", 1.2)
+    with pytest.raises(TypeError, match="options must be a QtcOptions"):
+        velocity_prior(windows, 3, 2, "c1", 1.2, {"threshold": 0.1})

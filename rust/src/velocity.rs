@@ -23,7 +23,7 @@ const MIN_SAMPLES: usize = 64;
 ///
 /// # Errors
 /// [`KernelError::Shape`] for a window shorter than `history`, `history` 0 or no ego slot;
-/// [`KernelError::Size`] when the output does not fit in memory.
+/// [`KernelError::Size`] when the output or a sample's label window does not fit in memory.
 pub fn velocity_states(
     windows: ArrayView4<f64>,
     history: usize,
@@ -40,8 +40,17 @@ pub fn velocity_states(
         )));
     }
     let members = slots - 1;
-    let per_out = future * members;
-    let mut data = filled(b.checked_mul(per_out), 0u16, "velocity_states (B, T_f, n*)")?;
+    let per_out = future.checked_mul(members);
+    let mut data = filled(
+        per_out.and_then(|n| b.checked_mul(n)),
+        0u16,
+        "velocity_states (B, T_f, n*)",
+    )?;
+    let per_out = per_out.unwrap_or(0);
+    // one sample's label window (1 + T_f, 1 + n*, 2), checked before any is made
+    let window = (1 + future)
+        .checked_mul(slots * 2)
+        .ok_or_else(|| KernelError::Size("velocity_states: the label window overflows".into()))?;
     if per_out > 0 {
         let win = windows.as_standard_layout();
         let flat = win.as_slice().unwrap_or(&[]);
@@ -49,20 +58,22 @@ pub fn velocity_states(
         data.par_chunks_mut(per_out)
             .zip(flat.par_chunks(per_in))
             .with_min_len(MIN_SAMPLES)
-            .for_each(|(out, w)| {
-                let coords = extrapolated(w, history, future, slots);
+            .try_for_each(|(out, w)| -> KernelResult<()> {
+                let mut coords = filled(Some(window), f64::NAN, "velocity_states window")?;
+                extrapolate_into(w, history, future, slots, &mut coords);
                 labels_into(&coords, slots, None, radius, p, out);
-            });
+                Ok(())
+            })?;
     }
     shaped((b, future, members), data, "velocity_states")
 }
 
-/// One sample's label window (1 + future, slots, 2): the last history step, then constant
-/// velocity; NaN for a series missing at the last step (x NaN) and for a non-finite result.
-fn extrapolated(w: &[f64], history: usize, future: usize, slots: usize) -> Vec<f64> {
+/// One sample's label window `out` (1 + future, slots, 2, all NaN on entry): the last history
+/// step, then constant velocity; NaN for a series missing at the last step (x NaN) and for a
+/// non-finite result.
+fn extrapolate_into(w: &[f64], history: usize, future: usize, slots: usize, out: &mut [f64]) {
     let at = |t: usize, s: usize, d: usize| w[(t * slots + s) * 2 + d] as f32 as f64;
     let seen = |t: usize, s: usize| !at(t, s, 0).is_nan();
-    let mut out = vec![f64::NAN; (1 + future) * slots * 2];
     let last = history - 1;
     for s in 0..slots {
         if !seen(last, s) {
@@ -79,7 +90,6 @@ fn extrapolated(w: &[f64], history: usize, future: usize, slots: usize) -> Vec<f
             }
         }
     }
-    out
 }
 
 #[cfg(test)]
@@ -117,6 +127,15 @@ mod tests {
         w[[0, 1, 1, 0]] = f64::NAN;
         let states = velocity_states(w.view(), 2, 4, 5.0, &params()).expect("states");
         assert!(states.iter().all(|&s| s == Variant::C1.real_states()));
+    }
+
+    #[test]
+    fn a_horizon_too_long_for_memory_is_a_size_error() {
+        let w = Array4::<f64>::zeros((1, 2, 3, 2));
+        for future in [usize::MAX / 2 + 1, 1 << 40] {
+            let err = velocity_states(w.view(), 2, future, 5.0, &params());
+            assert!(matches!(err, Err(KernelError::Size(_))), "{future}");
+        }
     }
 
     #[test]

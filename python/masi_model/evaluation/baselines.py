@@ -103,7 +103,12 @@ def velocity_prior(
     float32 as a ``ts`` batch holds them, extrapolated and labelled by the same rule. What
     the velocity skip of a QTC model starts from (:mod:`masi_model.model.skips`). One Rust
     pass (:func:`masi_fast.velocity_states`; tests compare it with :func:`extrapolate` and
-    the labels of :func:`~masi_model.evaluation.scoring.coords_to_labels`)."""
+    the labels of :func:`~masi_model.evaluation.scoring.coords_to_labels`). The windows hold
+    finite coordinates or NaN, as ``coord_windows`` makes them (inf: ValueError)."""
+    if variant not in ("c1", "c2"):
+        raise ValueError(f"variant must be 'c1' or 'c2', got {variant!r}")
+    if not isinstance(options, QtcOptions):
+        raise TypeError(f"options must be a QtcOptions, got {type(options).__name__}")
     labels = masi_fast.velocity_states(
         windows, history, future, variant, radius, **options.as_kwargs()
     )

@@ -1,9 +1,9 @@
 //! Bindings of the cluster / sample kernels: `build_samples`, `frame_samples`,
 //! `qtc_from_coords`, `velocity_states` and the `SampleIndex` class behind the window
-//! kernels. The Python wrapper (`masi_fast/samples.py`) converts dtypes and checks the
-//! user-facing arguments (radius, counts, thresholds); the kernels refuse, as
-//! [`KernelError`]s, anything that would make them index out of bounds (shapes, flags per
-//! column, windows that do not fit, sample rows).
+//! kernels. The Python wrappers (`masi_fast/samples.py`, `masi_fast/velocity.py`) convert
+//! dtypes and check the user-facing arguments (radius, counts, thresholds); the kernels
+//! refuse, as [`KernelError`]s, anything that would make them index out of bounds (shapes,
+//! flags per column, windows that do not fit, sample rows).
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1,

@@ -152,12 +152,12 @@ pub fn symbols_of(indices: ArrayViewD<i64>, variant: Variant) -> KernelResult<Ar
             cell.copy_from_slice(&table[i as usize][..m]);
         }
     };
-    if flat.len() <= SERIAL_INDICES || m == 0 {
+    if flat.len() <= SERIAL_INDICES {
         // a few nanoseconds an index: below this, waking rayon's pool costs more (an online
         // frame's 20,000 states take 0.1 ms here and could wait milliseconds for the pool)
         copy((&mut out, &flat));
     } else {
-        out.par_chunks_mut(m * 4096)
+        out.par_chunks_mut(m.max(1) * 4096)
             .zip(flat.par_chunks(4096))
             .for_each(copy);
     }
