@@ -20,6 +20,12 @@ def _finite_or_none(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def _stats(d: np.ndarray) -> masi_fast.DistanceStats:
+    if d.size == 0:
+        return masi_fast.DistanceStats(float("nan"), float("nan"), 0)
+    return masi_fast.DistanceStats(float(d.mean()), float(d.std()), int(d.size))
+
+
 def label_scores(true_idx: Any, pred_idx: Any, variant: str) -> dict[str, Any]:
     """d_QTC statistics, accuracy and per-step curves for (S, T_f, n*) index arrays.
 
@@ -34,10 +40,11 @@ def label_scores(true_idx: Any, pred_idx: Any, variant: str) -> dict[str, Any]:
         raise ValueError(
             f"true_idx and pred_idx must both be (S, T_f, n*), got {t.shape} and {p.shape}"
         )
-    full = masi_fast.distance_stats(t, p, variant)
-    masked = masi_fast.distance_stats(t, p, variant, masked=True)
+    # one distance pass; the statistics as masi_fast.distance_stats takes them
     d = masi_fast.conceptual_distance(t, p, variant).astype(np.float64)
     real = t != masi_fast.impossible_index(variant)
+    full = _stats(d)
+    masked = _stats(d[real])
     hit = t == p
     steps = t.shape[1]
     per_step, per_step_masked, acc_step = [], [], []

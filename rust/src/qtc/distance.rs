@@ -1,6 +1,8 @@
 //! The conceptual distance d_QTC between states given by dictionary index, one pair and
 //! element-wise over index arrays (a lookup table, in parallel).
 
+use std::sync::OnceLock;
+
 use ndarray::{ArrayD, ArrayViewD, Zip};
 
 use super::dictionary::index_to_symbols;
@@ -29,6 +31,32 @@ pub fn index_distance(a: u16, b: u16, variant: Variant) -> u16 {
         .sum()
 }
 
+/// The distances of every pair of states, row-major over (a, b), made on first use.
+fn distance_table(variant: Variant) -> &'static [u16] {
+    static TABLES: [OnceLock<Vec<u16>>; 4] = [
+        OnceLock::new(),
+        OnceLock::new(),
+        OnceLock::new(),
+        OnceLock::new(),
+    ];
+    let slot = match variant {
+        Variant::B => 0,
+        Variant::C1 => 1,
+        Variant::C2 => 2,
+        Variant::BC => 3,
+    };
+    TABLES[slot].get_or_init(|| {
+        let size = variant.dictionary_size();
+        let mut table = Vec::with_capacity(size as usize * size as usize);
+        for i in 0..size {
+            for j in 0..size {
+                table.push(index_distance(i, j, variant));
+            }
+        }
+        table
+    })
+}
+
 /// Element-wise conceptual distance of two validated index arrays of the same shape.
 /// With `masked`, positions whose true state (`a`) is impossible get 0.
 pub fn conceptual_distance(
@@ -37,14 +65,10 @@ pub fn conceptual_distance(
     variant: Variant,
     masked: bool,
 ) -> ArrayD<u16> {
-    // A lookup table makes every element one load.
+    // A lookup table makes every element one load; it is built once per variant (QTC_C2's
+    // 730 x 730 took longer than scoring a test set's labels with it).
     let size = variant.dictionary_size() as usize;
-    let mut table = vec![0u16; size * size];
-    for i in 0..size {
-        for j in 0..size {
-            table[i * size + j] = index_distance(i as u16, j as u16, variant);
-        }
-    }
+    let table = distance_table(variant);
     let impossible = variant.real_states();
     let mut out = ArrayD::<u16>::zeros(a.raw_dim());
     Zip::from(&mut out)
