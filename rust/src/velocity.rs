@@ -40,17 +40,16 @@ pub fn velocity_states(
         )));
     }
     let members = slots - 1;
-    let per_out = future.checked_mul(members);
-    let mut data = filled(
-        per_out.and_then(|n| b.checked_mul(n)),
-        0u16,
-        "velocity_states (B, T_f, n*)",
-    )?;
-    let per_out = per_out.unwrap_or(0);
+    let overflow = |what: &str| KernelError::Size(format!("velocity_states: {what} overflows"));
+    let per_out = future
+        .checked_mul(members)
+        .ok_or_else(|| overflow("the output size"))?;
+    let mut data = filled(b.checked_mul(per_out), 0u16, "velocity_states (B, T_f, n*)")?;
     // one sample's label window (1 + T_f, 1 + n*, 2), checked before any is made
-    let window = (1 + future)
-        .checked_mul(slots * 2)
-        .ok_or_else(|| KernelError::Size("velocity_states: the label window overflows".into()))?;
+    let window = future
+        .checked_add(1)
+        .and_then(|n| n.checked_mul(slots * 2))
+        .ok_or_else(|| overflow("the label window"))?;
     if per_out > 0 {
         let win = windows.as_standard_layout();
         let flat = win.as_slice().unwrap_or(&[]);
