@@ -55,11 +55,8 @@ pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec
     // rows are independent: blocks of ROWS over rayon's threads (a frame of 60 people at
     // T_f 48 is 23,040 rows, a few milliseconds on one thread); a single block stays on the
     // calling thread, which costs less than waking the pool
-    let block = |((s, l), rows): ((&mut [i64], &mut [f32]), &[f32])| {
-        for ((s, l), row) in s.iter_mut().zip(l.iter_mut()).zip(rows.chunks_exact(k)) {
-            (*s, *l) = decode_row(row, rule);
-        }
-    };
+    let block =
+        |((s, l), rows): ((&mut [i64], &mut [f32]), &[f32])| decode_block(s, l, rows, k, rule);
     if rows <= ROWS {
         block(((&mut states, &mut log_p), flat));
     } else {
@@ -72,6 +69,43 @@ pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec
     Ok((states, log_p))
 }
 
+/// Every row of `rows` (N, k) into `states` / `log_p`, the loop compiled for AVX2 and FMA
+/// where the CPU has them (`math::exp`'s fused multiply-adds are a library call without FMA).
+fn decode_block(states: &mut [i64], log_p: &mut [f32], rows: &[f32], k: usize, rule: Rule) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
+            return unsafe { decode_block_avx2(states, log_p, rows, k, rule) };
+        }
+    }
+    decode_block_body(states, log_p, rows, k, rule)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn decode_block_avx2(
+    states: &mut [i64],
+    log_p: &mut [f32],
+    rows: &[f32],
+    k: usize,
+    rule: Rule,
+) {
+    decode_block_body(states, log_p, rows, k, rule)
+}
+
+#[inline(always)]
+fn decode_block_body(states: &mut [i64], log_p: &mut [f32], rows: &[f32], k: usize, rule: Rule) {
+    for ((s, l), row) in states
+        .iter_mut()
+        .zip(log_p.iter_mut())
+        .zip(rows.chunks_exact(k))
+    {
+        (*s, *l) = decode_row(row, rule);
+    }
+}
+
+#[inline(always)]
 fn logsumexp(xs: &[f32]) -> f32 {
     let top = xs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     if top == f32::NEG_INFINITY {
@@ -81,6 +115,7 @@ fn logsumexp(xs: &[f32]) -> f32 {
 }
 
 /// Index of the first largest (`largest`) or smallest value of three.
+#[inline(always)]
 fn first_extreme(v: [f32; 3], largest: bool) -> usize {
     let mut best = 0;
     for j in 1..3 {
@@ -96,6 +131,7 @@ fn first_extreme(v: [f32; 3], largest: bool) -> usize {
     best
 }
 
+#[inline(always)]
 fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
     let k = theta.len();
     let m = (k - 1) / 3;

@@ -3,8 +3,9 @@
 //! general sgemm packs both operands on every call, which costs more than these products),
 //! and branch-free `exp` and `tanh` (libm's are scalar calls, and one decoder step takes
 //! hundreds per sample). Every function is `#[inline(always)]`, so it is compiled into each
-//! caller, among them the AVX2 + FMA copy of the step loop (`super::Network::run_chunk`): the
-//! same operations in the same order on every CPU, only wider. The products' sums are fused
+//! caller, the AVX2 + FMA copies of the step loop (`super::Network::run_chunk`) and of the
+//! factored decoding (`super::decode`) among them: the same operations in the same order on
+//! every CPU, only wider. The products' sums are fused
 //! multiply-adds (`f32::mul_add`, one rounding), one instruction with FMA and a (slow but
 //! equal) library call without it.
 
@@ -101,8 +102,11 @@ fn edge_block<const B: usize>(xr: &[f32], w: &[f32], n: usize, j: usize, out: &m
 }
 
 /// e^x for f32, within about 2 ulp over the normal range; 0 below -87.3, +inf above 88.7,
-/// NaN for NaN. Cody-Waite reduction x = k ln2 + r, |r| <= ln2 / 2, then a degree-6
-/// polynomial for e^r and k added to the exponent bits.
+/// NaN for NaN (the clamp keeps a NaN, and every step after it too: no select for it, which
+/// in a loop that writes in place would be a masked store, slow on AMD's cores). Cody-Waite
+/// reduction x = k ln2 + r, |r| <= ln2 / 2, then a degree-6 polynomial for e^r (fused
+/// multiply-adds: in the FMA-compiled callers one instruction a step) and k added to the
+/// exponent bits.
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_359_4;
@@ -111,17 +115,16 @@ pub fn exp(x: f32) -> f32 {
     // k = round(x / ln2) by adding 1.5 * 2^23: the sum's low mantissa bits are k itself
     // (integer operations on the bits vectorise; f32::round and `as i32` do not)
     const SHIFT: f32 = 12_582_912.0;
-    let shifted = xc * std::f32::consts::LOG2_E + SHIFT;
+    let shifted = xc.mul_add(std::f32::consts::LOG2_E, SHIFT);
     let k = shifted - SHIFT;
-    let r = (xc - k * LN2_HI) - k * LN2_LO;
+    let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, xc));
     // Taylor coefficients 1/n! (the remainder over |r| <= 0.347 is below 1e-8 relative)
-    let p = 1.0 / 720.0;
-    let p = p * r + 1.0 / 120.0;
-    let p = p * r + 1.0 / 24.0;
-    let p = p * r + 1.0 / 6.0;
-    let p = p * r + 0.5;
-    let p = p * r + 1.0;
-    let p = p * r + 1.0;
+    let p = (1.0f32 / 720.0).mul_add(r, 1.0 / 120.0);
+    let p = p.mul_add(r, 1.0 / 24.0);
+    let p = p.mul_add(r, 1.0 / 6.0);
+    let p = p.mul_add(r, 0.5);
+    let p = p.mul_add(r, 1.0);
+    let p = p.mul_add(r, 1.0);
     // 2^k as 2 * 2^(k - 1): k reaches 128, whose own exponent bits would be infinity; k - 1 +
     // 127 = bits - 0x4B40_0000 + 126 >= 0 after the clamp
     let biased = shifted
@@ -131,9 +134,8 @@ pub fn exp(x: f32) -> f32 {
     let scale = f32::from_bits(biased << 23);
     let y = p * scale * 2.0;
     let y = if x < -87.33 { 0.0 } else { y };
-    let y = if x > 88.72 { f32::INFINITY } else { y };
-    if x.is_nan() {
-        x
+    if x > 88.72 {
+        f32::INFINITY
     } else {
         y
     }
@@ -148,8 +150,8 @@ pub fn tanh(x: f32) -> f32 {
     let big = (1.0 - e) / (1.0 + e);
     let a2 = a * a;
     // x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835: below 0.25 the rest is under 1e-8 relative
-    let series = -17.0 / 315.0 + a2 * (62.0 / 2835.0);
-    let small = a * (1.0 + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 + a2 * series)));
+    let series = a2.mul_add(62.0 / 2835.0, -17.0 / 315.0);
+    let small = a * a2.mul_add(a2.mul_add(a2.mul_add(series, 2.0 / 15.0), -1.0 / 3.0), 1.0);
     let t = if a < 0.25 { small } else { big };
     t.copysign(x)
 }

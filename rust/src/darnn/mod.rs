@@ -421,25 +421,22 @@ impl Chunk {
         lo: usize,
         hi: usize,
     ) -> Chunk {
-        let rows = |a: ArrayView3<f32>| -> Vec<f32> {
-            a.slice(ndarray::s![lo..hi, .., ..])
-                .iter()
-                .copied()
-                .collect()
-        };
+        let rows = |a: ArrayView3<f32>| copy(a.slice(ndarray::s![lo..hi, .., ..]));
         Chunk {
             b: hi - lo,
-            feats: feats
-                .slice(ndarray::s![lo..hi, .., .., ..])
-                .iter()
-                .copied()
-                .collect(),
-            skip: skip.map(|k| {
-                let part = k.slice(ndarray::s![lo..hi, .., .., ..]);
-                (part.iter().copied().collect(), k.shape()[1])
-            }),
+            feats: copy(feats.slice(ndarray::s![lo..hi, .., .., ..])),
+            skip: skip.map(|k| (copy(k.slice(ndarray::s![lo..hi, .., .., ..])), k.shape()[1])),
             start: start.map(|(p, v)| (rows(p), rows(v))),
         }
+    }
+}
+
+/// A view's values in C order: one copy where they are contiguous (the batch's rows always
+/// are when the batch is), element by element otherwise.
+fn copy<D: ndarray::Dimension>(a: ndarray::ArrayView<f32, D>) -> Vec<f32> {
+    match a.as_slice() {
+        Some(values) => values.to_vec(),
+        None => a.iter().copied().collect(),
     }
 }
 
