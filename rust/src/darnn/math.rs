@@ -12,7 +12,7 @@
 /// `out (rows, n) += x (rows, k) w (k, n)`, all row-major. Each output adds its sum over k,
 /// taken in order from zero, whatever the tile: tiles of 4 rows x 16 columns keep their
 /// sums in registers (the compiler vectorises the 16 columns), the edges go one row and one
-/// column block at a time.
+/// column block at a time ([`edge`]).
 #[inline(always)]
 pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
     if k == 0 || n == 0 {
@@ -70,8 +70,11 @@ fn tile4(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f32; TILE]; 4] {
     [a0, a1, a2, a3]
 }
 
-/// One row's columns `from..n` (the same sums as [`tile4`]): a whole row in blocks of up to
-/// 256 columns, a tile row's last columns (fewer than TILE) in one block of TILE.
+/// One row's columns `from..n` (the same sums as [`tile4`]): a tile row's last columns (fewer
+/// than TILE) in one block of TILE; a whole row (a chunk's last rows, one ego's sample) in
+/// blocks of ROW_TILE columns whose sums stay in registers, then the rest in one block (a
+/// wider block spills its sums to memory, and the loads and stores cost more than the
+/// products: 1.5-3x slower for one row).
 #[inline(always)]
 fn edge(xr: &[f32], w: &[f32], n: usize, from: usize, out: &mut [f32]) {
     if n - from < TILE {
@@ -79,8 +82,29 @@ fn edge(xr: &[f32], w: &[f32], n: usize, from: usize, out: &mut [f32]) {
         return;
     }
     let mut j = from;
-    while j < n {
-        j = edge_block::<256>(xr, w, n, j, out);
+    while j + ROW_TILE <= n {
+        row_tile(xr, w, n, j, out);
+        j += ROW_TILE;
+    }
+    if j < n {
+        edge_block::<ROW_TILE>(xr, w, n, j, out);
+    }
+}
+
+const ROW_TILE: usize = 64;
+
+/// Columns `j .. j + ROW_TILE` of one row (all within n).
+#[inline(always)]
+fn row_tile(xr: &[f32], w: &[f32], n: usize, j: usize, out: &mut [f32]) {
+    let mut acc = [0.0f32; ROW_TILE];
+    for (&xv, wrow) in xr.iter().zip(w.chunks_exact(n)) {
+        let wr = &wrow[j..j + ROW_TILE];
+        for c in 0..ROW_TILE {
+            acc[c] = xv.mul_add(wr[c], acc[c]);
+        }
+    }
+    for (o, a) in out[j..j + ROW_TILE].iter_mut().zip(&acc) {
+        *o += a;
     }
 }
 
