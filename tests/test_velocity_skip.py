@@ -126,6 +126,44 @@ def test_the_engines_agree_with_the_velocity_skip(output):
     assert float((b - c).abs().max()) > 0.1
 
 
+@pytest.mark.parametrize("skips", [(True, False), (False, True), (True, True), (False, False)])
+@pytest.mark.parametrize("output", ["factored", "dictionary"])
+def test_the_kernels_skips_are_torchs_bit_for_bit(output, skips):
+    from masi_model.model.skips import skip_scores, skip_scores_np
+
+    persistence, velocity = skips
+    n_classes = 730 if output == "factored" else 82
+    torch.manual_seed(3)
+    model = DARNN(
+        8,
+        8,
+        6,
+        n_classes=n_classes,
+        hidden=16,
+        output=output,
+        persistence_skip=persistence,
+        velocity_skip=velocity,
+    )
+    with torch.no_grad():  # weights away from their start, "impossible" its own
+        for name in ("skip_weight", "skip_impossible", "vskip_weight", "vskip_impossible"):
+            if getattr(model, name, None) is not None:
+                getattr(model, name).mul_(torch.rand(()) + 0.5)
+    rng = np.random.default_rng(0)
+    last = rng.integers(0, n_classes, (5, 8))
+    prior = rng.integers(0, n_classes, (5, 6, 8))
+    with torch.no_grad():
+        want = skip_scores(model, torch.from_numpy(last), torch.from_numpy(prior))
+    got = skip_scores_np(model, last, prior)
+    if want is None:
+        assert got is None
+        return
+    assert got.dtype == np.float32 and got.shape == tuple(want.shape)
+    assert np.array_equal(got, want.numpy())
+    if velocity:
+        with pytest.raises(ValueError, match="prior"):
+            skip_scores_np(model, last, None)
+
+
 def test_mirroring_a_batch_mirrors_its_prior():
     """The mirror augmentation relabels the prior as it relabels x and y: a mirrored batch
     equals the batch of the mirrored scene."""

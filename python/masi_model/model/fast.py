@@ -128,10 +128,14 @@ def _np(t: torch.Tensor) -> np.ndarray:
 
 
 def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
+    from .skips import skip_scores_np
+
     feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
-    skip = model._skip(x[:, -1], prior)  # (B, 1 or T_f, n, out)
+    # (B, 1 or T_f, n, out): DARNN._skip's values, by table rows
+    last = x[:, -1].long().numpy()
+    skip = skip_scores_np(model, last, None if prior is None else prior.long().numpy())
     out = kernel_of(model).forward(
-        _np(feats), model.future, skip=None if skip is None else _np(skip)
+        _np(feats), model.future, skip=None if skip is None else np.ascontiguousarray(skip)
     )
     out = torch.from_numpy(out)
     return model.head.logits(out) if model.head is not None and not raw else out

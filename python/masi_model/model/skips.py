@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -74,4 +75,30 @@ def skip_scores(
     return total
 
 
-__all__ = ["SKIPS", "init_skips", "skip_scores"]
+def _table(model: nn.Module, weight: str, impossible: str) -> np.ndarray:
+    """(C, out) float32: row c is what :func:`_one` makes of state c (its weighted one-hot)."""
+    c = np.arange(model.n_classes)
+    with torch.no_grad():
+        return _one(model, torch.from_numpy(c), weight, impossible).float().numpy()
+
+
+def skip_scores_np(
+    model: nn.Module, last: np.ndarray, prior: np.ndarray | None
+) -> np.ndarray | None:
+    """:func:`skip_scores` by row lookups in numpy (the Rust kernel's path): the same float32
+    values (a one-hot times its weight is exact, and the two skips add in the same order),
+    without torch's one-hot of every (sample, step, member)."""
+    total = None
+    if model.skip_weight is not None:
+        total = np.take(_table(model, "skip_weight", "skip_impossible"), last, axis=0)[:, None]
+    if model.vskip_weight is not None:
+        if prior is None:
+            skip_scores(model, torch.from_numpy(last), None)  # its error
+        v = np.take(_table(model, "vskip_weight", "vskip_impossible"), prior, axis=0)
+        if total is not None:
+            v += total  # = total + v: float addition is commutative
+        total = v
+    return total
+
+
+__all__ = ["SKIPS", "init_skips", "skip_scores", "skip_scores_np"]
