@@ -165,19 +165,40 @@ pub fn exp(x: f32) -> f32 {
     }
 }
 
-/// tanh for f32 through e^{-2|x|}: tanh|x| = (1 - e) / (1 + e), with the odd Taylor series
-/// below |x| = 0.25 where that quotient loses digits; NaN for NaN.
+/// tanh for f32 through m = e^{-2|x|} - 1: tanh|x| = -m / (2 + m), within 2 ulp; NaN for NaN.
+/// With m from [`expm1_nonpositive`] the quotient keeps its digits near 0, so no second
+/// formula (a series) is needed there, and one branch-free path serves every x.
 #[inline(always)]
 pub fn tanh(x: f32) -> f32 {
-    let a = x.abs();
-    let e = exp(-2.0 * a);
-    let big = (1.0 - e) / (1.0 + e);
-    let a2 = a * a;
-    // x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835: below 0.25 the rest is under 1e-8 relative
-    let series = a2.mul_add(62.0 / 2835.0, -17.0 / 315.0);
-    let small = a * a2.mul_add(a2.mul_add(a2.mul_add(series, 2.0 / 15.0), -1.0 / 3.0), 1.0);
-    let t = if a < 0.25 { small } else { big };
-    t.copysign(x)
+    let m = expm1_nonpositive(-2.0 * x.abs());
+    (-m / (2.0 + m)).copysign(x)
+}
+
+/// e^x - 1 for x <= 0 (NaN for NaN, -1 below -87.3), accurate near 0: the reduction of
+/// [`exp`], then e^x - 1 = 2^k q + (2^k - 1) with q = e^r - 1 = r (1 + r/2 + ...) (Taylor to
+/// r^7: below 1e-8 relative over |r| <= 0.347), so for k = 0 no 1 is added and taken away.
+#[inline(always)]
+fn expm1_nonpositive(x: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const SHIFT: f32 = 12_582_912.0;
+    let xc = x.clamp(-87.33, 0.0);
+    let shifted = xc.mul_add(std::f32::consts::LOG2_E, SHIFT);
+    let k = shifted - SHIFT;
+    let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, xc));
+    let p = (1.0f32 / 5040.0).mul_add(r, 1.0 / 720.0);
+    let p = p.mul_add(r, 1.0 / 120.0);
+    let p = p.mul_add(r, 1.0 / 24.0);
+    let p = p.mul_add(r, 1.0 / 6.0);
+    let p = p.mul_add(r, 0.5);
+    let p = p.mul_add(r, 1.0);
+    // 2^k from the bits (k in [-126, 0] after the clamp: a normal number)
+    let biased = shifted
+        .to_bits()
+        .wrapping_sub(0x4B40_0000)
+        .wrapping_add(127);
+    let scale = f32::from_bits(biased << 23);
+    scale.mul_add(p * r, scale - 1.0)
 }
 
 /// The logistic function 1 / (1 + e^{-x}).

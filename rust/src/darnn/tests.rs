@@ -45,6 +45,17 @@ fn tanh_and_sigmoid_close_to_f64() {
     assert_eq!(math::tanh(-50.0), -1.0);
     assert!(math::tanh(f32::NAN).is_nan());
     assert_eq!(math::tanh(0.0), 0.0);
+    assert!(math::tanh(-0.0).is_sign_negative());
+    // near 0 tanh x = x to the last digit (one formula everywhere: e^x - 1 keeps them)
+    assert_eq!(math::tanh(1e-30), 1e-30);
+    assert_eq!(math::tanh(-3e-8), -3e-8);
+    let worst = (-400_000..=400_000)
+        .map(|i| {
+            let x = i as f32 * 2.5e-5;
+            ulps(math::tanh(x), (x as f64).tanh())
+        })
+        .fold(0.0f64, f64::max);
+    assert!(worst < 2.5, "tanh: {worst} ulp");
 }
 
 #[test]
