@@ -11,8 +11,10 @@
 
 /// `out (rows, n) += x (rows, k) w (k, n)`, all row-major. Each output adds its sum over k,
 /// taken in order from zero, whatever the tile: tiles of 4 rows x 16 columns keep their
-/// sums in registers (the compiler vectorises the 16 columns), the edges go one row and one
-/// column block at a time ([`edge`]).
+/// sums in registers (the compiler vectorises the 16 columns), then 4 x 8 where 8 or more
+/// columns are left (an output layer of 8 members: 152 = 9 x 16 + 8 columns, which one row at
+/// a time took as long as the 144 before them); the edges go one row and one column block at
+/// a time ([`edge`]).
 #[inline(always)]
 pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
     if k == 0 || n == 0 {
@@ -24,14 +26,12 @@ pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
         let xs = [0, 1, 2, 3].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
         let mut j = 0;
         while j + TILE <= n {
-            let sums = tile4(xs, w, n, j);
-            for (r, s) in sums.iter().enumerate() {
-                let o = &mut out[(i + r) * n + j..(i + r) * n + j + TILE];
-                for (o, v) in o.iter_mut().zip(s) {
-                    *o += v;
-                }
-            }
+            add_tile(tile4::<TILE>(xs, w, n, j), out, i * n + j, n);
             j += TILE;
+        }
+        if j + HALF <= n {
+            add_tile(tile4::<HALF>(xs, w, n, j), out, i * n + j, n);
+            j += HALF;
         }
         for (r, xr) in xs.iter().enumerate() {
             edge(xr, w, n, j, &mut out[(i + r) * n..(i + r + 1) * n]);
@@ -50,17 +50,18 @@ pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
 }
 
 const TILE: usize = 16;
+const HALF: usize = 8;
 
-/// The sums over k of 4 rows times columns `j .. j + TILE` of w.
+/// The sums over k of 4 rows times columns `j .. j + T` of w.
 #[inline(always)]
-fn tile4(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f32; TILE]; 4] {
-    let (mut a0, mut a1, mut a2, mut a3) = ([0.0f32; TILE], [0.0; TILE], [0.0; TILE], [0.0; TILE]);
+fn tile4<const T: usize>(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f32; T]; 4] {
+    let (mut a0, mut a1, mut a2, mut a3) = ([0.0f32; T], [0.0; T], [0.0; T], [0.0; T]);
     let rows = xs[0].iter().zip(xs[1]).zip(xs[2]).zip(xs[3]);
     for ((((&v0, &v1), &v2), &v3), wrow) in rows.zip(w.chunks_exact(n)) {
-        let Some(wr) = wrow.get(j..j + TILE) else {
+        let Some(wr) = wrow.get(j..j + T) else {
             break;
         };
-        for c in 0..TILE {
+        for c in 0..T {
             a0[c] = v0.mul_add(wr[c], a0[c]);
             a1[c] = v1.mul_add(wr[c], a1[c]);
             a2[c] = v2.mul_add(wr[c], a2[c]);
@@ -70,8 +71,18 @@ fn tile4(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f32; TILE]; 4] {
     [a0, a1, a2, a3]
 }
 
+/// `out[at + r n ..][..T] += sums[r]` for the tile's 4 rows.
+#[inline(always)]
+fn add_tile<const T: usize>(sums: [[f32; T]; 4], out: &mut [f32], at: usize, n: usize) {
+    for (r, s) in sums.iter().enumerate() {
+        for (o, v) in out[at + r * n..at + r * n + T].iter_mut().zip(s) {
+            *o += v;
+        }
+    }
+}
+
 /// One row's columns `from..n` (the same sums as [`tile4`]): a tile row's last columns (fewer
-/// than TILE) in one block of TILE; a whole row (a chunk's last rows, one ego's sample) in
+/// than HALF) in one block of TILE; a whole row (a chunk's last rows, one ego's sample) in
 /// blocks of ROW_TILE columns whose sums stay in registers, then the rest in one block (a
 /// wider block spills its sums to memory, and the loads and stores cost more than the
 /// products: 1.5-3x slower for one row).
