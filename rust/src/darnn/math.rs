@@ -138,21 +138,12 @@ fn edge_block<const B: usize>(xr: &[f32], w: &[f32], n: usize, j: usize, out: &m
 
 /// e^x for f32, within about 2 ulp over the normal range; 0 below -87.3, +inf above 88.7,
 /// NaN for NaN (the clamp keeps a NaN, and every step after it too: no select for it, which
-/// in a loop that writes in place would be a masked store, slow on AMD's cores). Cody-Waite
-/// reduction x = k ln2 + r, |r| <= ln2 / 2, then a degree-6 polynomial for e^r (fused
-/// multiply-adds: in the FMA-compiled callers one instruction a step) and k added to the
-/// exponent bits.
+/// in a loop that writes in place would be a masked store, slow on AMD's cores). [`reduce`],
+/// then a degree-6 polynomial for e^r (fused multiply-adds: in the FMA-compiled callers one
+/// instruction a step) and k added to the exponent bits.
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    let xc = x.clamp(-87.33, 88.72);
-    // k = round(x / ln2) by adding 1.5 * 2^23: the sum's low mantissa bits are k itself
-    // (integer operations on the bits vectorise; f32::round and `as i32` do not)
-    const SHIFT: f32 = 12_582_912.0;
-    let shifted = xc.mul_add(std::f32::consts::LOG2_E, SHIFT);
-    let k = shifted - SHIFT;
-    let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, xc));
+    let (shifted, r) = reduce(x.clamp(-87.33, 88.72));
     // Taylor coefficients 1/n! (the remainder over |r| <= 0.347 is below 1e-8 relative)
     let p = (1.0f32 / 720.0).mul_add(r, 1.0 / 120.0);
     let p = p.mul_add(r, 1.0 / 24.0);
@@ -160,14 +151,8 @@ pub fn exp(x: f32) -> f32 {
     let p = p.mul_add(r, 0.5);
     let p = p.mul_add(r, 1.0);
     let p = p.mul_add(r, 1.0);
-    // 2^k as 2 * 2^(k - 1): k reaches 128, whose own exponent bits would be infinity; k - 1 +
-    // 127 = bits - 0x4B40_0000 + 126 >= 0 after the clamp
-    let biased = shifted
-        .to_bits()
-        .wrapping_sub(0x4B40_0000)
-        .wrapping_add(126);
-    let scale = f32::from_bits(biased << 23);
-    let y = p * scale * 2.0;
+    // 2^k as 2 * 2^(k - 1): k reaches 128, whose own exponent bits would be infinity
+    let y = p * pow2(shifted, 126) * 2.0;
     let y = if x < -87.33 { 0.0 } else { y };
     if x > 88.72 {
         f32::INFINITY
@@ -185,31 +170,45 @@ pub fn tanh(x: f32) -> f32 {
     (-m / (2.0 + m)).copysign(x)
 }
 
-/// e^x - 1 for x <= 0 (NaN for NaN, -1 below -87.3), accurate near 0: the reduction of
-/// [`exp`], then e^x - 1 = 2^k q + (2^k - 1) with q = e^r - 1 = r (1 + r/2 + ...) (Taylor to
-/// r^7: below 1e-8 relative over |r| <= 0.347), so for k = 0 no 1 is added and taken away.
+/// e^x - 1 for x <= 0 (NaN for NaN, -1 below -87.3), accurate near 0: [`reduce`], then
+/// e^x - 1 = 2^k q + (2^k - 1) with q = e^r - 1 = r (1 + r/2 + ...) (Taylor to r^7: below
+/// 1e-8 relative over |r| <= 0.347), so for k = 0 no 1 is added and taken away.
 #[inline(always)]
 fn expm1_nonpositive(x: f32) -> f32 {
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    const SHIFT: f32 = 12_582_912.0;
-    let xc = x.clamp(-87.33, 0.0);
-    let shifted = xc.mul_add(std::f32::consts::LOG2_E, SHIFT);
-    let k = shifted - SHIFT;
-    let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, xc));
+    let (shifted, r) = reduce(x.clamp(-87.33, 0.0));
     let p = (1.0f32 / 5040.0).mul_add(r, 1.0 / 720.0);
     let p = p.mul_add(r, 1.0 / 120.0);
     let p = p.mul_add(r, 1.0 / 24.0);
     let p = p.mul_add(r, 1.0 / 6.0);
     let p = p.mul_add(r, 0.5);
     let p = p.mul_add(r, 1.0);
-    // 2^k from the bits (k in [-126, 0] after the clamp: a normal number)
+    // k in [-126, 0] after the clamp: 2^k is a normal number
+    let scale = pow2(shifted, 127);
+    scale.mul_add(p * r, scale - 1.0)
+}
+
+/// Cody-Waite reduction of a clamped x = k ln2 + r, |r| <= ln2 / 2: (k + 1.5 * 2^23, whose low
+/// mantissa bits are k itself, and r). Rounding by adding 1.5 * 2^23 leaves integer
+/// operations on the bits, which vectorise; f32::round and `as i32` do not.
+#[inline(always)]
+fn reduce(xc: f32) -> (f32, f32) {
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let shifted = xc.mul_add(std::f32::consts::LOG2_E, SHIFT);
+    let k = shifted - SHIFT;
+    (shifted, k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, xc)))
+}
+
+const SHIFT: f32 = 12_582_912.0;
+
+/// 2^(k + bias - 127) from [`reduce`]'s shifted k (the caller's clamp keeps it normal).
+#[inline(always)]
+fn pow2(shifted: f32, bias: u32) -> f32 {
     let biased = shifted
         .to_bits()
         .wrapping_sub(0x4B40_0000)
-        .wrapping_add(127);
-    let scale = f32::from_bits(biased << 23);
-    scale.mul_add(p * r, scale - 1.0)
+        .wrapping_add(bias);
+    f32::from_bits(biased << 23)
 }
 
 /// The logistic function 1 / (1 + e^{-x}).
