@@ -13,8 +13,9 @@
 /// taken in order from zero, whatever the tile: tiles of 4 rows x 16 columns keep their
 /// sums in registers (the compiler vectorises the 16 columns), then 4 x 8 where 8 or more
 /// columns are left (an output layer of 8 members: 152 = 9 x 16 + 8 columns, which one row at
-/// a time took as long as the 144 before them); the edges go one row and one column block at
-/// a time ([`edge`]).
+/// a time took as long as the 144 before them), then the 4 x 16 tile that ends at the last
+/// column (F^ts's 18 = 16 + 2); the rows left go one row and one column block at a time
+/// ([`edge`]).
 #[inline(always)]
 pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
     if k == 0 || n == 0 {
@@ -33,8 +34,23 @@ pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
             add_tile(tile4::<HALF>(xs, w, n, j), out, i * n + j, n);
             j += HALF;
         }
-        for (r, xr) in xs.iter().enumerate() {
-            edge(xr, w, n, j, &mut out[(i + r) * n..(i + r + 1) * n]);
+        if j < n && n >= TILE {
+            // the last 1-7 columns: the tile that ends at n, of which only they are added (the
+            // columns before them are summed again, alike, and dropped)
+            let sums = tile4::<TILE>(xs, w, n, n - TILE);
+            let skip = TILE - (n - j);
+            for (r, s) in sums.iter().enumerate() {
+                for (o, v) in out[(i + r) * n + j..(i + r + 1) * n]
+                    .iter_mut()
+                    .zip(&s[skip..])
+                {
+                    *o += v;
+                }
+            }
+        } else {
+            for (r, xr) in xs.iter().enumerate() {
+                edge(xr, w, n, j, &mut out[(i + r) * n..(i + r + 1) * n]);
+            }
         }
         i += 4;
     }
