@@ -197,6 +197,13 @@ def test_changed_weights_are_exported_again():
     assert (after - fast.forward(model, x, mask, engine="torch")).abs().max() < TOL_M
     model.load_state_dict({k: v.clone() * 0.5 for k, v in model.state_dict().items()})
     assert (fast.forward(model, x, mask, engine="rust") - model(x, x_mask=mask)).abs().max() < TOL_M
+    # a parameter, then a whole submodule, replaced by a new object: exported again too
+    with torch.no_grad():
+        model.v_y.weight = torch.nn.Parameter(model.v_y.weight * 3.0)
+        assert (fast.forward(model, x, mask, "rust") - model(x, x_mask=mask)).abs().max() < TOL_M
+        torch.manual_seed(9)
+        model.v_y = torch.nn.Linear(model.v_y.in_features, model.v_y.out_features)
+        assert (fast.forward(model, x, mask, "rust") - model(x, x_mask=mask)).abs().max() < TOL_M
 
 
 def _dataset(framework: str):

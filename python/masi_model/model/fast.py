@@ -159,8 +159,15 @@ def decode_factored(scores: torch.Tensor, rule: str) -> tuple[torch.Tensor, torc
 
 
 def _state_key(model: torch.nn.Module) -> tuple:
-    """Changes whenever a parameter is replaced or changed in place (torch's version counter)."""
-    return tuple((p.data_ptr(), p._version) for p in model.parameters())
+    """Changes whenever a parameter or a submodule is replaced or a parameter changed in place
+    (torch's version counter). The modules' own dicts walked directly: what
+    ``model.parameters()`` yields (shared ones twice), at a fraction of its cost per call."""
+    key, stack = [], [model]
+    while stack:
+        module = stack.pop()
+        key.extend((p.data_ptr(), p._version) for p in module._parameters.values() if p is not None)
+        stack.extend(m for m in module._modules.values() if m is not None)
+    return tuple(key)
 
 
 def kernel_of(model: torch.nn.Module):
