@@ -91,12 +91,20 @@ fn gemm_matches_the_naive_product() {
                 want[i * n + j] += acc as f32;
             }
         }
+        let start = out.clone();
         math::gemm_acc(&x, k, &w, n, &mut out);
         for (a, b) in out.iter().zip(&want) {
             assert!(
                 (a - b).abs() < 1e-5 * (1.0 + b.abs()),
                 "{rows}x{k}x{n}: {a} vs {b}"
             );
+        }
+        // the same sums whatever the tile: each row alone (the one-row path) gives the bits
+        // the row got among the others (4-row tiles, their 8- and end-columns)
+        for i in 0..rows {
+            let mut alone = start[i * n..(i + 1) * n].to_vec();
+            math::gemm_acc(&x[i * k..(i + 1) * k], k, &w, n, &mut alone);
+            assert_eq!(alone, out[i * n..(i + 1) * n], "{rows}x{k}x{n}, row {i}");
         }
     }
 }
