@@ -251,6 +251,15 @@ def test_bad_input_names_the_prior():
         model(x, prior=torch.zeros(4, 7, 8, dtype=torch.int64))
     with pytest.raises(ValueError, match="prior must be integer"):
         model(x, prior=torch.zeros(4, 8, 8))
+    # an index outside the dictionary, by either engine (torch would wrap a negative one)
+    for engine in ("torch", "rust"):
+        for bad in (-1, 82):
+            prior = torch.zeros(4, 8, 8, dtype=torch.int64)
+            prior[0, 0, 0] = bad
+            with pytest.raises(ValueError, match=r"prior must hold QTC indices in \[0, 82\)"):
+                fast.forward(model, x, engine=engine, prior=prior)
+            with pytest.raises(ValueError, match=r"x must hold QTC indices in \[0, 82\)"):
+                fast.forward(model, torch.full_like(x, bad), engine=engine, prior=prior * 0)
     with pytest.raises(ValueError, match="QTC indices"):
         DARNN(8, 8, 8, hidden=8, velocity_skip=True)
     tracks = _scene()

@@ -152,7 +152,8 @@ fn edge_block<const B: usize>(xr: &[f32], w: &[f32], n: usize, j: usize, out: &m
     j + width
 }
 
-/// e^x for f32, within about 2 ulp over the normal range; 0 below -87.3, +inf above 88.7,
+/// e^x for f32, within about 3 ulp over the normal range; 0 below about -87 (from -87.33 to
+/// -87.0, where e^x is within 1.5x of f32's smallest normal number, too), +inf above 88.7,
 /// NaN for NaN (the clamp keeps a NaN, and every step after it too: no select for it, which
 /// in a loop that writes in place would be a masked store, slow on AMD's cores). [`reduce`],
 /// then a degree-6 polynomial for e^r (fused multiply-adds: in the FMA-compiled callers one
@@ -177,7 +178,8 @@ pub fn exp(x: f32) -> f32 {
     }
 }
 
-/// tanh for f32 through m = e^{-2|x|} - 1: tanh|x| = -m / (2 + m), within 2 ulp; NaN for NaN.
+/// tanh for f32 through m = e^{-2|x|} - 1: tanh|x| = -m / (2 + m), within 2.6 ulp (every f32
+/// checked; the old two-formula version reached 4.2); NaN for NaN.
 /// With m from [`expm1_nonpositive`] the quotient keeps its digits near 0, so no second
 /// formula (a series) is needed there, and one branch-free path serves every x.
 #[inline(always)]

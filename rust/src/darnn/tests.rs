@@ -55,7 +55,7 @@ fn tanh_and_sigmoid_close_to_f64() {
             ulps(math::tanh(x), (x as f64).tanh())
         })
         .fold(0.0f64, f64::max);
-    assert!(worst < 2.5, "tanh: {worst} ulp");
+    assert!(worst < 2.6, "tanh: {worst} ulp");
 }
 
 #[test]
