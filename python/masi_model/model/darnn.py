@@ -249,17 +249,6 @@ class DARNN(nn.Module):
                 f"prior must be integer QTC states of shape {want_prior} (B, T_f, n), got "
                 f"{tuple(prior.shape)} {prior.dtype}"
             )
-        if self.categorical:
-            # an index outside the dictionary: torch would wrap a negative one silently
-            for name, states in (("x", x), ("prior", prior)):
-                if states is None or not states.numel():
-                    continue
-                lo, hi = (int(v) for v in torch.aminmax(states))
-                if lo < 0 or hi >= self.n_classes:
-                    raise ValueError(
-                        f"{name} must hold QTC indices in [0, {self.n_classes}), got values "
-                        f"from {lo} to {hi}"
-                    )
 
     def _encode(self, feats: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """Encoder states (B, T_h, H) and the input attention of every step."""

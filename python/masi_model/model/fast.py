@@ -31,6 +31,8 @@ from collections.abc import Iterator
 import numpy as np
 import torch
 
+from .skips import skip_scores_np
+
 ENGINES = ("auto", "rust", "torch")
 _engine = os.environ.get("MASI_ENGINE", "auto")
 _kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -115,10 +117,12 @@ def forward(
     with torch.no_grad():
         if not uses_kernel(model, x, engine):
             if model.categorical:
+                _check_indices(model, x, prior)
                 return model(x, raw=raw, prior=prior)
             return model(x, x_mask=x_mask)
         model._check(x, x_mask, prior)
         if model.categorical:
+            _check_indices(model, x, prior)
             return _forward_qtc(model, x, raw, prior)
         return _forward_coords(model, x, x_mask)
 
@@ -127,9 +131,22 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return np.ascontiguousarray(t.detach().to(torch.float32).numpy())
 
 
-def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
-    from .skips import skip_scores_np
+def _check_indices(model, x: torch.Tensor, prior: torch.Tensor | None) -> None:
+    """QTC indices outside the model's dictionary are a ValueError on both engines (the
+    kernel's table lookups and torch's factored head would wrap a negative one). Here, not in
+    the model's forward, so that training on a GPU does not wait for the check each batch."""
+    for name, states in (("x", x), ("prior", prior)):
+        if states is None or not states.numel():
+            continue
+        lo, hi = (int(v) for v in torch.aminmax(states))
+        if lo < 0 or hi >= model.n_classes:
+            raise ValueError(
+                f"{name} must hold QTC indices in [0, {model.n_classes}), got values "
+                f"from {lo} to {hi}"
+            )
 
+
+def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
     feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
     # (B, 1 or T_f, n, out): DARNN._skip's values, by table rows
     last = x[:, -1].long().numpy()

@@ -65,14 +65,18 @@ def skip_scores(
         total = _one(model, last, "skip_weight", "skip_impossible").unsqueeze(1)
     if model.vskip_weight is not None:
         if prior is None:
-            raise ValueError(
-                "this model has the velocity skip: it needs prior (B, T_f, n), the QTC states "
-                "of constant velocity (batch['prior'] of a ClusterDataset built with "
-                "velocity_prior=True)"
-            )
+            raise _missing_prior()
         v = _one(model, prior, "vskip_weight", "vskip_impossible")
         total = v if total is None else total + v
     return total
+
+
+def _missing_prior() -> ValueError:
+    return ValueError(
+        "this model has the velocity skip: it needs prior (B, T_f, n), the QTC states "
+        "of constant velocity (batch['prior'] of a ClusterDataset built with "
+        "velocity_prior=True)"
+    )
 
 
 def _table(model: nn.Module, weight: str, impossible: str) -> np.ndarray:
@@ -93,7 +97,7 @@ def skip_scores_np(
         total = np.take(_table(model, "skip_weight", "skip_impossible"), last, axis=0)[:, None]
     if model.vskip_weight is not None:
         if prior is None:
-            skip_scores(model, torch.from_numpy(last), None)  # its error
+            raise _missing_prior()
         v = np.take(_table(model, "vskip_weight", "vskip_impossible"), prior, axis=0)
         if total is not None:
             v += total  # = total + v: float addition is commutative
