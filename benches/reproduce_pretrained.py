@@ -6,7 +6,9 @@
 Packages the run as ``package_pretrained.py`` does, into a temporary folder, and compares every
 file's sha256 with the shipped card's (weights, config, preprocess record, training summaries;
 the card itself names the commit and command, so it is not compared; a training summary counts
-as the same when it differs only in its wall time and in fields added after the set was made).
+as the same when it differs only in its wall time and in fields added after the set was made,
+the config when it differs only in [train] keys added since, at the values the set was made
+with: ``masi_model.pretrained.ADDED_TRAIN_KEYS``).
 Where a checkpoint differs it says by how much (the largest absolute difference of any
 weight). Exit status 0 when every file is identical, 1 otherwise.
 """
@@ -19,7 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from masi_model.pretrained import package, resolve
+from masi_model.pretrained import made_with, package, resolve
 
 SKIP = ("card.json", "card.md")
 #: Fields of a training summary that say how long, not what: never compared.
@@ -69,6 +71,10 @@ def compare(run: Path, name: str) -> list[str]:
                 same = _same_summary(shipped / path, fresh / path)
                 if same is not None:
                     lines.append(f"same     {path} ({same})")
+                    continue
+            if why == "sha256" and path == "config.toml":
+                if made_with(shipped / path) == made_with(fresh / path):
+                    lines.append(f"same     {path} (but keys newer than the set, at its values)")
                     continue
             if why == "sha256" and path.endswith(".pt"):
                 why = _largest_difference(shipped / path, fresh / path)

@@ -264,7 +264,8 @@ def test_pretrain_ethucy_is_the_shipped_sets_config():
     assert (cfg["samples"]["history_ts"], cfg["samples"]["history_qtc"]) == (8, 8)
     assert cfg["split"] == {"how": "chronological", "fractions": [0.8, 0.1, 0.1]}
     assert cfg["train"]["preset"] == "masi" and cfg["train"]["velocity_skip"] is True
-    shipped = config.load(pretrained.resolve("pretrained:ethucy") / "config.toml").to_dict()
+    shipped = pretrained.made_with(pretrained.resolve("pretrained:ethucy") / "config.toml")
+    assert cfg["train"]["shrink"] == [] == shipped["train"]["shrink"]  # made before it
     for key in ("samples", "split", "train", "seed"):
         assert shipped[key] == cfg[key], key
 

@@ -85,6 +85,9 @@ DEFAULTS: dict[str, Any] = {
         # select = "metric": a trained epoch must beat the untrained model by this many
         # standard errors of the per-window difference on one score (0 = any improvement)
         "select_margin": 2.0,
+        # select = "metric", F^ts: each epoch also scored with its correction to constant
+        # velocity scaled by these factors in (0, 1); the best is its candidate; [] = off
+        "shrink": list(_MASI["shrink"]),
         "mask_fake": _MASI["mask_fake"],  # leave fake series out of the loss
         # mirror half the samples (QTC labels relabelled)
         "augment_mirror": _MASI["augment_mirror"],
@@ -146,5 +149,6 @@ PAPER_TRAIN: dict[str, Any] = {
     "decode": "argmax",
     "output": "dictionary",
     "select": "loss",
+    "shrink": [],
 }
 PRESETS = ("masi", "paper")

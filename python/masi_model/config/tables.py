@@ -78,6 +78,7 @@ class TrainTable:
     patience: int
     select: str
     select_margin: float
+    shrink: tuple[float, ...]
     mask_fake: bool
     augment_mirror: bool
     teacher_forcing: float

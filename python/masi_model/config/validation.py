@@ -129,6 +129,9 @@ def _check_train(cfg: dict[str, Any]) -> None:
     ):
         if t[key] < 0:
             raise ConfigError(f"train.{key} must be >= 0 (0 = off / default), got {t[key]}")
+    _numbers(cfg, "train", "shrink")
+    if not all(0 < a < 1 for a in t["shrink"]):
+        raise ConfigError(f"train.shrink must hold factors in (0, 1) ([] = off), got {t['shrink']}")
     if not is_positive_number(t["membership_tau"]):
         raise ConfigError(f"train.membership_tau must be > 0 (metres), got {t['membership_tau']}")
     for key, options in CHOICES.items():

@@ -35,6 +35,7 @@ _PASSED = (
     "output",
     "select",
     "select_margin",
+    "shrink",
     "device",
 )
 

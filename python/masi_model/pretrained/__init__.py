@@ -180,6 +180,27 @@ def _portable_config(path: Path) -> str:
     return dumps_toml(cfg.updated(changes))
 
 
+#: ``[train]`` keys added to masi after a set was made, each with the value that does what
+#: was done then: a set whose config.toml lacks one was made as with this value.
+ADDED_TRAIN_KEYS: dict[str, Any] = {"shrink": []}
+
+
+def made_with(config_toml: str | os.PathLike) -> dict[str, Any]:
+    """A set's (or a run's) config as a dict, the ``[train]`` keys its file lacks
+    (:data:`ADDED_TRAIN_KEYS`) at the values it was made with, not today's defaults."""
+    import tomllib
+
+    from .. import config as cfgmod
+
+    path = Path(config_toml)
+    given = tomllib.loads(path.read_text()).get("train", {})
+    cfg = cfgmod.load(path).to_dict()
+    for key, value in ADDED_TRAIN_KEYS.items():
+        if key not in given:
+            cfg["train"][key] = value
+    return cfg
+
+
 def _experiment_card(exp: dict, summary: dict, ck: dict, metrics: list[dict]) -> dict:
     """One experiment's entry of a card: settings, the kept epoch and its validation scores,
     and the test numbers of the run (the model's and its baselines')."""
@@ -235,12 +256,14 @@ def card_markdown(data: dict[str, Any]) -> str:
 
 
 __all__ = [
+    "ADDED_TRAIN_KEYS",
     "PREFIX",
     "available",
     "card",
     "card_markdown",
     "is_name",
     "listing",
+    "made_with",
     "package",
     "resolve",
     "verify_set",

@@ -128,6 +128,7 @@ class Progress:
     best_scores: dict[str, float] | None = None
     kept: str = "trained"  # "baseline" / "velocity" (untrained models), "init" or "trained"
     start: str = "baseline"  # the untrained model a candidate must beat: "baseline" / "velocity"
+    shrink: float = 1.0  # the kept epoch's output layer scaled by this (TrainConfig.shrink)
 
     @property
     def start_scores(self) -> dict[str, float] | None:
@@ -153,6 +154,7 @@ class Progress:
             kept=ck.get("kept") or "trained",
             start=ck.get("start") or "baseline",
             start_parts=ck.get("start_parts") or None,
+            shrink=float(ck.get("shrink", 1.0)),
         )
         if progress.reason == "time" and (
             cfg.max_time_s is None or progress.train_time < cfg.max_time_s
@@ -175,6 +177,7 @@ class Progress:
             "kept": self.kept,
             "start": self.start,
             "start_parts": self.start_parts or {},
+            "shrink": self.shrink,
         }
 
     def end_epoch(
@@ -186,21 +189,22 @@ class Progress:
         scores: dict[str, float] | None,
         value: float | None,
         dt: float,
+        shrink: float = 1.0,
     ) -> bool:
         """Record an epoch's row, its improvement (of ``value``: the validation loss, or the
-        :func:`~masi_model.training.selection.relative_score` of the validation ``scores``) and
-        early stopping; whether it improved."""
+        :func:`~masi_model.training.selection.relative_score` of the validation ``scores`` of
+        the epoch's weights scaled by ``shrink``) and early stopping; whether it improved."""
         self.train_time += dt
         improved = value is None or value < self.best_val - cfg.min_delta
         if improved:
             self.best_val = value if value is not None else math.inf
             self.best_epoch, self.bad_epochs = epoch, 0
-            self.best_scores, self.kept = scores, "trained"
+            self.best_scores, self.kept, self.shrink = scores, "trained", shrink
         else:
             self.bad_epochs += 1
         row_scores = {} if scores is None else {f"val {k}": v for k, v in scores.items()}
         if scores is not None:
-            row_scores["val_score"] = value
+            row_scores.update(val_score=value, val_shrink=shrink)
         self.history.append(
             {
                 "epoch": epoch + 1,
@@ -236,8 +240,10 @@ def save_epoch(
     epoch: int,
     progress: Progress,
     improved: bool,
+    best: DARNN | None = None,
 ) -> None:
-    """``last.pt`` (and ``best.pt`` when the epoch improved) and the metrics files."""
+    """``last.pt`` (and ``best.pt`` when the epoch improved: ``best``'s weights, the epoch's
+    candidate, by default ``model``) and the metrics files."""
     state = {
         "model": model.state_dict(),
         "optimizer": opt.state_dict(),
@@ -247,6 +253,8 @@ def save_epoch(
     }
     save_checkpoint(out / "checkpoints" / "last.pt", state)
     if improved:
+        if best is not None and best is not model:
+            state = {**state, "model": best.state_dict()}
         save_checkpoint(out / "checkpoints" / "best.pt", state)
     summary = {
         "framework": cfg.spec.name,
@@ -261,6 +269,7 @@ def save_epoch(
         "start_scores": progress.start_scores,
         "best_scores": progress.best_scores,
         "kept": progress.kept,
+        "shrink": progress.shrink,
     }
     write_metrics(out, progress.history, summary)
 

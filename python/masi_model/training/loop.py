@@ -263,14 +263,15 @@ def _fit(
         t0 = time.perf_counter()
         sampler.set_epoch(epoch)
         stats = _train_epoch(net, model, opt, loader, cfg, epoch, device, world, progress, rank, t0)
+        cand, factor = model, 1.0  # the epoch's candidate for best.pt (F^ts: maybe shrunk)
         if by_metric:  # the scores decide: no second validation pass for the loss
             val_loss = None
-            scores, value = epoch_scores(model, val_ds, cfg, device, progress)
+            scores, value, cand, factor = epoch_scores(model, val_ds, cfg, device, progress)
         else:
             val_loss = validation_loss(net, val_loader, spec, cfg, device, world)
             scores, value = None, val_loss
         improved = progress.end_epoch(
-            cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0
+            cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0, factor
         )
         if world > 1 and cfg.max_time_s is not None:
             flag = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
@@ -278,7 +279,7 @@ def _fit(
             if flag.item() and not progress.stopped:
                 progress.stopped, progress.reason = True, "time"
         if rank == 0:
-            save_epoch(out, cfg, model, opt, epoch, progress, improved)
+            save_epoch(out, cfg, model, opt, epoch, progress, improved, best=cand)
         if world > 1:
             dist.barrier()
     if world > 1:

@@ -13,7 +13,9 @@ least one is better by more than ``select_margin`` standard errors of the paired
 difference (validation sets of a small scene are a few hundred overlapping windows: a lucky
 epoch must not pass for a better model); among those, the lowest mean of the scores relative
 to the untrained model's wins. So the evaluated model is never worse than its starting point
-on validation.
+on validation. F^ts's epochs are candidates with their correction to constant velocity
+shrunk too (``TrainConfig.shrink``: the output layer scaled by each factor), a path from the
+trained model to its baseline that a small validation set can choose on.
 """
 
 from __future__ import annotations
@@ -198,14 +200,48 @@ def first_candidates(
         save_start(out, cfg, best, progress)
 
 
+def shrinks(cfg: TrainConfig, model: torch.nn.Module) -> tuple[float, ...]:
+    """The factors ``cfg.shrink`` that apply to ``model``: F^ts with the "velocity" rule and
+    no skips, whose output layer scaled towards zero is a path to constant velocity."""
+    plain = not getattr(model, "persistence_skip", False) and not getattr(
+        model, "velocity_skip", False
+    )
+    return tuple(cfg.shrink) if plain and getattr(model, "residual", "none") == "velocity" else ()
+
+
+def shrunk(model: torch.nn.Module, factor: float) -> torch.nn.Module:
+    """A copy of ``model`` whose output layer (``v_y``) is scaled by ``factor``: with the
+    "velocity" rule, each step's predicted change of velocity shrunk towards constant
+    velocity (``factor`` 0 is constant velocity exactly, 1 the model)."""
+    import copy
+
+    out = copy.deepcopy(model)
+    with torch.no_grad():
+        out.v_y.weight.mul_(factor)
+        out.v_y.bias.mul_(factor)
+    return out
+
+
 def epoch_scores(
     model: torch.nn.Module, val_ds: Dataset, cfg: TrainConfig, device: Any, progress: Any
-) -> tuple[dict[str, float], float]:
-    """A trained epoch's validation scores and its :func:`relative_score` against the
-    untrained model's (kept in ``progress``)."""
-    parts = validation_parts(model, val_ds, cfg, device)
+) -> tuple[dict[str, float], float, torch.nn.Module, float]:
+    """A trained epoch's candidate: its validation scores, its :func:`relative_score` against
+    the untrained model's (kept in ``progress``), the model and its shrink factor -- the
+    epoch's weights (1.0) or, where ``cfg.shrink`` applies (:func:`shrinks`), the copy
+    :func:`shrunk` by the factor whose relative score is lowest (a tie keeps the larger)."""
     start = parts_from_lists(progress.start_parts or {})
-    return scores_of(parts), relative_score(parts, start, cfg.select_margin)
+
+    def scored(factor: float) -> tuple[dict[str, float], float, torch.nn.Module, float]:
+        cand = model if factor == 1.0 else shrunk(model, factor)
+        parts = validation_parts(cand, val_ds, cfg, device)
+        return scores_of(parts), relative_score(parts, start, cfg.select_margin), cand, factor
+
+    best = scored(1.0)
+    for factor in sorted(shrinks(cfg, model), reverse=True):
+        cand = scored(factor)
+        if cand[1] < best[1]:
+            best = cand
+    return best
 
 
 def uses_metric(cfg: TrainConfig, val_ds: Dataset | None) -> bool:
@@ -223,6 +259,8 @@ __all__ = [
     "parts_to_lists",
     "relative_score",
     "scores_of",
+    "shrinks",
+    "shrunk",
     "start_kinds",
     "start_model",
     "uses_metric",

@@ -22,7 +22,7 @@ RESUME_FREE = frozenset(
     }
 )
 #: Fields added after checkpoints were first written, with the value those checkpoints had.
-ADDED_SINCE: dict[str, Any] = {"velocity_skip": False}
+ADDED_SINCE: dict[str, Any] = {"velocity_skip": False, "shrink": ()}
 
 
 @dataclass
@@ -92,6 +92,12 @@ class TrainConfig:
             when none of its scores is worse than the untrained model's and one is better by
             more than ``select_margin`` standard errors of the paired per-window difference
             (0 = any improvement counts).
+        shrink: F^ts with the "velocity" rule and ``select = "metric"``: each epoch is also
+            scored with its output layer scaled by each of these factors in (0, 1) -- the
+            predicted correction to constant velocity shrunk towards it (0 would be constant
+            velocity) -- and the best of them by the selection's rule is the epoch's
+            candidate (:func:`masi_model.training.selection.epoch_scores`). Always () for
+            the categorical frameworks. () = off.
         init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
             random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
             checkpoint itself is a candidate beside the untrained baseline.
@@ -135,6 +141,7 @@ class TrainConfig:
     weight_decay: float = 0.0
     select: str = "loss"
     select_margin: float = 2.0
+    shrink: tuple[float, ...] = ()
     init: str | None = None
     deterministic: bool = True
     progress: bool = True
@@ -189,6 +196,15 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
                 raise ValueError(f"TrainConfig.{name} must be a number >= 0, got {v!r}")
+        shrink = self.shrink
+        if not isinstance(shrink, (tuple, list)) or not all(
+            isinstance(a, (int, float)) and not isinstance(a, bool) and 0 < a < 1 for a in shrink
+        ):
+            raise ValueError(
+                f"TrainConfig.shrink must be a tuple of factors in (0, 1), got {shrink!r}"
+            )
+        # F^ts's alone: a categorical run keeps none (no mismatch on resuming it)
+        self.shrink = tuple(float(a) for a in shrink) if not fw.categorical else ()
         if not is_positive_number(self.membership_tau):
             raise ValueError(
                 f"TrainConfig.membership_tau must be a number > 0, got {self.membership_tau!r}"
@@ -308,6 +324,7 @@ RECOMMENDED_TS: dict[str, Any] = {
     "augment_rotate": True,
     "ts_loss": "l2",
     "membership_weight": 0.3,
+    "shrink": (0.25, 0.5, 0.75),
 }
 RECOMMENDED_QTC: dict[str, Any] = {
     "persistence_skip": True,

@@ -1,0 +1,143 @@
+"""F^ts's shrunk candidates (``TrainConfig.shrink``): an epoch's output layer scaled towards
+zero is a path from the trained model to constant velocity, and the selection may keep a
+point on it. On the shipped crowds_zara01 excerpt."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from masi_model.training import (  # noqa: E402
+    TrainConfig,
+    build_model,
+    fit,
+    selection,  # noqa: E402
+)
+from masi_model.training.checkpoints import Progress, load_model, save_epoch  # noqa: E402
+from masi_model.training.selection import (  # noqa: E402
+    epoch_scores,
+    parts_to_lists,
+    shrinks,
+    shrunk,
+    start_model,
+)
+from test_selection import _parts  # noqa: E402
+
+SMALL = dict(history=8, future=8, progress=False, num_threads=1)
+
+
+def _ts_model(val, seed: int = 0):
+    """An F^ts model whose output layer is not zero (as after training)."""
+    torch.manual_seed(seed)
+    model = build_model(TrainConfig.recommended("ts", **SMALL), val)
+    with torch.no_grad():
+        model.v_y.weight.normal_(0.0, 0.05)
+        model.v_y.bias.normal_(0.0, 0.05)
+    return model.eval()
+
+
+def _predict(model, ds):
+    from masi_model.evaluation.scoring import predict
+
+    return predict(model, ds, batch_size=64, device="cpu")["pred_coords"]
+
+
+def test_shrunk_runs_from_constant_velocity_to_the_model():
+    _, val, *_ = _parts("ts")
+    model = _ts_model(val)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    full, half, zero = (_predict(shrunk(model, f), val) for f in (1.0, 0.5, 0.0))
+    assert np.array_equal(full, _predict(model, val), equal_nan=True)
+    assert np.array_equal(zero, _predict(start_model(model), val), equal_nan=True)  # cv
+    assert not np.allclose(half, full, equal_nan=True)
+    assert not np.allclose(half, zero, equal_nan=True)
+    for k, v in model.state_dict().items():  # the model itself is not touched
+        assert torch.equal(v, before[k]), k
+    got = shrunk(model, 0.25).v_y
+    assert torch.equal(got.weight, model.v_y.weight * 0.25)
+    assert torch.equal(got.bias, model.v_y.bias * 0.25)
+
+
+def test_shrink_applies_to_ts_with_the_velocity_rule_only():
+    _, val, *_ = _parts("ts")
+    cfg = TrainConfig.recommended("ts", **SMALL)
+    assert cfg.shrink == (0.25, 0.5, 0.75)
+    assert shrinks(cfg, build_model(cfg, val)) == cfg.shrink
+    plain = TrainConfig.recommended("ts", residual="position", **SMALL)
+    assert shrinks(plain, build_model(plain, val)) == ()
+    _, qval, *_ = _parts("QTC-4")
+    qtc = TrainConfig.recommended("QTC-4", shrink=(0.5,), **SMALL)
+    assert qtc.shrink == () and shrinks(qtc, build_model(qtc, qval)) == ()
+    assert TrainConfig.paper("ts").shrink == ()
+    for bad in ((0.0,), (1.0,), (0.5, 2.0), (True,), "0.5"):
+        with pytest.raises(ValueError, match="shrink"):
+            TrainConfig.recommended("ts", shrink=bad, **SMALL)
+
+
+def _fake_parts(scale_of):
+    """validation_parts by the size of the output layer: each of 10 windows scores
+    1 + (s - 0.5)^2 - 0.25 for s = ``scale_of(model)`` (1.0 at s = 0, the least at 0.5)."""
+
+    def parts(model, *_):
+        s = scale_of(model)
+        value = 1.0 + (s - 0.5) ** 2 - 0.25
+        return {"ts,1 ade_ego": (np.full(10, value), np.ones(10))}
+
+    return parts
+
+
+def test_epoch_scores_keep_the_best_factor(monkeypatch):
+    _, val, *_ = _parts("ts")
+    model = _ts_model(val)
+    w = model.v_y.weight.detach().clone()
+    scale = float(w.abs().sum())
+    monkeypatch.setattr(
+        selection,
+        "validation_parts",
+        _fake_parts(lambda m: float(m.v_y.weight.detach().abs().sum()) / scale),
+    )
+    progress = Progress(start_parts=parts_to_lists(_fake_parts(lambda m: 0.0)(None)))
+    cfg = TrainConfig.recommended("ts", **SMALL)
+    scores, value, cand, factor = epoch_scores(model, val, cfg, "cpu", progress)
+    assert factor == 0.5 and value == pytest.approx(0.75)
+    assert scores == {"ts,1 ade_ego": pytest.approx(0.75)}
+    assert torch.equal(cand.v_y.weight, w * 0.5) and torch.equal(model.v_y.weight, w)
+    # off: the epoch's own weights, worse than the start (1.0 at s = 1): no candidate
+    off = TrainConfig.recommended("ts", shrink=(), **SMALL)
+    scores, value, cand, factor = epoch_scores(model, val, off, "cpu", progress)
+    assert factor == 1.0 and cand is model and math.isinf(value)
+
+
+def test_best_pt_holds_the_candidates_weights(tmp_path):
+    _, val, *_ = _parts("ts")
+    model = _ts_model(val)
+    cfg = TrainConfig.recommended("ts", **SMALL)
+    opt = torch.optim.Adam(model.parameters())
+    progress = Progress()
+    progress.shrink = 0.25
+    save_epoch(tmp_path, cfg, model, opt, 0, progress, True, best=shrunk(model, 0.25))
+    best = load_model(tmp_path / "checkpoints" / "best.pt")
+    last = load_model(tmp_path / "checkpoints" / "last.pt")
+    assert torch.equal(best.v_y.weight, model.v_y.weight * 0.25)
+    assert torch.equal(last.v_y.weight, model.v_y.weight)
+    summary = json.loads((tmp_path / "train_metrics.json").read_text())["summary"]
+    assert summary["shrink"] == 0.25
+
+
+def test_a_training_records_its_kept_factor(tmp_path):
+    train, val, *_ = _parts("ts")
+    cfg = TrainConfig.recommended("ts", epochs=3, batch_size=64, **SMALL)
+    res = fit(cfg, train, val, tmp_path / "run")
+    summary = json.loads((tmp_path / "run" / "train_metrics.json").read_text())["summary"]
+    assert summary["shrink"] in (1.0, *cfg.shrink)
+    rows = res.history
+    assert all(r["val_shrink"] in (1.0, *cfg.shrink) for r in rows)
+    if res.best_epoch > 0:  # the kept epoch's row says the factor that was kept
+        assert rows[res.best_epoch - 1]["val_shrink"] == summary["shrink"]
+    for key, start in (res.start_scores or {}).items():
+        assert (res.best_scores or {})[key] <= start, key
