@@ -18,7 +18,8 @@ fine-tunes every experiment from the same experiment of a run directory (``train
 the pretraining on all eight files' training parts (``configs/single_scene_pretrain.toml``).
 The table (stdout and ``OUT/table.md``) has one row per (scene, R, T_f) cell: each learned
 framework beside its baseline on the test split, the better of each pair in bold, the kept
-epoch of each model (0: the baseline or the init checkpoint), then how many of the cells each
+epoch of each model (0: the baseline or the init checkpoint; "×0.5": F^ts's epoch with its
+output layer shrunk, ``train.shrink``), then how many of the cells each
 framework wins, ties and loses. ``--thresholds`` scores the finished runs' F^ts models and the
 baselines again with the true labels, persistence and the labels of predicted coordinates all
 made at each QTC threshold (F^ts predicts coordinates, so it needs no retraining for that).
@@ -113,12 +114,16 @@ def _entries(run: Path) -> dict[tuple[str, float, float], dict]:
 
 def _kept(run: Path, key: str) -> str:
     """The kept epoch of an experiment (0 = the untrained model, its baseline; "v" = the
-    untrained model with the velocity skip alone: the QTC states of constant velocity)."""
+    untrained model with the velocity skip alone: the QTC states of constant velocity;
+    "10×0.5" = epoch 10 with its output layer shrunk by 0.5, ``train.shrink``)."""
     path = run / "train" / key / "train_metrics.json"
     if not path.is_file():
         return "–"
     summary = json.loads(path.read_text())["summary"]
-    return "v" if summary.get("kept") == "velocity" else str(summary["best_epoch"])
+    if summary.get("kept") == "velocity":
+        return "v"
+    shrink = float(summary.get("shrink", 1.0))
+    return str(summary["best_epoch"]) + (f"×{shrink:g}" if shrink != 1.0 else "")
 
 
 def _pair(a: float | None, b: float | None) -> tuple[str, int]:

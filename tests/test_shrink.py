@@ -141,3 +141,32 @@ def test_a_training_records_its_kept_factor(tmp_path):
         assert rows[res.best_epoch - 1]["val_shrink"] == summary["shrink"]
     for key, start in (res.start_scores or {}).items():
         assert (res.best_scores or {})[key] <= start, key
+
+
+def test_a_fine_tuning_may_keep_its_init_checkpoint_shrunk(tmp_path, monkeypatch):
+    """``init``: the checkpoint's weights are candidates shrunk too; with no epochs to train,
+    the factor the (fake) validation scores prefer is kept, and best.pt holds those weights."""
+    train, val, *_ = _parts("ts")
+    model = _ts_model(val)
+    cfg = TrainConfig.recommended("ts", batch_size=64, **SMALL)
+    opt = torch.optim.Adam(model.parameters())
+    save_epoch(tmp_path / "a", cfg, model, opt, 0, Progress(), True)
+    w = model.v_y.weight.detach().clone()
+    scale = float(w.abs().sum())
+    monkeypatch.setattr(
+        selection,
+        "validation_parts",
+        _fake_parts(lambda m: float(m.v_y.weight.detach().abs().sum()) / scale),
+    )
+    init = str(tmp_path / "a" / "checkpoints" / "best.pt")
+    res = fit(
+        TrainConfig.recommended("ts", epochs=0, init=init, batch_size=64, **SMALL),
+        train,
+        val,
+        tmp_path / "b",
+    )
+    from masi_model.training.checkpoints import load_checkpoint
+
+    ck = load_checkpoint(res.best_checkpoint)
+    assert (res.kept, ck["kept"], ck["shrink"]) == ("init", "init", 0.5)
+    assert torch.equal(res.model.v_y.weight, w * 0.5)

@@ -170,10 +170,11 @@ def first_candidates(
     out: Any,
     rank: int,
 ) -> None:
-    """select = "metric": the untrained baselines (and the ``init`` checkpoint) as the first
-    candidates, ``best.pt`` the better of them. The starting point every later candidate
-    must beat is the first baseline, or the second (the velocity skip alone) where it beats
-    the first by the selection's rule."""
+    """select = "metric": the untrained baselines (and the ``init`` checkpoint, with its
+    shrunk copies where :func:`shrinks` applies) as the first candidates, ``best.pt`` the
+    better of them. The starting point every later candidate must beat is the first
+    baseline, or the second (the velocity skip alone) where it beats the first by the
+    selection's rule."""
     kinds = start_kinds(model)
     start = start_model(model, kinds[0])
     start_parts = validation_parts(start, val_ds, cfg, device)
@@ -188,12 +189,11 @@ def first_candidates(
     progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, kept
     progress.start = kept
     best = start
-    if cfg.init:
-        parts = validation_parts(model, val_ds, cfg, device)
-        score = relative_score(parts, start_parts, cfg.select_margin)
+    if cfg.init:  # the checkpoint's weights (F^ts: shrunk too, as an epoch's are)
+        scores, score, cand, factor = epoch_scores(model, val_ds, cfg, device, progress)
         if score < progress.best_val:
-            progress.best_val, progress.best_scores, progress.kept = score, scores_of(parts), "init"
-            best = model
+            progress.best_val, progress.best_scores, progress.kept = score, scores, "init"
+            progress.shrink, best = factor, cand
     if rank == 0:
         from .checkpoints import save_start
 
