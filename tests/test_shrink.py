@@ -143,30 +143,9 @@ def test_a_training_records_its_kept_factor(tmp_path):
         assert (res.best_scores or {})[key] <= start, key
 
 
-def test_a_fine_tuning_may_keep_its_init_checkpoint_shrunk(tmp_path, monkeypatch):
-    """``init``: the checkpoint's weights are candidates shrunk too; with no epochs to train,
-    the factor the (fake) validation scores prefer is kept, and best.pt holds those weights."""
-    train, val, *_ = _parts("ts")
-    model = _ts_model(val)
-    cfg = TrainConfig.recommended("ts", batch_size=64, **SMALL)
-    opt = torch.optim.Adam(model.parameters())
-    save_epoch(tmp_path / "a", cfg, model, opt, 0, Progress(), True)
-    w = model.v_y.weight.detach().clone()
-    scale = float(w.abs().sum())
-    monkeypatch.setattr(
-        selection,
-        "validation_parts",
-        _fake_parts(lambda m: float(m.v_y.weight.detach().abs().sum()) / scale),
-    )
-    init = str(tmp_path / "a" / "checkpoints" / "best.pt")
-    res = fit(
-        TrainConfig.recommended("ts", epochs=0, init=init, batch_size=64, **SMALL),
-        train,
-        val,
-        tmp_path / "b",
-    )
-    from masi_model.training.checkpoints import load_checkpoint
-
-    ck = load_checkpoint(res.best_checkpoint)
-    assert (res.kept, ck["kept"], ck["shrink"]) == ("init", "init", 0.5)
-    assert torch.equal(res.model.v_y.weight, w * 0.5)
+def test_a_fine_tuning_has_no_shrunk_candidates(tmp_path):
+    """``init``: the prior is the checkpoint, not constant velocity: no factor applies."""
+    _, val, *_ = _parts("ts")
+    cfg = TrainConfig.recommended("ts", init=str(tmp_path / "best.pt"), **SMALL)
+    assert cfg.shrink == (0.25, 0.5, 0.75)
+    assert shrinks(cfg, build_model(cfg, val)) == ()

@@ -170,11 +170,10 @@ def first_candidates(
     out: Any,
     rank: int,
 ) -> None:
-    """select = "metric": the untrained baselines (and the ``init`` checkpoint, with its
-    shrunk copies where :func:`shrinks` applies) as the first candidates, ``best.pt`` the
-    better of them. The starting point every later candidate must beat is the first
-    baseline, or the second (the velocity skip alone) where it beats the first by the
-    selection's rule."""
+    """select = "metric": the untrained baselines (and the ``init`` checkpoint) as the first
+    candidates, ``best.pt`` the better of them. The starting point every later candidate
+    must beat is the first baseline, or the second (the velocity skip alone) where it beats
+    the first by the selection's rule."""
     kinds = start_kinds(model)
     start = start_model(model, kinds[0])
     start_parts = validation_parts(start, val_ds, cfg, device)
@@ -189,11 +188,12 @@ def first_candidates(
     progress.best_val, progress.best_epoch, progress.kept = 1.0, -1, kept
     progress.start = kept
     best = start
-    if cfg.init:  # the checkpoint's weights (F^ts: shrunk too, as an epoch's are)
-        scores, score, cand, factor = epoch_scores(model, val_ds, cfg, device, progress)
+    if cfg.init:
+        parts = validation_parts(model, val_ds, cfg, device)
+        score = relative_score(parts, start_parts, cfg.select_margin)
         if score < progress.best_val:
-            progress.best_val, progress.best_scores, progress.kept = score, scores, "init"
-            progress.shrink, best = factor, cand
+            progress.best_val, progress.best_scores, progress.kept = score, scores_of(parts), "init"
+            best = model
     if rank == 0:
         from .checkpoints import save_start
 
@@ -202,11 +202,14 @@ def first_candidates(
 
 def shrinks(cfg: TrainConfig, model: torch.nn.Module) -> tuple[float, ...]:
     """The factors ``cfg.shrink`` that apply to ``model``: F^ts with the "velocity" rule and
-    no skips, whose output layer scaled towards zero is a path to constant velocity."""
+    no skips, whose output layer scaled towards zero is a path to constant velocity, trained
+    from scratch (a fine-tuning's prior is its ``init`` checkpoint, not constant velocity:
+    shrinking towards the latter throws the former away)."""
     plain = not getattr(model, "persistence_skip", False) and not getattr(
         model, "velocity_skip", False
     )
-    return tuple(cfg.shrink) if plain and getattr(model, "residual", "none") == "velocity" else ()
+    ok = plain and not cfg.init and getattr(model, "residual", "none") == "velocity"
+    return tuple(cfg.shrink) if ok else ()
 
 
 def shrunk(model: torch.nn.Module, factor: float) -> torch.nn.Module:

@@ -92,12 +92,12 @@ class TrainConfig:
             when none of its scores is worse than the untrained model's and one is better by
             more than ``select_margin`` standard errors of the paired per-window difference
             (0 = any improvement counts).
-        shrink: F^ts with the "velocity" rule and ``select = "metric"``: each epoch is also
-            scored with its output layer scaled by each of these factors in (0, 1) -- the
-            predicted correction to constant velocity shrunk towards it (0 would be constant
-            velocity) -- and the best of them by the selection's rule is the epoch's
-            candidate (:func:`masi_model.training.selection.epoch_scores`). Always () for
-            the categorical frameworks. () = off.
+        shrink: F^ts with the "velocity" rule, ``select = "metric"`` and no ``init``: each
+            epoch is also scored with its output layer scaled by each of these factors in
+            (0, 1) -- the predicted correction to constant velocity shrunk towards it (0
+            would be constant velocity) -- and the best of them by the selection's rule is
+            the epoch's candidate (:func:`masi_model.training.selection.epoch_scores`).
+            Always () for the categorical frameworks; not used when fine-tuning. () = off.
         init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
             random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
             checkpoint itself is a candidate beside the untrained baseline.
