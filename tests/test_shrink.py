@@ -129,23 +129,86 @@ def test_best_pt_holds_the_candidates_weights(tmp_path):
     assert summary["shrink"] == 0.25
 
 
-def test_a_training_records_its_kept_factor(tmp_path):
+def _tagged(monkeypatch):
+    """``shrunk`` copies tagged with their factor, and fake validation scores by the tag:
+    the untrained model (output layer zero) 1.0, an epoch's own weights 1.0, factor f
+    1 + (f - 0.5)^2 - 0.25 (the least at 0.5)."""
+    real = selection.shrunk
+
+    def tagged(model, factor):
+        out = real(model, factor)
+        out._factor = factor
+        return out
+
+    def scale(m):
+        if not bool(m.v_y.weight.detach().abs().sum() > 0):
+            return 0.0  # the untrained start
+        return getattr(m, "_factor", 1.0)
+
+    monkeypatch.setattr(selection, "shrunk", tagged)
+    monkeypatch.setattr(selection, "validation_parts", _fake_parts(scale))
+
+
+def test_a_training_keeps_the_winning_factor_in_best_pt(tmp_path, monkeypatch):
     train, val, *_ = _parts("ts")
-    cfg = TrainConfig.recommended("ts", epochs=3, batch_size=64, **SMALL)
+    _tagged(monkeypatch)
+    cfg = TrainConfig.recommended("ts", epochs=1, batch_size=64, **SMALL)
     res = fit(cfg, train, val, tmp_path / "run")
+    ck = tmp_path / "run" / "checkpoints"
     summary = json.loads((tmp_path / "run" / "train_metrics.json").read_text())["summary"]
-    assert summary["shrink"] in (1.0, *cfg.shrink)
-    rows = res.history
-    assert all(r["val_shrink"] in (1.0, *cfg.shrink) for r in rows)
-    if res.best_epoch > 0:  # the kept epoch's row says the factor that was kept
-        assert rows[res.best_epoch - 1]["val_shrink"] == summary["shrink"]
-    for key, start in (res.start_scores or {}).items():
-        assert (res.best_scores or {})[key] <= start, key
+    assert (res.best_epoch, res.kept, res.shrink, summary["shrink"]) == (1, "trained", 0.5, 0.5)
+    assert [r["val_shrink"] for r in res.history] == [0.5]
+    best, last = load_model(ck / "best.pt"), load_model(ck / "last.pt")
+    assert torch.equal(res.model.v_y.weight, best.v_y.weight)
+    assert bool(last.v_y.weight.abs().sum() > 0)  # trained: not the zero start
+    assert torch.equal(best.v_y.weight, last.v_y.weight * 0.5)  # the epoch's weights, shrunk
+    assert torch.equal(best.v_y.bias, last.v_y.bias * 0.5)
+    for name, p in last.state_dict().items():  # the rest of the network is the epoch's
+        if not name.startswith("v_y."):
+            assert torch.equal(best.state_dict()[name], p), name
+
+
+def test_a_run_resumed_from_before_the_option_writes_its_metrics(tmp_path):
+    """A history whose older rows lack a column (``val_shrink``) still writes its CSV."""
+    from masi_model.training.checkpoints import write_metrics
+
+    rows = [{"epoch": 1, "val_score": 1.0}, {"epoch": 2, "val_score": 0.9, "val_shrink": 0.5}]
+    write_metrics(tmp_path, rows, {"framework": "ts"})
+    lines = (tmp_path / "train_metrics.csv").read_text().splitlines()
+    assert lines == ["epoch,val_score,val_shrink", "1,1.0,", "2,0.9,0.5"]
 
 
 def test_a_fine_tuning_has_no_shrunk_candidates(tmp_path):
     """``init``: the prior is the checkpoint, not constant velocity: no factor applies."""
     _, val, *_ = _parts("ts")
     cfg = TrainConfig.recommended("ts", init=str(tmp_path / "best.pt"), **SMALL)
-    assert cfg.shrink == (0.25, 0.5, 0.75)
-    assert shrinks(cfg, build_model(cfg, val)) == ()
+    assert cfg.shrink == () and shrinks(cfg, build_model(cfg, val)) == ()
+    for other in ({"select": "loss"}, {"residual": "position"}):  # nor where it cannot apply
+        assert TrainConfig.recommended("ts", **other, **SMALL).shrink == ()
+
+
+def test_a_resumed_training_keeps_what_the_uninterrupted_one_keeps(tmp_path):
+    """Interrupted mid-epoch with shrunk candidates on, then rerun: the same epochs, scores,
+    factors and best.pt as one uninterrupted run."""
+    from test_train import Interrupting
+
+    class Cut(Interrupting):
+        __getitems__ = None  # item by item, so that the count reaches the limit
+
+    train, val, *_ = _parts("ts")
+    cfg = TrainConfig.recommended("ts", epochs=3, batch_size=64, **SMALL)
+    full = fit(cfg, train, val, tmp_path / "full")
+    with pytest.raises(KeyboardInterrupt):
+        fit(cfg, Cut(train, limit=len(train) + 70), val, tmp_path / "cut")
+    from masi_model.training.checkpoints import load_checkpoint
+
+    assert load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")["epoch"] == 0
+    again = fit(cfg, train, val, tmp_path / "cut")
+    keys = ("train_loss", "val_score", "val_shrink", "best")
+    assert [[r[k] for k in keys] for r in again.history] == [
+        [r[k] for k in keys] for r in full.history
+    ]
+    assert (again.best_epoch, again.shrink) == (full.best_epoch, full.shrink)
+    a = load_model(full.best_checkpoint).state_dict()
+    b = load_model(again.best_checkpoint).state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)

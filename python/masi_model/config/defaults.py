@@ -85,8 +85,9 @@ DEFAULTS: dict[str, Any] = {
         # select = "metric": a trained epoch must beat the untrained model by this many
         # standard errors of the per-window difference on one score (0 = any improvement)
         "select_margin": 2.0,
-        # select = "metric", F^ts: each epoch also scored with its correction to constant
-        # velocity scaled by these factors in (0, 1); the best is its candidate; [] = off
+        # select = "metric", F^ts with the velocity rule, no init: each epoch also scored
+        # with its correction to constant velocity scaled by these factors in (0, 1); the
+        # best is its candidate; [] = off
         "shrink": list(_MASI["shrink"]),
         "mask_fake": _MASI["mask_fake"],  # leave fake series out of the loss
         # mirror half the samples (QTC labels relabelled)

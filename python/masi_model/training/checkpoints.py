@@ -97,10 +97,11 @@ def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> D
 
 def write_metrics(out: Path, history: list[dict[str, Any]], summary: dict[str, Any]) -> None:
     """``train_metrics.csv`` (one row per epoch) and ``train_metrics.json`` (summary, epochs)."""
-    cols = list(history[0].keys()) if history else ["epoch"]
+    # every row's keys: a run resumed across a version that added a column has both kinds
+    cols = list(dict.fromkeys(k for row in history for k in row)) or ["epoch"]
 
     def write_csv(fh: Any) -> None:
-        w = csv.DictWriter(fh, fieldnames=cols)
+        w = csv.DictWriter(fh, fieldnames=cols, restval="")
         w.writeheader()
         for row in history:
             w.writerow(row)

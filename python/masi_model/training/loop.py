@@ -61,7 +61,7 @@ from .threads import starvation_warning
 class TrainResult:
     """What :func:`fit` returns."""
 
-    model: DARNN  # weights of the best validation epoch (the last one without validation)
+    model: DARNN  # the kept weights (the last epoch's without validation; see ``shrink``)
     history: list[dict[str, Any]]  # one dict per epoch
     best_checkpoint: Path
     last_checkpoint: Path
@@ -76,6 +76,7 @@ class TrainResult:
     start_scores: dict[str, float] | None = None
     best_scores: dict[str, float] | None = None
     kept: str = "trained"  # "baseline", "velocity", "init" or "trained"
+    shrink: float = 1.0  # F^ts: the kept weights are the epoch's with v_y scaled by this
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -332,6 +333,7 @@ def _result(
         start_scores=progress.start_scores,
         best_scores=progress.best_scores,
         kept=progress.kept,
+        shrink=progress.shrink,
     )
 
 

@@ -97,7 +97,8 @@ class TrainConfig:
             (0, 1) -- the predicted correction to constant velocity shrunk towards it (0
             would be constant velocity) -- and the best of them by the selection's rule is
             the epoch's candidate (:func:`masi_model.training.selection.epoch_scores`).
-            Always () for the categorical frameworks; not used when fine-tuning. () = off.
+            Set to () where it does not apply: F^QTC, another residual rule, ``select =
+            "loss"``, fine-tuning (``init``: its prior is the checkpoint). () = off.
         init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
             random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
             checkpoint itself is a candidate beside the untrained baseline.
@@ -203,8 +204,10 @@ class TrainConfig:
             raise ValueError(
                 f"TrainConfig.shrink must be a tuple of factors in (0, 1), got {shrink!r}"
             )
-        # F^ts's alone: a categorical run keeps none (no mismatch on resuming it)
-        self.shrink = tuple(float(a) for a in shrink) if not fw.categorical else ()
+        # () where no factor applies (F^QTC, another rule, loss selection, fine-tuning): such
+        # a run resumes a checkpoint made before the option without a mismatch
+        applies = self.residual == "velocity" and self.select == "metric" and not self.init
+        self.shrink = tuple(float(a) for a in shrink) if applies and not fw.categorical else ()
         if not is_positive_number(self.membership_tau):
             raise ValueError(
                 f"TrainConfig.membership_tau must be a number > 0, got {self.membership_tau!r}"
@@ -245,7 +248,8 @@ class TrainConfig:
         augmentation, hidden 64, the checkpoint chosen by the validation scores
         (``select = "metric"``, the untrained model among the candidates). F^ts: the "velocity"
         residual rule, motion features, the ego's heading frame, random rotations, the L2
-        loss and the cluster-membership term (weight 0.3). F^QTC: the factored output, the
+        loss, the cluster-membership term (weight 0.3) and shrunk candidates in the
+        selection (``shrink`` 0.25 / 0.5 / 0.75). F^QTC: the factored output, the
         persistence skip and min-distance decoding.
         """
         fw = get_framework(framework)
