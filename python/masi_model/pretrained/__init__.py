@@ -223,6 +223,7 @@ def _experiment_card(exp: dict, summary: dict, ck: dict, metrics: list[dict]) ->
         "model_args": ck["model_args"],
         "kept": summary.get("kept"),
         "best_epoch": summary.get("best_epoch"),
+        "shrink": summary.get("shrink", 1.0),  # F^ts: the kept epoch's output layer scaled
         "validation": summary.get("best_scores"),
         "test": test,
     }
