@@ -159,3 +159,14 @@ def test_ctrl_c_says_what_happens_next(monkeypatch, capsys, command, says):
     assert says in err
     if command == "stream":
         assert "resume" not in err
+
+
+@pytest.mark.parametrize("bad", ["\x00", "\x1f", "\x7f", "\x80", "\x9f"])
+def test_ids_with_control_characters_are_refused_and_others_kept(bad):
+    """C0, DEL and C1 anywhere in an id are refused; the characters just outside them are
+    ids like any other."""
+    from masi_model.stream.inputs import check_ids
+
+    with pytest.raises(ValueError, match="control character"):
+        check_ids(["ok", f"ped{bad}7"])
+    assert check_ids([" ", "~", "\xa0", "é", "行人", 3]) == [" ", "~", "\xa0", "é", "行人", "3"]
