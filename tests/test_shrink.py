@@ -22,7 +22,6 @@ from masi_model.training.checkpoints import Progress, load_model, save_epoch  # 
 from masi_model.training.selection import (  # noqa: E402
     epoch_scores,
     parts_to_lists,
-    shrinks,
     shrunk,
     start_model,
 )
@@ -64,15 +63,13 @@ def test_shrunk_runs_from_constant_velocity_to_the_model():
 
 
 def test_shrink_applies_to_ts_with_the_velocity_rule_only():
-    _, val, *_ = _parts("ts")
+    """The config holds the factors only where they apply (epoch_scores reads nothing else:
+    with () it scores the epoch alone, see test_epoch_scores_keep_the_best_factor)."""
     cfg = TrainConfig.recommended("ts", **SMALL)
     assert cfg.shrink == (0.25, 0.5, 0.75)
-    assert shrinks(cfg, build_model(cfg, val)) == cfg.shrink
-    plain = TrainConfig.recommended("ts", residual="position", **SMALL)
-    assert shrinks(plain, build_model(plain, val)) == ()
-    _, qval, *_ = _parts("QTC-4")
+    assert TrainConfig.recommended("ts", residual="position", **SMALL).shrink == ()
     qtc = TrainConfig.recommended("QTC-4", shrink=(0.5,), **SMALL)
-    assert qtc.shrink == () and shrinks(qtc, build_model(qtc, qval)) == ()
+    assert qtc.shrink == ()
     assert TrainConfig.paper("ts").shrink == ()
     for bad in ((0.0,), (1.0,), (0.5, 2.0), (True,), "0.5"):
         with pytest.raises(ValueError, match="shrink"):
@@ -180,9 +177,8 @@ def test_a_run_resumed_from_before_the_option_writes_its_metrics(tmp_path):
 
 def test_a_fine_tuning_has_no_shrunk_candidates(tmp_path):
     """``init``: the prior is the checkpoint, not constant velocity: no factor applies."""
-    _, val, *_ = _parts("ts")
     cfg = TrainConfig.recommended("ts", init=str(tmp_path / "best.pt"), **SMALL)
-    assert cfg.shrink == () and shrinks(cfg, build_model(cfg, val)) == ()
+    assert cfg.shrink == ()
     for other in ({"select": "loss"}, {"residual": "position"}):  # nor where it cannot apply
         assert TrainConfig.recommended("ts", **other, **SMALL).shrink == ()
 

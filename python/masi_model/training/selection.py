@@ -200,18 +200,6 @@ def first_candidates(
         save_start(out, cfg, best, progress)
 
 
-def shrinks(cfg: TrainConfig, model: torch.nn.Module) -> tuple[float, ...]:
-    """The factors ``cfg.shrink`` that apply to ``model``: F^ts with the "velocity" rule and
-    no skips, whose output layer scaled towards zero is a path to constant velocity, trained
-    from scratch (a fine-tuning's prior is its ``init`` checkpoint, not constant velocity:
-    shrinking towards the latter throws the former away)."""
-    plain = not getattr(model, "persistence_skip", False) and not getattr(
-        model, "velocity_skip", False
-    )
-    ok = plain and not cfg.init and getattr(model, "residual", "none") == "velocity"
-    return tuple(cfg.shrink) if ok else ()
-
-
 def shrunk(model: torch.nn.Module, factor: float) -> torch.nn.Module:
     """A copy of ``model`` whose output layer (``v_y``) is scaled by ``factor``: with the
     "velocity" rule, each step's predicted change of velocity shrunk towards constant
@@ -230,8 +218,9 @@ def epoch_scores(
 ) -> tuple[dict[str, float], float, torch.nn.Module, float]:
     """A trained epoch's candidate: its validation scores, its :func:`relative_score` against
     the untrained model's (kept in ``progress``), the model and its shrink factor -- the
-    epoch's weights (1.0) or, where ``cfg.shrink`` applies (:func:`shrinks`), the copy
-    :func:`shrunk` by the factor whose relative score is lowest (a tie keeps the larger)."""
+    epoch's weights (1.0) or the copy :func:`shrunk` by the factor of ``cfg.shrink`` whose
+    relative score is lowest (a tie keeps the larger). ``TrainConfig`` holds () wherever
+    shrinking does not apply (F^QTC, another rule, fine-tuning)."""
     start = parts_from_lists(progress.start_parts or {})
 
     def scored(factor: float) -> tuple[dict[str, float], float, torch.nn.Module, float]:
@@ -240,7 +229,7 @@ def epoch_scores(
         return scores_of(parts), relative_score(parts, start, cfg.select_margin), cand, factor
 
     best = scored(1.0)
-    for factor in sorted(shrinks(cfg, model), reverse=True):
+    for factor in sorted(cfg.shrink, reverse=True):
         cand = scored(factor)
         if cand[1] < best[1]:
             best = cand
@@ -262,7 +251,6 @@ __all__ = [
     "parts_to_lists",
     "relative_score",
     "scores_of",
-    "shrinks",
     "shrunk",
     "start_kinds",
     "start_model",
