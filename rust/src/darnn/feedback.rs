@@ -160,7 +160,7 @@ impl Feedback {
         }
         // the expected embedding probs E is the next input (b n rows of F = b rows of n F)
         prev.fill(0.0);
-        gemm_acc(&state.probs, o, &table.data, table.cols, prev);
+        gemm_acc(&state.probs, table.operand(), prev);
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! The arithmetic of the DA-RNN's steps on plain f32 slices, written so that the compiler
-//! vectorises it: a register-tiled matrix product for the small products of one step (a
-//! general sgemm packs both operands on every call, which costs more than these products),
+//! vectorises it: a register-tiled matrix product for the small products of one step, its
+//! weights packed once when the network is made (a general sgemm packs both operands on
+//! every call, which costs more than these products),
 //! and branch-free `exp` and `tanh` (libm's are scalar calls, and one decoder step takes
 //! hundreds per sample). Every function is `#[inline(always)]`, so it is compiled into each
 //! caller, the AVX2 + FMA copies of the step loop (`super::Network::run_chunk`) and of the
@@ -9,75 +10,100 @@
 //! multiply-adds (`f32::mul_add`, one rounding), one instruction with FMA and a (slow but
 //! equal) library call without it.
 
-/// `out (rows, n) += x (rows, k) w (k, n)`, all row-major. Each output adds its sum over k,
-/// taken in order from zero, whatever the tile: tiles of 4 rows x 16 columns keep their
-/// sums in registers (the compiler vectorises the 16 columns), then 4 x 8 where 8 or more
-/// columns are left (an output layer of 8 members: 152 = 9 x 16 + 8 columns, which one row at
-/// a time took as long as the 144 before them), then the 4 x 16 tile that ends at the last
-/// column (F^ts's 18 = 16 + 2); the rows left go one row and one column block at a time
-/// ([`edge`]).
+/// Columns per block of a packed matrix: a 4-row tile's 4 x 16 sums are 8 AVX registers.
+const TILE: usize = 16;
+
+/// `w` (k, n, row-major) in blocks of [`TILE`] columns, the last one padded with zeros: block
+/// jb holds its k rows of TILE values one after another. A tile's product then reads one
+/// contiguous run of memory instead of k rows a whole matrix row apart (measured on the
+/// decoder's 128 x 256 product: 62 against 93 GFLOP/s, the strided reads streamed from L2).
+pub fn pack(w: &[f32], k: usize, n: usize) -> Vec<f32> {
+    let blocks = n.div_ceil(TILE);
+    let mut out = vec![0.0f32; blocks * k * TILE];
+    for jb in 0..blocks {
+        let (j, width) = (jb * TILE, TILE.min(n - jb * TILE));
+        for r in 0..k {
+            out[(jb * k + r) * TILE..][..width].copy_from_slice(&w[r * n + j..r * n + j + width]);
+        }
+    }
+    out
+}
+
+/// Rows `lo .. lo + k` of a packed matrix of `rows` rows and `n` columns: the right operand
+/// of [`gemm_acc`].
+#[derive(Clone, Copy)]
+pub struct Packed<'a> {
+    pub data: &'a [f32],
+    pub rows: usize,
+    pub n: usize,
+    pub lo: usize,
+    pub k: usize,
+}
+
+impl Packed<'_> {
+    /// Block jb's rows `lo .. lo + k`, contiguous.
+    #[inline(always)]
+    fn block(&self, jb: usize) -> &[f32] {
+        let at = (jb * self.rows + self.lo) * TILE;
+        &self.data[at..at + self.k * TILE]
+    }
+}
+
+/// `out (rows, n) += x (rows, k) w (k, n)`, x and out row-major. Each output adds its sum
+/// over k, taken in order from zero, whatever the path: tiles of 4 rows x one block (sums in
+/// registers, the 16 columns vectorised), the rows left one at a time over 4 blocks at once
+/// (8 independent sums), then block by block.
 #[inline(always)]
-pub fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, out: &mut [f32]) {
+pub fn gemm_acc(x: &[f32], w: Packed, out: &mut [f32]) {
+    let (k, n) = (w.k, w.n);
     if k == 0 || n == 0 {
         return;
     }
     let rows = (x.len() / k).min(out.len() / n);
+    let blocks = n.div_ceil(TILE);
     let mut i = 0;
     while i + 4 <= rows {
         let xs = [0, 1, 2, 3].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
-        let mut j = 0;
-        while j + TILE <= n {
-            add_tile(tile4::<TILE>(xs, w, n, j), out, i * n + j, n);
-            j += TILE;
-        }
-        if j + HALF <= n {
-            add_tile(tile4::<HALF>(xs, w, n, j), out, i * n + j, n);
-            j += HALF;
-        }
-        if j < n && n >= TILE {
-            // the last 1-7 columns: the tile that ends at n, of which only they are added (the
-            // columns before them are summed again, alike, and dropped)
-            let sums = tile4::<TILE>(xs, w, n, n - TILE);
-            let skip = TILE - (n - j);
+        for jb in 0..blocks {
+            let sums = tile4(xs, w.block(jb));
             for (r, s) in sums.iter().enumerate() {
-                for (o, v) in out[(i + r) * n + j..(i + r + 1) * n]
-                    .iter_mut()
-                    .zip(&s[skip..])
-                {
-                    *o += v;
-                }
-            }
-        } else {
-            for (r, xr) in xs.iter().enumerate() {
-                edge(xr, w, n, j, &mut out[(i + r) * n..(i + r + 1) * n]);
+                add_block(s, &mut out[(i + r) * n..(i + r + 1) * n], jb);
             }
         }
         i += 4;
     }
     for r in i..rows {
-        edge(
-            &x[r * k..(r + 1) * k],
-            w,
-            n,
-            0,
-            &mut out[r * n..(r + 1) * n],
-        );
+        let (xr, or) = (&x[r * k..(r + 1) * k], &mut out[r * n..(r + 1) * n]);
+        let mut jb = 0;
+        while jb + 4 <= blocks {
+            let sums = row4([0, 1, 2, 3].map(|b| w.block(jb + b)), xr);
+            for (b, s) in sums.iter().enumerate() {
+                add_block(s, or, jb + b);
+            }
+            jb += 4;
+        }
+        for b in jb..blocks {
+            add_block(&row1(w.block(b), xr), or, b);
+        }
     }
 }
 
-const TILE: usize = 16;
-const HALF: usize = 8;
-
-/// The sums over k of 4 rows times columns `j .. j + T` of w.
+/// `row[jb TILE ..] += sums`, the columns that exist.
 #[inline(always)]
-fn tile4<const T: usize>(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f32; T]; 4] {
-    let (mut a0, mut a1, mut a2, mut a3) = ([0.0f32; T], [0.0; T], [0.0; T], [0.0; T]);
+fn add_block(sums: &[f32; TILE], row: &mut [f32], jb: usize) {
+    let (j, n) = (jb * TILE, row.len());
+    for (o, v) in row[j..(j + TILE).min(n)].iter_mut().zip(sums) {
+        *o += v;
+    }
+}
+
+/// The sums over k of 4 rows times one block.
+#[inline(always)]
+fn tile4(xs: [&[f32]; 4], block: &[f32]) -> [[f32; TILE]; 4] {
+    let (mut a0, mut a1, mut a2, mut a3) = ([0.0f32; TILE], [0.0; TILE], [0.0; TILE], [0.0; TILE]);
     let rows = xs[0].iter().zip(xs[1]).zip(xs[2]).zip(xs[3]);
-    for ((((&v0, &v1), &v2), &v3), wrow) in rows.zip(w.chunks_exact(n)) {
-        let Some(wr) = wrow.get(j..j + T) else {
-            break;
-        };
-        for c in 0..T {
+    for ((((&v0, &v1), &v2), &v3), wr) in rows.zip(block.chunks_exact(TILE)) {
+        for c in 0..TILE {
             a0[c] = v0.mul_add(wr[c], a0[c]);
             a1[c] = v1.mul_add(wr[c], a1[c]);
             a2[c] = v2.mul_add(wr[c], a2[c]);
@@ -87,69 +113,31 @@ fn tile4<const T: usize>(xs: [&[f32]; 4], w: &[f32], n: usize, j: usize) -> [[f3
     [a0, a1, a2, a3]
 }
 
-/// `out[at + r n ..][..T] += sums[r]` for the tile's 4 rows.
+/// The sums over k of one row times 4 blocks.
 #[inline(always)]
-fn add_tile<const T: usize>(sums: [[f32; T]; 4], out: &mut [f32], at: usize, n: usize) {
-    for (r, s) in sums.iter().enumerate() {
-        for (o, v) in out[at + r * n..at + r * n + T].iter_mut().zip(s) {
-            *o += v;
+fn row4(blocks: [&[f32]; 4], xr: &[f32]) -> [[f32; TILE]; 4] {
+    let mut acc = [[0.0f32; TILE]; 4];
+    for (r, &xv) in xr.iter().enumerate() {
+        for (a, block) in acc.iter_mut().zip(&blocks) {
+            let wr = &block[r * TILE..(r + 1) * TILE];
+            for c in 0..TILE {
+                a[c] = xv.mul_add(wr[c], a[c]);
+            }
         }
     }
+    acc
 }
 
-/// One row's columns `from..n` (the same sums as [`tile4`]): a tile row's last columns (fewer
-/// than HALF) in one block of TILE; a whole row (a chunk's last rows, one ego's sample) in
-/// blocks of ROW_TILE columns whose sums stay in registers, then the rest in one block (a
-/// wider block spills its sums to memory, and the loads and stores cost more than the
-/// products: 1.5-3x slower for one row).
+/// The sums over k of one row times one block.
 #[inline(always)]
-fn edge(xr: &[f32], w: &[f32], n: usize, from: usize, out: &mut [f32]) {
-    if n - from < TILE {
-        edge_block::<TILE>(xr, w, n, from, out);
-        return;
-    }
-    let mut j = from;
-    while j + ROW_TILE <= n {
-        row_tile(xr, w, n, j, out);
-        j += ROW_TILE;
-    }
-    if j < n {
-        edge_block::<ROW_TILE>(xr, w, n, j, out);
-    }
-}
-
-const ROW_TILE: usize = 64;
-
-/// Columns `j .. j + ROW_TILE` of one row (all within n).
-#[inline(always)]
-fn row_tile(xr: &[f32], w: &[f32], n: usize, j: usize, out: &mut [f32]) {
-    let mut acc = [0.0f32; ROW_TILE];
-    for (&xv, wrow) in xr.iter().zip(w.chunks_exact(n)) {
-        let wr = &wrow[j..j + ROW_TILE];
-        for c in 0..ROW_TILE {
+fn row1(block: &[f32], xr: &[f32]) -> [f32; TILE] {
+    let mut acc = [0.0f32; TILE];
+    for (&xv, wr) in xr.iter().zip(block.chunks_exact(TILE)) {
+        for c in 0..TILE {
             acc[c] = xv.mul_add(wr[c], acc[c]);
         }
     }
-    for (o, a) in out[j..j + ROW_TILE].iter_mut().zip(&acc) {
-        *o += a;
-    }
-}
-
-/// Columns `j .. j + min(B, n - j)` of one row; returns where the block ends.
-#[inline(always)]
-fn edge_block<const B: usize>(xr: &[f32], w: &[f32], n: usize, j: usize, out: &mut [f32]) -> usize {
-    let width = B.min(n - j);
-    let mut acc = [0.0f32; B];
-    let acc = &mut acc[..width];
-    for (&xv, wrow) in xr.iter().zip(w.chunks_exact(n)) {
-        for (a, &wv) in acc.iter_mut().zip(&wrow[j..j + width]) {
-            *a = xv.mul_add(wv, *a);
-        }
-    }
-    for (o, a) in out[j..j + width].iter_mut().zip(acc.iter()) {
-        *o += a;
-    }
-    j + width
+    acc
 }
 
 /// e^x for f32, within about 3 ulp over the normal range; 0 below about -87 (from -87.33 to

@@ -36,12 +36,13 @@ fn poisoned() -> KernelError {
     KernelError::Value("DA-RNN: a prediction thread failed".into())
 }
 
-/// A row-major f32 matrix.
+/// A row-major f32 matrix, kept also packed for the products (`math::pack`).
 #[derive(Clone, Debug)]
 pub struct Mat {
     pub data: Vec<f32>,
     pub rows: usize,
     pub cols: usize,
+    packed: Vec<f32>,
 }
 
 impl Mat {
@@ -53,11 +54,35 @@ impl Mat {
                 data.len()
             )));
         }
-        Ok(Mat { data, rows, cols })
+        let packed = math::pack(&data, rows, cols);
+        Ok(Mat {
+            data,
+            rows,
+            cols,
+            packed,
+        })
     }
 
     fn shape(&self) -> [usize; 2] {
         [self.rows, self.cols]
+    }
+
+    /// Rows `lo .. hi` as the right operand of a product.
+    #[inline(always)]
+    fn rows_of(&self, lo: usize, hi: usize) -> math::Packed<'_> {
+        math::Packed {
+            data: &self.packed,
+            rows: self.rows,
+            n: self.cols,
+            lo,
+            k: hi - lo,
+        }
+    }
+
+    /// The whole matrix as the right operand of a product.
+    #[inline(always)]
+    fn operand(&self) -> math::Packed<'_> {
+        self.rows_of(0, self.rows)
     }
 }
 

@@ -63,14 +63,14 @@ impl Buffers {
 pub fn affine(x: &[f32], w: &Mat, bias: &[f32]) -> Vec<f32> {
     let rows = x.len() / w.rows.max(1);
     let mut out: Vec<f32> = bias.iter().copied().cycle().take(rows * w.cols).collect();
-    gemm_acc(x, w.rows, &w.data, w.cols, &mut out);
+    gemm_acc(x, w.operand(), &mut out);
     out
 }
 
 /// `out += x w`.
 #[inline(always)]
 pub fn mul_add(x: &[f32], w: &Mat, out: &mut [f32]) {
-    gemm_acc(x, w.rows, &w.data, w.cols, out);
+    gemm_acc(x, w.operand(), out);
 }
 
 /// A step's attention weights (b, L) into `weights`: `softmax_l(v . tanh(q_i + keys_{i L +
@@ -87,9 +87,8 @@ pub fn attention(
     let a = w.cols;
     let hidden = w.rows / 2;
     query.fill(0.0);
-    let (top, bottom) = w.data.split_at(hidden * a);
-    gemm_acc(state.0, hidden, top, a, query);
-    gemm_acc(state.1, hidden, bottom, a, query);
+    gemm_acc(state.0, w.rows_of(0, hidden), query);
+    gemm_acc(state.1, w.rows_of(hidden, 2 * hidden), query);
     let b = state.0.len() / hidden.max(1);
     let len = weights.len() / b.max(1);
     let mut tanhs = [0.0f32; 256];

@@ -92,7 +92,15 @@ fn gemm_matches_the_naive_product() {
             }
         }
         let start = out.clone();
-        math::gemm_acc(&x, k, &w, n, &mut out);
+        let packed = math::pack(&w, k, n);
+        let operand = |lo: usize, hi: usize| math::Packed {
+            data: &packed,
+            rows: k,
+            n,
+            lo,
+            k: hi - lo,
+        };
+        math::gemm_acc(&x, operand(0, k), &mut out);
         for (a, b) in out.iter().zip(&want) {
             assert!(
                 (a - b).abs() < 1e-5 * (1.0 + b.abs()),
@@ -103,8 +111,26 @@ fn gemm_matches_the_naive_product() {
         // the row got among the others (4-row tiles, their 8- and end-columns)
         for i in 0..rows {
             let mut alone = start[i * n..(i + 1) * n].to_vec();
-            math::gemm_acc(&x[i * k..(i + 1) * k], k, &w, n, &mut alone);
+            math::gemm_acc(&x[i * k..(i + 1) * k], operand(0, k), &mut alone);
             assert_eq!(alone, out[i * n..(i + 1) * n], "{rows}x{k}x{n}, row {i}");
+        }
+        // a range of rows of the packed matrix is the product with those rows alone
+        if k >= 2 {
+            let (lo, hi) = (k / 3, k - 1);
+            let sub: Vec<f32> = w[lo * n..hi * n].to_vec();
+            let xs: Vec<f32> = (0..rows * (hi - lo)).map(|i| x[i] * 0.5).collect();
+            let (mut a, mut b) = (start.clone(), start.clone());
+            math::gemm_acc(&xs, operand(lo, hi), &mut a);
+            let sub_packed = math::pack(&sub, hi - lo, n);
+            let whole = math::Packed {
+                data: &sub_packed,
+                rows: hi - lo,
+                n,
+                lo: 0,
+                k: hi - lo,
+            };
+            math::gemm_acc(&xs, whole, &mut b);
+            assert_eq!(a, b, "{rows}x{k}x{n}, rows {lo}..{hi}");
         }
     }
 }
