@@ -96,13 +96,156 @@ unsafe fn decode_block_avx2(
 
 #[inline(always)]
 fn decode_block_body(states: &mut [i64], log_p: &mut [f32], rows: &[f32], k: usize, rule: Rule) {
-    for ((s, l), row) in states
+    // LANES rows at a time, each value of a row in its own lane (the row-by-row version's
+    // operations, in its order, lane by lane: the same bits); the last rows alone
+    let whole = rows.len() / k / LANES * LANES;
+    let (head_rows, tail_rows) = rows.split_at(whole * k);
+    let (head_s, tail_s) = states.split_at_mut(whole);
+    let (head_l, tail_l) = log_p.split_at_mut(whole);
+    for ((s, l), block) in head_s
+        .chunks_exact_mut(LANES)
+        .zip(head_l.chunks_exact_mut(LANES))
+        .zip(head_rows.chunks_exact(LANES * k))
+    {
+        let (got_s, got_l) = decode_lanes(block, k, rule);
+        s.copy_from_slice(&got_s);
+        l.copy_from_slice(&got_l);
+    }
+    for ((s, l), row) in tail_s
         .iter_mut()
-        .zip(log_p.iter_mut())
-        .zip(rows.chunks_exact(k))
+        .zip(tail_l.iter_mut())
+        .zip(tail_rows.chunks_exact(k))
     {
         (*s, *l) = decode_row(row, rule);
     }
+}
+
+/// Rows decoded side by side, one per vector lane.
+const LANES: usize = 8;
+
+type Lanes = [f32; LANES];
+
+/// `f` of every lane.
+#[inline(always)]
+fn map(x: &Lanes, f: impl Fn(f32) -> f32) -> Lanes {
+    let mut out = [0.0f32; LANES];
+    for (o, &v) in out.iter_mut().zip(x) {
+        *o = f(v);
+    }
+    out
+}
+
+/// [`decode_row`] of LANES rows (`block`, LANES x k), lane l for row l.
+#[inline(always)]
+fn decode_lanes(block: &[f32], k: usize, rule: Rule) -> ([i64; LANES], Lanes) {
+    let m = (k - 1) / 3;
+    // theta[c][l]: score c of row l
+    let mut theta = [[0.0f32; LANES]; 19];
+    for (l, row) in block.chunks_exact(k).enumerate() {
+        for (c, &v) in row.iter().enumerate() {
+            theta[c][l] = v;
+        }
+    }
+    let imp = theta[k - 1];
+    let mut top = [[0.0f32; LANES]; 6];
+    let mut shifted = [[0.0f32; LANES]; 18];
+    for i in 0..m {
+        for l in 0..LANES {
+            top[i][l] = theta[3 * i][l]
+                .max(theta[3 * i + 1][l])
+                .max(theta[3 * i + 2][l]);
+        }
+        for v in 0..3 {
+            for l in 0..LANES {
+                shifted[3 * i + v][l] = theta[3 * i + v][l] - top[i][l];
+            }
+        }
+    }
+    let mut e = [[0.0f32; LANES]; 18];
+    for (e, x) in e.iter_mut().zip(&shifted) {
+        *e = map(x, math::exp);
+    }
+    let mut probs = [[[0.0f32; LANES]; 3]; 6];
+    let (mut tops, mut product) = ([0.0f32; LANES], [1.0f32; LANES]);
+    for i in 0..m {
+        for l in 0..LANES {
+            let sum = e[3 * i][l] + e[3 * i + 1][l] + e[3 * i + 2][l];
+            for v in 0..3 {
+                probs[i][v][l] = e[3 * i + v][l] / sum;
+            }
+            tops[l] += top[i][l];
+            product[l] *= sum;
+        }
+    }
+    let log_product = map(&product, f32::ln);
+    let (mut log_real, mut log_imp) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for l in 0..LANES {
+        let real = if tops[l] == f32::NEG_INFINITY {
+            tops[l]
+        } else {
+            tops[l] + log_product[l]
+        };
+        let log_z = logsumexp(&[real, imp[l]]);
+        (log_real[l], log_imp[l]) = (real - log_z, imp[l] - log_z);
+    }
+    let mut best = [[0usize; LANES]; 6];
+    let mut impossible = [false; LANES];
+    match rule {
+        Rule::Argmax => {
+            let mut total = [0.0f32; LANES];
+            for i in 0..m {
+                for l in 0..LANES {
+                    let sym = [theta[3 * i][l], theta[3 * i + 1][l], theta[3 * i + 2][l]];
+                    best[i][l] = first_extreme(sym, true);
+                    total[l] += sym[best[i][l]];
+                }
+            }
+            for l in 0..LANES {
+                impossible[l] = imp[l] > total[l];
+            }
+        }
+        Rule::MinDistance => {
+            let (p_real, p_imp) = (map(&log_real, math::exp), map(&log_imp, math::exp));
+            let (mut real_cost, mut imp_cost) = ([0.0f32; LANES], [0.0f32; LANES]);
+            for i in 0..m {
+                for l in 0..LANES {
+                    let p = [probs[i][0][l], probs[i][1][l], probs[i][2][l]];
+                    let cost = value_costs(p, p_real[l], p_imp[l]);
+                    best[i][l] = first_extreme(cost, false);
+                    real_cost[l] += cost[best[i][l]];
+                    imp_cost[l] += (0..3).map(|v| p[v] * (FAR - VALUES[v]).abs()).sum::<f32>();
+                }
+            }
+            for l in 0..LANES {
+                impossible[l] = p_real[l] * imp_cost[l] < real_cost[l];
+            }
+        }
+    }
+    let (mut index, mut chosen) = ([0i64; LANES], [0.0f32; LANES]);
+    for l in 0..LANES {
+        if impossible[l] {
+            (index[l], chosen[l]) = (3i64.pow(m as u32), log_imp[l]);
+            continue;
+        }
+        chosen[l] = log_real[l] - log_product[l];
+        for i in 0..m {
+            index[l] = index[l] * 3 + best[i][l] as i64;
+            chosen[l] += shifted[3 * i + best[i][l]][l];
+        }
+    }
+    (index, chosen)
+}
+
+/// The expected distance of each value u of one symbol: p(real) times the spread of the
+/// symbol's values around u, plus p(impossible) times the distance of u to "impossible".
+#[inline(always)]
+fn value_costs(p: [f32; 3], p_real: f32, p_imp: f32) -> [f32; 3] {
+    let mut cost = [0.0f32; 3];
+    for (u, c) in cost.iter_mut().enumerate() {
+        let spread: f32 = (0..3).map(|v| p[v] * (VALUES[v] - VALUES[u]).abs()).sum();
+        *c = p_real * spread + p_imp * (FAR - VALUES[u]).abs();
+    }
+    cost
 }
 
 #[inline(always)]
@@ -185,11 +328,7 @@ fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
             let (mut real_cost, mut imp_cost) = (0.0f32, 0.0f32);
             for (i, b) in best.iter_mut().enumerate().take(m) {
                 let p = probs[i];
-                let mut cost = [0.0f32; 3];
-                for (u, c) in cost.iter_mut().enumerate() {
-                    let spread: f32 = (0..3).map(|v| p[v] * (VALUES[v] - VALUES[u]).abs()).sum();
-                    *c = p_real * spread + p_imp * (FAR - VALUES[u]).abs();
-                }
+                let cost = value_costs(p, p_real, p_imp);
                 *b = first_extreme(cost, false);
                 real_cost += cost[*b];
                 imp_cost += (0..3).map(|v| p[v] * (FAR - VALUES[v]).abs()).sum::<f32>();
