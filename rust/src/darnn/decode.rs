@@ -347,3 +347,37 @@ fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
     }
     (index, chosen)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_give_the_bits_of_rows_alone() {
+        let specials = [f32::NEG_INFINITY, f32::NAN, 0.5, 0.5, 40.0, -40.0, 0.0];
+        for k in [4usize, 7, 13, 19] {
+            let mut seed = 7u64;
+            let rows: Vec<f32> = (0..LANES * k * 9)
+                .map(|i| {
+                    seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                    let u = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+                    if i % 11 == 0 {
+                        specials[(seed >> 20) as usize % specials.len()]
+                    } else {
+                        u * 12.0
+                    }
+                })
+                .collect();
+            for rule in [Rule::Argmax, Rule::MinDistance] {
+                for block in rows.chunks_exact(LANES * k) {
+                    let (s, l) = decode_lanes(block, k, rule);
+                    for (j, row) in block.chunks_exact(k).enumerate() {
+                        let (want_s, want_l) = decode_row(row, rule);
+                        assert_eq!(s[j], want_s, "k {k}, {rule:?}, row {row:?}");
+                        assert_eq!(l[j].to_bits(), want_l.to_bits(), "k {k}, row {row:?}");
+                    }
+                }
+            }
+        }
+    }
+}
