@@ -129,7 +129,7 @@ def test_the_engines_agree_with_the_velocity_skip(output):
 @pytest.mark.parametrize("skips", [(True, False), (False, True), (True, True), (False, False)])
 @pytest.mark.parametrize("output", ["factored", "dictionary"])
 def test_the_kernels_skips_are_torchs_bit_for_bit(output, skips):
-    from masi_model.model.skips import skip_scores, skip_scores_np
+    from masi_model.model.skips import skip_rows, skip_scores
 
     persistence, velocity = skips
     n_classes = 730 if output == "factored" else 82
@@ -153,15 +153,25 @@ def test_the_kernels_skips_are_torchs_bit_for_bit(output, skips):
     prior = rng.integers(0, n_classes, (5, 6, 8))
     with torch.no_grad():
         want = skip_scores(model, torch.from_numpy(last), torch.from_numpy(prior))
-    got = skip_scores_np(model, last, prior)
+    parts = skip_rows(model, last, prior)
     if want is None:
-        assert got is None
+        assert parts is None
         return
-    assert got.dtype == np.float32 and got.shape == tuple(want.shape)
+    # what the kernel adds at step t: the parts' rows at min(t, S - 1), two summed first
+    rows = [np.take(t, s, axis=0) for t, s in parts]
+    assert all(r.dtype == np.float32 for r in rows)
+    got = rows[0] if len(rows) == 1 else rows[0] + rows[1]
+    assert got.shape == tuple(want.shape)
     assert np.array_equal(got, want.numpy())
+    # and the kernel fed those rows predicts as torch does
+    feats = torch.from_numpy(rng.integers(0, n_classes, (5, 8, 8)))
+    kernel = fast.forward(model, feats, engine="rust", raw=True, prior=torch.from_numpy(prior))
+    with torch.no_grad():
+        ref = fast.forward(model, feats, engine="torch", raw=True, prior=torch.from_numpy(prior))
+    np.testing.assert_allclose(kernel.numpy(), ref.numpy(), atol=2e-5, rtol=1e-5)
     if velocity:
         with pytest.raises(ValueError, match="prior"):
-            skip_scores_np(model, last, None)
+            skip_rows(model, last, None)
 
 
 def test_mirroring_a_batch_mirrors_its_prior():

@@ -151,6 +151,7 @@ class DarnnKernel:
         skip: npt.NDArray[np.float32] | None = None,
         start: npt.NDArray[np.float32] | None = None,
         velocity: npt.NDArray[np.float32] | None = None,
+        skip_rows: list[tuple[npt.NDArray[np.float32], npt.NDArray[np.int64]]] | None = None,
     ) -> npt.NDArray[np.float32]: ...
     def forward_coords(
         self, x: npt.NDArray[np.float32], mask: npt.NDArray[np.bool_], future: int

@@ -31,7 +31,7 @@ from collections.abc import Iterator
 import numpy as np
 import torch
 
-from .skips import skip_scores_np
+from .skips import skip_rows
 
 ENGINES = ("auto", "rust", "torch")
 _engine = os.environ.get("MASI_ENGINE", "auto")
@@ -148,12 +148,10 @@ def _check_indices(model, x: torch.Tensor, prior: torch.Tensor | None) -> None:
 
 def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
     feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
-    # (B, 1 or T_f, n, out): DARNN._skip's values, by table rows
+    # DARNN._skip's values, as table rows the kernel reads at each step
     last = x[:, -1].long().numpy()
-    skip = skip_scores_np(model, last, None if prior is None else prior.long().numpy())
-    out = kernel_of(model).forward(
-        _np(feats), model.future, skip=None if skip is None else np.ascontiguousarray(skip)
-    )
+    rows = skip_rows(model, last, None if prior is None else prior.long().numpy())
+    out = kernel_of(model).forward(_np(feats), model.future, skip_rows=rows)
     out = torch.from_numpy(out)
     return model.head.logits(out) if model.head is not None and not raw else out
 

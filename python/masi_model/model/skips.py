@@ -86,23 +86,22 @@ def _table(model: nn.Module, weight: str, impossible: str) -> np.ndarray:
         return _one(model, torch.from_numpy(c), weight, impossible).float().numpy()
 
 
-def skip_scores_np(
+def skip_rows(
     model: nn.Module, last: np.ndarray, prior: np.ndarray | None
-) -> np.ndarray | None:
-    """:func:`skip_scores` by row lookups in numpy (the Rust kernel's path): the same float32
-    values (a one-hot times its weight is exact, and the two skips add in the same order),
-    without torch's one-hot of every (sample, step, member)."""
-    total = None
-    if model.skip_weight is not None:
-        total = np.take(_table(model, "skip_weight", "skip_impossible"), last, axis=0)[:, None]
+) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """:func:`skip_scores` as the Rust kernel takes it (``skip_rows``): 1 or 2 pairs (table
+    (C, out) float32, states (B, S, n) int64), the velocity skip's first; the kernel adds,
+    per step, each pair's table row of its state, two rows summed first — the float32 values
+    of :func:`skip_scores` (a one-hot times its weight is exact, and the two skips' sum is
+    commutative), without making the (B, T_f, n, out) array. None without skips."""
+    parts = []
     if model.vskip_weight is not None:
         if prior is None:
             raise _missing_prior()
-        v = np.take(_table(model, "vskip_weight", "vskip_impossible"), prior, axis=0)
-        if total is not None:
-            v += total  # = total + v: float addition is commutative
-        total = v
-    return total
+        parts.append((_table(model, "vskip_weight", "vskip_impossible"), prior))
+    if model.skip_weight is not None:
+        parts.append((_table(model, "skip_weight", "skip_impossible"), last[:, None]))
+    return [(t, np.ascontiguousarray(s, dtype=np.int64)) for t, s in parts] or None
 
 
-__all__ = ["SKIPS", "init_skips", "skip_scores", "skip_scores_np"]
+__all__ = ["SKIPS", "init_skips", "skip_rows", "skip_scores"]

@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonl
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::darnn::{Feedback, Mat, Network, Residual, Rule, Weights};
+use crate::darnn::{Feedback, Mat, Network, Residual, Rule, Skip, Weights};
 use crate::error::KernelError;
 
 /// `weights[name]` as a float32 array of `ndim` dimensions (an error naming the entry).
@@ -132,8 +132,10 @@ impl DarnnKernel {
     }
 
     /// Predictions (B, future, n, out) float32 of `feats` (B, T_h, n, F) float32 (see
-    /// `Network::forward` for `skip`, `start` and `velocity`).
-    #[pyo3(signature = (feats, future, skip=None, start=None, velocity=None))]
+    /// `Network::forward` for `skip`, `start` and `velocity`); `skip_rows`, instead of `skip`:
+    /// 1 or 2 pairs (table (C, out) float32, states (B, S, n) int64), the skip as table rows.
+    #[pyo3(signature = (feats, future, skip=None, start=None, velocity=None, skip_rows=None))]
+    #[allow(clippy::too_many_arguments)]
     fn forward<'py>(
         &self,
         py: Python<'py>,
@@ -142,6 +144,7 @@ impl DarnnKernel {
         skip: Option<Bound<'py, PyAny>>,
         start: Option<PyReadonlyArray3<'py, f32>>,
         velocity: Option<PyReadonlyArray3<'py, f32>>,
+        skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
     ) -> PyResult<Bound<'py, PyArray4<f32>>> {
         let feats: PyReadonlyArray4<f32> = feats
             .extract()
@@ -159,7 +162,24 @@ impl DarnnKernel {
             .map(|k| k.extract())
             .transpose()
             .map_err(|_| KernelError::Shape("skip must be a 4-D float32 array".into()))?;
-        let (f, sk) = (feats.as_array(), skip.as_ref().map(|k| k.as_array()));
+        let parts = skip_rows.map(|p| skip_parts(&p)).transpose()?;
+        let f = feats.as_array();
+        let sk = match (&skip, &parts) {
+            (Some(_), Some(_)) => {
+                return Err(KernelError::Value("give skip or skip_rows, not both".into()).into())
+            }
+            (Some(k), None) => Some(Skip::Dense(k.as_array())),
+            (None, Some(parts)) => Some(Skip::Rows(
+                parts
+                    .iter()
+                    .map(|(t, s)| {
+                        let t = t.as_array();
+                        (t.iter().copied().collect(), t.ncols(), s.as_array())
+                    })
+                    .collect(),
+            )),
+            (None, None) => None,
+        };
         let net = &self.net;
         let out = py.detach(|| net.forward(f, sk, start, future))?;
         Ok(out.into_pyarray(py))
@@ -179,6 +199,26 @@ impl DarnnKernel {
         let out = py.detach(|| net.forward_coords(x, mask, future))?;
         Ok(out.into_pyarray(py))
     }
+}
+
+/// `skip_rows`' pairs as arrays: (table (C, O) float32, states (B, S, n) int64).
+type SkipPart<'py> = (PyReadonlyArray2<'py, f32>, PyReadonlyArray3<'py, i64>);
+
+fn skip_parts<'py>(
+    parts: &[(Bound<'py, PyAny>, Bound<'py, PyAny>)],
+) -> PyResult<Vec<SkipPart<'py>>> {
+    parts
+        .iter()
+        .map(|(table, states)| {
+            let table = table.extract().map_err(|_| {
+                KernelError::Shape("skip_rows tables must be 2-D float32 arrays".into())
+            })?;
+            let states = states.extract().map_err(|_| {
+                KernelError::Shape("skip_rows states must be 3-D int64 arrays".into())
+            })?;
+            Ok((table, states))
+        })
+        .collect()
 }
 
 /// What `decode_factored` returns: states and their log-probabilities.

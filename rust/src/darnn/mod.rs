@@ -15,6 +15,7 @@ mod coords;
 mod decode;
 mod feedback;
 mod math;
+mod skip;
 mod steps;
 
 use ndarray::{Array4, ArrayView3, ArrayView4};
@@ -24,8 +25,10 @@ use std::sync::Mutex;
 
 pub use decode::{decode_factored, Rule};
 pub use feedback::{Feedback, Residual};
+pub use skip::Skip;
 
 use crate::error::{filled, shape_str, KernelError, KernelResult};
+use skip::ChunkSkip;
 use steps::Buffers;
 
 /// Samples per unit of work: enough rows for the 4-row product tiles, few enough that two
@@ -198,16 +201,16 @@ impl Network {
 
     /// Predict `future` steps of every series of `feats` (B, T_h, n, F).
     ///
-    /// `skip` (B, S, n, O) is added to the output layer: step t adds `skip[:, min(t, S - 1)]`
-    /// (S = 1: the persistence skip, the same at every step; S = `future`: one per step, the
-    /// velocity skip);
+    /// `skip` is added to the output layer: dense (B, S, n, O), step t adds `skip[:, min(t, S -
+    /// 1)]` (S = 1: the persistence skip, the same at every step; S = `future`: one per step,
+    /// the velocity skip), or the same values as rows of tables ([`Skip::Rows`]);
     /// `start` = (position, velocity), each (B, n, 2), is where the coordinates' residual rule
     /// starts (each series' last position and velocity). Returns (B, future, n, out_dim): the
     /// positions for coordinates, else the output layer (skip included).
     pub fn forward(
         &self,
         feats: ArrayView4<f32>,
-        skip: Option<ArrayView4<f32>>,
+        skip: Option<Skip>,
         start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
         future: usize,
     ) -> KernelResult<Array4<f32>> {
@@ -215,13 +218,7 @@ impl Network {
         let b = feats.shape()[0];
         expect("feats", feats.shape(), &[b, sz.history, sz.n, sz.features])?;
         if let Some(skip) = &skip {
-            let steps = skip.shape()[1];
-            if steps != 1 && steps != future {
-                return Err(KernelError::Shape(format!(
-                    "skip must have 1 or future = {future} steps, got {steps}"
-                )));
-            }
-            expect("skip", skip.shape(), &[b, steps, sz.n, sz.outputs])?;
+            skip.check(b, sz, future)?;
         }
         if let Some((pos, vel)) = &start {
             expect("start", pos.shape(), &[b, sz.n, 2])?;
@@ -248,7 +245,8 @@ impl Network {
                         return Ok(());
                     };
                     let (lo, hi) = (i * CHUNK, (i * CHUNK + CHUNK).min(b));
-                    self.run_chunk(Chunk::gather(feats, skip, start, lo, hi), future, part)?;
+                    let chunk = Chunk::gather(feats, skip.as_ref(), start, lo, hi);
+                    self.run_chunk(chunk, future, part)?;
                 }
             };
             let helpers = (rayon::current_num_threads().max(1) - 1).min(b.div_ceil(CHUNK) - 1);
@@ -367,15 +365,8 @@ impl Network {
             steps::mul_add(&buf.h, &w.dec_hh, &mut buf.gates);
             steps::lstm_update(&buf.gates, &mut buf.h, &mut buf.s, h);
             steps::mul_add(&buf.h, &w.out_d, &mut buf.out);
-            if let Some((skip, len)) = &input.skip {
-                // sample i's rows of step t: (i S + min(t, S - 1)) n O onwards
-                let (per, at) = (n * sz.outputs, t.min(len - 1));
-                for (i, out) in buf.out.chunks_mut(per).enumerate() {
-                    let row = &skip[(i * len + at) * per..(i * len + at + 1) * per];
-                    for (o, s) in out.iter_mut().zip(row) {
-                        *o += s;
-                    }
-                }
+            if let Some(skip) = &input.skip {
+                skip.add_step(t, n, sz.outputs, &mut buf.out);
             }
             self.feedback
                 .apply(&buf.out, &mut state, &mut prev, preds, (t, future, n))?;
@@ -429,28 +420,27 @@ impl Network {
     }
 }
 
-/// One chunk's inputs in C order: feats (b, T_h, n, F), skip (b, S, n, O) with its S,
-/// start (b, n, 2) x 2.
-struct Chunk {
+/// One chunk's inputs in C order: feats (b, T_h, n, F), its skip, start (b, n, 2) x 2.
+struct Chunk<'a> {
     b: usize,
     feats: Vec<f32>,
-    skip: Option<(Vec<f32>, usize)>,
+    skip: Option<ChunkSkip<'a>>,
     start: Option<(Vec<f32>, Vec<f32>)>,
 }
 
-impl Chunk {
+impl<'a> Chunk<'a> {
     fn gather(
         feats: ArrayView4<f32>,
-        skip: Option<ArrayView4<f32>>,
+        skip: Option<&'a Skip>,
         start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
         lo: usize,
         hi: usize,
-    ) -> Chunk {
+    ) -> Chunk<'a> {
         let rows = |a: ArrayView3<f32>| copy(a.slice(ndarray::s![lo..hi, .., ..]));
         Chunk {
             b: hi - lo,
             feats: copy(feats.slice(ndarray::s![lo..hi, .., .., ..])),
-            skip: skip.map(|k| (copy(k.slice(ndarray::s![lo..hi, .., .., ..])), k.shape()[1])),
+            skip: skip.map(|k| k.chunk(lo, hi)),
             start: start.map(|(p, v)| (rows(p), rows(v))),
         }
     }

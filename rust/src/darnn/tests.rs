@@ -249,6 +249,7 @@ fn wrong_shapes_are_errors_not_panics() {
 
 #[test]
 fn a_skip_of_every_step_adds_at_its_own_step() {
+    use super::Skip;
     use crate::error::KernelError;
     // QTC through a dictionary: n 3 series, T_h 4, F 2 features, H 8, C 5 classes
     let emb = super::Mat::new((0..10).map(|i| i as f32 * 0.1).collect(), 5, 2, "e").unwrap();
@@ -270,10 +271,10 @@ fn a_skip_of_every_step_adds_at_its_own_step() {
         .as_standard_layout()
         .to_owned();
     let a = net
-        .forward(feats.view(), Some(once.view()), None, 6)
+        .forward(feats.view(), Some(Skip::Dense(once.view())), None, 6)
         .unwrap();
     let b = net
-        .forward(feats.view(), Some(every.view()), None, 6)
+        .forward(feats.view(), Some(Skip::Dense(every.view())), None, 6)
         .unwrap();
     assert_eq!(a, b);
     // a different skip at step 3 only changes the outputs from step 3 on
@@ -282,7 +283,7 @@ fn a_skip_of_every_step_adds_at_its_own_step() {
         .slice_mut(ndarray::s![.., 3, .., ..])
         .mapv_inplace(|v| v + 1.0);
     let c = net
-        .forward(feats.view(), Some(later.view()), None, 6)
+        .forward(feats.view(), Some(Skip::Dense(later.view())), None, 6)
         .unwrap();
     let s = ndarray::s![.., ..3, .., ..];
     assert_eq!(a.slice(s), c.slice(s));
@@ -290,7 +291,71 @@ fn a_skip_of_every_step_adds_at_its_own_step() {
     assert!(at3.iter().all(|d| (d - 1.0).abs() < 1e-5));
     let bad = ndarray::Array4::<f32>::zeros((2, 4, 3, 5));
     assert!(matches!(
-        net.forward(feats.view(), Some(bad.view()), None, 6),
+        net.forward(feats.view(), Some(Skip::Dense(bad.view())), None, 6),
         Err(KernelError::Shape(_))
     ));
+}
+
+#[test]
+fn a_skip_as_table_rows_is_the_dense_skip_bit_for_bit() {
+    use super::Skip;
+    use crate::error::KernelError;
+    let emb = super::Mat::new((0..10).map(|i| i as f32 * 0.1).collect(), 5, 2, "e").unwrap();
+    let net = random_network(
+        3,
+        4,
+        2,
+        8,
+        5,
+        super::Feedback::Dictionary { embedding: emb },
+    );
+    let (b, future, n, o) = (10, 6, 3, 5);
+    let feats = ndarray::Array4::from_shape_fn((b, 4, n, 2), |(i, t, k, d)| {
+        ((i + 2 * t + 3 * k + d) % 7) as f32 * 0.1
+    });
+    // a persistence-like table (state s: row s) and a velocity-like one, states per step
+    let table = |scale: f32| -> Vec<f32> {
+        (0..7 * o)
+            .map(|v| ((v * 37) % 11) as f32 * scale - 0.3)
+            .collect()
+    };
+    let (t_last, t_prior) = (table(0.37), table(0.11));
+    let last = ndarray::Array3::from_shape_fn((b, 1, n), |(i, _, k)| ((i + k) % 7) as i64);
+    let prior =
+        ndarray::Array3::from_shape_fn((b, future, n), |(i, t, k)| ((i * t + k) % 7) as i64);
+    // the dense skip the Python side would make: prior's rows plus last's (in that order)
+    let dense = ndarray::Array4::from_shape_fn((b, future, n, o), |(i, t, k, c)| {
+        t_prior[prior[[i, t, k]] as usize * o + c] + t_last[last[[i, 0, k]] as usize * o + c]
+    });
+    let once = ndarray::Array4::from_shape_fn((b, 1, n, o), |(i, _, k, c)| {
+        t_last[last[[i, 0, k]] as usize * o + c]
+    });
+    let rows = |parts: Vec<(&Vec<f32>, ndarray::ArrayView3<i64>)>| {
+        let parts = parts.into_iter().map(|(t, s)| (t.clone(), o, s)).collect();
+        net.forward(feats.view(), Some(Skip::Rows(parts)), None, future)
+    };
+    let want = net.forward(feats.view(), Some(Skip::Dense(dense.view())), None, future);
+    let got = rows(vec![(&t_prior, prior.view()), (&t_last, last.view())]);
+    assert_eq!(want.unwrap(), got.unwrap());
+    let want = net.forward(feats.view(), Some(Skip::Dense(once.view())), None, future);
+    assert_eq!(want.unwrap(), rows(vec![(&t_last, last.view())]).unwrap());
+    // a state outside its table, a table of other width, three parts: errors, not panics
+    let mut wrong = prior.clone();
+    wrong[[2, 3, 1]] = 7;
+    assert!(matches!(
+        rows(vec![(&t_prior, wrong.view())]),
+        Err(KernelError::Value(_))
+    ));
+    wrong[[2, 3, 1]] = -1;
+    assert!(matches!(
+        rows(vec![(&t_prior, wrong.view())]),
+        Err(KernelError::Value(_))
+    ));
+    let narrow = vec![(t_last.clone(), o - 1, last.view())];
+    assert!(matches!(
+        net.forward(feats.view(), Some(Skip::Rows(narrow)), None, future),
+        Err(KernelError::Shape(_))
+    ));
+    let three = vec![(&t_last, last.view()); 3];
+    assert!(matches!(rows(three), Err(KernelError::Value(_))));
 }
