@@ -119,6 +119,38 @@ def test_qtc_logits_and_states_equal_the_torch_path(classes, output, skip, decod
     _same_states_but_near_ties(model, got, want)
 
 
+@pytest.mark.parametrize("decode", ["argmax", "min_distance"])
+@pytest.mark.parametrize("velocity", [False, True])
+def test_decoding_in_the_kernels_call_equals_decoding_after_it(decode, velocity):
+    """fast.forward_decoded (the kernel decodes each chunk on its thread) gives the scores of
+    fast.forward(raw=True) and the states and log-probabilities of fast.decode_factored,
+    bit for bit, over several chunks of samples."""
+    model = _perturbed(
+        DARNN(
+            8,
+            6,
+            12,
+            n_classes=730,
+            hidden=16,
+            embedding_dim=8,
+            output="factored",
+            velocity_skip=velocity,
+            decode=decode,
+        ),
+        seed=5,
+    )
+    g = torch.Generator().manual_seed(6)
+    x = torch.randint(0, 730, (37, 6, 8), generator=g)
+    prior = torch.randint(0, 730, (37, 12, 8), generator=g) if velocity else None
+    scores, states, log_p = fast.forward_decoded(model, x, prior)
+    want = fast.forward(model, x, engine="rust", raw=True, prior=prior)
+    want_states, want_lp = fast.decode_factored(want, decode)
+    assert torch.equal(scores, want) and torch.equal(states, want_states)
+    assert torch.equal(log_p, want_lp) and states.shape == (37, 12, 8)
+    with pytest.raises(ValueError, match="QTC indices"):
+        fast.forward_decoded(model, x - 1, prior)
+
+
 def _same_states_but_near_ties(model: DARNN, got: torch.Tensor, want: torch.Tensor) -> None:
     """The decoded states agree, except (at most 1 in 1,000) where torch's own decision is a
     near tie: a float difference of 1e-6 in the logits decides it either way."""

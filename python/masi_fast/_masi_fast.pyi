@@ -153,6 +153,14 @@ class DarnnKernel:
         velocity: npt.NDArray[np.float32] | None = None,
         skip_rows: list[tuple[npt.NDArray[np.float32], npt.NDArray[np.int64]]] | None = None,
     ) -> npt.NDArray[np.float32]: ...
+    def forward_decoded(
+        self,
+        feats: npt.NDArray[np.float32],
+        future: int,
+        rule: str,
+        skip: npt.NDArray[np.float32] | None = None,
+        skip_rows: list[tuple[npt.NDArray[np.float32], npt.NDArray[np.int64]]] | None = None,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.float32]]: ...
     def forward_coords(
         self, x: npt.NDArray[np.float32], mask: npt.NDArray[np.bool_], future: int
     ) -> npt.NDArray[np.float32]: ...

@@ -25,10 +25,10 @@ def states(
     engine = "rust" if fast.uses_kernel(model, x, engine) else "torch"
     with torch.no_grad():
         if model.head is not None:
-            scores = fast.forward(model, x, engine=engine, raw=True, prior=prior)
-            if engine == "rust":  # masi_fast's decoding, the same rule
-                pred, log_p = fast.decode_factored(scores, model.decode_rule)
+            if engine == "rust":  # masi_fast's decoding, the same rule, in the kernel's call
+                scores, pred, log_p = fast.forward_decoded(model, x, prior)
             else:
+                scores = fast.forward(model, x, engine=engine, raw=True, prior=prior)
                 pred, log_p = model.head.decode(scores, model.decode_rule)
             logits = model.head.logits(scores) if with_probs else None
         else:

@@ -146,14 +146,36 @@ def _check_indices(model, x: torch.Tensor, prior: torch.Tensor | None) -> None:
             )
 
 
-def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
-    feats = model._embed(x)  # (B, T_h, n, E): DARNN._forward_qtc's first steps
-    # DARNN._skip's values, as table rows the kernel reads at each step
+def _qtc_inputs(model, x: torch.Tensor, prior: torch.Tensor | None) -> tuple[np.ndarray, list]:
+    """The kernel's inputs of a QTC model: the embedded history (B, T_h, n, E) (DARNN's
+    first steps) and DARNN._skip's values as table rows the kernel reads at each step."""
+    feats = model._embed(x)
     last = x[:, -1].long().numpy()
     rows = skip_rows(model, last, None if prior is None else prior.long().numpy())
-    out = kernel_of(model).forward(_np(feats), model.future, skip_rows=rows)
-    out = torch.from_numpy(out)
+    return _np(feats), rows
+
+
+def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
+    feats, rows = _qtc_inputs(model, x, prior)
+    out = torch.from_numpy(kernel_of(model).forward(feats, model.future, skip_rows=rows))
     return model.head.logits(out) if model.head is not None and not raw else out
+
+
+def forward_decoded(
+    model: torch.nn.Module, x: torch.Tensor, prior: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A factored QTC model's scores (B, T_f, n, K) and their decoding by its rule (states
+    (B, T_f, n) int64, log p(state) float32) in one kernel call: ``forward(..., raw=True)``
+    then :func:`decode_factored`, the same values, each chunk decoded on the kernel's thread
+    that made it. For the Rust engine only (:func:`uses_kernel`)."""
+    with torch.no_grad():
+        model._check(x, None, prior)
+        _check_indices(model, x, prior)
+        feats, rows = _qtc_inputs(model, x, prior)
+        scores, states, log_p = kernel_of(model).forward_decoded(
+            feats, model.future, model.decode_rule, skip_rows=rows
+        )
+    return torch.from_numpy(scores), torch.from_numpy(states), torch.from_numpy(log_p)
 
 
 def _forward_coords(model, x: torch.Tensor, x_mask: torch.Tensor | None) -> torch.Tensor:
@@ -254,6 +276,7 @@ __all__ = [
     "decode_factored",
     "export_weights",
     "forward",
+    "forward_decoded",
     "kernel_of",
     "set_engine",
     "using",

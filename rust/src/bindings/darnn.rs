@@ -158,31 +158,39 @@ impl DarnnKernel {
                 )
             }
         };
-        let skip: Option<PyReadonlyArray4<f32>> = skip
-            .map(|k| k.extract())
-            .transpose()
-            .map_err(|_| KernelError::Shape("skip must be a 4-D float32 array".into()))?;
-        let parts = skip_rows.map(|p| skip_parts(&p)).transpose()?;
-        let f = feats.as_array();
-        let sk = match (&skip, &parts) {
-            (Some(_), Some(_)) => {
-                return Err(KernelError::Value("give skip or skip_rows, not both".into()).into())
-            }
-            (Some(k), None) => Some(Skip::Dense(k.as_array())),
-            (None, Some(parts)) => Some(Skip::Rows(
-                parts
-                    .iter()
-                    .map(|(t, s)| {
-                        let t = t.as_array();
-                        (t.iter().copied().collect(), t.ncols(), s.as_array())
-                    })
-                    .collect(),
-            )),
-            (None, None) => None,
-        };
+        let skip = SkipArg::extract(skip, skip_rows)?;
+        let (f, sk) = (feats.as_array(), skip.view());
         let net = &self.net;
         let out = py.detach(|| net.forward(f, sk, start, future))?;
         Ok(out.into_pyarray(py))
+    }
+
+    /// A factored QTC output's scores (B, future, n, K) float32 as `forward` makes them, with
+    /// every row decoded by `rule` ("argmax" or "min_distance") on the kernel's threads:
+    /// (scores, states (B, future, n) int64, their log p float32), `decode_factored`'s values.
+    #[pyo3(signature = (feats, future, rule, skip=None, skip_rows=None))]
+    fn forward_decoded<'py>(
+        &self,
+        py: Python<'py>,
+        feats: Bound<'py, PyAny>,
+        future: usize,
+        rule: &str,
+        skip: Option<Bound<'py, PyAny>>,
+        skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
+    ) -> PyResult<DecodedScores<'py>> {
+        let rule = Rule::parse(rule)?;
+        let feats: PyReadonlyArray4<f32> = feats
+            .extract()
+            .map_err(|_| KernelError::Shape("feats must be a 4-D float32 array".into()))?;
+        let skip = SkipArg::extract(skip, skip_rows)?;
+        let (f, sk) = (feats.as_array(), skip.view());
+        let net = &self.net;
+        let (scores, states, log_p) = py.detach(|| net.forward_decoded(f, sk, future, rule))?;
+        Ok((
+            scores.into_pyarray(py),
+            states.into_pyarray(py),
+            log_p.into_pyarray(py),
+        ))
     }
 
     /// F^ts's positions (B, future, n, 2) float32 from coordinates `x` (B, T_h, n, 2) float32
@@ -198,6 +206,57 @@ impl DarnnKernel {
         let net = &self.net;
         let out = py.detach(|| net.forward_coords(x, mask, future))?;
         Ok(out.into_pyarray(py))
+    }
+}
+
+/// What `forward_decoded` returns: scores, states and their log-probabilities.
+type DecodedScores<'py> = (
+    Bound<'py, PyArray4<f32>>,
+    Bound<'py, numpy::PyArray3<i64>>,
+    Bound<'py, numpy::PyArray3<f32>>,
+);
+
+/// A forward pass's skip as given: a dense array, table rows, or none.
+enum SkipArg<'py> {
+    None,
+    Dense(PyReadonlyArray4<'py, f32>),
+    Rows(Vec<SkipPart<'py>>),
+}
+
+impl<'py> SkipArg<'py> {
+    fn extract(
+        skip: Option<Bound<'py, PyAny>>,
+        skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
+    ) -> PyResult<Self> {
+        match (skip, skip_rows) {
+            (Some(_), Some(_)) => {
+                Err(KernelError::Value("give skip or skip_rows, not both".into()).into())
+            }
+            (Some(k), None) => {
+                Ok(SkipArg::Dense(k.extract().map_err(|_| {
+                    KernelError::Shape("skip must be a 4-D float32 array".into())
+                })?))
+            }
+            (None, Some(parts)) => Ok(SkipArg::Rows(skip_parts(&parts)?)),
+            (None, None) => Ok(SkipArg::None),
+        }
+    }
+
+    /// The kernel's view of it (a table's values copied: C x O floats).
+    fn view(&self) -> Option<Skip<'_>> {
+        match self {
+            SkipArg::None => None,
+            SkipArg::Dense(k) => Some(Skip::Dense(k.as_array())),
+            SkipArg::Rows(parts) => Some(Skip::Rows(
+                parts
+                    .iter()
+                    .map(|(t, s)| {
+                        let t = t.as_array();
+                        (t.iter().copied().collect(), t.ncols(), s.as_array())
+                    })
+                    .collect(),
+            )),
+        }
     }
 }
 

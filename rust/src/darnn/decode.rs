@@ -71,7 +71,13 @@ pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec
 
 /// Every row of `rows` (N, k) into `states` / `log_p`, the loop compiled for AVX2 and FMA
 /// where the CPU has them (`math::exp`'s fused multiply-adds are a library call without FMA).
-fn decode_block(states: &mut [i64], log_p: &mut [f32], rows: &[f32], k: usize, rule: Rule) {
+pub(super) fn decode_block(
+    states: &mut [i64],
+    log_p: &mut [f32],
+    rows: &[f32],
+    k: usize,
+    rule: Rule,
+) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {

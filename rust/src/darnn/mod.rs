@@ -27,6 +27,12 @@ pub use decode::{decode_factored, Rule};
 pub use feedback::{Feedback, Residual};
 pub use skip::Skip;
 
+/// Decoded rows: states and their log-probabilities, row-major.
+type Rows = (Vec<i64>, Vec<f32>);
+
+/// What [`Network::forward_decoded`] returns: scores, states and their log-probabilities.
+pub type Decoded = (Array4<f32>, ndarray::Array3<i64>, ndarray::Array3<f32>);
+
 use crate::error::{filled, shape_str, KernelError, KernelResult};
 use skip::ChunkSkip;
 use steps::Buffers;
@@ -214,6 +220,44 @@ impl Network {
         start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
         future: usize,
     ) -> KernelResult<Array4<f32>> {
+        Ok(self.run(feats, skip, start, future, None)?.0)
+    }
+
+    /// [`Network::forward`] of a factored QTC output, each chunk's scores then decoded by
+    /// `rule` on the thread that made them, while they are in its cache ([`decode_factored`]'s
+    /// rule and bits): (scores (B, future, n, K), states (B, future, n), their log p).
+    pub fn forward_decoded(
+        &self,
+        feats: ArrayView4<f32>,
+        skip: Option<Skip>,
+        future: usize,
+        rule: Rule,
+    ) -> KernelResult<Decoded> {
+        if !matches!(self.feedback, Feedback::Factored { .. }) || self.sizes.outputs > 19 {
+            return Err(KernelError::Value(
+                "forward_decoded is for a factored QTC output of at most 6 symbols".into(),
+            ));
+        }
+        let (scores, decoded) = self.run(feats, skip, None, future, Some(rule))?;
+        let (states, log_p) = decoded.unwrap_or_default();
+        let dim = (scores.shape()[0], future, self.sizes.n);
+        let shape = |e: ndarray::ShapeError| KernelError::Shape(e.to_string());
+        Ok((
+            scores,
+            ndarray::Array3::from_shape_vec(dim, states).map_err(shape)?,
+            ndarray::Array3::from_shape_vec(dim, log_p).map_err(shape)?,
+        ))
+    }
+
+    /// The batch in chunks over the threads; with `decode`, each chunk's rows decoded too.
+    fn run(
+        &self,
+        feats: ArrayView4<f32>,
+        skip: Option<Skip>,
+        start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
+        future: usize,
+        decode: Option<Rule>,
+    ) -> KernelResult<(Array4<f32>, Option<Rows>)> {
         let sz = self.sizes;
         let b = feats.shape()[0];
         expect("feats", feats.shape(), &[b, sz.history, sz.n, sz.features])?;
@@ -229,24 +273,52 @@ impl Network {
             return Err(KernelError::Value("future must be >= 1".into()));
         }
         let d = self.out_dim();
-        let len = b.checked_mul(future).and_then(|v| v.checked_mul(sz.n * d));
-        let mut out = filled(len, 0.0f32, "DA-RNN predictions")?;
+        let rows = b.checked_mul(future).and_then(|v| v.checked_mul(sz.n));
+        let mut out = filled(
+            rows.and_then(|r| r.checked_mul(d)),
+            0.0f32,
+            "DA-RNN predictions",
+        )?;
+        let (mut states, mut log_p) = match decode {
+            Some(_) => (
+                filled(rows, 0i64, "decoded states")?,
+                filled(rows, 0.0f32, "decoded log-probabilities")?,
+            ),
+            None => (Vec::new(), Vec::new()),
+        };
         // Chunks of CHUNK samples from a shared queue, taken by the calling thread and by
         // helpers it starts: a helper that starts late (a sleeping core of a VM can take
         // milliseconds to wake) leaves its share to the caller instead of stalling it, as a
         // blocking thread pool would. A batch of one chunk stays on the calling thread.
-        let per = future * sz.n * d;
-        if per > 0 && b > 0 {
-            let queue = Mutex::new(out.chunks_mut(CHUNK * per).enumerate());
+        let per = future * sz.n;
+        if per * d > 0 && b > 0 {
+            // without decoding the states' chunks are empty (chunks of an empty slice)
+            let step = if decode.is_some() { CHUNK * per } else { 1 };
+            let parts = out
+                .chunks_mut(CHUNK * per * d)
+                .zip(
+                    states
+                        .chunks_mut(step)
+                        .chain(std::iter::repeat_with(|| &mut [][..])),
+                )
+                .zip(
+                    log_p
+                        .chunks_mut(step)
+                        .chain(std::iter::repeat_with(|| &mut [][..])),
+                );
+            let queue = Mutex::new(parts.enumerate());
             let work = || -> KernelResult<()> {
                 loop {
                     let next = queue.lock().map_err(|_| poisoned())?.next();
-                    let Some((i, part)) = next else {
+                    let Some((i, ((part, st), lp))) = next else {
                         return Ok(());
                     };
                     let (lo, hi) = (i * CHUNK, (i * CHUNK + CHUNK).min(b));
                     let chunk = Chunk::gather(feats, skip.as_ref(), start, lo, hi);
                     self.run_chunk(chunk, future, part)?;
+                    if let Some(rule) = decode {
+                        decode::decode_block(st, lp, part, d, rule);
+                    }
                 }
             };
             let helpers = (rayon::current_num_threads().max(1) - 1).min(b.div_ceil(CHUNK) - 1);
@@ -260,8 +332,9 @@ impl Network {
                     .collect::<KernelResult<Vec<()>>>()
             })?;
         }
-        Array4::from_shape_vec((b, future, sz.n, d), out)
-            .map_err(|e| KernelError::Shape(e.to_string()))
+        let scores = Array4::from_shape_vec((b, future, sz.n, d), out)
+            .map_err(|e| KernelError::Shape(e.to_string()))?;
+        Ok((scores, decode.map(|_| (states, log_p))))
     }
 
     /// F^ts from coordinates `x` (B, T_h, n, 2) and their `mask` (B, T_h, n): the inputs made

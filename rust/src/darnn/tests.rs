@@ -359,3 +359,54 @@ fn a_skip_as_table_rows_is_the_dense_skip_bit_for_bit() {
     let three = vec![(&t_last, last.view()); 3];
     assert!(matches!(rows(three), Err(KernelError::Value(_))));
 }
+
+#[test]
+fn decoding_in_the_forward_pass_is_decode_factored_bit_for_bit() {
+    use super::{decode_factored, Rule, Skip};
+    for (k, b) in [(19usize, 21usize), (13, 8), (7, 1)] {
+        let vectors = super::Mat::new(
+            (0..k * 4)
+                .map(|i| ((i * 31) % 17) as f32 * 0.1 - 0.8)
+                .collect(),
+            k,
+            4,
+            "v",
+        )
+        .unwrap();
+        let net = random_network(3, 4, 4, 8, k, super::Feedback::Factored { vectors });
+        let feats = ndarray::Array4::from_shape_fn((b, 4, 3, 4), |(i, t, s, d)| {
+            ((i + 2 * t + 3 * s + d) % 7) as f32 * 0.3 - 0.9
+        });
+        let skip = ndarray::Array4::from_shape_fn((b, 1, 3, k), |(i, _, s, c)| {
+            ((i * 5 + s * 3 + c) % 11) as f32 * 0.7 - 3.0
+        });
+        for rule in [Rule::Argmax, Rule::MinDistance] {
+            let want = net
+                .forward(feats.view(), Some(Skip::Dense(skip.view())), None, 5)
+                .unwrap();
+            let (scores, states, log_p) = net
+                .forward_decoded(feats.view(), Some(Skip::Dense(skip.view())), 5, rule)
+                .unwrap();
+            assert_eq!(scores, want);
+            let flat = want.view().into_shape_with_order((b * 5 * 3, k)).unwrap();
+            let (s, l) = decode_factored(flat, rule).unwrap();
+            assert_eq!(states.iter().copied().collect::<Vec<_>>(), s);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&log_p.iter().copied().collect::<Vec<_>>()), bits(&l));
+        }
+    }
+    // not a factored output: an error, not a panic
+    let emb = super::Mat::new((0..10).map(|i| i as f32 * 0.1).collect(), 5, 2, "e").unwrap();
+    let net = random_network(
+        3,
+        4,
+        2,
+        8,
+        5,
+        super::Feedback::Dictionary { embedding: emb },
+    );
+    let feats = ndarray::Array4::<f32>::zeros((2, 4, 3, 2));
+    assert!(net
+        .forward_decoded(feats.view(), None, 3, Rule::Argmax)
+        .is_err());
+}
