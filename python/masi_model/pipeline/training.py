@@ -36,6 +36,7 @@ _PASSED = (
     "select",
     "select_margin",
     "shrink",
+    "shrink_speed",
     "device",
 )
 
