@@ -115,17 +115,15 @@ def _entries(run: Path) -> dict[tuple[str, float, float], dict]:
 def _kept(run: Path, key: str) -> str:
     """The kept epoch of an experiment (0 = the untrained model, its baseline; "v" = the
     untrained model with the velocity skip alone: the QTC states of constant velocity;
-    "10×0.5" = epoch 10 with its output layer shrunk by 0.5, ``train.shrink``; "10×s0.5" its
-    speed term alone, ``train.shrink_speed``)."""
+    "10×0.5" = epoch 10 with its output layer shrunk by 0.5, ``train.shrink``)."""
     path = run / "train" / key / "train_metrics.json"
     if not path.is_file():
         return "–"
     summary = json.loads(path.read_text())["summary"]
     if summary.get("kept") == "velocity":
         return "v"
-    shrink, speed = float(summary.get("shrink", 1.0)), float(summary.get("shrink_speed", 1.0))
-    tag = (f"×{shrink:g}" if shrink != 1.0 else "") + (f"×s{speed:g}" if speed != 1.0 else "")
-    return str(summary["best_epoch"]) + tag
+    shrink = float(summary.get("shrink", 1.0))
+    return str(summary["best_epoch"]) + (f"×{shrink:g}" if shrink != 1.0 else "")
 
 
 def _pair(a: float | None, b: float | None) -> tuple[str, int]:

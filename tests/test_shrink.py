@@ -62,59 +62,6 @@ def test_shrunk_runs_from_constant_velocity_to_the_model():
     assert torch.equal(got.bias, model.v_y.bias * 0.25)
 
 
-def test_shrinking_the_speed_term_alone_keeps_the_turn():
-    """``shrunk(model, 1, s)`` scales the output layer's speed rows (a: 2k) by s and leaves
-    the turn rows (b: 2k + 1); s = 0 moves every series at constant velocity's speed, turned
-    as the model turns it."""
-    _, val, *_ = _parts("ts")
-    model = _ts_model(val)
-    got = shrunk(model, 1.0, 0.25).v_y
-    w, b = model.v_y.weight, model.v_y.bias
-    assert torch.equal(got.weight[0::2], w[0::2] * 0.25) and torch.equal(got.weight[1::2], w[1::2])
-    assert torch.equal(got.bias[0::2], b[0::2] * 0.25) and torch.equal(got.bias[1::2], b[1::2])
-    # at s = 0 each predicted step is as long as constant velocity's, up to the turn's
-    # sqrt(1 + b^2): the model's path with constant velocity's speed
-    from masi_model.evaluation.scoring import predict
-
-    def steps(m):
-        got = predict(m, val, batch_size=64, device="cpu")
-        c = got["pred_coords"][:, :, 0]
-        return np.linalg.norm(np.diff(c, axis=1), axis=-1)
-
-    still = steps(shrunk(model, 1.0, 0.0))
-    cv = steps(start_model(model))
-    turned = steps(model)
-    ok = np.isfinite(cv) & (cv > 1e-3)
-    assert ok.sum() > 10
-    ratio = still[ok] / cv[ok]
-    assert np.all(ratio >= 1 - 1e-4) and np.median(ratio) < 1.01  # |(1 + 0) v + b v_perp| >= |v|
-    assert not np.allclose(turned[ok], cv[ok], rtol=1e-3)  # the model itself changes speed
-
-
-def test_epoch_scores_try_the_speed_factors_after_the_others(monkeypatch):
-    """A speed-only factor is kept when it scores best; at a tie the earlier candidate (the
-    epoch's weights, then ``shrink``) stays."""
-    _, val, *_ = _parts("ts")
-    model = _ts_model(val)
-    a_rows = float(model.v_y.weight.detach()[0::2].abs().sum())
-
-    def speed_of(m):  # 0.5 where the speed rows are halved, else 1.0
-        return round(float(m.v_y.weight.detach()[0::2].abs().sum()) / a_rows, 6)
-
-    monkeypatch.setattr(selection, "validation_parts", _fake_parts(speed_of))
-    progress = Progress(start_parts=parts_to_lists(_fake_parts(lambda m: 0.0)(None)))
-    cfg = TrainConfig.recommended("ts", shrink=(), shrink_speed=(0.0, 0.5), **SMALL)
-    assert cfg.shrink_speed == (0.0, 0.5)
-    scores, value, cand, factor = epoch_scores(model, val, cfg, "cpu", progress)
-    assert factor == (1.0, 0.5) and value == pytest.approx(0.75)
-    assert torch.equal(cand.v_y.weight[1::2], model.v_y.weight[1::2])
-    for bad in ((1.0,), (-0.1,), (True,)):
-        with pytest.raises(ValueError, match="shrink_speed"):
-            TrainConfig.recommended("ts", shrink_speed=bad, **SMALL)
-    assert TrainConfig.recommended("ts", **SMALL).shrink_speed == ()  # off by default
-    assert TrainConfig.recommended("QTC-4", shrink_speed=(0.5,), **SMALL).shrink_speed == ()
-
-
 def test_shrink_applies_to_ts_with_the_velocity_rule_only():
     """The config holds the factors only where they apply (epoch_scores reads nothing else:
     with () it scores the epoch alone, see test_epoch_scores_keep_the_best_factor)."""
@@ -154,13 +101,13 @@ def test_epoch_scores_keep_the_best_factor(monkeypatch):
     progress = Progress(start_parts=parts_to_lists(_fake_parts(lambda m: 0.0)(None)))
     cfg = TrainConfig.recommended("ts", **SMALL)
     scores, value, cand, factor = epoch_scores(model, val, cfg, "cpu", progress)
-    assert factor == (0.5, 1.0) and value == pytest.approx(0.75)
+    assert factor == 0.5 and value == pytest.approx(0.75)
     assert scores == {"ts,1 ade_ego": pytest.approx(0.75)}
     assert torch.equal(cand.v_y.weight, w * 0.5) and torch.equal(model.v_y.weight, w)
     # off: the epoch's own weights, worse than the start (1.0 at s = 1): no candidate
     off = TrainConfig.recommended("ts", shrink=(), **SMALL)
     scores, value, cand, factor = epoch_scores(model, val, off, "cpu", progress)
-    assert factor == (1.0, 1.0) and cand is model and math.isinf(value)
+    assert factor == 1.0 and cand is model and math.isinf(value)
 
 
 def test_best_pt_holds_the_candidates_weights(tmp_path):
@@ -185,8 +132,8 @@ def _tagged(monkeypatch):
     1 + (f - 0.5)^2 - 0.25 (the least at 0.5)."""
     real = selection.shrunk
 
-    def tagged(model, factor, speed=1.0):
-        out = real(model, factor, speed)
+    def tagged(model, factor):
+        out = real(model, factor)
         out._factor = factor
         return out
 

@@ -89,9 +89,6 @@ DEFAULTS: dict[str, Any] = {
         # with its correction to constant velocity scaled by these factors in (0, 1); the
         # best is its candidate; [] = off
         "shrink": list(_MASI["shrink"]),
-        # the same, scaling the velocity rule's speed term alone by factors in [0, 1) (the
-        # turn kept; 0 = constant velocity's speed); [] = off
-        "shrink_speed": [],
         "mask_fake": _MASI["mask_fake"],  # leave fake series out of the loss
         # mirror half the samples (QTC labels relabelled)
         "augment_mirror": _MASI["augment_mirror"],

@@ -79,7 +79,6 @@ class TrainTable:
     select: str
     select_margin: float
     shrink: tuple[float, ...]
-    shrink_speed: tuple[float, ...]
     mask_fake: bool
     augment_mirror: bool
     teacher_forcing: float

@@ -132,11 +132,6 @@ def _check_train(cfg: dict[str, Any]) -> None:
     _numbers(cfg, "train", "shrink")
     if not all(0 < a < 1 for a in t["shrink"]):
         raise ConfigError(f"train.shrink must hold factors in (0, 1) ([] = off), got {t['shrink']}")
-    _numbers(cfg, "train", "shrink_speed")
-    if not all(0 <= a < 1 for a in t["shrink_speed"]):
-        raise ConfigError(
-            f"train.shrink_speed must hold factors in [0, 1) ([] = off), got {t['shrink_speed']}"
-        )
     if not is_positive_number(t["membership_tau"]):
         raise ConfigError(f"train.membership_tau must be > 0 (metres), got {t['membership_tau']}")
     for key, options in CHOICES.items():

@@ -38,7 +38,6 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
         summary = (run.train_summary(exp.key) or {}).get("summary", {})
         train_time = summary.get("train_time_s")
         kept, shrink = summary.get("kept", "trained"), summary.get("shrink", 1.0)
-        shrink_speed = summary.get("shrink_speed", 1.0)
         for test_on in ("split", "shift"):
             test = ds.get("test" if test_on == "split" else "shift")
             if test is None:
@@ -53,9 +52,7 @@ def evaluate(cfg: RunConfig, out: Path) -> list[dict]:
             if twin:
                 entries = scored_as_baseline(entries, base)
             for entry in entries:
-                entry.update(
-                    train_time_s=train_time, kept=kept, shrink=shrink, shrink_speed=shrink_speed
-                )
+                entry.update(train_time_s=train_time, kept=kept, shrink=shrink)
             if e.baselines:
                 entries += _new_baselines(exp, base, baseline_done, test_on)
             for entry in entries:

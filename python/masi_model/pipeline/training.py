@@ -36,7 +36,6 @@ _PASSED = (
     "select",
     "select_margin",
     "shrink",
-    "shrink_speed",
     "device",
 )
 

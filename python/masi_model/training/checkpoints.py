@@ -130,7 +130,6 @@ class Progress:
     kept: str = "trained"  # "baseline" / "velocity" (untrained models), "init" or "trained"
     start: str = "baseline"  # the untrained model a candidate must beat: "baseline" / "velocity"
     shrink: float = 1.0  # the kept epoch's output layer scaled by this (TrainConfig.shrink)
-    shrink_speed: float = 1.0  # and its speed term alone by this (TrainConfig.shrink_speed)
 
     @property
     def start_scores(self) -> dict[str, float] | None:
@@ -157,7 +156,6 @@ class Progress:
             start=ck.get("start") or "baseline",
             start_parts=ck.get("start_parts") or None,
             shrink=float(ck.get("shrink", 1.0)),
-            shrink_speed=float(ck.get("shrink_speed", 1.0)),
         )
         if progress.reason == "time" and (
             cfg.max_time_s is None or progress.train_time < cfg.max_time_s
@@ -181,7 +179,6 @@ class Progress:
             "start": self.start,
             "start_parts": self.start_parts or {},
             "shrink": self.shrink,
-            "shrink_speed": self.shrink_speed,
         }
 
     def end_epoch(
@@ -193,24 +190,22 @@ class Progress:
         scores: dict[str, float] | None,
         value: float | None,
         dt: float,
-        shrink: tuple[float, float] = (1.0, 1.0),
+        shrink: float = 1.0,
     ) -> bool:
         """Record an epoch's row, its improvement (of ``value``: the validation loss, or the
         :func:`~masi_model.training.selection.relative_score` of the validation ``scores`` of
-        the epoch's weights shrunk by ``shrink``: the output layer's factor and the speed
-        term's) and early stopping; whether it improved."""
+        the epoch's weights scaled by ``shrink``) and early stopping; whether it improved."""
         self.train_time += dt
         improved = value is None or value < self.best_val - cfg.min_delta
         if improved:
             self.best_val = value if value is not None else math.inf
             self.best_epoch, self.bad_epochs = epoch, 0
-            self.best_scores, self.kept = scores, "trained"
-            self.shrink, self.shrink_speed = shrink
+            self.best_scores, self.kept, self.shrink = scores, "trained", shrink
         else:
             self.bad_epochs += 1
         row_scores = {} if scores is None else {f"val {k}": v for k, v in scores.items()}
         if scores is not None:
-            row_scores.update(val_score=value, val_shrink=shrink[0], val_shrink_speed=shrink[1])
+            row_scores.update(val_score=value, val_shrink=shrink)
         self.history.append(
             {
                 "epoch": epoch + 1,
@@ -276,7 +271,6 @@ def save_epoch(
         "best_scores": progress.best_scores,
         "kept": progress.kept,
         "shrink": progress.shrink,
-        "shrink_speed": progress.shrink_speed,
     }
     write_metrics(out, progress.history, summary)
 

@@ -77,7 +77,6 @@ class TrainResult:
     best_scores: dict[str, float] | None = None
     kept: str = "trained"  # "baseline", "velocity", "init" or "trained"
     shrink: float = 1.0  # F^ts: the kept weights are the epoch's with v_y scaled by this
-    shrink_speed: float = 1.0  # F^ts: ... and v_y's speed term alone by this
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -265,7 +264,7 @@ def _fit(
         t0 = time.perf_counter()
         sampler.set_epoch(epoch)
         stats = _train_epoch(net, model, opt, loader, cfg, epoch, device, world, progress, rank, t0)
-        cand, factor = model, (1.0, 1.0)  # the epoch's candidate for best.pt (maybe shrunk)
+        cand, factor = model, 1.0  # the epoch's candidate for best.pt (F^ts: maybe shrunk)
         if by_metric:  # the scores decide: no second validation pass for the loss
             val_loss = None
             scores, value, cand, factor = epoch_scores(model, val_ds, cfg, device, progress)
@@ -335,7 +334,6 @@ def _result(
         best_scores=progress.best_scores,
         kept=progress.kept,
         shrink=progress.shrink,
-        shrink_speed=progress.shrink_speed,
     )
 
 

@@ -200,45 +200,37 @@ def first_candidates(
         save_start(out, cfg, best, progress)
 
 
-def shrunk(model: torch.nn.Module, factor: float, speed: float = 1.0) -> torch.nn.Module:
-    """A copy of ``model`` whose output layer (``v_y``) is scaled by ``factor``, and its
-    speed term alone by ``speed`` too: with the "velocity" rule each series' outputs are the
-    speed change ``a`` and the turn ``b`` of its step (``(1 + a) v + b v_perp``), so
-    ``factor`` shrinks the predicted change of velocity towards constant velocity (0 is
-    constant velocity exactly, 1 the model) and ``speed`` its change of speed alone."""
+def shrunk(model: torch.nn.Module, factor: float) -> torch.nn.Module:
+    """A copy of ``model`` whose output layer (``v_y``) is scaled by ``factor``: with the
+    "velocity" rule, each step's predicted change of velocity shrunk towards constant
+    velocity (``factor`` 0 is constant velocity exactly, 1 the model)."""
     import copy
 
     out = copy.deepcopy(model)
     with torch.no_grad():
         out.v_y.weight.mul_(factor)
         out.v_y.bias.mul_(factor)
-        out.v_y.weight[0::2].mul_(speed)  # rows (series k, a) = 2 k: the view (B, n, 2)
-        out.v_y.bias[0::2].mul_(speed)
     return out
 
 
 def epoch_scores(
     model: torch.nn.Module, val_ds: Dataset, cfg: TrainConfig, device: Any, progress: Any
-) -> tuple[dict[str, float], float, torch.nn.Module, tuple[float, float]]:
+) -> tuple[dict[str, float], float, torch.nn.Module, float]:
     """A trained epoch's candidate: its validation scores, its :func:`relative_score` against
-    the untrained model's (kept in ``progress``), the model and its factors (output layer,
-    speed term) -- the epoch's weights (1.0, 1.0) or the copy :func:`shrunk` by a factor of
-    ``cfg.shrink`` or of ``cfg.shrink_speed`` whose relative score is lowest (a tie keeps
-    the earlier: the weights, then ``shrink`` from the largest factor, then
-    ``shrink_speed``). ``TrainConfig`` holds () wherever shrinking does not apply (F^QTC,
-    another rule, fine-tuning)."""
+    the untrained model's (kept in ``progress``), the model and its shrink factor -- the
+    epoch's weights (1.0) or the copy :func:`shrunk` by the factor of ``cfg.shrink`` whose
+    relative score is lowest (a tie keeps the larger). ``TrainConfig`` holds () wherever
+    shrinking does not apply (F^QTC, another rule, fine-tuning)."""
     start = parts_from_lists(progress.start_parts or {})
 
-    def scored(factors: tuple[float, float]) -> tuple:
-        cand = model if factors == (1.0, 1.0) else shrunk(model, *factors)
+    def scored(factor: float) -> tuple[dict[str, float], float, torch.nn.Module, float]:
+        cand = model if factor == 1.0 else shrunk(model, factor)
         parts = validation_parts(cand, val_ds, cfg, device)
-        return scores_of(parts), relative_score(parts, start, cfg.select_margin), cand, factors
+        return scores_of(parts), relative_score(parts, start, cfg.select_margin), cand, factor
 
-    best = scored((1.0, 1.0))
-    options = [(f, 1.0) for f in sorted(cfg.shrink, reverse=True)]
-    options += [(1.0, s) for s in sorted(cfg.shrink_speed, reverse=True)]
-    for factors in options:
-        cand = scored(factors)
+    best = scored(1.0)
+    for factor in sorted(cfg.shrink, reverse=True):
+        cand = scored(factor)
         if cand[1] < best[1]:
             best = cand
     return best

@@ -22,7 +22,7 @@ RESUME_FREE = frozenset(
     }
 )
 #: Fields added after checkpoints were first written, with the value those checkpoints had.
-ADDED_SINCE: dict[str, Any] = {"velocity_skip": False, "shrink": (), "shrink_speed": ()}
+ADDED_SINCE: dict[str, Any] = {"velocity_skip": False, "shrink": ()}
 
 
 @dataclass
@@ -99,9 +99,6 @@ class TrainConfig:
             the epoch's candidate (:func:`masi_model.training.selection.epoch_scores`).
             Set to () where it does not apply: F^QTC, another residual rule, ``select =
             "loss"``, fine-tuning (``init``: its prior is the checkpoint). () = off.
-        shrink_speed: as ``shrink``, under the same conditions, but scaling the speed term of
-            the velocity rule alone (its ``a``; the turn ``b`` kept) by each factor in [0, 1):
-            0 keeps constant velocity's speed with the model's turn. () = off (both presets).
         init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
             random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
             checkpoint itself is a candidate beside the untrained baseline.
@@ -146,7 +143,6 @@ class TrainConfig:
     select: str = "loss"
     select_margin: float = 2.0
     shrink: tuple[float, ...] = ()
-    shrink_speed: tuple[float, ...] = ()
     init: str | None = None
     deterministic: bool = True
     progress: bool = True
@@ -201,24 +197,17 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
                 raise ValueError(f"TrainConfig.{name} must be a number >= 0, got {v!r}")
-        for name, zero_ok in (("shrink", False), ("shrink_speed", True)):
-            factors = getattr(self, name)
-            if not isinstance(factors, (tuple, list)) or not all(
-                isinstance(a, (int, float))
-                and not isinstance(a, bool)
-                and (0 <= a < 1 if zero_ok else 0 < a < 1)
-                for a in factors
-            ):
-                span = "[0, 1)" if zero_ok else "(0, 1)"
-                raise ValueError(
-                    f"TrainConfig.{name} must be a tuple of factors in {span}, got {factors!r}"
-                )
+        shrink = self.shrink
+        if not isinstance(shrink, (tuple, list)) or not all(
+            isinstance(a, (int, float)) and not isinstance(a, bool) and 0 < a < 1 for a in shrink
+        ):
+            raise ValueError(
+                f"TrainConfig.shrink must be a tuple of factors in (0, 1), got {shrink!r}"
+            )
         # () where no factor applies (F^QTC, another rule, loss selection, fine-tuning): such
-        # a run resumes a checkpoint made before the options without a mismatch
+        # a run resumes a checkpoint made before the option without a mismatch
         applies = self.residual == "velocity" and self.select == "metric" and not self.init
-        applies = applies and not fw.categorical
-        self.shrink = tuple(float(a) for a in self.shrink) if applies else ()
-        self.shrink_speed = tuple(float(a) for a in self.shrink_speed) if applies else ()
+        self.shrink = tuple(float(a) for a in shrink) if applies and not fw.categorical else ()
         if not is_positive_number(self.membership_tau):
             raise ValueError(
                 f"TrainConfig.membership_tau must be a number > 0, got {self.membership_tau!r}"
