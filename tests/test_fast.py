@@ -238,6 +238,35 @@ def test_changed_weights_are_exported_again():
         assert (fast.forward(model, x, mask, "rust") - model(x, x_mask=mask)).abs().max() < TOL_M
 
 
+def test_changed_skip_weights_make_the_skip_tables_again():
+    """The QTC skips' tables are kept beside the exported kernel: a skip weight changed in
+    place (or both skips' weights) reaches the kernel's next call."""
+    model = _perturbed(
+        DARNN(
+            4,
+            5,
+            6,
+            n_classes=730,
+            hidden=8,
+            output="factored",
+            persistence_skip=True,
+            velocity_skip=True,
+        ),
+        seed=3,
+    )
+    g = torch.Generator().manual_seed(5)
+    x = torch.randint(0, 730, (7, 5, 4), generator=g)
+    prior = torch.randint(0, 730, (7, 6, 4), generator=g)
+    before = fast.forward(model, x, engine="rust", raw=True, prior=prior)
+    for name in ("skip_weight", "vskip_weight"):
+        with torch.no_grad():
+            getattr(model, name).mul_(1.5)
+        got = fast.forward(model, x, engine="rust", raw=True, prior=prior)
+        want = fast.forward(model, x, engine="torch", raw=True, prior=prior)
+        assert not torch.equal(got, before) and (got - want).abs().max().item() < 1e-4
+        before = got
+
+
 def _dataset(framework: str):
     from masi_model.windows.dataset import ClusterDataset
 

@@ -27,11 +27,12 @@ import contextlib
 import os
 import weakref
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import torch
 
-from .skips import skip_rows
+from .skips import skip_rows, skip_tables
 
 ENGINES = ("auto", "rust", "torch")
 _engine = os.environ.get("MASI_ENGINE", "auto")
@@ -146,18 +147,19 @@ def _check_indices(model, x: torch.Tensor, prior: torch.Tensor | None) -> None:
             )
 
 
-def _qtc_inputs(model, x: torch.Tensor, prior: torch.Tensor | None) -> tuple[np.ndarray, list]:
-    """The kernel's inputs of a QTC model: the embedded history (B, T_h, n, E) (DARNN's
-    first steps) and DARNN._skip's values as table rows the kernel reads at each step."""
-    feats = model._embed(x)
+def _qtc_inputs(model, x: torch.Tensor, prior: torch.Tensor | None) -> tuple[Any, np.ndarray, list]:
+    """The kernel of a QTC model and its inputs: the embedded history (B, T_h, n, E)
+    (DARNN's first steps) and DARNN._skip's values as table rows the kernel reads at each
+    step (the tables made once per export, beside the kernel)."""
+    kernel, tables = _exported(model)
     last = x[:, -1].long().numpy()
-    rows = skip_rows(model, last, None if prior is None else prior.long().numpy())
-    return _np(feats), rows
+    rows = skip_rows(model, last, None if prior is None else prior.long().numpy(), tables)
+    return kernel, _np(model._embed(x)), rows
 
 
 def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
-    feats, rows = _qtc_inputs(model, x, prior)
-    out = torch.from_numpy(kernel_of(model).forward(feats, model.future, skip_rows=rows))
+    kernel, feats, rows = _qtc_inputs(model, x, prior)
+    out = torch.from_numpy(kernel.forward(feats, model.future, skip_rows=rows))
     return model.head.logits(out) if model.head is not None and not raw else out
 
 
@@ -171,8 +173,8 @@ def forward_decoded(
     with torch.no_grad():
         model._check(x, None, prior)
         _check_indices(model, x, prior)
-        feats, rows = _qtc_inputs(model, x, prior)
-        scores, states, log_p = kernel_of(model).forward_decoded(
+        kernel, feats, rows = _qtc_inputs(model, x, prior)
+        scores, states, log_p = kernel.forward_decoded(
             feats, model.future, model.decode_rule, skip_rows=rows
         )
     return torch.from_numpy(scores), torch.from_numpy(states), torch.from_numpy(log_p)
@@ -209,13 +211,18 @@ def _state_key(model: torch.nn.Module) -> tuple:
 
 def kernel_of(model: torch.nn.Module):
     """The model's Rust kernel, exported once and again after its weights change."""
+    return _exported(model)[0]
+
+
+def _exported(model: torch.nn.Module) -> tuple[Any, tuple | None]:
+    """(the model's kernel, its QTC skip tables or None), made again after a weight change."""
     key = _state_key(model)
     cached = _kernels.get(model)
     if cached is not None and cached[0] == key:
         return cached[1]
-    kernel = _build(model)
-    _kernels[model] = (key, kernel)
-    return kernel
+    entry = (_build(model), skip_tables(model) if model.categorical else None)
+    _kernels[model] = (key, entry)
+    return entry
 
 
 def export_weights(model: torch.nn.Module) -> dict[str, np.ndarray]:

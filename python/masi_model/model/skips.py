@@ -86,22 +86,39 @@ def _table(model: nn.Module, weight: str, impossible: str) -> np.ndarray:
         return _one(model, torch.from_numpy(c), weight, impossible).float().numpy()
 
 
+def skip_tables(model: nn.Module) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The (C, out) float32 tables of the velocity skip and of the persistence skip (None
+    for a skip the model lacks): row c is what the skip adds for state c. They change only
+    with the weights (``masi_model.model.fast`` keeps them beside the exported kernel)."""
+    velocity = persistence = None
+    if model.vskip_weight is not None:
+        velocity = _table(model, "vskip_weight", "vskip_impossible")
+    if model.skip_weight is not None:
+        persistence = _table(model, "skip_weight", "skip_impossible")
+    return velocity, persistence
+
+
 def skip_rows(
-    model: nn.Module, last: np.ndarray, prior: np.ndarray | None
+    model: nn.Module,
+    last: np.ndarray,
+    prior: np.ndarray | None,
+    tables: tuple[np.ndarray | None, np.ndarray | None] | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]] | None:
     """:func:`skip_scores` as the Rust kernel takes it (``skip_rows``): 1 or 2 pairs (table
     (C, out) float32, states (B, S, n) int64), the velocity skip's first; the kernel adds,
     per step, each pair's table row of its state, two rows summed first — the float32 values
     of :func:`skip_scores` (a one-hot times its weight is exact, and the two skips' sum is
-    commutative), without making the (B, T_f, n, out) array. None without skips."""
+    commutative), without making the (B, T_f, n, out) array. None without skips.
+    ``tables``: the model's :func:`skip_tables` if already made."""
+    velocity, persistence = skip_tables(model) if tables is None else tables
     parts = []
-    if model.vskip_weight is not None:
+    if velocity is not None:
         if prior is None:
             raise _missing_prior()
-        parts.append((_table(model, "vskip_weight", "vskip_impossible"), prior))
-    if model.skip_weight is not None:
-        parts.append((_table(model, "skip_weight", "skip_impossible"), last[:, None]))
+        parts.append((velocity, prior))
+    if persistence is not None:
+        parts.append((persistence, last[:, None]))
     return [(t, np.ascontiguousarray(s, dtype=np.int64)) for t, s in parts] or None
 
 
-__all__ = ["SKIPS", "init_skips", "skip_rows", "skip_scores"]
+__all__ = ["SKIPS", "init_skips", "skip_rows", "skip_scores", "skip_tables"]
