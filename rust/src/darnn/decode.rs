@@ -102,27 +102,25 @@ unsafe fn decode_block_avx2(
 
 #[inline(always)]
 fn decode_block_body(states: &mut [i64], log_p: &mut [f32], rows: &[f32], k: usize, rule: Rule) {
-    // LANES rows at a time, each value of a row in its own lane (the row-by-row version's
-    // operations, in its order, lane by lane: the same bits); the last rows alone
-    let whole = rows.len() / k / LANES * LANES;
-    let (head_rows, tail_rows) = rows.split_at(whole * k);
-    let (head_s, tail_s) = states.split_at_mut(whole);
-    let (head_l, tail_l) = log_p.split_at_mut(whole);
-    for ((s, l), block) in head_s
-        .chunks_exact_mut(LANES)
-        .zip(head_l.chunks_exact_mut(LANES))
-        .zip(head_rows.chunks_exact(LANES * k))
+    // LANES rows at a time, each row in its own lane (lanes never mix: a row's result does
+    // not depend on its neighbours); the last rows padded with zero scores to one more block
+    let mut padded = Vec::new();
+    for ((s, l), block) in states
+        .chunks_mut(LANES)
+        .zip(log_p.chunks_mut(LANES))
+        .zip(rows.chunks(LANES * k))
     {
+        let block = if block.len() == LANES * k {
+            block
+        } else {
+            padded.clear();
+            padded.extend_from_slice(block);
+            padded.resize(LANES * k, 0.0);
+            &padded[..]
+        };
         let (got_s, got_l) = decode_lanes(block, k, rule);
-        s.copy_from_slice(&got_s);
-        l.copy_from_slice(&got_l);
-    }
-    for ((s, l), row) in tail_s
-        .iter_mut()
-        .zip(tail_l.iter_mut())
-        .zip(tail_rows.chunks_exact(k))
-    {
-        (*s, *l) = decode_row(row, rule);
+        s.copy_from_slice(&got_s[..s.len()]);
+        l.copy_from_slice(&got_l[..l.len()]);
     }
 }
 
@@ -280,90 +278,18 @@ fn first_extreme(v: [f32; 3], largest: bool) -> usize {
     best
 }
 
-#[inline(always)]
-fn decode_row(theta: &[f32], rule: Rule) -> (i64, f32) {
-    let k = theta.len();
-    let m = (k - 1) / 3;
-    let imp = theta[k - 1];
-    // every symbol's scores less their largest, then all 18 exponentials in one fixed-size
-    // loop the compiler vectorises (math::exp is branch-free; unused symbols give e^0)
-    let mut top = [0.0f32; 6];
-    let mut shifted = [0.0f32; 18];
-    for i in 0..m {
-        let s = &theta[3 * i..3 * i + 3];
-        top[i] = s[0].max(s[1]).max(s[2]);
-        for v in 0..3 {
-            shifted[3 * i + v] = s[v] - top[i];
-        }
-    }
-    let mut e = [0.0f32; 18];
-    for (e, &x) in e.iter_mut().zip(&shifted) {
-        *e = math::exp(x);
-    }
-    // log p(real) = sum_i (top_i + ln S_i), one logarithm of the product of the S_i in
-    // [1, 3]^m (all three scores -inf: no probability, as logsumexp gives)
-    let mut probs = [[0.0f32; 3]; 6];
-    let (mut tops, mut product) = (0.0f32, 1.0f32);
-    for i in 0..m {
-        let sum = e[3 * i] + e[3 * i + 1] + e[3 * i + 2];
-        probs[i] = [e[3 * i] / sum, e[3 * i + 1] / sum, e[3 * i + 2] / sum];
-        tops += top[i];
-        product *= sum;
-    }
-    let log_product = product.ln();
-    let real = if tops == f32::NEG_INFINITY {
-        tops
-    } else {
-        tops + log_product
-    };
-    let log_z = logsumexp(&[real, imp]);
-    let (log_real, log_imp) = (real - log_z, imp - log_z);
-    let sym = |i: usize| [theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]];
-    let mut best = [0usize; 6];
-    let impossible = match rule {
-        Rule::Argmax => {
-            let mut top = 0.0f32;
-            for (i, b) in best.iter_mut().enumerate().take(m) {
-                *b = first_extreme(sym(i), true);
-                top += sym(i)[*b];
-            }
-            imp > top
-        }
-        Rule::MinDistance => {
-            let (p_real, p_imp) = (math::exp(log_real), math::exp(log_imp));
-            let (mut real_cost, mut imp_cost) = (0.0f32, 0.0f32);
-            for (i, b) in best.iter_mut().enumerate().take(m) {
-                let p = probs[i];
-                let cost = value_costs(p, p_real, p_imp);
-                *b = first_extreme(cost, false);
-                real_cost += cost[*b];
-                imp_cost += (0..3).map(|v| p[v] * (FAR - VALUES[v]).abs()).sum::<f32>();
-            }
-            p_real * imp_cost < real_cost
-        }
-    };
-    if impossible {
-        return (3i64.pow(m as u32), log_imp);
-    }
-    let mut index = 0i64;
-    let mut chosen = log_real - log_product;
-    for (i, &b) in best.iter().enumerate().take(m) {
-        index = index * 3 + b as i64;
-        chosen += shifted[3 * i + b];
-    }
-    (index, chosen)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn lanes_give_the_bits_of_rows_alone() {
+    fn a_row_decodes_alike_alone_and_among_others() {
+        // lanes never mix: each row decoded alone (a block padded with zeros) gives the bits
+        // it got among LANES - 1 others, over -inf, NaN, ties and large scores
         let specials = [f32::NEG_INFINITY, f32::NAN, 0.5, 0.5, 40.0, -40.0, 0.0];
         for k in [4usize, 7, 13, 19] {
             let mut seed = 7u64;
-            let rows: Vec<f32> = (0..LANES * k * 9)
+            let rows: Vec<f32> = (0..LANES * k * 9 + 3 * k)
                 .map(|i| {
                     seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
                     let u = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
@@ -374,14 +300,15 @@ mod tests {
                     }
                 })
                 .collect();
+            let n = rows.len() / k;
             for rule in [Rule::Argmax, Rule::MinDistance] {
-                for block in rows.chunks_exact(LANES * k) {
-                    let (s, l) = decode_lanes(block, k, rule);
-                    for (j, row) in block.chunks_exact(k).enumerate() {
-                        let (want_s, want_l) = decode_row(row, rule);
-                        assert_eq!(s[j], want_s, "k {k}, {rule:?}, row {row:?}");
-                        assert_eq!(l[j].to_bits(), want_l.to_bits(), "k {k}, row {row:?}");
-                    }
+                let (mut s, mut l) = (vec![0i64; n], vec![0.0f32; n]);
+                decode_block_body(&mut s, &mut l, &rows, k, rule);
+                for (j, row) in rows.chunks_exact(k).enumerate() {
+                    let (mut one_s, mut one_l) = ([0i64], [0.0f32]);
+                    decode_block_body(&mut one_s, &mut one_l, row, k, rule);
+                    assert_eq!(s[j], one_s[0], "k {k}, {rule:?}, row {row:?}");
+                    assert_eq!(l[j].to_bits(), one_l[0].to_bits(), "k {k}, row {row:?}");
                 }
             }
         }
