@@ -1,4 +1,4 @@
-//! The factored QTC output's decoding, row by row (`masi_model.model.qtc_head.FactoredHead.decode`
+//! The factored QTC output's decoding, 8 rows at a time (`masi_model.model.qtc_head.FactoredHead.decode`
 //! is its torch twin and reference): the dictionary is the full lattice of symbol values
 //! (lexicographic in -, 0, +; impossible last, index 3^m), so the most probable state and the
 //! state of least expected d_QTC are chosen symbol by symbol, then compared with "impossible".
@@ -139,7 +139,10 @@ fn map(x: &Lanes, f: impl Fn(f32) -> f32) -> Lanes {
     out
 }
 
-/// [`decode_row`] of LANES rows (`block`, LANES x k), lane l for row l.
+/// The states and log p of LANES rows (`block`, LANES x k), lane l for row l: each
+/// symbol's scores less their largest, their exponentials; log p(real) = sum_i (top_i + ln
+/// S_i) by one logarithm of the product of the S_i in [1, 3]^m (all three scores -inf: no
+/// probability, as logsumexp gives); then the rule symbol by symbol, against "impossible".
 #[inline(always)]
 fn decode_lanes(block: &[f32], k: usize, rule: Rule) -> ([i64; LANES], Lanes) {
     let m = (k - 1) / 3;
