@@ -119,29 +119,35 @@ def test_qtc_logits_and_states_equal_the_torch_path(classes, output, skip, decod
     _same_states_but_near_ties(model, got, want)
 
 
+def _factored(b: int, n: int, history: int, future: int, seed: int, **options):
+    """A perturbed F^QTC-6 (factored output, hidden 16, embedding 8) with ``options``, random
+    states x (b, history, n) and a prior (b, future, n)."""
+    model = _perturbed(
+        DARNN(
+            n,
+            history,
+            future,
+            n_classes=730,
+            hidden=16,
+            embedding_dim=8,
+            output="factored",
+            **options,
+        ),
+        seed=seed,
+    )
+    g = torch.Generator().manual_seed(seed + 1)
+    x = torch.randint(0, 730, (b, history, n), generator=g)
+    return model, x, torch.randint(0, 730, (b, future, n), generator=g)
+
+
 @pytest.mark.parametrize("decode", ["argmax", "min_distance"])
 @pytest.mark.parametrize("velocity", [False, True])
 def test_decoding_in_the_kernels_call_equals_decoding_after_it(decode, velocity):
     """fast.forward_decoded (the kernel decodes each chunk on its thread) gives the scores of
     fast.forward(raw=True) and the states and log-probabilities of fast.decode_factored,
     bit for bit, over several chunks of samples."""
-    model = _perturbed(
-        DARNN(
-            8,
-            6,
-            12,
-            n_classes=730,
-            hidden=16,
-            embedding_dim=8,
-            output="factored",
-            velocity_skip=velocity,
-            decode=decode,
-        ),
-        seed=5,
-    )
-    g = torch.Generator().manual_seed(6)
-    x = torch.randint(0, 730, (37, 6, 8), generator=g)
-    prior = torch.randint(0, 730, (37, 12, 8), generator=g) if velocity else None
+    model, x, prior = _factored(37, 8, 6, 12, seed=5, velocity_skip=velocity, decode=decode)
+    prior = prior if velocity else None
     scores, states, log_p = fast.forward_decoded(model, x, prior)
     want = fast.forward(model, x, engine="rust", raw=True, prior=prior)
     want_states, want_lp = fast.decode_factored(want, decode)
@@ -241,22 +247,7 @@ def test_changed_weights_are_exported_again():
 def test_changed_skip_weights_make_the_skip_tables_again():
     """The QTC skips' tables are kept beside the exported kernel: a skip weight changed in
     place (or both skips' weights) reaches the kernel's next call."""
-    model = _perturbed(
-        DARNN(
-            4,
-            5,
-            6,
-            n_classes=730,
-            hidden=8,
-            output="factored",
-            persistence_skip=True,
-            velocity_skip=True,
-        ),
-        seed=3,
-    )
-    g = torch.Generator().manual_seed(5)
-    x = torch.randint(0, 730, (7, 5, 4), generator=g)
-    prior = torch.randint(0, 730, (7, 6, 4), generator=g)
+    model, x, prior = _factored(7, 4, 5, 6, seed=3, persistence_skip=True, velocity_skip=True)
     before = fast.forward(model, x, engine="rust", raw=True, prior=prior)
     for name in ("skip_weight", "vskip_weight"):
         with torch.no_grad():
