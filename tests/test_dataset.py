@@ -13,7 +13,11 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from masi_fast import build_samples, coord_windows, qtc_windows  # noqa: E402
-from masi_model.windows.dataset import ClusterDataset, split_rows  # noqa: E402
+from masi_model.windows.dataset import (  # noqa: E402
+    ClusterDataset,
+    direct_batches,
+    split_rows,
+)
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +114,25 @@ def test_dataloader_batches_match_items(scene, framework):
     want = qtc_windows(tracks, s, "c1", rows=rows[:2])[:, 4:] if framework == "qtc4" else None
     if want is not None:
         np.testing.assert_array_equal(direct["y"].numpy(), want)
+
+
+@pytest.mark.parametrize("framework", ["qtc6", "ts"])
+def test_direct_batches_are_the_loaders(scene, framework):
+    """The evaluation's batches without a DataLoader: the loader's, tensor for tensor, for
+    a dataset, a Subset and a Subset of a Subset; None for a dataset without get_batch."""
+    tracks, s = scene
+    ds = ClusterDataset(tracks, s, framework, rows=np.arange(1, len(s), 2))
+    inner = torch.utils.data.Subset(ds, np.random.default_rng(1).permutation(len(ds))[:20])
+    for data in (ds, inner, torch.utils.data.Subset(inner, [5, 0, 19, 3, 3, 7, 11])):
+        direct = direct_batches(data, 3)
+        loader = list(torch.utils.data.DataLoader(data, batch_size=3, shuffle=False))
+        assert direct is not None and len(direct) == len(loader) == -(-len(data) // 3)
+        for got, want in zip(direct, loader, strict=True):
+            assert got.keys() == want.keys()
+            for key in want:
+                assert got[key].dtype == want[key].dtype
+                torch.testing.assert_close(got[key], want[key], rtol=0, atol=0, equal_nan=True)
+    assert direct_batches(torch.utils.data.TensorDataset(torch.zeros(4)), 2) is None
 
 
 @pytest.mark.parametrize("framework", ["qtc4", "ts"])

@@ -34,7 +34,7 @@ from ..frameworks import BY_KEY, RESULT_VARIANT
 from ..model import fast
 from ..model.darnn import DARNN
 from ..model.devices import resolve_device, sync
-from ..windows.dataset import dataset_attr
+from ..windows.dataset import dataset_attr, direct_batches
 from .baselines import ConstantVelocity, Persistence
 from .labels import DEFAULT_OPTIONS, QtcOptions, qtc_from_coords
 from .metrics import displacement_errors, label_scores
@@ -215,7 +215,7 @@ class _Collector:
 
 def _run(
     predictor: Any,
-    loader: DataLoader,
+    loader: Any,
     key: str,
     radius: float,
     future: int,
@@ -229,7 +229,7 @@ def _run(
         try:
             from tqdm.auto import tqdm
 
-            it = tqdm(loader, desc="evaluate", leave=False)
+            it = tqdm(loader, desc="evaluate", leave=False, total=len(loader))
         except ImportError:  # pragma: no cover
             pass
     for batch in it:
@@ -289,7 +289,9 @@ def _collect(
             "model_or_baseline must be a DARNN, ConstantVelocity or Persistence, got "
             f"{type(model_or_baseline).__name__}"
         )
-    loader = DataLoader(test_ds, batch_size=batch_size, shuffle=False, num_workers=num_workers)
+    loader: Any = direct_batches(test_ds, batch_size) if num_workers == 0 else None
+    if loader is None:
+        loader = DataLoader(test_ds, batch_size=batch_size, shuffle=False, num_workers=num_workers)
     options = QtcOptions.of(test_ds)
     col = _run(model_or_baseline, loader, key, radius, future, dev, progress, options)
     if isinstance(model_or_baseline, DARNN) and was_training:

@@ -27,7 +27,7 @@ function that must score the predicted coordinates::
 from __future__ import annotations
 
 import operator
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -404,3 +404,34 @@ def dataset_attr(ds: Any, name: str, what: str = "the dataset") -> Any:
     if not hasattr(base, name):
         raise TypeError(f"{what} must be a ClusterDataset-like dataset with .{name}")
     return getattr(base, name)
+
+
+class DirectBatches:
+    """The batches of ``DataLoader(ds, batch_size)`` (no shuffling, no workers) made whole
+    by the base dataset's ``get_batch``: the same tensors, without splitting each batch
+    into items and stacking them again (:func:`direct_batches`)."""
+
+    def __init__(self, base: _BatchedItems, positions: np.ndarray, batch_size: int) -> None:
+        self.base = base
+        self.parts = [positions[i : i + batch_size] for i in range(0, len(positions), batch_size)]
+
+    def __len__(self) -> int:
+        return len(self.parts)
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        return (self.base.get_batch(p) for p in self.parts)
+
+
+def direct_batches(ds: Any, batch_size: int) -> DirectBatches | None:
+    """:class:`DirectBatches` of a dataset with ``get_batch`` (seen through Subsets), None
+    for any other dataset."""
+    from torch.utils.data import Subset
+
+    positions = np.arange(len(ds), dtype=np.int64)
+    base = ds
+    while isinstance(base, Subset):
+        positions = np.asarray(base.indices, dtype=np.int64)[positions]
+        base = base.dataset
+    if not isinstance(base, _BatchedItems):
+        return None
+    return DirectBatches(base, positions, batch_size)
