@@ -5,18 +5,17 @@ Run:  python benches/bench_stream.py                      (the demo's F^ts archi
 
 A synthetic café stream at 15 Hz: ``--agents`` people (default 60) walking in a 16 m x 10 m
 room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
-frame goes to three predictors in the same loop, in alternating order, so that they see the
-same machine load: F^ts at R = 3.7 m (the demo's: T_h = 5, T_f = 3.2 s = 48 steps, n* = 8, hidden
-64, motion features, heading frame, velocity residual; random weights without ``--model``: the
-network's cost does not depend on its weights)
-and constant velocity with the same window, the yardstick, both predicting for every agent;
-and F^ts predicting for one agent only (a robot's own cluster). Each ``update`` is the whole
-online path: the frame's checks, resampling, the clusters of the current step for every agent
+frame goes to every predictor in the same loop, in a new random order each frame (``--order``),
+so that they see the same machine load: F^ts at R = 3.7 m (the demo's: T_h = 5, T_f = 3.2 s =
+48 steps, n* = 8, hidden 64, motion features, heading frame, velocity residual; random weights
+without ``--model``: the network's cost does not depend on its weights) and constant velocity
+with the same window, the yardstick, both predicting for every agent; and F^ts predicting for
+one agent only (a robot's own cluster). Each ``update`` is the whole online path: the frame's
+checks, resampling, the clusters of the current step for every agent
 (``masi_fast.frame_samples``), the batch (a ``ClusterDataset``), ``predict_batch``, the labels
 and the summary. Printed per predictor: median, 90th and 99th percentile and the largest
-latency, and the network's share; then the machine's load during the run: the load average
-and how many of the cores other processes kept busy (from /proc/stat, minus this process).
-"""
+latency, and the network's share; then the machine's load during the run: the load average and
+how many of the cores other processes kept busy (from /proc/stat, minus this process)."""
 
 from __future__ import annotations
 
@@ -145,7 +144,11 @@ def _predictors(args: argparse.Namespace) -> list[Predictor]:
 
 
 def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[str, Any]:
-    """Every frame to every predictor, in alternating order (the same machine load)."""
+    """Every frame to every predictor, in a new random order each frame (``--order
+    shuffle``: each predictor follows every other as often, so none runs after itself with
+    its code and weights still in the caches more often than another), or forwards and
+    backwards in turn (``alternate``: the last of the list and the first then run twice in
+    a row at every turn, the others always after a neighbour)."""
     fps = preds[0].fps
     total = args.warmup + args.frames
     tracks, seen = _walkers(agents, total, fps, args.seed)
@@ -155,8 +158,12 @@ def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[
     egos = []
     for p in preds:
         p.reset()
+    rng = np.random.default_rng(args.seed)
     for f in range(total):
-        order = preds if f % 2 == 0 else preds[::-1]
+        if args.order == "shuffle":
+            order = [preds[i] for i in rng.permutation(len(preds))]
+        else:
+            order = preds if f % 2 == 0 else preds[::-1]
         for p in order:
             t0 = time.perf_counter()
             out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
@@ -202,6 +209,12 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--qtc6", action="store_true", help="also F^QTC-6 (factored, 730 states)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--order",
+        choices=["shuffle", "alternate"],
+        default="shuffle",
+        help="the predictors' order in each frame (default: a new random one)",
+    )
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     preds = _predictors(args)
