@@ -258,6 +258,29 @@ def test_changed_skip_weights_make_the_skip_tables_again():
         before = got
 
 
+@pytest.mark.parametrize("output", ["factored", "dictionary"])
+def test_embedding_table_is_the_models_embedding(output):
+    """The kernel's inputs are rows of a table of every state's embedding, made once per
+    export: the values ``DARNN._embed`` gives the history, bit for bit, and made again when
+    the embedding changes in place."""
+    classes = 730 if output == "factored" else 82
+    model = _perturbed(
+        DARNN(4, 5, 3, n_classes=classes, hidden=16, embedding_dim=8, output=output), seed=4
+    )
+    x = torch.randint(0, classes, (300, 5, 4), generator=torch.Generator().manual_seed(5))
+    for _ in range(2):
+        _, feats, _ = fast._qtc_inputs(model, x, None)
+        with torch.no_grad():
+            want = model._embed(x).numpy()
+        assert feats.dtype == np.float32 and np.array_equal(feats, want)
+        table = model.head.vectors if output == "factored" else model.embedding.weight
+        with torch.no_grad():
+            table.mul_(-1.5)
+    got = fast.forward(model, x, engine="rust", raw=True)
+    want = fast.forward(model, x, engine="torch", raw=True)
+    assert (got - want).abs().max().item() < 1e-4
+
+
 def _dataset(framework: str):
     from masi_model.windows.dataset import ClusterDataset
 

@@ -1,18 +1,17 @@
 """Prediction with a trained DA-RNN through masi_fast's Rust kernel instead of torch.
 
-Online prediction is 5 encoder and T_f decoder steps of small products, where torch spends
-most of its time per operation rather than on arithmetic; the kernel
-(:class:`masi_fast.darnn.DarnnKernel`, ``rust/src/darnn/``) runs the same recurrences with
-the same folded decoder (:mod:`masi_model.model.folded`) in f32, a batch's chunks shared
-by the calling thread and helper threads.
-For QTC indices the embeddings and the skips are still computed by the torch
-model's own functions (a few cheap operations), the kernel returns the output layer and the
-factored head's logits are torch's again. For coordinates the kernel also makes the inputs
-and turns the positions back from the heading frame (``rust/src/darnn/coords.rs``, the rules
-of :mod:`masi_model.model.motion`): about twenty small torch operations would otherwise cost
-as much as the network for one ego. The result equals the torch path up to float rounding
-(``tests/test_fast.py``); within the kernel every sample's arithmetic is the same whatever
-else is in its batch.
+Online prediction is 5 encoder and T_f decoder steps of small products, where torch spends most
+of its time per operation rather than on arithmetic; the kernel
+(:class:`masi_fast.darnn.DarnnKernel`, ``rust/src/darnn/``) runs the same recurrences with the
+same folded decoder (:mod:`masi_model.model.folded`) in f32, a batch's chunks shared by the
+calling thread and helper threads. For QTC indices the embeddings and the skips come from
+tables made by the torch model's own functions once per export (every state's embedding, the
+skips' rows), the kernel returns the output layer and the factored head's logits are torch's
+again. For coordinates the kernel also makes the inputs and turns the positions back from the
+heading frame (``rust/src/darnn/coords.rs``, the rules of :mod:`masi_model.model.motion`):
+about twenty small torch operations would otherwise cost as much as the network for one ego.
+The result equals the torch path up to float rounding (``tests/test_fast.py``); within the
+kernel every sample's arithmetic is the same whatever else is in its batch.
 
 Which path predicts: ``engine`` "auto" (the default: the kernel for a float32 model on the
 CPU, torch otherwise), "rust" (the kernel, an error where it cannot run) or "torch" (always
@@ -148,13 +147,15 @@ def _check_indices(model, x: torch.Tensor, prior: torch.Tensor | None) -> None:
 
 
 def _qtc_inputs(model, x: torch.Tensor, prior: torch.Tensor | None) -> tuple[Any, np.ndarray, list]:
-    """The kernel of a QTC model and its inputs: the embedded history (B, T_h, n, E)
-    (DARNN's first steps) and DARNN._skip's values as table rows the kernel reads at each
-    step (the tables made once per export, beside the kernel)."""
-    kernel, tables = _exported(model)
-    last = x[:, -1].long().numpy()
+    """The kernel of a QTC model and its inputs: the embedded history (B, T_h, n, E), rows
+    of the table of every state's embedding (DARNN._embed of each state: the same values),
+    and DARNN._skip's values as table rows the kernel reads at each step (the tables made
+    once per export, beside the kernel)."""
+    kernel, (embeddings, tables) = _exported(model)
+    states = x.long().numpy()
+    last = states[:, -1]
     rows = skip_rows(model, last, None if prior is None else prior.long().numpy(), tables)
-    return kernel, _np(model._embed(x)), rows
+    return kernel, embeddings[states], rows
 
 
 def _forward_qtc(model, x: torch.Tensor, raw: bool, prior: torch.Tensor | None) -> torch.Tensor:
@@ -215,12 +216,18 @@ def kernel_of(model: torch.nn.Module):
 
 
 def _exported(model: torch.nn.Module) -> tuple[Any, tuple | None]:
-    """(the model's kernel, its QTC skip tables or None), made again after a weight change."""
+    """(the model's kernel, None or for QTC (every state's embedding (C, E) float32, its skip
+    tables)), made again after a weight change."""
     key = _state_key(model)
     cached = _kernels.get(model)
     if cached is not None and cached[0] == key:
         return cached[1]
-    entry = (_build(model), skip_tables(model) if model.categorical else None)
+    qtc = None
+    if model.categorical:
+        with torch.no_grad():
+            every = torch.arange(model.n_classes)
+            qtc = (_np(model._embed(every)), skip_tables(model))
+    entry = (_build(model), qtc)
     _kernels[model] = (key, entry)
     return entry
 
