@@ -23,6 +23,7 @@ can be changed with :func:`set_engine` or for a block with :func:`using`; the CL
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import weakref
 from collections.abc import Iterator
@@ -70,6 +71,7 @@ def using(name: str | None) -> Iterator[None]:
         _engine = old
 
 
+@functools.cache
 def _kernel_class():
     try:
         from masi_fast.darnn import DarnnKernel
@@ -83,7 +85,9 @@ def _why_not(model: torch.nn.Module, x: torch.Tensor) -> str | None:
     share one device and dtype (``Module.to``), so its first one stands for all."""
     if _kernel_class() is None:
         return "this masi_fast has no DarnnKernel (rebuild it: pip install .)"
-    first = next(model.parameters())
+    first = _first_parameter(model)
+    if first is None:
+        return "the model has no parameters"
     if x.device.type != "cpu" or first.device.type != "cpu":
         return "the model or its input is not on the CPU"
     if first.dtype != torch.float32:
@@ -201,13 +205,36 @@ def decode_factored(scores: torch.Tensor, rule: str) -> tuple[torch.Tensor, torc
 def _state_key(model: torch.nn.Module) -> tuple:
     """Changes whenever a parameter or a submodule is replaced or a parameter changed in place
     (torch's version counter). The modules' own dicts walked directly: what
-    ``model.parameters()`` yields (shared ones twice), at a fraction of its cost per call."""
-    key, stack = [], [model]
+    ``model.parameters()`` yields (shared ones twice), at a fraction of its cost per call (a
+    plain loop: this runs once per prediction)."""
+    key: list = []
+    add = key.append
+    stack = [model]
     while stack:
         module = stack.pop()
-        key.extend((p.data_ptr(), p._version) for p in module._parameters.values() if p is not None)
-        stack.extend(m for m in module._modules.values() if m is not None)
+        if module is None:
+            continue
+        for p in module._parameters.values():
+            if p is not None:
+                add(p.data_ptr())
+                add(p._version)
+        stack.extend(module._modules.values())
     return tuple(key)
+
+
+def _first_parameter(model: torch.nn.Module) -> torch.Tensor | None:
+    """A parameter of the model (the first the walk of :func:`_state_key` meets), None if it
+    has none: ``next(model.parameters())`` without building its generator each call."""
+    stack = [model]
+    while stack:
+        module = stack.pop()
+        if module is None:
+            continue
+        for p in module._parameters.values():
+            if p is not None:
+                return p
+        stack.extend(module._modules.values())
+    return None
 
 
 def kernel_of(model: torch.nn.Module):
