@@ -145,10 +145,7 @@ impl Feedback {
                 embedding
             }
             Feedback::Factored { vectors } => {
-                let o = vectors.rows;
-                for (p, l) in state.probs.chunks_exact_mut(o).zip(out.chunks_exact(o)) {
-                    factored_probs(l, p);
-                }
+                factored_probs_rows(out, &mut state.probs, vectors.rows);
                 vectors
             }
         };
@@ -207,49 +204,175 @@ fn coords_step(
     }
 }
 
-/// The factored distribution's marginals (3m per-symbol values, then "impossible") of the
-/// scores theta (3m + 1): p(symbol i = v) = p(real) softmax_v(theta_i), p(impossible) =
-/// exp(theta_imp) / Z, Z = prod_i sum_v exp(theta_iv) + exp(theta_imp) (`qtc_head._parts`,
-/// there in logs). Here without logarithms (a library call each): with top_i the largest
-/// score of symbol i, S_i = sum_v exp(theta_iv - top_i) in [1, 3] and T = sum_i top_i, the
-/// odds of "real" against "impossible" are prod_i S_i exp(T - theta_imp), taken from the side
-/// whose exponent is not positive (no overflow).
+/// Rows of scores side by side in the factored marginals, one per vector lane.
+const LANES: usize = 8;
+
+type Lanes = [f32; LANES];
+
+/// [`factored_probs_lanes`] of every row of `scores` (rows of k) into `probs`, LANES rows at
+/// a time; the last rows padded with zero scores to one more block (lanes never mix).
 #[inline(always)]
-fn factored_probs(scores: &[f32], probs: &mut [f32]) {
-    let k = scores.len();
+fn factored_probs_rows(scores: &[f32], probs: &mut [f32], k: usize) {
+    let (mut padded, mut out) = (
+        [0.0f32; LANES * (3 * MAX_SYMBOLS + 1)],
+        [0.0f32; LANES * (3 * MAX_SYMBOLS + 1)],
+    );
+    for (p, block) in probs.chunks_mut(LANES * k).zip(scores.chunks(LANES * k)) {
+        if block.len() == LANES * k {
+            factored_probs_lanes(block, p, k);
+            continue;
+        }
+        padded[..LANES * k].fill(0.0);
+        padded[..block.len()].copy_from_slice(block);
+        factored_probs_lanes(&padded[..LANES * k], &mut out[..LANES * k], k);
+        p.copy_from_slice(&out[..p.len()]);
+    }
+}
+
+/// The factored distribution's marginals (3m per-symbol values, then "impossible") of LANES
+/// rows of scores theta (3m + 1 each), row l in lane l: p(symbol i = v) = p(real)
+/// softmax_v(theta_i), p(impossible) = exp(theta_imp) / Z, Z = prod_i sum_v exp(theta_iv) +
+/// exp(theta_imp) (`qtc_head._parts`, there in logs). Here without logarithms (a library call
+/// each): with top_i the largest score of symbol i, S_i = sum_v exp(theta_iv - top_i) in
+/// [1, 3] and T = sum_i top_i, the odds of "real" against "impossible" are prod_i S_i exp(T -
+/// theta_imp), taken from the side whose exponent is not positive (no overflow; both sides
+/// computed, each lane keeping its own). A lane's operations are those of one row alone, in
+/// the same order (the row version in the tests).
+#[inline(always)]
+fn factored_probs_lanes(scores: &[f32], probs: &mut [f32], k: usize) {
     let m = (k - 1) / 3;
-    let (mut total, mut product) = (0.0f32, 1.0f32);
-    let mut sums = [0.0f32; MAX_SYMBOLS];
-    // the scores less their symbol's largest, then all exponentials in one loop (vectorised;
-    // the same values as one symbol at a time)
+    let mut shifted = [[0.0f32; LANES]; 3 * MAX_SYMBOLS];
+    let mut total = [0.0f32; LANES];
     for i in 0..m {
-        let sym = &scores[3 * i..3 * i + 3];
-        let top = sym[0].max(sym[1]).max(sym[2]);
-        for v in 0..3 {
-            probs[3 * i + v] = sym[v] - top;
-        }
-        total += top;
-    }
-    for p in &mut probs[..3 * m] {
-        *p = math::exp(*p);
-    }
-    for (i, s) in sums.iter_mut().enumerate().take(m) {
-        *s = probs[3 * i] + probs[3 * i + 1] + probs[3 * i + 2];
-        product *= *s;
-    }
-    let gap = scores[k - 1] - total;
-    let (p_real, p_imp) = if gap > 0.0 {
-        let odds = math::exp(-gap) * product; // real : impossible
-        (odds / (1.0 + odds), 1.0 / (1.0 + odds))
-    } else {
-        let odds = math::exp(gap) / product; // impossible : real
-        (1.0 / (1.0 + odds), odds / (1.0 + odds))
-    };
-    for (i, &s) in sums.iter().enumerate().take(m) {
-        let scale = p_real / s;
-        for p in &mut probs[3 * i..3 * i + 3] {
-            *p *= scale;
+        for l in 0..LANES {
+            let sym = &scores[l * k + 3 * i..l * k + 3 * i + 3];
+            let top = sym[0].max(sym[1]).max(sym[2]);
+            for v in 0..3 {
+                shifted[3 * i + v][l] = sym[v] - top;
+            }
+            total[l] += top;
         }
     }
-    probs[k - 1] = p_imp;
+    for e in &mut shifted[..3 * m] {
+        for x in e.iter_mut() {
+            *x = math::exp(*x);
+        }
+    }
+    let (mut sums, mut product) = ([[0.0f32; LANES]; MAX_SYMBOLS], [1.0f32; LANES]);
+    for i in 0..m {
+        for l in 0..LANES {
+            sums[i][l] = shifted[3 * i][l] + shifted[3 * i + 1][l] + shifted[3 * i + 2][l];
+            product[l] *= sums[i][l];
+        }
+    }
+    let (mut p_real, mut p_imp): (Lanes, Lanes) = ([0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        let gap = scores[l * k + k - 1] - total[l];
+        let up = math::exp(-gap) * product[l]; // real : impossible
+        let down = math::exp(gap) / product[l]; // impossible : real
+        (p_real[l], p_imp[l]) = if gap > 0.0 {
+            (up / (1.0 + up), 1.0 / (1.0 + up))
+        } else {
+            (1.0 / (1.0 + down), down / (1.0 + down))
+        };
+    }
+    for i in 0..m {
+        for l in 0..LANES {
+            let scale = p_real[l] / sums[i][l];
+            for v in 0..3 {
+                probs[l * k + 3 * i + v] = shifted[3 * i + v][l] * scale;
+            }
+        }
+    }
+    for l in 0..LANES {
+        probs[l * k + k - 1] = p_imp[l];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The marginals of one row as the kernel took them before the lanes (the reference).
+    fn factored_probs(scores: &[f32], probs: &mut [f32]) {
+        let k = scores.len();
+        let m = (k - 1) / 3;
+        let (mut total, mut product) = (0.0f32, 1.0f32);
+        let mut sums = [0.0f32; MAX_SYMBOLS];
+        for i in 0..m {
+            let sym = &scores[3 * i..3 * i + 3];
+            let top = sym[0].max(sym[1]).max(sym[2]);
+            for v in 0..3 {
+                probs[3 * i + v] = sym[v] - top;
+            }
+            total += top;
+        }
+        for p in &mut probs[..3 * m] {
+            *p = math::exp(*p);
+        }
+        for (i, s) in sums.iter_mut().enumerate().take(m) {
+            *s = probs[3 * i] + probs[3 * i + 1] + probs[3 * i + 2];
+            product *= *s;
+        }
+        let gap = scores[k - 1] - total;
+        let (p_real, p_imp) = if gap > 0.0 {
+            let odds = math::exp(-gap) * product;
+            (odds / (1.0 + odds), 1.0 / (1.0 + odds))
+        } else {
+            let odds = math::exp(gap) / product;
+            (1.0 / (1.0 + odds), odds / (1.0 + odds))
+        };
+        for (i, &s) in sums.iter().enumerate().take(m) {
+            let scale = p_real / s;
+            for p in &mut probs[3 * i..3 * i + 3] {
+                *p *= scale;
+            }
+        }
+        probs[k - 1] = p_imp;
+    }
+
+    #[test]
+    fn marginals_in_lanes_are_the_rows_alone_bit_for_bit() {
+        // 0 to 3 blocks and a tail, m = 1, 2, 6, 16 symbols, -inf, NaN, ties, large gaps
+        let specials = [
+            f32::NEG_INFINITY,
+            f32::NAN,
+            0.5,
+            0.5,
+            60.0,
+            -60.0,
+            0.0,
+            100.0,
+        ];
+        for k in [4usize, 7, 19, 49] {
+            for rows in [0usize, 1, 7, 8, 9, 27] {
+                let mut seed = 11u64 + rows as u64;
+                let scores: Vec<f32> = (0..rows * k)
+                    .map(|i| {
+                        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                        let u = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+                        if i % 7 == 0 {
+                            specials[(seed >> 20) as usize % specials.len()]
+                        } else {
+                            u * 30.0
+                        }
+                    })
+                    .collect();
+                let mut got = vec![0.0f32; rows * k];
+                factored_probs_rows(&scores, &mut got, k);
+                for (j, row) in scores.chunks_exact(k).enumerate() {
+                    let mut want = vec![0.0f32; k];
+                    factored_probs(row, &mut want);
+                    for c in 0..k {
+                        let (g, w) = (got[j * k + c], want[c]);
+                        assert_eq!(
+                            g.to_bits(),
+                            w.to_bits(),
+                            "k {k}, row {j}, col {c}: {g} vs {w}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
