@@ -13,7 +13,9 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from masi_fast import build_samples, coord_windows, qtc_windows  # noqa: E402
+from masi_model.windows.build import limit  # noqa: E402
 from masi_model.windows.dataset import (  # noqa: E402
+    ClusterConcat,
     ClusterDataset,
     direct_batches,
     split_rows,
@@ -121,9 +123,15 @@ def test_direct_batches_are_the_loaders(scene, framework):
     """The evaluation's batches without a DataLoader: the loader's, tensor for tensor, for
     a dataset, a Subset and a Subset of a Subset; None for a dataset without get_batch."""
     tracks, s = scene
-    ds = ClusterDataset(tracks, s, framework, rows=np.arange(1, len(s), 2))
+    prior = {"velocity_prior": True} if framework == "qtc6" else {}
+    ds = ClusterDataset(tracks, s, framework, rows=np.arange(1, len(s), 2), **prior)
     inner = torch.utils.data.Subset(ds, np.random.default_rng(1).permutation(len(ds))[:20])
-    for data in (ds, inner, torch.utils.data.Subset(inner, [5, 0, 19, 3, 3, 7, 11])):
+    parts = [
+        ClusterDataset(tracks, s, framework, rows=np.arange(i, len(s), 3), **prior)
+        for i in range(2)
+    ]
+    joined = limit(ClusterConcat(parts), 25, seed=3)  # a Subset of two scenes' parts
+    for data in (ds, inner, torch.utils.data.Subset(inner, [5, 0, -1, 3, 3, 7, 11]), joined):
         direct = direct_batches(data, 3)
         loader = list(torch.utils.data.DataLoader(data, batch_size=3, shuffle=False))
         assert direct is not None and len(direct) == len(loader) == -(-len(data) // 3)
@@ -133,6 +141,8 @@ def test_direct_batches_are_the_loaders(scene, framework):
                 assert got[key].dtype == want[key].dtype
                 torch.testing.assert_close(got[key], want[key], rtol=0, atol=0, equal_nan=True)
     assert direct_batches(torch.utils.data.TensorDataset(torch.zeros(4)), 2) is None
+    with pytest.raises(TypeError, match="integers"):  # as the loader's items would refuse them
+        direct_batches(torch.utils.data.Subset(ds, [0.5, 1.0]), 2)
 
 
 @pytest.mark.parametrize("framework", ["qtc4", "ts"])

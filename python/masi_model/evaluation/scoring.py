@@ -317,7 +317,8 @@ def evaluate(
         test_ds: a ``ClusterDataset`` (or a ``torch.utils.data.Subset`` of one).
         batch_size: evaluation batch size (latency per batch is measured at this size).
         device: "auto" (CUDA when present), "cpu", "cuda", ... (the network only).
-        num_workers: DataLoader workers.
+        num_workers: DataLoader workers (0: a ClusterDataset-like ``test_ds`` makes each
+            batch whole itself, no DataLoader).
         progress: show a tqdm bar.
         fps: frame rate of the scene; when given, entries also hold ``horizon_s`` and
             ``history_s`` (steps / fps), otherwise those are None.

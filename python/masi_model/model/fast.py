@@ -152,7 +152,8 @@ def _check_indices(model, x: torch.Tensor, prior: torch.Tensor | None) -> None:
 
 def _qtc_inputs(model, x: torch.Tensor, prior: torch.Tensor | None) -> tuple[Any, np.ndarray, list]:
     """The kernel of a QTC model and its inputs: the embedded history (B, T_h, n, E), rows
-    of the table of every state's embedding (DARNN._embed of each state: the same values),
+    of the table of every state's embedding (DARNN._embed of each state: the values
+    ``_embed`` gives a batch, as long as the one-hot product sums a row alike in any batch),
     and DARNN._skip's values as table rows the kernel reads at each step (the tables made
     once per export, beside the kernel)."""
     kernel, (embeddings, tables) = _exported(model)
@@ -206,7 +207,8 @@ def _state_key(model: torch.nn.Module) -> tuple:
     """Changes whenever a parameter or a submodule is replaced or a parameter changed in place
     (torch's version counter). The modules' own dicts walked directly: what
     ``model.parameters()`` yields (shared ones twice), at a fraction of its cost per call (a
-    plain loop: this runs once per prediction)."""
+    plain loop: this runs once per prediction). Not seen: a change through ``p.data`` (a
+    tensor with its own version counter), which torch's optimisers do not make."""
     key: list = []
     add = key.append
     stack = [model]
@@ -223,8 +225,9 @@ def _state_key(model: torch.nn.Module) -> tuple:
 
 
 def _first_parameter(model: torch.nn.Module) -> torch.Tensor | None:
-    """A parameter of the model (the first the walk of :func:`_state_key` meets), None if it
-    has none: ``next(model.parameters())`` without building its generator each call."""
+    """A parameter of the model (the first the walk of :func:`_state_key` meets, not always
+    ``next(model.parameters())``), None if it has none; cheaper than building
+    ``model.parameters()``'s generator each call."""
     stack = [model]
     while stack:
         module = stack.pop()

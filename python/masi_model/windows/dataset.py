@@ -429,8 +429,8 @@ def direct_batches(ds: Any, batch_size: int) -> DirectBatches | None:
 
     positions = np.arange(len(ds), dtype=np.int64)
     base = ds
-    while isinstance(base, Subset):
-        positions = np.asarray(base.indices, dtype=np.int64)[positions]
+    while isinstance(base, Subset):  # its indices checked as the loader's items would be
+        positions = _positions(np.asarray(base.indices), len(base.dataset))[positions]
         base = base.dataset
     if not isinstance(base, _BatchedItems):
         return None

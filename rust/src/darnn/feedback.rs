@@ -213,6 +213,7 @@ type Lanes = [f32; LANES];
 /// a time; the last rows padded with zero scores to one more block (lanes never mix).
 #[inline(always)]
 fn factored_probs_rows(scores: &[f32], probs: &mut [f32], k: usize) {
+    debug_assert_eq!(scores.len(), probs.len());
     let (mut padded, mut out) = (
         [0.0f32; LANES * (3 * MAX_SYMBOLS + 1)],
         [0.0f32; LANES * (3 * MAX_SYMBOLS + 1)],
