@@ -85,9 +85,10 @@ def _why_not(model: torch.nn.Module, x: torch.Tensor) -> str | None:
     share one device and dtype (``Module.to``), so its first one stands for all."""
     if _kernel_class() is None:
         return "this masi_fast has no DarnnKernel (rebuild it: pip install .)"
-    first = _first_parameter(model)
-    if first is None:
+    params = _parameters(model, first=True)
+    if not params:
         return "the model has no parameters"
+    first = params[0]
     if x.device.type != "cpu" or first.device.type != "cpu":
         return "the model or its input is not on the CPU"
     if first.dtype != torch.float32:
@@ -203,41 +204,34 @@ def decode_factored(scores: torch.Tensor, rule: str) -> tuple[torch.Tensor, torc
     return torch.from_numpy(states).view(shape), torch.from_numpy(log_p).view(shape)
 
 
+def _parameters(model: torch.nn.Module, first: bool = False) -> list[torch.Tensor]:
+    """What ``model.parameters()`` yields (shared ones twice; in another order), the modules'
+    own dicts walked in a plain loop, at a fraction of its cost (this runs at each
+    prediction); with ``first``, only the first one met (or none)."""
+    found: list[torch.Tensor] = []
+    stack = [model]
+    while stack:
+        module = stack.pop()
+        if module is None:
+            continue
+        for p in module._parameters.values():
+            if p is not None:
+                found.append(p)
+                if first:
+                    return found
+        stack.extend(module._modules.values())
+    return found
+
+
 def _state_key(model: torch.nn.Module) -> tuple:
     """Changes whenever a parameter or a submodule is replaced or a parameter changed in place
-    (torch's version counter). The modules' own dicts walked directly: what
-    ``model.parameters()`` yields (shared ones twice), at a fraction of its cost per call (a
-    plain loop: this runs once per prediction). Not seen: a change through ``p.data`` (a
-    tensor with its own version counter), which torch's optimisers do not make."""
+    (torch's version counter). Not seen: a change through ``p.data`` (a tensor with its own
+    version counter), which torch's optimisers do not make."""
     key: list = []
-    add = key.append
-    stack = [model]
-    while stack:
-        module = stack.pop()
-        if module is None:
-            continue
-        for p in module._parameters.values():
-            if p is not None:
-                add(p.data_ptr())
-                add(p._version)
-        stack.extend(module._modules.values())
+    for p in _parameters(model):
+        key.append(p.data_ptr())
+        key.append(p._version)
     return tuple(key)
-
-
-def _first_parameter(model: torch.nn.Module) -> torch.Tensor | None:
-    """A parameter of the model (the first the walk of :func:`_state_key` meets, not always
-    ``next(model.parameters())``), None if it has none; cheaper than building
-    ``model.parameters()``'s generator each call."""
-    stack = [model]
-    while stack:
-        module = stack.pop()
-        if module is None:
-            continue
-        for p in module._parameters.values():
-            if p is not None:
-                return p
-        stack.extend(module._modules.values())
-    return None
 
 
 def kernel_of(model: torch.nn.Module):

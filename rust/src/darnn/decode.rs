@@ -283,6 +283,7 @@ fn first_extreme(v: [f32; 3], largest: bool) -> usize {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::scores_with_specials;
     use super::*;
 
     #[test]
@@ -291,18 +292,7 @@ mod tests {
         // it got among LANES - 1 others, over -inf, NaN, ties and large scores
         let specials = [f32::NEG_INFINITY, f32::NAN, 0.5, 0.5, 40.0, -40.0, 0.0];
         for k in [4usize, 7, 13, 19] {
-            let mut seed = 7u64;
-            let rows: Vec<f32> = (0..LANES * k * 9 + 3 * k)
-                .map(|i| {
-                    seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-                    let u = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
-                    if i % 11 == 0 {
-                        specials[(seed >> 20) as usize % specials.len()]
-                    } else {
-                        u * 12.0
-                    }
-                })
-                .collect();
+            let rows = scores_with_specials(LANES * k * 9 + 3 * k, 7, 11, &specials, 12.0);
             let n = rows.len() / k;
             for rule in [Rule::Argmax, Rule::MinDistance] {
                 let (mut s, mut l) = (vec![0i64; n], vec![0.0f32; n]);

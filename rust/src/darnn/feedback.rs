@@ -292,6 +292,7 @@ fn factored_probs_lanes(scores: &[f32], probs: &mut [f32], k: usize) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::scores_with_specials;
     use super::*;
 
     /// The marginals of one row as the kernel took them before the lanes (the reference).
@@ -347,18 +348,7 @@ mod tests {
         ];
         for k in [4usize, 7, 19, 49] {
             for rows in [0usize, 1, 7, 8, 9, 27] {
-                let mut seed = 11u64 + rows as u64;
-                let scores: Vec<f32> = (0..rows * k)
-                    .map(|i| {
-                        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-                        let u = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
-                        if i % 7 == 0 {
-                            specials[(seed >> 20) as usize % specials.len()]
-                        } else {
-                            u * 30.0
-                        }
-                    })
-                    .collect();
+                let scores = scores_with_specials(rows * k, 11 + rows as u64, 7, &specials, 30.0);
                 let mut got = vec![0.0f32; rows * k];
                 factored_probs_rows(&scores, &mut got, k);
                 for (j, row) in scores.chunks_exact(k).enumerate() {

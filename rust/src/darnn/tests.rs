@@ -3,6 +3,29 @@
 
 use super::math;
 
+/// `len` pseudo-random scores in (-scale / 2, scale / 2), every `every`-th one of `specials`
+/// instead (infinities, NaN, ties): the rows of the decoding's and the feedback's bit tests.
+pub(super) fn scores_with_specials(
+    len: usize,
+    seed: u64,
+    every: usize,
+    specials: &[f32],
+    scale: f32,
+) -> Vec<f32> {
+    let mut seed = seed;
+    (0..len)
+        .map(|i| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            let u = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+            if i % every == 0 {
+                specials[(seed >> 20) as usize % specials.len()]
+            } else {
+                u * scale
+            }
+        })
+        .collect()
+}
+
 fn ulps(a: f32, b: f64) -> f64 {
     let b32 = b as f32;
     ((a - b32).abs() as f64) / (b32.abs().max(f32::MIN_POSITIVE) as f64 * f32::EPSILON as f64)
