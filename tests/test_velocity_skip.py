@@ -169,6 +169,13 @@ def test_the_kernels_skips_are_torchs_bit_for_bit(output, skips):
     with torch.no_grad():
         ref = fast.forward(model, feats, engine="torch", raw=True, prior=torch.from_numpy(prior))
     np.testing.assert_allclose(kernel.numpy(), ref.numpy(), atol=2e-5, rtol=1e-5)
+    # the kernel reads a table where it lies; one that is not contiguous gives the same bits
+    k, emb, used = fast._qtc_inputs(model, feats, torch.from_numpy(prior))
+    strided = [(np.asfortranarray(t), s) for t, s in used]
+    assert not strided[0][0].flags.c_contiguous
+    direct = k.forward(emb, model.future, skip_rows=used)
+    assert np.array_equal(direct, kernel.numpy())
+    assert np.array_equal(k.forward(emb, model.future, skip_rows=strided), direct)
     if velocity:
         with pytest.raises(ValueError, match="prior"):
             skip_rows(model, last, None)

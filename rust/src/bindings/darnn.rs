@@ -242,7 +242,7 @@ impl<'py> SkipArg<'py> {
         }
     }
 
-    /// The kernel's view of it (a table's values copied: C x O floats).
+    /// The kernel's view of it (a table read where it lies; copied only if not contiguous).
     fn view(&self) -> Option<Skip<'_>> {
         match self {
             SkipArg::None => None,
@@ -250,9 +250,14 @@ impl<'py> SkipArg<'py> {
             SkipArg::Rows(parts) => Some(Skip::Rows(
                 parts
                     .iter()
-                    .map(|(t, s)| {
-                        let t = t.as_array();
-                        (t.iter().copied().collect(), t.ncols(), s.as_array())
+                    .map(|(table, values, states)| {
+                        // C order only (a Fortran-ordered table's slice would be its columns)
+                        let values = values.as_deref().or_else(|| table.as_array().to_slice());
+                        (
+                            values.unwrap_or_default(),
+                            table.as_array().ncols(),
+                            states.as_array(),
+                        )
                     })
                     .collect(),
             )),
@@ -260,8 +265,13 @@ impl<'py> SkipArg<'py> {
     }
 }
 
-/// `skip_rows`' pairs as arrays: (table (C, O) float32, states (B, S, n) int64).
-type SkipPart<'py> = (PyReadonlyArray2<'py, f32>, PyReadonlyArray3<'py, i64>);
+/// `skip_rows`' pairs as arrays: (table (C, O) float32, a contiguous copy of its values when
+/// it is not contiguous itself, states (B, S, n) int64).
+type SkipPart<'py> = (
+    PyReadonlyArray2<'py, f32>,
+    Option<Vec<f32>>,
+    PyReadonlyArray3<'py, i64>,
+);
 
 fn skip_parts<'py>(
     parts: &[(Bound<'py, PyAny>, Bound<'py, PyAny>)],
@@ -269,13 +279,15 @@ fn skip_parts<'py>(
     parts
         .iter()
         .map(|(table, states)| {
-            let table = table.extract().map_err(|_| {
+            let table: PyReadonlyArray2<f32> = table.extract().map_err(|_| {
                 KernelError::Shape("skip_rows tables must be 2-D float32 arrays".into())
             })?;
             let states = states.extract().map_err(|_| {
                 KernelError::Shape("skip_rows states must be 3-D int64 arrays".into())
             })?;
-            Ok((table, states))
+            let view = table.as_array();
+            let copy = (!view.is_standard_layout()).then(|| view.iter().copied().collect());
+            Ok((table, copy, states))
         })
         .collect()
 }

@@ -11,12 +11,11 @@ use crate::error::{KernelError, KernelResult};
 pub enum Skip<'a> {
     /// (B, S, n, O) values, S = 1 (the same at every step) or `future` (one per step).
     Dense(ArrayView4<'a, f32>),
-    /// One or two parts, each a table (its values row-major and its number of columns, O)
-    /// and states (B, S, n)
-    /// with S = 1 or `future`: step t adds, per sample and series, the part's table row of
-    /// its state at step min(t, S - 1); two parts' rows are summed first (first + second), as
-    /// the dense array of their sum would hold them.
-    Rows(Vec<(Vec<f32>, usize, ArrayView3<'a, i64>)>),
+    /// One or two parts, each a table (its values row-major, borrowed, and its number of
+    /// columns, O) and states (B, S, n) with S = 1 or `future`: step t adds, per sample and
+    /// series, the part's table row of its state at step min(t, S - 1); two parts' rows are
+    /// summed first (first + second), as the dense array of their sum would hold them.
+    Rows(Vec<(&'a [f32], usize, ArrayView3<'a, i64>)>),
 }
 
 impl Skip<'_> {
@@ -83,7 +82,7 @@ impl Skip<'_> {
                     .iter()
                     .map(|(table, _, states)| {
                         let s = states.slice(ndarray::s![lo..hi, .., ..]);
-                        (&table[..], s.iter().copied().collect(), states.shape()[1])
+                        (*table, s.iter().copied().collect(), states.shape()[1])
                     })
                     .collect(),
             ),

@@ -354,7 +354,7 @@ fn a_skip_as_table_rows_is_the_dense_skip_bit_for_bit() {
         t_last[last[[i, 0, k]] as usize * o + c]
     });
     let rows = |parts: Vec<(&Vec<f32>, ndarray::ArrayView3<i64>)>| {
-        let parts = parts.into_iter().map(|(t, s)| (t.clone(), o, s)).collect();
+        let parts = parts.into_iter().map(|(t, s)| (&t[..], o, s)).collect();
         net.forward(feats.view(), Some(Skip::Rows(parts)), None, future)
     };
     let want = net.forward(feats.view(), Some(Skip::Dense(dense.view())), None, future);
@@ -374,7 +374,7 @@ fn a_skip_as_table_rows_is_the_dense_skip_bit_for_bit() {
         rows(vec![(&t_prior, wrong.view())]),
         Err(KernelError::Value(_))
     ));
-    let narrow = vec![(t_last.clone(), o - 1, last.view())];
+    let narrow = vec![(&t_last[..], o - 1, last.view())];
     assert!(matches!(
         net.forward(feats.view(), Some(Skip::Rows(narrow)), None, future),
         Err(KernelError::Shape(_))
