@@ -45,10 +45,10 @@ fn poisoned() -> KernelError {
     KernelError::Value("DA-RNN: a prediction thread failed".into())
 }
 
-/// A row-major f32 matrix, kept also packed for the products (`math::pack`).
+/// An f32 matrix, given row-major and kept packed for the products (`math::pack`): the only
+/// layout they read.
 #[derive(Clone, Debug)]
 pub struct Mat {
-    pub data: Vec<f32>,
     pub rows: usize,
     pub cols: usize,
     packed: Vec<f32>,
@@ -64,12 +64,7 @@ impl Mat {
             )));
         }
         let packed = math::pack(&data, rows, cols);
-        Ok(Mat {
-            data,
-            rows,
-            cols,
-            packed,
-        })
+        Ok(Mat { rows, cols, packed })
     }
 
     fn shape(&self) -> [usize; 2] {

@@ -168,35 +168,35 @@ fn random_network(
 ) -> super::Network {
     use super::{Mat, Weights};
     let mut seed = 12345u64;
-    let mut mat = |rows: usize, cols: usize| {
-        let data = (0..rows * cols)
+    let mut vals = |len: usize| -> Vec<f32> {
+        (0..len)
             .map(|_| {
                 seed = seed
                     .wrapping_mul(6364136223846793005)
                     .wrapping_add(1442695040888963407);
                 ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.3
             })
-            .collect();
-        Mat::new(data, rows, cols, "m").unwrap()
+            .collect()
     };
+    let mat = |data: Vec<f32>, rows: usize, cols: usize| Mat::new(data, rows, cols, "m").unwrap();
     let (ai, at, g) = (th, h, 4 * h);
     let w = Weights {
-        w_e: mat(2 * h, ai),
-        u_e: mat(th * f, ai),
-        u_e_bias: mat(1, ai).data,
-        v_e: mat(1, ai).data,
-        enc_ih: mat(n * f, g),
-        enc_hh: mat(h, g),
-        enc_bias: mat(1, g).data,
-        u_d: mat(h, at),
-        u_d_bias: mat(1, at).data,
-        w_d: mat(2 * h, at),
-        v_d: mat(1, at).data,
-        dec_prev: mat(n * f, g),
-        dec_hh: mat(h, g),
-        ctx: mat(h, g + n * o),
-        ctx_bias: mat(1, g + n * o).data,
-        out_d: mat(h, n * o),
+        w_e: mat(vals(2 * h * ai), 2 * h, ai),
+        u_e: mat(vals(th * f * ai), th * f, ai),
+        u_e_bias: vals(ai),
+        v_e: vals(ai),
+        enc_ih: mat(vals(n * f * g), n * f, g),
+        enc_hh: mat(vals(h * g), h, g),
+        enc_bias: vals(g),
+        u_d: mat(vals(h * at), h, at),
+        u_d_bias: vals(at),
+        w_d: mat(vals(2 * h * at), 2 * h, at),
+        v_d: vals(at),
+        dec_prev: mat(vals(n * f * g), n * f, g),
+        dec_hh: mat(vals(h * g), h, g),
+        ctx: mat(vals(h * (g + n * o)), h, g + n * o),
+        ctx_bias: vals(g + n * o),
+        out_d: mat(vals(h * n * o), h, n * o),
     };
     super::Network::new(w, th, n, fb).unwrap()
 }
