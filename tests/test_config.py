@@ -245,8 +245,8 @@ def test_single_scene_is_one_ethucy_file_split_in_time():
     )
     assert cfg["samples"]["radii"] == [1.2, 3.7] and cfg["samples"]["horizons_s"] == [3.2, 4.8]
     assert cfg["split"] == {"how": "chronological", "fractions": [0.8, 0.1, 0.1]}
-    budget = dict(batch_size=64, epochs=20, max_batches_per_epoch=15, patience=8)
-    assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=600, **budget)
+    budget = dict(batch_size=64, epochs=20, max_batches_per_epoch=30, patience=8)
+    assert cfg["train"] == dict(config.DEFAULTS["train"], max_val_samples=2000, **budget)
     assert cfg["train"]["select"] == "metric" and cfg["report"]["replay"] is False
 
 
