@@ -14,6 +14,8 @@ import torch
 import masi_fast
 from masi_model.evaluation import predict_batch
 from masi_model.evaluation.baselines import ConstantVelocity, Persistence
+from masi_model.evaluation.labels import DEFAULT_OPTIONS
+from masi_model.evaluation.own_frame import Windows, with_own_tracks
 from masi_model.model import DARNN
 from masi_model.stream import (
     Predictor,
@@ -98,8 +100,10 @@ def _movers(frame):
 def test_replayed_scene_gives_the_offline_predictions(framework, options):
     """Frame by frame, every offline sample of the window ending at the frame is an online
     ego with the same members and the same batch row; where the batches hold the same egos the
-    predictions are identical, elsewhere they differ only by float rounding. With the model
-    options that read the mask and the last states too."""
+    predictions are identical (F^ts's strangers taken from their own windows among them, as
+    the evaluation takes them), elsewhere they differ only by float rounding (F^ts: the egos'
+    tracks; a stranger's own window may be online only). With the model options that read the
+    mask and the last states too."""
     scene = _scene()
     key = {"QTC-4": "qtc4", "QTC-6": "qtc6"}.get(framework, "ts")
     model = {"cv": ConstantVelocity(), "persist": Persistence()}.get(framework)
@@ -110,7 +114,7 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
     # Gaps in a recorded scene stay gaps with the scene's own resampling rule (consecutive
     # frames only); the default 0.5 s would bridge the three missing steps of agent 3.
     online = _predictor(model, framework, scene, max_gap_s=1.5 / FPS, full_probs=True)
-    compared = same = 0
+    compared = same = moved = 0
     for f, frame in enumerate(replay_frames(scene)):
         out = online.update(*_movers(frame))
         assert out.step == f and out.time == pytest.approx(f / FPS)
@@ -128,6 +132,13 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
         )
         np.testing.assert_array_equal(out.members[at], want_members)
         ref = predict_batch(model, truth, framework=key, radius=R, future=F, with_probs=True)
+        own = isinstance(model, DARNN) and ref.coords is not None
+        if own:
+            zero = np.zeros(len(rows), dtype=np.int64)
+            win = Windows(zero, samples.ego[rows], zero, samples.members[rows])
+            joint = ref.coords
+            ref = with_own_tracks(ref, truth, win, R, DEFAULT_OPTIONS)
+            moved += not np.array_equal(ref.coords, joint, equal_nan=True)
         compared += 1
         exact = len(at) == len(out.egos)
         same += exact
@@ -139,7 +150,10 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
             if exact or framework == "cv":
                 np.testing.assert_array_equal(out.coords[at], world)
             else:
-                np.testing.assert_allclose(out.coords[at], world, rtol=0, atol=1e-5)
+                slots = slice(0, 1) if own else slice(None)
+                np.testing.assert_allclose(
+                    out.coords[at][:, :, slots], world[:, :, slots], rtol=0, atol=1e-5
+                )
         if ref.probs is not None:
             picked = np.take_along_axis(ref.probs, ref.labels[framework][..., None], -1)
             np.testing.assert_allclose(ref.state_probs, picked[..., 0], rtol=0, atol=1e-6)
@@ -149,6 +163,7 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
             else:
                 np.testing.assert_allclose(out.probs[at], ref.probs, rtol=0, atol=1e-5)
     assert compared >= 40 and same >= 20
+    assert moved >= 5 or framework != "ts", moved  # strangers' own tracks were used
 
 
 def _irregular(seed: int):

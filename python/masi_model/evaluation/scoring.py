@@ -35,6 +35,7 @@ from ..model import fast
 from ..model.darnn import DARNN
 from ..model.devices import resolve_device, sync
 from ..windows.dataset import dataset_attr, direct_batches
+from . import own_frame
 from .baselines import ConstantVelocity, Persistence
 from .labels import DEFAULT_OPTIONS, QtcOptions, qtc_from_coords
 from .metrics import displacement_errors, label_scores
@@ -195,6 +196,7 @@ class _Collector:
     def __init__(self) -> None:
         self.labels: dict[str, tuple[list, list]] = {}
         self.coords: tuple[list, list, list] = ([], [], [])
+        self.inputs: list[dict[str, torch.Tensor]] = []  # what coordinates are labelled with
         self.time_s = 0.0
         self.batches = 0
         self.samples = 0
@@ -211,6 +213,7 @@ class _Collector:
             self.coords[0].append(pred.coords)
             self.coords[1].append(batch["y"].numpy())
             self.coords[2].append(batch["y_mask"].numpy())
+            self.inputs.append({k: batch[k] for k in ("x", "x_mask", "anchor", "anchor_mask")})
 
 
 def _run(
@@ -294,6 +297,8 @@ def _collect(
         loader = DataLoader(test_ds, batch_size=batch_size, shuffle=False, num_workers=num_workers)
     options = QtcOptions.of(test_ds)
     col = _run(model_or_baseline, loader, key, radius, future, dev, progress, options)
+    if isinstance(model_or_baseline, DARNN) and key == "ts":  # strangers in their own frame
+        own_frame.relabel_collected(col, own_frame.window_ids(test_ds), radius, options)
     if isinstance(model_or_baseline, DARNN) and was_training:
         model_or_baseline.train()
     return col, key, history, future, radius, dev

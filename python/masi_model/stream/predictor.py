@@ -18,6 +18,7 @@ import masi_fast
 from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
 from ..evaluation.labels import DEFAULT_OPTIONS
+from ..evaluation.own_frame import Windows, with_own_tracks
 from ..evaluation.scoring import predict_batch
 from ..frameworks import PREDICTORS, get_framework
 from .events import approach_events, sentence
@@ -395,6 +396,10 @@ class Predictor:
             options=self.qtc_options,
             engine=self.engine,
         )
+        if pred.coords is not None and not isinstance(self.model, ConstantVelocity):
+            zero = np.zeros(n, dtype=np.int64)  # one scene, one step: strangers who are egos too
+            win = Windows(zero, np.asarray(samples.ego), zero, np.asarray(samples.members))
+            pred = with_own_tracks(pred, batch, win, self.radius, self.qtc_options)
         members = np.where(samples.members >= 0, ids_arr[np.maximum(samples.members, 0)], "")
         coords = None
         if pred.coords is not None:
