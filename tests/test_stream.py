@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -133,11 +134,13 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
         np.testing.assert_array_equal(out.members[at], want_members)
         ref = predict_batch(model, truth, framework=key, radius=R, future=F, with_probs=True)
         own = isinstance(model, DARNN) and ref.coords is not None
-        if own:
+        if own:  # F^ts's strangers from their own rows, by predict_batch and as evaluate does
             zero = np.zeros(len(rows), dtype=np.int64)
             win = Windows(zero, samples.ego[rows], zero, samples.members[rows])
             joint = ref.coords
-            ref = with_own_tracks(ref, truth, win, R, DEFAULT_OPTIONS)
+            ref = predict_batch(model, truth, framework=key, radius=R, future=F, windows=win)
+            again = with_own_tracks(replace(ref, coords=joint), truth, win, R, DEFAULT_OPTIONS)
+            np.testing.assert_array_equal(again.coords, ref.coords)
             moved += not np.array_equal(ref.coords, joint, equal_nan=True)
         compared += 1
         exact = len(at) == len(out.egos)

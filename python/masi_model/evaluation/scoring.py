@@ -113,6 +113,7 @@ def predict_batch(
     with_probs: bool = False,
     options: QtcOptions = DEFAULT_OPTIONS,
     engine: str | None = None,
+    windows: Any = None,
 ) -> BatchPrediction:
     """Predict one batch of a ``ClusterDataset`` (the dict of its batched tensors).
 
@@ -122,7 +123,9 @@ def predict_batch(
     ``future`` its R and T_f, ``options`` the QTC options its true labels were made with
     (:meth:`QtcOptions.of` the dataset): predicted coordinates and persistence are labelled
     with the same. ``engine`` picks the network's path (:mod:`masi_model.model.fast`: "auto",
-    "rust", "torch"; None = the default).
+    "rust", "torch"; None = the default). ``windows`` (:class:`own_frame.Windows` of the rows):
+    F^ts's strangers take their own rows' ego tracks (a stream's frame; :func:`evaluate` does
+    it over the whole dataset).
     """
     spec = BY_KEY[framework]
     if isinstance(predictor, DARNN):
@@ -135,7 +138,11 @@ def predict_batch(
             out = fast.forward(predictor, x, mask, engine)
             sync(dev)
             seconds = time.perf_counter() - t0
-            return _from_coords("ts", out.float().cpu().numpy(), batch, radius, seconds, options)
+            pred = out.float().cpu().numpy()
+            if windows is not None:
+                inputs = (batch[k].numpy() for k in ("x", "x_mask", "anchor"))
+                pred = own_frame.strangers_own_tracks(pred, *inputs, windows)
+            return _from_coords("ts", pred, batch, radius, seconds, options)
         # the constant-velocity states matter only to a model that reads them
         prior = batch.get("prior") if predictor.velocity_skip else None
         prior = None if prior is None else prior.to(dev)

@@ -18,7 +18,7 @@ import masi_fast
 from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
 from ..evaluation.labels import DEFAULT_OPTIONS
-from ..evaluation.own_frame import Windows, with_own_tracks
+from ..evaluation.own_frame import Windows
 from ..evaluation.scoring import predict_batch
 from ..frameworks import PREDICTORS, get_framework
 from .events import approach_events, sentence
@@ -385,6 +385,8 @@ class Predictor:
             return empty
         ds = self._dataset(tracks, samples)
         batch = ds.get_batch(np.arange(n), future=False)
+        zero = np.zeros(n, dtype=np.int64)  # one scene, one step: F^ts's strangers' own tracks
+        win = Windows(zero, np.asarray(samples.ego), zero, np.asarray(samples.members))
         pred = predict_batch(
             self.model,
             batch,
@@ -395,11 +397,8 @@ class Predictor:
             with_probs=self.full_probs,
             options=self.qtc_options,
             engine=self.engine,
+            windows=win,
         )
-        if pred.coords is not None and not isinstance(self.model, ConstantVelocity):
-            zero = np.zeros(n, dtype=np.int64)  # one scene, one step: strangers who are egos too
-            win = Windows(zero, np.asarray(samples.ego), zero, np.asarray(samples.members))
-            pred = with_own_tracks(pred, batch, win, self.radius, self.qtc_options)
         members = np.where(samples.members >= 0, ids_arr[np.maximum(samples.members, 0)], "")
         coords = None
         if pred.coords is not None:
