@@ -266,6 +266,7 @@ def test_pretrain_ethucy_is_the_shipped_sets_config():
     assert cfg["train"]["preset"] == "masi" and cfg["train"]["velocity_skip"] is True
     shipped = pretrained.made_with(pretrained.resolve("pretrained:ethucy") / "config.toml")
     assert cfg["train"]["shrink"] == [] == shipped["train"]["shrink"]  # made before it
+    assert cfg["train"]["own_frame"] is False is shipped["train"]["own_frame"]  # and this
     for key in ("samples", "split", "train", "seed"):
         assert shipped[key] == cfg[key], key
 

@@ -109,7 +109,8 @@ def _scene_and_model(radius):
     tracks[rng.random((t, agents)) < 0.05] = np.nan
     samples = masi_fast.build_samples(tracks, radius, 4, 3, max_members=4)
     torch.manual_seed(0)
-    model = DARNN(5, 4, 3, residual="velocity", coord_features="motion", heading_frame=True)
+    kw = {"residual": "velocity", "coord_features": "motion", "heading_frame": True}
+    model = DARNN(5, 4, 3, own_frame=True, **kw)
     with torch.no_grad():
         for p in model.parameters():
             p.add_(0.2 * torch.randn_like(p))  # away from constant velocity
@@ -118,8 +119,9 @@ def _scene_and_model(radius):
 
 @pytest.mark.parametrize("radius", [0.8, 3.7])
 def test_evaluate_labels_strangers_from_their_own_windows(radius):
-    """Whole-dataset evaluation (any batch size, a Subset, a ClusterConcat of two copies) gives
-    the labels of the reference composition; within 0.8 m every member is a companion."""
+    """Whole-dataset evaluation (any batch size, a ClusterConcat of two copies) gives the labels
+    of the reference composition, and the joint ones without ``own_frame``; within 0.8 m every
+    member is a companion."""
     tracks, samples, model = _scene_and_model(radius)
     ds = ClusterDataset(tracks, samples, "ts")
     batch = ds.get_batch(np.arange(len(ds)))
@@ -137,6 +139,11 @@ def test_evaluate_labels_strangers_from_their_own_windows(radius):
     for data, bs in ((ds, 7), (ds, 1000), (ClusterConcat([ds, ds]), 16)):
         got = {r["framework"]: r["d_qtc_mean"] for r in evaluate(model, data, batch_size=bs)}
         assert got["ts,1"] == pytest.approx(ref, rel=1e-12)
+    model.own_frame = False  # the cluster's joint prediction for every member
+    got = {r["framework"]: r for r in evaluate(model, ds, batch_size=7)}
+    assert got["ts,1"]["d_qtc_mean"] == pytest.approx(
+        label_scores(batch["y_qtc1"].numpy(), joint.labels["ts,1"], "c1")["d_qtc_mean"], rel=1e-12
+    )
     sub = limit(ds, len(ds) // 2, seed=1)
     ids = window_ids(sub)
     np.testing.assert_array_equal(ids.ego, samples.ego[np.asarray(sub.indices)])

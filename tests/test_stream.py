@@ -59,7 +59,12 @@ def _model(framework: str, **options) -> DARNN:
 
 # The model options that read more of the batch than x (the mask, the last state).
 OPTIONS = {
-    "ts": {"residual": "velocity", "coord_features": "motion", "heading_frame": True},
+    "ts": {
+        "residual": "velocity",
+        "coord_features": "motion",
+        "heading_frame": True,
+        "own_frame": True,  # strangers' tracks from their own windows (of the same frame)
+    },
     "QTC-6": {"output": "factored", "persistence_skip": True, "decode": "min_distance"},
     # the velocity skip reads the constant-velocity states of the history's coordinates
     "QTC-4": {"persistence_skip": True, "velocity_skip": True},
@@ -140,7 +145,7 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
             joint = ref.coords
             ref = predict_batch(model, truth, framework=key, radius=R, future=F, windows=win)
             again = with_own_tracks(replace(ref, coords=joint), truth, win, R, DEFAULT_OPTIONS)
-            np.testing.assert_array_equal(again.coords, ref.coords)
+            np.testing.assert_array_equal(again.coords if model.own_frame else joint, ref.coords)
             moved += not np.array_equal(ref.coords, joint, equal_nan=True)
         compared += 1
         exact = len(at) == len(out.egos)
@@ -166,7 +171,7 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
             else:
                 np.testing.assert_allclose(out.probs[at], ref.probs, rtol=0, atol=1e-5)
     assert compared >= 40 and same >= 20
-    assert moved >= 5 or framework != "ts", moved  # strangers' own tracks were used
+    assert (moved >= 5) == bool(getattr(model, "own_frame", False)), moved
 
 
 def _irregular(seed: int):

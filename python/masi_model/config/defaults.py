@@ -99,6 +99,8 @@ DEFAULTS: dict[str, Any] = {
         "residual": _MASI["residual"],
         "coord_features": _MASI["coord_features"],
         "heading_frame": _MASI["heading_frame"],
+        # strangers (never within 1.2 m of the ego) scored with their own window's track
+        "own_frame": _MASI["own_frame"],
         "augment_rotate": _MASI["augment_rotate"],
         "ts_loss": _MASI["ts_loss"],
         "membership_weight": _MASI["membership_weight"],
@@ -142,6 +144,7 @@ PAPER_TRAIN: dict[str, Any] = {
     "residual": "none",
     "coord_features": "position",
     "heading_frame": False,
+    "own_frame": False,
     "augment_rotate": False,
     "ts_loss": "rmse",
     "membership_weight": 0.0,

@@ -85,6 +85,7 @@ class TrainTable:
     residual: str
     coord_features: str
     heading_frame: bool
+    own_frame: bool
     augment_rotate: bool
     ts_loss: str
     membership_weight: float

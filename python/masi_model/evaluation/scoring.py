@@ -124,8 +124,8 @@ def predict_batch(
     (:meth:`QtcOptions.of` the dataset): predicted coordinates and persistence are labelled
     with the same. ``engine`` picks the network's path (:mod:`masi_model.model.fast`: "auto",
     "rust", "torch"; None = the default). ``windows`` (:class:`own_frame.Windows` of the rows):
-    F^ts's strangers take their own rows' ego tracks (a stream's frame; :func:`evaluate` does
-    it over the whole dataset).
+    an F^ts model's strangers take their own rows' ego tracks if it has ``own_frame`` (a
+    stream's frame; :func:`evaluate` does it over the whole dataset).
     """
     spec = BY_KEY[framework]
     if isinstance(predictor, DARNN):
@@ -139,7 +139,7 @@ def predict_batch(
             sync(dev)
             seconds = time.perf_counter() - t0
             pred = out.float().cpu().numpy()
-            if windows is not None:
+            if windows is not None and predictor.own_frame:
                 inputs = (batch[k].numpy() for k in ("x", "x_mask", "anchor"))
                 pred = own_frame.strangers_own_tracks(pred, *inputs, windows)
             return _from_coords("ts", pred, batch, radius, seconds, options)
@@ -304,7 +304,7 @@ def _collect(
         loader = DataLoader(test_ds, batch_size=batch_size, shuffle=False, num_workers=num_workers)
     options = QtcOptions.of(test_ds)
     col = _run(model_or_baseline, loader, key, radius, future, dev, progress, options)
-    if isinstance(model_or_baseline, DARNN) and key == "ts":  # strangers in their own frame
+    if isinstance(model_or_baseline, DARNN) and model_or_baseline.own_frame:
         own_frame.relabel_collected(col, own_frame.window_ids(test_ds), radius, options)
     if isinstance(model_or_baseline, DARNN) and was_training:
         model_or_baseline.train()

@@ -104,6 +104,9 @@ class DARNN(nn.Module):
             "motion" (x, y, velocity, present flag).
         heading_frame: coordinates only, predict in the frame where the ego's last velocity
             points along +x (outputs are rotated back).
+        own_frame: coordinates only, members that never came within 1.2 m of the ego over
+            the history take their own window's ego track when a batch is scored with its
+            windows (:mod:`masi_model.evaluation.own_frame`; the network is the same).
         persistence_skip: QTC only, add ``skip_weight * onehot(last observed state)`` to the
             logits of every future step (``skip_weight`` learned, starting where the last
             state has about 90 % of the probability): the network learns the changes from
@@ -136,6 +139,7 @@ class DARNN(nn.Module):
         residual: bool | str = False,
         coord_features: str = "position",
         heading_frame: bool = False,
+        own_frame: bool = False,
         persistence_skip: bool = False,
         velocity_skip: bool = False,
         decode: str = "argmax",
@@ -166,7 +170,9 @@ class DARNN(nn.Module):
         self.n_classes, self.hidden = n_classes, hidden
         self.coord_dim, self.coord_features = coord_dim, coord_features
         self.heading_frame, self.persistence_skip = bool(heading_frame), bool(persistence_skip)
-        self.velocity_skip = bool(velocity_skip)
+        self.velocity_skip, self.own_frame = bool(velocity_skip), bool(own_frame)
+        if self.own_frame and self.categorical:
+            raise ValueError("own_frame is for coordinates (n_classes=None) only")
         self.decode_rule = decode
         self.features = embedding_dim if self.categorical else motion.FEATURES[coord_features]
         self.output, self.embedding_dim = output, embedding_dim
@@ -213,6 +219,7 @@ class DARNN(nn.Module):
             "residual": self.residual,
             "coord_features": self.coord_features,
             "heading_frame": self.heading_frame,
+            "own_frame": self.own_frame,
             "persistence_skip": self.persistence_skip,
             "velocity_skip": self.velocity_skip,
             "decode": self.decode_rule,

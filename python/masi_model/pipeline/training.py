@@ -26,6 +26,7 @@ _PASSED = (
     "residual",
     "coord_features",
     "heading_frame",
+    "own_frame",
     "ts_loss",
     "membership_weight",
     "membership_tau",

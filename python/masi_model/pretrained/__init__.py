@@ -182,7 +182,7 @@ def _portable_config(path: Path) -> str:
 
 #: ``[train]`` keys added to masi after a set was made, each with the value that does what
 #: was done then: a set whose config.toml lacks one was made as with this value.
-ADDED_TRAIN_KEYS: dict[str, Any] = {"shrink": []}
+ADDED_TRAIN_KEYS: dict[str, Any] = {"shrink": [], "own_frame": False}
 
 
 def made_with(config_toml: str | os.PathLike) -> dict[str, Any]:

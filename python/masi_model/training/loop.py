@@ -116,6 +116,7 @@ def build_model(cfg: TrainConfig, ds: Dataset) -> DARNN:
             "residual": cfg.residual,
             "coord_features": cfg.coord_features,
             "heading_frame": cfg.heading_frame,
+            "own_frame": cfg.own_frame,
         }
     return DARNN(
         n_series,

@@ -61,6 +61,8 @@ class TrainConfig:
             an untrained network is constant velocity).
         coord_features: F^ts only: "position" (the paper) or "motion" (+ velocity, presence).
         heading_frame: F^ts only: predict in the ego's heading frame.
+        own_frame: F^ts only: members that never came within 1.2 m of the ego (strangers)
+            take their own window's ego track when scored (:mod:`masi_model.evaluation.own_frame`).
         ts_loss: F^ts only: "rmse" (the paper) or "l2" (the mean Euclidean error of the real
             positions, the quantity ADE measures).
         membership_weight, membership_tau: F^ts only: weight (0 = off) and softness in metres
@@ -129,6 +131,7 @@ class TrainConfig:
     residual: str = "none"
     coord_features: str = "position"
     heading_frame: bool = False
+    own_frame: bool = False
     ts_loss: str = "rmse"
     membership_weight: float = 0.0
     membership_tau: float = 0.3
@@ -325,6 +328,7 @@ RECOMMENDED_TS: dict[str, Any] = {
     "residual": "velocity",
     "coord_features": "motion",
     "heading_frame": True,
+    "own_frame": True,
     "augment_rotate": True,
     "ts_loss": "l2",
     "membership_weight": 0.3,
