@@ -78,6 +78,7 @@ def _random_models(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, A
         residual="velocity",
         coord_features="motion",
         heading_frame=True,
+        own_frame=True,  # masi's run default: strangers' tracks from their own windows
     )
     qtc6 = DARNN(
         n_star,
