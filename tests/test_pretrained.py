@@ -95,11 +95,16 @@ def test_fine_tuning_starts_from_the_name():
     from masi_model.training.checkpoints import load_init
 
     shipped = load_model(path)
-    fresh = DARNN(**shipped.init_args)
+    assert shipped.own_frame is False  # made before it: its checkpoints say so
+    # own_frame only decides how predictions are scored: a run with it starts from the set
+    fresh = DARNN(**{**shipped.init_args, "own_frame": True})
     record = load_init(TrainConfig.recommended("ts", init=str(path)), fresh, torch.device("cpu"))
-    assert len(record["sha256"]) == 64
+    assert len(record["sha256"]) == 64 and fresh.own_frame is True
     for a, b in zip(fresh.state_dict().values(), shipped.state_dict().values()):
         assert torch.equal(a, b)
+    other = DARNN(**{**shipped.init_args, "heading_frame": False})
+    with pytest.raises(ValueError, match="differs from this run's in heading_frame"):
+        load_init(TrainConfig.recommended("ts", init=str(path)), other, torch.device("cpu"))
 
 
 def test_masi_stream_answers_with_the_shipped_model(tmp_path):

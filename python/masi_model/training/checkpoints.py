@@ -296,8 +296,10 @@ def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str,
         theirs = DARNN(**ck["model_args"]).init_args
     except (TypeError, ValueError) as exc:
         raise DamagedCheckpoint(path, f"its model cannot be rebuilt: {exc}") from None
-    if theirs != model.init_args:
-        diff = sorted(k for k in model.init_args if theirs.get(k) != model.init_args[k])
+    ours = model.init_args
+    # own_frame decides how predictions are scored, not which weights the network has
+    diff = sorted(k for k in ours if k != "own_frame" and theirs.get(k) != ours[k])
+    if diff:
         raise ValueError(
             f"TrainConfig.init = {path}: that model differs from this run's in {', '.join(diff)}"
             " (it must be trained on the same experiment: framework, R, T_h, T_f, n*, options;"
