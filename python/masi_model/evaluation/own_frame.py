@@ -84,10 +84,13 @@ def strangers_own_tracks(
     every stranger's track taken from its own window (its slot 0) among the same B rows and
     moved by its position relative to the ego (``anchor``). ``x`` / ``x_mask`` are the
     windows' histories (B, T_h, 1 + n*, 2) / (B, T_h, 1 + n*) in the same frame."""
-    out = np.array(coords, dtype=np.float64, copy=True)
-    b = len(out)
+    # series-major (B, 1 + n*, T_f, 2): a track is one contiguous run, so the gathers and the
+    # writes below are plain row copies (the mixed fancy index on (B, T_f, 1 + n*, 2) cost
+    # ~1 ms a 60-person frame, as much as the network's own glue)
+    tracks = np.ascontiguousarray(np.asarray(coords, dtype=np.float64).transpose(0, 2, 1, 3))
+    b = len(tracks)
     if b == 0 or windows.members.shape[1] == 0:
-        return out
+        return tracks.transpose(0, 2, 1, 3).copy()
     part, ego, start, members = windows
     agents = int(max(ego.max(), members.max())) + 1
     steps = int(start.max()) + 1
@@ -98,14 +101,15 @@ def strangers_own_tracks(
     at = np.minimum(np.searchsorted(known, want), b - 1)
     found = (members >= 0) & (known[at] == want)
     xs = np.asarray(x, dtype=np.float64)
+    d = xs[:, :, 1:] - xs[:, :, :1]
+    gap2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
     seen = np.asarray(x_mask, dtype=bool)
-    gap = np.linalg.norm(xs[:, :, 1:] - xs[:, :, :1], axis=-1)
-    closest = np.where(seen[:, :, 1:] & seen[:, :, :1], gap, np.inf).min(axis=1)
-    rows, slots = np.nonzero(found & (closest > near_m))
+    closest2 = np.where(seen[:, :, 1:] & seen[:, :, :1], gap2, np.inf).min(axis=1)
+    rows, slots = np.nonzero(found & (closest2 > near_m * near_m))
     own = order[at[rows, slots]]
     shift = np.asarray(anchor, dtype=np.float64)[rows, 1 + slots]
-    out[rows, :, 1 + slots] = out[own, :, 0] + shift[:, None, :]
-    return out
+    tracks[rows, 1 + slots] = tracks[own, 0] + shift[:, None, :]
+    return tracks.transpose(0, 2, 1, 3).copy()
 
 
 def with_own_tracks(
