@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import masi_fast
+from masi_fast.reference import cluster as reference
 from masi_model.evaluation import evaluate, predict_batch
 from masi_model.evaluation.labels import QtcOptions
 from masi_model.evaluation.own_frame import (
@@ -87,18 +88,22 @@ def test_strangers_own_tracks_equal_the_reference(seed, b, n):
     rng = np.random.default_rng(seed)
     th, tf, agents = 3, 2, 5
     coords = rng.normal(size=(b, tf, 1 + n, 2))
-    x = rng.uniform(-3, 3, size=(b, th, 1 + n, 2))
+    # float32 histories and anchors, as a batch holds them (the kernel reads them so)
+    x = rng.uniform(-3, 3, size=(b, th, 1 + n, 2)).astype(np.float32)
     x[rng.random((b, th, 1 + n)) < 0.1] = 0.0  # coincident points
+    x[rng.random((b, th, 1 + n)) < 0.05] = np.float32(1.2)  # on the companion's edge
     mask = rng.random((b, th, 1 + n)) < 0.8
-    anchor = rng.uniform(-3, 3, size=(b, 1 + n, 2))
+    anchor = rng.uniform(-3, 3, size=(b, 1 + n, 2)).astype(np.float32)
     win = Windows(
         rng.integers(0, 2, b),
         rng.integers(0, agents, b),
         rng.integers(0, 3, b),
         rng.integers(-1, agents, (b, n)),
     )
-    got = strangers_own_tracks(coords, x, mask, anchor, win)
+    got = strangers_own_tracks(coords, x, mask, anchor, win)  # masi_fast's Rust kernel
     np.testing.assert_array_equal(got, _reference(coords, x, mask, anchor, win))
+    twin = reference.strangers_own_tracks(coords, x, mask, anchor, *win)
+    np.testing.assert_array_equal(got, twin)
 
 
 def _scene_and_model(radius):
@@ -157,3 +162,29 @@ def test_window_ids_of_other_datasets_is_none():
 
     assert window_ids(SyntheticClusters(4, "ts")) is None
     assert window_ids(torch.utils.data.TensorDataset(torch.zeros(3))) is None
+
+
+def test_bad_inputs_are_named():
+    b, n = 2, 1
+    args = dict(
+        coords=np.zeros((b, 3, 1 + n, 2)),
+        x=np.zeros((b, 2, 1 + n, 2), np.float32),
+        x_mask=np.ones((b, 2, 1 + n), bool),
+        anchor=np.zeros((b, 1 + n, 2), np.float32),
+        part=np.zeros(b, np.int64),
+        ego=np.arange(b),
+        start=np.zeros(b, np.int64),
+        members=np.zeros((b, n), np.int64),
+    )
+    with pytest.raises(TypeError, match="coords must be a real float array"):
+        masi_fast.strangers_own_tracks(**{**args, "coords": np.zeros((b, 3, 2, 2), bool)})
+    with pytest.raises(TypeError, match="x_mask must be a bool array"):
+        masi_fast.strangers_own_tracks(**{**args, "x_mask": np.ones((b, 2, 2))})
+    with pytest.raises(TypeError, match="members must be an integer array"):
+        masi_fast.strangers_own_tracks(**{**args, "members": np.zeros((b, n))})
+    with pytest.raises(ValueError, match="must agree"):
+        masi_fast.strangers_own_tracks(**{**args, "members": np.zeros((b, 2), np.int64)})
+    with pytest.raises(ValueError, match="near_m must be a finite number"):
+        masi_fast.strangers_own_tracks(**args, near_m=float("nan"))
+    out = masi_fast.strangers_own_tracks(**args)
+    assert out.dtype == np.float64 and out.shape == (b, 3, 1 + n, 2)

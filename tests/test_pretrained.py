@@ -36,7 +36,11 @@ def test_the_set_is_shipped_intact_and_as_its_card_says():
     for e in card["experiments"]:
         assert (e["history"], e["future"], e["n_members"], e["horizon_s"]) == (8, 12, 8, 4.8)
         model = load_model(root / "train" / e["experiment"] / "checkpoints" / "best.pt")
-        assert model.init_args == e["model_args"]
+        # the card's arguments rebuild the same model (options added since at their default)
+        from masi_model.model.darnn import DARNN
+
+        assert model.init_args == DARNN(**e["model_args"]).init_args
+        assert set(e["model_args"]) <= set(model.init_args)
         assert (model.history, model.future) == (8, 12)
         assert e["kept"] in ("baseline", "velocity", "trained")
         assert e["test"] and all(t["samples"] for t in e["test"])

@@ -59,6 +59,7 @@ from .transform import to_local, to_world, yaw_from_quaternion
 
 # --- clusters and samples ------------------------------------------------------------------
 # isort: split
+from .own_tracks import strangers_own_tracks
 from .samples import (
     SampleIndex,
     Samples,
@@ -107,6 +108,7 @@ __all__ = [
     "frame_samples",
     "qtc_from_coords",
     "velocity_states",
+    "strangers_own_tracks",
     "qtc_windows",
     # --- scenes
     "Scene",

@@ -123,6 +123,17 @@ def velocity_states(
     threshold: float,
     angle_threshold: float,
 ) -> npt.NDArray[np.uint16]: ...
+def strangers_own_tracks(
+    coords: npt.NDArray[np.float64],
+    x: npt.NDArray[np.float32],
+    x_mask: npt.NDArray[np.bool_],
+    anchor: npt.NDArray[np.float32],
+    part: npt.NDArray[np.int64],
+    ego: npt.NDArray[np.int64],
+    start: npt.NDArray[np.int64],
+    members: npt.NDArray[np.int64],
+    near_m: float,
+) -> npt.NDArray[np.float64]: ...
 
 # --- darnn (masi_model.model.fast is the documented entry point) ---------------------------
 def thread_count() -> int: ...

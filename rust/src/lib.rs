@@ -7,6 +7,7 @@ pub mod chain;
 pub mod cluster;
 pub mod darnn;
 pub mod error;
+pub mod own_tracks;
 pub mod qtc;
 pub mod transform;
 pub mod velocity;

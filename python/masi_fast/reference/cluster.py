@@ -292,3 +292,36 @@ def qtc_windows(
         threshold=threshold,
         angle_threshold=angle_threshold,
     )
+
+
+def strangers_own_tracks(
+    coords: Any,
+    x: Any,
+    x_mask: Any,
+    anchor: Any,
+    part: Any,
+    ego: Any,
+    start: Any,
+    members: Any,
+    near_m: float = 1.2,
+) -> np.ndarray:
+    """Numpy twin of :func:`masi_fast.strangers_own_tracks` (x and anchor rounded to float32)."""
+    out = np.array(coords, dtype=np.float64)
+    xs = np.asarray(x, dtype=np.float32).astype(np.float64)
+    shift = np.asarray(anchor, dtype=np.float32).astype(np.float64)
+    own_row = {}
+    for i, key in enumerate(zip(part, ego, start)):
+        own_row.setdefault(tuple(int(k) for k in key), i)
+    for i in range(len(out)):
+        for j, m in enumerate(members[i]):
+            own = own_row.get((int(part[i]), int(m), int(start[i])))
+            if m < 0 or own is None:
+                continue
+            closest = np.inf
+            for t in range(xs.shape[1]):
+                if x_mask[i, t, 0] and x_mask[i, t, 1 + j]:
+                    d = xs[i, t, 1 + j] - xs[i, t, 0]
+                    closest = min(closest, d[0] * d[0] + d[1] * d[1])
+            if closest > near_m * near_m:
+                out[i, :, 1 + j] = np.asarray(coords, dtype=np.float64)[own, :, 0] + shift[i, 1 + j]
+    return out

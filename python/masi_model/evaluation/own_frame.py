@@ -84,32 +84,9 @@ def strangers_own_tracks(
     every stranger's track taken from its own window (its slot 0) among the same B rows and
     moved by its position relative to the ego (``anchor``). ``x`` / ``x_mask`` are the
     windows' histories (B, T_h, 1 + n*, 2) / (B, T_h, 1 + n*) in the same frame."""
-    # series-major (B, 1 + n*, T_f, 2): a track is one contiguous run, so the gathers and the
-    # writes below are plain row copies (the mixed fancy index on (B, T_f, 1 + n*, 2) cost
-    # ~1 ms a 60-person frame, as much as the network's own glue)
-    tracks = np.ascontiguousarray(np.asarray(coords, dtype=np.float64).transpose(0, 2, 1, 3))
-    b = len(tracks)
-    if b == 0 or windows.members.shape[1] == 0:
-        return tracks.transpose(0, 2, 1, 3).copy()
-    part, ego, start, members = windows
-    agents = int(max(ego.max(), members.max())) + 1
-    steps = int(start.max()) + 1
-    code = (part * agents + ego) * steps + start  # one integer per (part, ego, start)
-    order = np.argsort(code, kind="stable")
-    known = code[order]
-    want = (part[:, None] * agents + np.maximum(members, 0)) * steps + start[:, None]
-    at = np.minimum(np.searchsorted(known, want), b - 1)
-    found = (members >= 0) & (known[at] == want)
-    xs = np.asarray(x, dtype=np.float64)
-    d = xs[:, :, 1:] - xs[:, :, :1]
-    gap2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
-    seen = np.asarray(x_mask, dtype=bool)
-    closest2 = np.where(seen[:, :, 1:] & seen[:, :, :1], gap2, np.inf).min(axis=1)
-    rows, slots = np.nonzero(found & (closest2 > near_m * near_m))
-    own = order[at[rows, slots]]
-    shift = np.asarray(anchor, dtype=np.float64)[rows, 1 + slots]
-    tracks[rows, 1 + slots] = tracks[own, 0] + shift[:, None, :]
-    return tracks.transpose(0, 2, 1, 3).copy()
+    import masi_fast
+
+    return masi_fast.strangers_own_tracks(coords, x, x_mask, anchor, *windows, near_m=near_m)
 
 
 def with_own_tracks(

@@ -314,11 +314,43 @@ fn velocity_states<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// F^ts's strangers' tracks from their own windows (`crate::own_tracks`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn strangers_own_tracks<'py>(
+    py: Python<'py>,
+    coords: PyReadonlyArray4<'py, f64>,
+    x: PyReadonlyArray4<'py, f32>,
+    x_mask: PyReadonlyArray3<'py, bool>,
+    anchor: PyReadonlyArray3<'py, f32>,
+    part: PyReadonlyArray1<'py, i64>,
+    ego: PyReadonlyArray1<'py, i64>,
+    start: PyReadonlyArray1<'py, i64>,
+    members: PyReadonlyArray2<'py, i64>,
+    near_m: f64,
+) -> PyResult<Bound<'py, PyArray4<f64>>> {
+    let (c, xv, mv, av) = (
+        coords.as_array(),
+        x.as_array(),
+        x_mask.as_array(),
+        anchor.as_array(),
+    );
+    let ids = crate::own_tracks::WindowIds {
+        part: part.as_array(),
+        ego: ego.as_array(),
+        start: start.as_array(),
+        members: members.as_array(),
+    };
+    let out = py.detach(|| crate::own_tracks::strangers_own_tracks(c, xv, mv, av, &ids, near_m))?;
+    Ok(out.into_pyarray(py))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_samples, m)?)?;
     m.add_function(wrap_pyfunction!(frame_samples, m)?)?;
     m.add_class::<SampleIndex>()?;
     m.add_function(wrap_pyfunction!(qtc_from_coords, m)?)?;
     m.add_function(wrap_pyfunction!(velocity_states, m)?)?;
+    m.add_function(wrap_pyfunction!(strangers_own_tracks, m)?)?;
     Ok(())
 }

@@ -1,0 +1,79 @@
+"""F^ts's strangers in their own frame (``masi_model.evaluation.own_frame``), in one Rust pass.
+
+A member that never came within ``near_m`` of the ego over the history (both seen at a step)
+and that is itself the ego of a window of the same part and start takes that window's ego
+track, moved by its position relative to this ego (``anchor``); every other track is copied.
+``masi_fast.reference.cluster.strangers_own_tracks`` is its numpy twin.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import _masi_fast as _rs
+from ._masi_fast import DTypeError, ShapeError
+
+
+def _real(value: Any, name: str, ndim: int, dtype: Any) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "fiu":
+        raise DTypeError(f"{name} must be a real float array, got dtype {arr.dtype}")
+    if arr.ndim != ndim:
+        raise ShapeError(f"{name} must have {ndim} axes, got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=dtype)
+
+
+def _ints(value: Any, name: str, ndim: int) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iu" and arr.size:
+        raise DTypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
+    if arr.ndim != ndim:
+        raise ShapeError(f"{name} must have {ndim} axes, got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def strangers_own_tracks(
+    coords: Any,
+    x: Any,
+    x_mask: Any,
+    anchor: Any,
+    part: Any,
+    ego: Any,
+    start: Any,
+    members: Any,
+    near_m: float = 1.2,
+) -> np.ndarray:
+    """Predicted tracks with every stranger's taken from its own window.
+
+    Args:
+        coords: (B, T_f, 1 + n*, 2) predicted positions relative to each ego's last observed
+            position (slot 0 the ego).
+        x, x_mask: the windows' histories (B, T_h, 1 + n*, 2), rounded to float32 as a batch
+            holds them, and where each series is seen (B, T_h, 1 + n*) bool.
+        anchor: (B, 1 + n*, 2) each series' position at the last observed step, float32.
+        part, ego, start: (B,) integers, which window each row is (scene, ego column, first
+            step); the first row of a (part, ego, start) is that ego's own window.
+        members: (B, n*) integers, the members' columns (-1 a fake series).
+        near_m: a member seen within this distance of the ego at some step is a companion.
+
+    Returns:
+        float64 (B, T_f, 1 + n*, 2), a new array.
+    """
+    c = _real(coords, "coords", 4, np.float64)
+    xs = _real(x, "x", 4, np.float32)
+    a = _real(anchor, "anchor", 3, np.float32)
+    m = np.asarray(x_mask)
+    if m.dtype != np.bool_:
+        raise DTypeError(f"x_mask must be a bool array, got dtype {m.dtype}")
+    m = np.ascontiguousarray(m)
+    ids = [_ints(v, k, 1) for k, v in (("part", part), ("ego", ego), ("start", start))]
+    mem = _ints(members, "members", 2)
+    near = float(near_m)
+    if not np.isfinite(near) or near < 0:
+        raise ValueError(f"near_m must be a finite number >= 0, got {near_m!r}")
+    return _rs.strangers_own_tracks(c, xs, m, a, *ids, mem, near)
+
+
+__all__ = ["strangers_own_tracks"]
