@@ -111,6 +111,31 @@ mod tests {
     use super::*;
     use ndarray::{Array1, Array2, Array3};
 
+    /// The kernel on owned arrays, `near_m` 1.2; `ids` = part, ego, start.
+    fn run(
+        coords: &Array4<f64>,
+        x: &Array4<f32>,
+        mask: &Array3<bool>,
+        anchor: &Array3<f32>,
+        ids: &[Array1<i64>; 3],
+        members: &Array2<i64>,
+    ) -> KernelResult<Array4<f64>> {
+        let ids = WindowIds {
+            part: ids[0].view(),
+            ego: ids[1].view(),
+            start: ids[2].view(),
+            members: members.view(),
+        };
+        strangers_own_tracks(
+            coords.view(),
+            x.view(),
+            mask.view(),
+            anchor.view(),
+            &ids,
+            1.2,
+        )
+    }
+
     #[test]
     fn a_stranger_takes_its_own_track_and_a_companion_keeps_its_own() {
         // window 0: ego 5 with members 7 (2 m away, has window 1) and 8 (1 m away, window 2)
@@ -127,21 +152,8 @@ mod tests {
         let (part, start) = (Array1::zeros(3), Array1::from_elem(3, 4));
         let ego = Array1::from(vec![5, 7, 8]);
         let members = Array2::from_shape_vec((3, 2), vec![7, 8, -1, -1, -1, -1]).unwrap();
-        let ids = WindowIds {
-            part: part.view(),
-            ego: ego.view(),
-            start: start.view(),
-            members: members.view(),
-        };
-        let out = strangers_own_tracks(
-            coords.view(),
-            x.view(),
-            mask.view(),
-            anchor.view(),
-            &ids,
-            1.2,
-        )
-        .unwrap();
+        let ids = [part, ego, start];
+        let out = run(&coords, &x, &mask, &anchor, &ids, &members).unwrap();
         for t in 0..2 {
             assert_eq!(out[[0, t, 1, 0]], coords[[1, t, 0, 0]] + 2.0);
             assert_eq!(out[[0, t, 1, 1]], coords[[1, t, 0, 1]]);
@@ -160,22 +172,9 @@ mod tests {
         let x = Array4::<f32>::zeros((2, 2, 4, 2));
         let mask = Array3::from_elem((2, 2, 3), true);
         let anchor = Array3::<f32>::zeros((2, 3, 2));
-        let ids1 = Array1::<i64>::zeros(2);
+        let ids = [Array1::zeros(2), Array1::zeros(2), Array1::zeros(2)];
         let members = Array2::<i64>::zeros((2, 2));
-        let ids = WindowIds {
-            part: ids1.view(),
-            ego: ids1.view(),
-            start: ids1.view(),
-            members: members.view(),
-        };
-        let got = strangers_own_tracks(
-            coords.view(),
-            x.view(),
-            mask.view(),
-            anchor.view(),
-            &ids,
-            1.2,
-        );
+        let got = run(&coords, &x, &mask, &anchor, &ids, &members);
         assert!(matches!(got, Err(KernelError::Shape(_))));
     }
 }
