@@ -10,10 +10,14 @@
         --horizons 4.8                                       # the shipped set's T_f only
     python benches/single_scene.py --out runs/single_ft_lr2 --init pretrained:ethucy \
         --horizons 4.8 --lr 2e-4                             # fine-tuning at a tenth of the rate
+    python benches/single_scene.py --out runs/single_val --validation-only   # for decisions
 
 Every scene runs ``configs/single_scene.toml`` with ``scene.path`` set to the file (first 80 %
 of its time for training, 10 % validation, last 10 % test; ``--split random`` for the paper's
-random 80/10/10 split) into ``OUT/<scene>``, a finished run being reused. ``--init RUN``
+random 80/10/10 split) into ``OUT/<scene>``, a finished run being reused.
+``--validation-only`` is the protocol for choosing between variants without the test tenth:
+each file cut to its first 90 % of time (a copy in ``OUT/_scenes``), training on the same 80 %,
+selection on 80-85 % and the "test" scores on 85-90 %. ``--init RUN``
 fine-tunes every experiment from the same experiment of a run directory (``train.init``), e.g.
 the pretraining on all eight files' training parts (``configs/single_scene_pretrain.toml``).
 The table (stdout and ``OUT/table.md``) has one row per (scene, R, T_f) cell: each learned
@@ -67,6 +71,26 @@ def data_root() -> Path:
     return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
+#: ``--validation-only``: the part of each file kept, and the split of that part.
+VALIDATION_ONLY = (0.9, [0.8 / 0.9, 0.05 / 0.9, 0.05 / 0.9])
+
+
+def first_part(path: Path, out: Path, fraction: float) -> Path:
+    """A copy of an ETH/UCY file (frame, id, x, y rows) at ``out`` holding the rows of its
+    first ``fraction`` of steps: step s = (frame - first) / interval kept while
+    s < floor(fraction * T), T the file's steps, as the chronological split counts them."""
+    from masi_fast.atomic import write_text
+
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    frames = sorted({float(ln.split()[0]) for ln in lines})
+    interval = min((b - a for a, b in zip(frames, frames[1:])), default=1.0)
+    steps = round((frames[-1] - frames[0]) / interval) + 1
+    cut = math.floor(round(fraction * steps, 9))
+    kept = [ln for ln in lines if round((float(ln.split()[0]) - frames[0]) / interval) < cut]
+    write_text(out, "\n".join(kept) + "\n")
+    return out
+
+
 def run_scene(
     name: str,
     out: Path,
@@ -74,6 +98,7 @@ def run_scene(
     init: str | None = None,
     horizons: list[float] | None = None,
     lr: float | None = None,
+    validation_only: bool = False,
 ) -> Path:
     from masi_model import config
     from masi_model.pipeline.running import run_all
@@ -87,6 +112,12 @@ def run_scene(
         "scene": {"path": str(path)},
         "split": {"how": split},
     }
+    if validation_only:  # the test tenth is never read
+        fraction, fractions = VALIDATION_ONLY
+        (out / "_scenes").mkdir(parents=True, exist_ok=True)
+        cut = first_part(path, out / "_scenes" / f"{name}.txt", fraction)
+        changes["scene"] = {"path": str(cut.resolve())}
+        changes["split"]["fractions"] = fractions
     train: dict = {}
     if init is not None:  # a run directory, or a shipped set "pretrained:<name>"
         train["init"] = init if init.startswith("pretrained:") else str(Path(init).resolve())
@@ -240,6 +271,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lr", type=float, help="train.lr (default the config's: masi's 2e-3)")
     ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
     ap.add_argument(
+        "--validation-only",
+        action="store_true",
+        help="train on 0-80 %%, select on 80-85 %%, score on 85-90 %% of each file's time",
+    )
+    ap.add_argument(
         "--thresholds", type=float, nargs="+", help="also rescore at these QTC thresholds (m)"
     )
     args = ap.parse_args(argv)
@@ -247,7 +283,15 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.scenes:
         run = args.out / name
         if not args.table:
-            run = run_scene(name, args.out, args.split, args.init, args.horizons, args.lr)
+            run = run_scene(
+                name,
+                args.out,
+                args.split,
+                args.init,
+                args.horizons,
+                args.lr,
+                args.validation_only,
+            )
         if (run / "metrics.json").is_file():
             runs.append(run)
     text = table(runs)

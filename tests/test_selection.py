@@ -229,3 +229,50 @@ def test_a_kept_baseline_is_scored_as_the_baseline(tmp_path):
             and (b["radius_m"], b["horizon_s"]) == (r["radius_m"], r["horizon_s"])
         )
         assert r["d_qtc_mean"] == base["d_qtc_mean"], r["framework"]
+
+
+def test_a_kept_init_checkpoint_is_the_bar_later_epochs_must_clear(tmp_path, monkeypatch):
+    """Fine-tuning: once the ``init`` checkpoint beats the untrained model on validation, an
+    epoch replaces it only by beating *it* by the margin (no score worse, one better by
+    ``select_margin`` standard errors), not by beating the untrained model a little more."""
+    from masi_model.training import selection
+    from masi_model.training.checkpoints import Progress
+
+    rng = np.random.default_rng(0)
+    noise = rng.normal(0.0, 0.1, 50)
+
+    def fake_parts(model, *_):  # per-window μ(d_QTC): untrained 1.0, else the model's tag
+        zero = not bool(model.v_y.weight.detach().abs().sum())
+        value = np.full(50, 1.0) if zero else model._score + noise * model._spread
+        return {"QTC-4 d_qtc_mean": (value, np.ones(50))}
+
+    monkeypatch.setattr(selection, "validation_parts", fake_parts)
+    train, val, *_ = _parts("QTC-4")
+    cfg = TrainConfig.recommended(
+        "QTC-4", history=8, future=8, progress=False, num_threads=1, init="init.pt"
+    )
+    init = build_model(cfg, train)
+    init._score, init._spread = 0.8, 0.0
+    progress = Progress()
+    selection.first_candidates(cfg, init, val, torch.device("cpu"), progress, tmp_path, 0)
+    assert progress.kept == "init" and progress.best_val == 1.0
+    assert progress.best_scores == pytest.approx({"QTC-4 d_qtc_mean": 0.8})
+    assert progress.start_scores == pytest.approx({"QTC-4 d_qtc_mean": 1.0})
+
+    def epoch(score: float, spread: float) -> float:
+        model = build_model(cfg, train)
+        model._score, model._spread = score, spread
+        return selection.epoch_scores(model, val, cfg, torch.device("cpu"), progress)[1]
+
+    # 1 % below the checkpoint, within its noise (SE ~0.014): far below the untrained
+    # model, but no better than the checkpoint -> not a candidate
+    assert math.isinf(epoch(0.8 - 0.01 - float(noise.mean()) * 1.0, 1.0))
+    # clearly below it: a candidate, scored relative to the checkpoint
+    got = epoch(0.7 - float(noise.mean()), 1.0)
+    assert got == pytest.approx(0.7 / 0.8)
+    # without an init the bar stays the untrained model (the same marginal epoch passes)
+    plain = Progress(start_parts=progress.start_parts)
+    model = build_model(cfg, train)
+    model._score, model._spread = 0.79 - float(noise.mean()), 1.0
+    value = selection.epoch_scores(model, val, cfg, torch.device("cpu"), plain)[1]
+    assert value == pytest.approx(0.79)
