@@ -130,9 +130,6 @@ class Progress:
     kept: str = "trained"  # "baseline" / "velocity" (untrained models), "init" or "trained"
     start: str = "baseline"  # the untrained model a candidate must beat: "baseline" / "velocity"
     shrink: float = 1.0  # the kept epoch's output layer scaled by this (TrainConfig.shrink)
-    # fine-tuning whose init checkpoint was kept: its per-window scores, the bar a trained
-    # epoch must clear instead of the untrained model's (None: start_parts)
-    init_parts: dict[str, Any] | None = None
 
     @property
     def start_scores(self) -> dict[str, float] | None:
@@ -159,7 +156,6 @@ class Progress:
             start=ck.get("start") or "baseline",
             start_parts=ck.get("start_parts") or None,
             shrink=float(ck.get("shrink", 1.0)),
-            init_parts=ck.get("init_parts") or None,
         )
         if progress.reason == "time" and (
             cfg.max_time_s is None or progress.train_time < cfg.max_time_s
@@ -183,7 +179,6 @@ class Progress:
             "start": self.start,
             "start_parts": self.start_parts or {},
             "shrink": self.shrink,
-            "init_parts": self.init_parts or {},
         }
 
     def end_epoch(

@@ -13,10 +13,7 @@ least one is better by more than ``select_margin`` standard errors of the paired
 difference (validation sets of a small scene are a few hundred overlapping windows: a lucky
 epoch must not pass for a better model); among those, the lowest mean of the scores relative
 to the untrained model's wins. So the evaluated model is never worse than its starting point
-on validation. When fine-tuning (``init``) keeps its checkpoint, the checkpoint becomes the bar
-instead: a later epoch must beat it by the same rule (its scores relative to the
-checkpoint's), so a pretrained model is not given up for an epoch that is merely as good on a
-few hundred windows. F^ts's epochs are candidates with their correction to constant velocity
+on validation. F^ts's epochs are candidates with their correction to constant velocity
 shrunk too (``TrainConfig.shrink``: the output layer scaled by each factor), a path from the
 trained model to its baseline that a small validation set can choose on.
 """
@@ -176,8 +173,7 @@ def first_candidates(
     """select = "metric": the untrained baselines (and the ``init`` checkpoint) as the first
     candidates, ``best.pt`` the better of them. The starting point every later candidate
     must beat is the first baseline, or the second (the velocity skip alone) where it beats
-    the first by the selection's rule; or the ``init`` checkpoint where it beats that one
-    (``progress.init_parts``; ``best_val`` is then 1.0, the scores relative to it)."""
+    the first by the selection's rule."""
     kinds = start_kinds(model)
     start = start_model(model, kinds[0])
     start_parts = validation_parts(start, val_ds, cfg, device)
@@ -196,8 +192,7 @@ def first_candidates(
         parts = validation_parts(model, val_ds, cfg, device)
         score = relative_score(parts, start_parts, cfg.select_margin)
         if score < progress.best_val:
-            progress.best_scores, progress.kept = scores_of(parts), "init"
-            progress.init_parts, progress.best_val = parts_to_lists(parts), 1.0
+            progress.best_val, progress.best_scores, progress.kept = score, scores_of(parts), "init"
             best = model
     if rank == 0:
         from .checkpoints import save_start
@@ -222,12 +217,11 @@ def epoch_scores(
     model: torch.nn.Module, val_ds: Dataset, cfg: TrainConfig, device: Any, progress: Any
 ) -> tuple[dict[str, float], float, torch.nn.Module, float]:
     """A trained epoch's candidate: its validation scores, its :func:`relative_score` against
-    the bar (kept in ``progress``: the kept init checkpoint's scores, else the untrained
-    model's), the model and its shrink factor -- the
+    the untrained model's (kept in ``progress``), the model and its shrink factor -- the
     epoch's weights (1.0) or the copy :func:`shrunk` by the factor of ``cfg.shrink`` whose
     relative score is lowest (a tie keeps the larger). ``TrainConfig`` holds () wherever
     shrinking does not apply (F^QTC, another rule, fine-tuning)."""
-    start = parts_from_lists(progress.init_parts or progress.start_parts or {})
+    start = parts_from_lists(progress.start_parts or {})
 
     def scored(factor: float) -> tuple[dict[str, float], float, torch.nn.Module, float]:
         cand = model if factor == 1.0 else shrunk(model, factor)

@@ -103,9 +103,7 @@ class TrainConfig:
             "loss"``, fine-tuning (``init``: its prior is the checkpoint). () = off.
         init: a checkpoint (``best.pt`` of a run of the same shape) to start from instead of
             random weights (fine-tuning); None = from scratch. With ``select = "metric"`` the
-            checkpoint itself is a candidate beside the untrained baseline, and once it beats
-            the baseline it is the bar: a later epoch must beat the checkpoint by the same
-            rule to replace it.
+            checkpoint itself is a candidate beside the untrained baseline.
         deterministic: turn on torch's deterministic algorithms while training.
         progress: tqdm progress bars (rank 0).
     """
