@@ -55,6 +55,8 @@ def main() -> None:
         **INFO.get(args.name, {}),
         "command": f"masi run --config configs/pretrain_{args.name}.toml --out {args.run}",
         "commit": commit or "unknown",
+        # bit for bit needs the same torch (its kernels' rounding changes between versions)
+        "torch": __import__("torch").__version__.split("+")[0],
     }
     out = package(args.run, args.name, info, args.dest)
     print(card_markdown(__import__("json").loads((out / "card.json").read_text())))

@@ -8,7 +8,9 @@ file's sha256 with the shipped card's (weights, config, preprocess record, train
 the card itself names the commit and command, so it is not compared; a training summary counts
 as the same when it differs only in its wall time and in fields added after the set was made,
 the config when it differs only in [train] keys added since, at the values the set was made
-with: ``masi_model.pretrained.ADDED_TRAIN_KEYS``).
+with: ``masi_model.pretrained.ADDED_TRAIN_KEYS``; a checkpoint when every weight is identical
+and its settings differ only in such keys). Bit for bit needs the torch version the card
+names (``torch``): another version's kernels round differently.
 Where a checkpoint differs it says by how much (the largest absolute difference of any
 weight). Exit status 0 when every file is identical, 1 otherwise.
 """
@@ -38,6 +40,41 @@ def _largest_difference(a: Path, b: Path) -> str:
     return f"largest weight difference {worst:.3g}"
 
 
+def _same_checkpoint(a: Path, b: Path) -> str | None:
+    """Why two checkpoints count as the same (None: they differ): every weight equal bit for
+    bit, the same epoch, and their settings equal but for keys newer than the set, at the
+    values it was made with (``[train]``: ``ADDED_TRAIN_KEYS``; model options: the model's
+    default, which old checkpoints load with)."""
+    import torch
+
+    from masi_model.model.darnn import DARNN
+    from masi_model.pretrained import ADDED_TRAIN_KEYS
+    from masi_model.training.checkpoints import load_checkpoint
+
+    old, new = load_checkpoint(a), load_checkpoint(b)
+    sa, sb = old["model"], new["model"]
+    if sa.keys() != sb.keys() or not all(torch.equal(sa[k], sb[k]) for k in sa):
+        return None
+    if old.get("epoch") != new.get("epoch"):
+        return None
+    made = {
+        "config": {k: list(v) if isinstance(v, list) else v for k, v in ADDED_TRAIN_KEYS.items()},
+        "model_args": DARNN(**old["model_args"]).init_args,
+    }
+    added = []
+    for part in ("config", "model_args"):
+        x, y = old[part], new[part]
+        if any(x[k] != y.get(k) for k in x):
+            return None
+        for k in sorted(set(y) - set(x)):
+            value = list(y[k]) if isinstance(y[k], tuple) else y[k]
+            if k not in made[part] or value != made[part][k]:
+                return None
+            added.append(f"{'train' if part == 'config' else 'model'}.{k}")
+    extra = f"; keys newer than the set, at its values: {', '.join(added)}" if added else ""
+    return f"every weight identical{extra}"
+
+
 def _same_summary(a: Path, b: Path) -> str | None:
     """Why two training summaries count as the same (None: they differ): equal but for the
     timings and for fields newer than the shipped set."""
@@ -49,6 +86,19 @@ def _same_summary(a: Path, b: Path) -> str | None:
         return None
     extra = f"; fields newer than the set: {', '.join(added)}" if added else ""
     return f"but {', '.join(TIMINGS)}{extra}"
+
+
+def _settings(config_toml: Path) -> dict:
+    """:func:`made_with` with the scene paths relative to the file's folder again (loading
+    resolves them, so two copies of one file would differ by where they lie)."""
+    import os
+
+    cfg = made_with(config_toml)
+    for section in ("scene", "test_scene"):
+        part = cfg.get(section) or {}
+        if part.get("path"):
+            part["path"] = os.path.relpath(part["path"], config_toml.parent)
+    return cfg
 
 
 def compare(run: Path, name: str) -> list[str]:
@@ -73,10 +123,14 @@ def compare(run: Path, name: str) -> list[str]:
                     lines.append(f"same     {path} ({same})")
                     continue
             if why == "sha256" and path == "config.toml":
-                if made_with(shipped / path) == made_with(fresh / path):
+                if _settings(shipped / path) == _settings(fresh / path):
                     lines.append(f"same     {path} (but keys newer than the set, at its values)")
                     continue
             if why == "sha256" and path.endswith(".pt"):
+                same = _same_checkpoint(shipped / path, fresh / path)
+                if same is not None:
+                    lines.append(f"same     {path} ({same})")
+                    continue
                 why = _largest_difference(shipped / path, fresh / path)
             lines.append(f"DIFFERS  {path} ({why})")
     return lines
@@ -88,6 +142,14 @@ def main() -> None:
     ap.add_argument("--name", default="ethucy", help="the shipped set (pretrained:<name>)")
     args = ap.parse_args()
     lines = compare(args.run, args.name)
+    import torch
+
+    made = json.loads((resolve(f"pretrained:{args.name}") / "card.json").read_text()).get("torch")
+    if made and made != torch.__version__.split("+")[0]:
+        print(
+            f"note: torch {torch.__version__} here, the set was made with torch {made}: "
+            "another version's kernels round differently, so weights may differ"
+        )
     print("\n".join(lines))
     bad = sum(line.startswith("DIFFERS") for line in lines)
     print(f"{len(lines) - bad} of {len(lines)} files identical to pretrained:{args.name}")

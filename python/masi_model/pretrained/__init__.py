@@ -238,7 +238,8 @@ def card_markdown(data: dict[str, Any]) -> str:
         "",
         f"- Data: {data.get('data', '')}",
         f"- Licence of the data: {data.get('licence', '')}",
-        f"- Made by: `{data.get('command', '')}` at commit {data.get('commit', '')}",
+        f"- Made by: `{data.get('command', '')}` at commit {data.get('commit', '')}"
+        + (f" with torch {data['torch']}" if data.get("torch") else ""),
         f"- Settings: {data.get('settings', '')}",
         "",
         "| experiment | kept | validation | test (model / baselines) |",

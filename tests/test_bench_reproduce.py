@@ -1,0 +1,76 @@
+"""``benches/reproduce_pretrained.py``'s rules for "the same file": a checkpoint is the same when
+every weight is identical and its settings differ only in keys added since the set was made, at
+the values it was made with; a config is the same wherever its copy lies."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+from pathlib import Path
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from masi_model import pretrained  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = pretrained.resolve("pretrained:ethucy")
+CK = SHIPPED / "train" / "qtc4_R1.2_T4.8" / "checkpoints" / "best.pt"
+
+
+def _bench():
+    path = ROOT / "benches" / "reproduce_pretrained.py"
+    spec = importlib.util.spec_from_file_location("reproduce_pretrained", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _copy(tmp_path: Path, change) -> Path:
+    ck = torch.load(CK, weights_only=True)
+    change(ck)
+    out = tmp_path / "best.pt"
+    torch.save(ck, out)
+    return out
+
+
+def _newer(ck):  # what today's code writes beside the set's keys
+    ck["config"] = {**ck["config"], "own_frame": False, "shrink": ()}
+    ck["model_args"] = {**ck["model_args"], "own_frame": False}
+
+
+def test_a_checkpoint_with_newer_keys_at_the_sets_values_is_the_same(tmp_path):
+    bench = _bench()
+    got = bench._same_checkpoint(CK, _copy(tmp_path, _newer))
+    assert got is not None and "train.own_frame" in got and "model.own_frame" in got
+    assert bench._same_checkpoint(CK, CK) == "every weight identical"
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda ck: ck["model"]["v_y.bias"].add_(1e-7),  # one weight, in its last digits
+        lambda ck: ck.update(epoch=ck["epoch"] + 1),
+        lambda ck: ck["model_args"].update(own_frame=True),  # a newer key at another value
+        lambda ck: ck["config"].update(lr=ck["config"]["lr"] * 2),
+        lambda ck: ck["config"].update(brand_new=1),  # a key the rule does not know
+    ],
+)
+def test_a_checkpoint_that_differs_is_not(tmp_path, change):
+    def both(ck):
+        _newer(ck)
+        change(ck)
+
+    assert _bench()._same_checkpoint(CK, _copy(tmp_path, both)) is None
+
+
+def test_a_config_is_compared_wherever_its_copy_lies(tmp_path):
+    bench = _bench()
+    copy = tmp_path / "elsewhere" / "config.toml"
+    copy.parent.mkdir()
+    shutil.copy(SHIPPED / "config.toml", copy)
+    assert bench._settings(copy) == bench._settings(SHIPPED / "config.toml")
+    text = copy.read_text().replace("seed = 0", "seed = 1", 1)
+    copy.write_text(text)
+    assert bench._settings(copy) != bench._settings(SHIPPED / "config.toml")
