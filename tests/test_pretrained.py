@@ -45,7 +45,7 @@ def test_the_set_is_shipped_intact_and_as_its_card_says():
         assert e["kept"] in ("baseline", "velocity", "trained")
         assert e["test"] and all(t["samples"] for t in e["test"])
     assert sum(f.stat().st_size for f in root.rglob("*") if f.is_file()) < 8e6
-    for key in ("data", "licence", "command", "commit", "summary"):
+    for key in ("data", "licence", "command", "commit", "summary", "torch"):
         assert card[key], key
 
 
