@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -75,17 +76,34 @@ def _same_checkpoint(a: Path, b: Path) -> str | None:
     return f"every weight identical{extra}"
 
 
+#: Summary fields holding validation scores: recomputed by today's scoring, compared to
+#: this relative tolerance (the weights are compared bit for bit).
+SCORES = ("best_scores", "start_scores")
+SCORE_RTOL = 1e-4
+
+
+def _close(x: object, y: object) -> bool:
+    if not (isinstance(x, dict) and isinstance(y, dict)) or x.keys() != y.keys():
+        return x == y
+    return all(math.isclose(x[k], y[k], rel_tol=SCORE_RTOL) for k in x)
+
+
 def _same_summary(a: Path, b: Path) -> str | None:
     """Why two training summaries count as the same (None: they differ): equal but for the
-    timings and for fields newer than the shipped set."""
+    timings, for fields newer than the shipped set, and for validation scores within
+    ``SCORE_RTOL`` (the scoring changes between versions; the kept epoch may not)."""
     old = json.loads(a.read_text())["summary"]
     new = json.loads(b.read_text())["summary"]
     added = sorted(set(new) - set(old))
-    keep = [k for k in old if k not in TIMINGS]
+    keep = [k for k in old if k not in TIMINGS and k not in SCORES]
     if any(old[k] != new.get(k) for k in keep):
         return None
+    if not all(_close(old.get(k), new.get(k)) for k in SCORES if k in old):
+        return None
+    close = [k for k in SCORES if k in old and old[k] != new.get(k)]
     extra = f"; fields newer than the set: {', '.join(added)}" if added else ""
-    return f"but {', '.join(TIMINGS)}{extra}"
+    scores = f"; {', '.join(close)} within {SCORE_RTOL:g}" if close else ""
+    return f"but {', '.join(TIMINGS)}{extra}{scores}"
 
 
 def _settings(config_toml: Path) -> dict:

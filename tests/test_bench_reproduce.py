@@ -74,3 +74,30 @@ def test_a_config_is_compared_wherever_its_copy_lies(tmp_path):
     text = copy.read_text().replace("seed = 0", "seed = 1", 1)
     copy.write_text(text)
     assert bench._settings(copy) != bench._settings(SHIPPED / "config.toml")
+
+
+def test_summaries_compare_scores_to_a_tolerance_and_the_rest_exactly(tmp_path):
+    import json
+
+    bench = _bench()
+    shipped = SHIPPED / "train" / "ts_R1.2_T4.8" / "train_metrics.json"
+    summary = json.loads(shipped.read_text())["summary"]
+
+    def write(change) -> Path:
+        new = json.loads(json.dumps(summary))
+        new.update(train_time_s=1.0, shrink=1.0)  # timings, and a field newer than the set
+        change(new)
+        out = tmp_path / "train_metrics.json"
+        out.write_text(json.dumps({"summary": new}))
+        return out
+
+    def nudge(rel):
+        def change(s):
+            s["best_scores"] = {k: v * (1 + rel) for k, v in s["best_scores"].items()}
+
+        return change
+
+    got = bench._same_summary(shipped, write(nudge(1e-8)))
+    assert got is not None and "best_scores within" in got and "shrink" in got
+    assert bench._same_summary(shipped, write(nudge(1e-3))) is None
+    assert bench._same_summary(shipped, write(lambda s: s.update(best_epoch=99))) is None
