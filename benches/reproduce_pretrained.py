@@ -6,7 +6,8 @@
 Packages the run as ``package_pretrained.py`` does, into a temporary folder, and compares every
 file's sha256 with the shipped card's (weights, config, preprocess record, training summaries;
 the card itself names the commit and command, so it is not compared; a training summary counts
-as the same when it differs only in its wall time and in fields added after the set was made,
+as the same when it differs only in its wall time, in fields added after the set was made and
+in its validation scores within 1e-4 (today's scoring),
 the config when it differs only in [train] keys added since, at the values the set was made
 with: ``masi_model.pretrained.ADDED_TRAIN_KEYS``; a checkpoint when every weight is identical
 and its settings differ only in such keys). Bit for bit needs the torch version the card
