@@ -142,6 +142,7 @@ def test_masi_pretrained_lists_and_verifies(capsys):
     assert main(["pretrained", "--verify"]) == 0
     said = capsys.readouterr().out
     assert NAME in said and "intact" in said and "QTC-6 R 3.7 m T_f 4.8 s" in said
+    assert "at commit 0b46e33 with torch 2.15.0" in said
 
 
 EXCERPT = Path(__file__).parent / "data" / "ethucy" / "crowds_zara01_excerpt.txt"

@@ -91,7 +91,10 @@ def listing(verify: bool = False) -> tuple[str, bool]:
             for e in data["experiments"]
         )
         lines += [f"{PREFIX}{name}: {data.get('summary', '')}"]
-        lines += [f"  data: {data.get('data', '')}", f"  models: {exps}"]
+        made = f"  made by: {data.get('command', '')} at commit {data.get('commit', '')}"
+        if data.get("torch"):  # what reproduces it bit for bit (benches/reproduce_pretrained.py)
+            made += f" with torch {data['torch']}"
+        lines += [f"  data: {data.get('data', '')}", f"  models: {exps}", made]
         if verify:
             problems = verify_set(name)
             intact = intact and not problems
