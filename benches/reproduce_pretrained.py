@@ -26,50 +26,44 @@ import tempfile
 from pathlib import Path
 
 from masi_model.pretrained import made_with, package, resolve
+from masi_model.training.checkpoints import load_checkpoint
 
 SKIP = ("card.json", "card.md")
 #: Fields of a training summary that say how long, not what: never compared.
 TIMINGS = ("train_time_s",)
 
 
-def _largest_difference(a: Path, b: Path) -> str:
-    from masi_model.training.checkpoints import load_checkpoint
-
-    sa, sb = load_checkpoint(a)["model"], load_checkpoint(b)["model"]
+def _largest_difference(old: dict, new: dict) -> str:
+    sa, sb = old["model"], new["model"]
     if sa.keys() != sb.keys():
         return "different parameters"
     worst = max(float((sa[k].float() - sb[k].float()).abs().max()) for k in sa)
     return f"largest weight difference {worst:.3g}"
 
 
-def _same_checkpoint(a: Path, b: Path) -> str | None:
-    """Why two checkpoints count as the same (None: they differ): every weight equal bit for
-    bit, the same epoch, and their settings equal but for keys newer than the set, at the
-    values it was made with (``[train]``: ``ADDED_TRAIN_KEYS``; model options: the model's
+def _same_checkpoint(old: dict, new: dict) -> str | None:
+    """Why two loaded checkpoints count as the same (None: they differ): every weight equal
+    bit for bit, the same epoch, and their settings equal but for keys newer than the set, at
+    the values it was made with (``[train]``: ``ADDED_TRAIN_KEYS``; model options: the model's
     default, which old checkpoints load with)."""
     import torch
 
     from masi_model.model.darnn import DARNN
     from masi_model.pretrained import ADDED_TRAIN_KEYS
-    from masi_model.training.checkpoints import load_checkpoint
 
-    old, new = load_checkpoint(a), load_checkpoint(b)
     sa, sb = old["model"], new["model"]
     if sa.keys() != sb.keys() or not all(torch.equal(sa[k], sb[k]) for k in sa):
         return None
     if old.get("epoch") != new.get("epoch"):
         return None
-    made = {
-        "config": {k: list(v) if isinstance(v, list) else v for k, v in ADDED_TRAIN_KEYS.items()},
-        "model_args": DARNN(**old["model_args"]).init_args,
-    }
+    made = {"config": ADDED_TRAIN_KEYS, "model_args": DARNN(**old["model_args"]).init_args}
     added = []
     for part in ("config", "model_args"):
         x, y = old[part], new[part]
         if any(x[k] != y.get(k) for k in x):
             return None
         for k in sorted(set(y) - set(x)):
-            value = list(y[k]) if isinstance(y[k], tuple) else y[k]
+            value = list(y[k]) if isinstance(y[k], tuple) else y[k]  # TrainConfig: tuples
             if k not in made[part] or value != made[part][k]:
                 return None
             added.append(f"{'train' if part == 'config' else 'model'}.{k}")
@@ -146,11 +140,12 @@ def compare(run: Path, name: str) -> list[str]:
                     lines.append(f"same     {path} (but keys newer than the set, at its values)")
                     continue
             if why == "sha256" and path.endswith(".pt"):
-                same = _same_checkpoint(shipped / path, fresh / path)
+                old, new = load_checkpoint(shipped / path), load_checkpoint(fresh / path)
+                same = _same_checkpoint(old, new)
                 if same is not None:
                     lines.append(f"same     {path} ({same})")
                     continue
-                why = _largest_difference(shipped / path, fresh / path)
+                why = _largest_difference(old, new)
             lines.append(f"DIFFERS  {path} ({why})")
     return lines
 

@@ -114,7 +114,6 @@ def run_scene(
     }
     if validation_only:  # the test tenth is never read
         fraction, fractions = VALIDATION_ONLY
-        (out / "_scenes").mkdir(parents=True, exist_ok=True)
         cut = first_part(path, out / "_scenes" / f"{name}.txt", fraction)
         changes["scene"] = {"path": str(cut.resolve())}
         changes["split"]["fractions"] = fractions

@@ -13,6 +13,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from masi_model import pretrained  # noqa: E402
+from masi_model.training.checkpoints import load_checkpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = pretrained.resolve("pretrained:ethucy")
@@ -27,12 +28,13 @@ def _bench():
     return mod
 
 
-def _copy(tmp_path: Path, change) -> Path:
+def _copy(tmp_path: Path, change) -> dict:
+    """The shipped checkpoint changed, written and loaded back as the bench loads it."""
     ck = torch.load(CK, weights_only=True)
     change(ck)
     out = tmp_path / "best.pt"
     torch.save(ck, out)
-    return out
+    return load_checkpoint(out)
 
 
 def _newer(ck):  # what today's code writes beside the set's keys
@@ -42,9 +44,11 @@ def _newer(ck):  # what today's code writes beside the set's keys
 
 def test_a_checkpoint_with_newer_keys_at_the_sets_values_is_the_same(tmp_path):
     bench = _bench()
-    got = bench._same_checkpoint(CK, _copy(tmp_path, _newer))
+    got = bench._same_checkpoint(load_checkpoint(CK), _copy(tmp_path, _newer))
     assert got is not None and "train.own_frame" in got and "model.own_frame" in got
-    assert bench._same_checkpoint(CK, CK) == "every weight identical"
+    assert bench._same_checkpoint(load_checkpoint(CK), load_checkpoint(CK)) == (
+        "every weight identical"
+    )
 
 
 @pytest.mark.parametrize(
@@ -62,7 +66,7 @@ def test_a_checkpoint_that_differs_is_not(tmp_path, change):
         _newer(ck)
         change(ck)
 
-    assert _bench()._same_checkpoint(CK, _copy(tmp_path, both)) is None
+    assert _bench()._same_checkpoint(load_checkpoint(CK), _copy(tmp_path, both)) is None
 
 
 def test_a_config_is_compared_wherever_its_copy_lies(tmp_path):

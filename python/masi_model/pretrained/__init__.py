@@ -91,10 +91,8 @@ def listing(verify: bool = False) -> tuple[str, bool]:
             for e in data["experiments"]
         )
         lines += [f"{PREFIX}{name}: {data.get('summary', '')}"]
-        made = f"  made by: {data.get('command', '')} at commit {data.get('commit', '')}"
-        if data.get("torch"):  # what reproduces it bit for bit (benches/reproduce_pretrained.py)
-            made += f" with torch {data['torch']}"
-        lines += [f"  data: {data.get('data', '')}", f"  models: {exps}", made]
+        lines += [f"  data: {data.get('data', '')}", f"  models: {exps}"]
+        lines += [f"  made by: {_made_by(data)}"]
         if verify:
             problems = verify_set(name)
             intact = intact and not problems
@@ -232,6 +230,12 @@ def _experiment_card(exp: dict, summary: dict, ck: dict, metrics: list[dict]) ->
     }
 
 
+def _made_by(data: dict[str, Any], quote: str = "") -> str:
+    """A card's command, commit and torch version (what reproduces the set bit for bit)."""
+    made = f"{quote}{data.get('command', '')}{quote} at commit {data.get('commit', '')}"
+    return made + (f" with torch {data['torch']}" if data.get("torch") else "")
+
+
 def card_markdown(data: dict[str, Any]) -> str:
     """The human-readable card of a set."""
     lines = [
@@ -241,8 +245,7 @@ def card_markdown(data: dict[str, Any]) -> str:
         "",
         f"- Data: {data.get('data', '')}",
         f"- Licence of the data: {data.get('licence', '')}",
-        f"- Made by: `{data.get('command', '')}` at commit {data.get('commit', '')}"
-        + (f" with torch {data['torch']}" if data.get("torch") else ""),
+        f"- Made by: {_made_by(data, quote='`')}",
         f"- Settings: {data.get('settings', '')}",
         "",
         "| experiment | kept | validation | test (model / baselines) |",
