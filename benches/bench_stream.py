@@ -2,6 +2,8 @@
 
 Run:  python benches/bench_stream.py                      (the demo's F^ts architecture)
       python benches/bench_stream.py --model runs/demo    (the demo's trained F^ts model)
+      python benches/bench_stream.py --paced 0.02         (the cores idle 20 ms before each
+                                                           frame, as a robot's between frames)
 
 A synthetic café stream at 15 Hz: ``--agents`` people (default 60) walking in a 16 m x 10 m
 room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
@@ -166,6 +168,8 @@ def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[
         else:
             order = preds if f % 2 == 0 else preds[::-1]
         for p in order:
+            if args.paced:
+                time.sleep(args.paced)  # the cores idle, as between a tracker's frames
             t0 = time.perf_counter()
             out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
             dt = time.perf_counter() - t0
@@ -211,12 +215,22 @@ def main() -> None:
     p.add_argument("--qtc6", action="store_true", help="also F^QTC-6 (factored, 730 states)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
+        "--paced",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="sleep S seconds before each predictor's frame (idle cores, as a robot's between "
+        "frames); default 0: back to back",
+    )
+    p.add_argument(
         "--order",
         choices=["shuffle", "alternate"],
         default="shuffle",
         help="the predictors' order in each frame (default: a new random one)",
     )
     args = p.parse_args()
+    if not args.paced >= 0:
+        p.error(f"--paced must be a number of seconds >= 0, got {args.paced}")
     torch.set_num_threads(args.threads)
     preds = _predictors(args)
     print(
@@ -224,6 +238,7 @@ def main() -> None:
         f"{args.frames} frames per count, n* = {preds[0].n_members}; torch threads "
         f"{args.threads}, Rust kernel threads {masi_fast.darnn.thread_count()}; "
         f"{'trained model ' + args.model if args.model else 'random weights (demo sizes)'}"
+        + (f"; {args.paced * 1e3:g} ms idle before each frame" if args.paced else "")
     )
     load0, busy0 = os.getloadavg(), _busy_jiffies()
     cpu0, wall0 = time.process_time(), time.perf_counter()
