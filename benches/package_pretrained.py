@@ -38,12 +38,28 @@ INFO = {
 }
 
 
+def _trained_with(run: Path) -> str:
+    """The torch version in the run's environment.json (``masi run`` writes it), else this
+    environment's (a run made before that file existed: package it where it was trained)."""
+    import json
+
+    env = run / "environment.json"
+    if env.is_file():
+        return str(json.loads(env.read_text())["torch"])
+    return __import__("torch").__version__.split("+")[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path, help="a finished run directory (masi run)")
     ap.add_argument("--name", default="ethucy", help="the set's name (pretrained:<name>)")
     ap.add_argument("--dest", type=Path, default=ROOT, help="where sets live (the package)")
     ap.add_argument("--commit", help="the commit the run was trained at (default: HEAD)")
+    ap.add_argument(
+        "--torch",
+        help="the torch version the run was trained with (default: the run's environment.json, "
+        "else this environment's)",
+    )
     args = ap.parse_args()
     commit = (
         args.commit
@@ -56,7 +72,7 @@ def main() -> None:
         "command": f"masi run --config configs/pretrain_{args.name}.toml --out {args.run}",
         "commit": commit or "unknown",
         # bit for bit needs the same torch (its kernels' rounding changes between versions)
-        "torch": __import__("torch").__version__.split("+")[0],
+        "torch": args.torch or _trained_with(args.run),
     }
     out = package(args.run, args.name, info, args.dest)
     print(card_markdown(__import__("json").loads((out / "card.json").read_text())))

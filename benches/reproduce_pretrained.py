@@ -13,7 +13,8 @@ with: ``masi_model.pretrained.ADDED_TRAIN_KEYS``; a checkpoint when every weight
 and its settings differ only in such keys). Bit for bit needs the torch version the card
 names (``torch``): another version's kernels round differently.
 Where a checkpoint differs it says by how much (the largest absolute difference of any
-weight). Exit status 0 when every file is identical, 1 otherwise.
+weight). Exit status 0 when every file is the same (identical, or the same by those rules), 1
+otherwise.
 """
 
 from __future__ import annotations
@@ -78,9 +79,20 @@ SCORE_RTOL = 1e-4
 
 
 def _close(x: object, y: object) -> bool:
+    """Equal, or score dicts whose numbers agree within ``SCORE_RTOL`` (a score that is
+    null, i.e. NaN written as JSON, on one side only differs)."""
     if not (isinstance(x, dict) and isinstance(y, dict)) or x.keys() != y.keys():
         return x == y
-    return all(math.isclose(x[k], y[k], rel_tol=SCORE_RTOL) for k in x)
+
+    def number(v: object) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    return all(
+        math.isclose(x[k], y[k], rel_tol=SCORE_RTOL)
+        if number(x[k]) and number(y[k])
+        else x[k] == y[k]
+        for k in x
+    )
 
 
 def _same_summary(a: Path, b: Path) -> str | None:
@@ -110,7 +122,8 @@ def _settings(config_toml: Path) -> dict:
     for section in ("scene", "test_scene"):
         part = cfg.get(section) or {}
         if part.get("path"):
-            part["path"] = os.path.relpath(part["path"], config_toml.parent)
+            # loading resolved the path (links followed): relative to the resolved folder
+            part["path"] = os.path.relpath(part["path"], config_toml.parent.resolve())
     return cfg
 
 
@@ -166,7 +179,7 @@ def main() -> None:
         )
     print("\n".join(lines))
     bad = sum(line.startswith("DIFFERS") for line in lines)
-    print(f"{len(lines) - bad} of {len(lines)} files identical to pretrained:{args.name}")
+    print(f"{len(lines) - bad} of {len(lines)} files the same as pretrained:{args.name}")
     sys.exit(1 if bad else 0)
 
 

@@ -71,24 +71,62 @@ def data_root() -> Path:
     return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
-#: ``--validation-only``: the part of each file kept, and the split of that part.
-VALIDATION_ONLY = (0.9, [0.8 / 0.9, 0.05 / 0.9, 0.05 / 0.9])
+#: ``--validation-only``: where its parts end, as fractions of each file's time: training,
+#: selection, the "test" scores (the full protocol's test tenth starts at the last).
+VALIDATION_ONLY = (0.8, 0.85, 0.9)
 
 
-def first_part(path: Path, out: Path, fraction: float) -> Path:
-    """A copy of an ETH/UCY file (frame, id, x, y rows) at ``out`` holding the rows of its
-    first ``fraction`` of steps: step s = (frame - first) / interval kept while
-    s < floor(fraction * T), T the file's steps, as the chronological split counts them."""
+def _cut(fraction: float, steps: int) -> int:
+    """The step a fraction of ``steps`` ends at, as the chronological split counts it."""
+    return math.floor(round(fraction * steps, 9))
+
+
+def first_part(path: Path, out: Path, fraction: float) -> tuple[Path, int, int]:
+    """A copy of an ETH/UCY file (frame, id, x, y rows; ``#`` comments skipped) at ``out``
+    holding the rows of its first ``fraction`` of steps: step s = (frame - first) / interval
+    kept while s < floor(fraction * T), T the file's steps, as the chronological split counts
+    them. Returns (``out``, T, the copy's steps: its last kept step + 1)."""
     from masi_fast.atomic import write_text
 
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    frames = sorted({float(ln.split()[0]) for ln in lines})
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[:1] != "#"]
+    if not lines:
+        raise ValueError(f"{path}: no rows (frame, id, x, y) to cut")
+    try:
+        frame_of = [float(ln.split()[0]) for ln in lines]
+    except ValueError as e:
+        raise ValueError(f"{path}: a row whose first column is not a frame number ({e})") from e
+    frames = sorted(set(frame_of))
     interval = min((b - a for a, b in zip(frames, frames[1:])), default=1.0)
-    steps = round((frames[-1] - frames[0]) / interval) + 1
-    cut = math.floor(round(fraction * steps, 9))
-    kept = [ln for ln in lines if round((float(ln.split()[0]) - frames[0]) / interval) < cut]
+    step_of = [round((f - frames[0]) / interval) for f in frame_of]
+    steps = max(step_of) + 1
+    cut = _cut(fraction, steps)
+    kept = [ln for ln, s in zip(lines, step_of) if s < cut]
+    if not kept:
+        raise ValueError(f"{path}: nothing in its first {fraction:g} of time")
     write_text(out, "\n".join(kept) + "\n")
-    return out
+    return out, steps, max(s for s in step_of if s < cut) + 1
+
+
+def validation_fractions(steps: int, kept: int) -> list[float]:
+    """The split fractions of a copy of ``kept`` steps (of a file of ``steps``) that put its
+    cuts at the file's own 80 % and 85 % steps exactly: the same training part as the full
+    protocol (``_cut(0.8, steps)``), selection up to ``_cut(0.85, steps)``, the rest scored."""
+    c1, c2 = _cut(VALIDATION_ONLY[0], steps), _cut(VALIDATION_ONLY[1], steps)
+    if not c1 <= c2 < kept:
+        raise ValueError(f"a copy of {kept} of {steps} steps has no part after step {c2}")
+    return [c1 / kept, (c2 - c1) / kept, (kept - c2) / kept]
+
+
+def _same_run(cfg, run: Path) -> bool:
+    """Whether the finished run in ``run`` was made with ``cfg`` (its saved config.toml): a
+    run of another protocol (``--validation-only`` or not, another init) is never reused."""
+    from masi_model import config
+
+    saved = config.load(run / "config.toml").to_dict()
+    want = cfg.to_dict()
+    for d in (saved, want):
+        d["scene"]["path"] = str(Path(d["scene"]["path"]).resolve())
+    return saved == want
 
 
 def run_scene(
@@ -113,10 +151,9 @@ def run_scene(
         "split": {"how": split},
     }
     if validation_only:  # the test tenth is never read
-        fraction, fractions = VALIDATION_ONLY
-        cut = first_part(path, out / "_scenes" / f"{name}.txt", fraction)
+        cut, steps, kept = first_part(path, out / "_scenes" / f"{name}.txt", VALIDATION_ONLY[2])
         changes["scene"] = {"path": str(cut.resolve())}
-        changes["split"]["fractions"] = fractions
+        changes["split"]["fractions"] = validation_fractions(steps, kept)
     train: dict = {}
     if init is not None:  # a run directory, or a shipped set "pretrained:<name>"
         train["init"] = init if init.startswith("pretrained:") else str(Path(init).resolve())
@@ -128,7 +165,13 @@ def run_scene(
         changes["samples"] = {"horizons_s": [float(h) for h in horizons]}
     cfg = base.updated(changes)
     run = out / name
-    if not (run / "metrics.json").is_file():
+    if (run / "metrics.json").is_file():
+        if not _same_run(cfg, run):
+            sys.exit(
+                f"{run} holds a finished run of other settings (another protocol, init or "
+                "horizons): choose another --out"
+            )
+    else:
         run_all(cfg, run)
     return run
 
@@ -278,6 +321,8 @@ def main(argv: list[str] | None = None) -> int:
         "--thresholds", type=float, nargs="+", help="also rescore at these QTC thresholds (m)"
     )
     args = ap.parse_args(argv)
+    if args.validation_only and args.split != "chronological":
+        ap.error("--validation-only cuts each file in time: it needs --split chronological")
     runs = []
     for name in args.scenes:
         run = args.out / name

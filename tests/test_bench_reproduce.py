@@ -78,6 +78,11 @@ def test_a_config_is_compared_wherever_its_copy_lies(tmp_path):
     text = copy.read_text().replace("seed = 0", "seed = 1", 1)
     copy.write_text(text)
     assert bench._settings(copy) != bench._settings(SHIPPED / "config.toml")
+    # a copy reached through a link (macOS's /var -> /private/var) is the same file
+    shutil.copy(SHIPPED / "config.toml", copy)
+    (tmp_path / "link").symlink_to(copy.parent, target_is_directory=True)
+    linked = tmp_path / "link" / "config.toml"
+    assert bench._settings(linked) == bench._settings(SHIPPED / "config.toml")
 
 
 def test_summaries_compare_scores_to_a_tolerance_and_the_rest_exactly(tmp_path):
@@ -105,3 +110,8 @@ def test_summaries_compare_scores_to_a_tolerance_and_the_rest_exactly(tmp_path):
     assert got is not None and "best_scores within" in got and "shrink" in got
     assert bench._same_summary(shipped, write(nudge(1e-3))) is None
     assert bench._same_summary(shipped, write(lambda s: s.update(best_epoch=99))) is None
+
+    def one_null(s):  # a NaN score, written by JSON as null, on one side only
+        s["best_scores"] = {**s["best_scores"], next(iter(s["best_scores"])): None}
+
+    assert bench._same_summary(shipped, write(one_null)) is None

@@ -301,6 +301,10 @@ def test_demo_quick_writes_the_report(quick_demo):
     out = quick_demo
     for name in ("config.toml", "metrics.json", "metrics.csv", "report.md", "preprocess.json"):
         assert (out / name).is_file(), name
+    import torch
+
+    env = json.loads((out / "environment.json").read_text())  # what reproducing needs
+    assert env["torch"] == torch.__version__.split("+")[0] and env["numpy"] == np.__version__
     for plot in ("training_curves", "dqtc_per_step", "scene_snapshot", "tracks_ts_vs_cv"):
         assert (out / "plots" / f"{plot}.png").stat().st_size > 1000, plot
     # The test split's replay, linked from the report (the gif shown, the player linked).

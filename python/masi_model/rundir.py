@@ -8,6 +8,7 @@
                               settings it was trained on) of each trained model
     metrics.json, metrics.csv the results (written by evaluate)
     report.md, plots/*.png    the report (written by report)
+    timing.json               each step's seconds; environment.json: the versions (masi run)
 
 The hashes here decide what may be reused: scenes made with other scene settings, or a model
 trained on other data, are refused rather than mixed in.

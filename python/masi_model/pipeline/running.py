@@ -36,11 +36,30 @@ def run_all(cfg: RunConfig, out: Path) -> Path:
     seconds["report_s"] = time.perf_counter() - start
     seconds["total_s"] = time.perf_counter() - t0
     write_json(out / "timing.json", seconds)
+    write_json(out / "environment.json", environment())
     print()
     print(markdown_table(results, paper_table=cfg.report.paper_table))
     print(f"report: {path}  ({seconds['total_s']:.0f} s)")
     print(next_steps(cfg, out))
     return path
+
+
+def environment() -> dict[str, str]:
+    """The versions a run was made with (bit-for-bit reproduction needs the same torch)."""
+    import platform
+
+    import numpy
+    import torch
+
+    import masi_fast
+
+    return {
+        "python": platform.python_version(),
+        "torch": torch.__version__.split("+")[0],
+        "numpy": numpy.__version__,
+        "masi_fast": getattr(masi_fast, "__version__", "unknown"),
+        "machine": platform.machine(),
+    }
 
 
 def next_steps(cfg: RunConfig, out: Path) -> str:
