@@ -188,9 +188,10 @@ def _irregular(seed: int):
     return times, tracks
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_resampling_is_scene_resample_of_the_frames_so_far(seed):
+@pytest.mark.parametrize("seed, clock", [(0, 0.0), (1, 0.0), (2, 0.0), (0, 1.7e9 + 0.123)])
+def test_resampling_is_scene_resample_of_the_frames_so_far(seed, clock):
     times, tracks = _irregular(seed)
+    times = times + clock  # epoch seconds too: (t - t0) * fps is then a millionth of a step off
     ids = [f"a{j}" for j in range(tracks.shape[1])]
     hist = TrackHistory(FPS, 6, max_gap_s=0.5)
     for f in range(len(times)):
@@ -210,6 +211,20 @@ def test_resampling_is_scene_resample_of_the_frames_so_far(seed):
                 np.testing.assert_array_equal(window[:, got_ids.index(i)], want[:, j])
             else:
                 assert not has.any(), (f, i)
+
+
+@pytest.mark.parametrize("fps", [2.5, 10.0, 15.0])
+@pytest.mark.parametrize("t0", [0.0, 1.7e9 + 0.123, 1_718_000_000.0])
+def test_frames_on_the_grid_of_an_epoch_clock_fill_every_step(fps, t0):
+    """A tracker at the model's rate stamping frames in epoch seconds (ROS): every frame is
+    at its own step, so every agent is an ego once the history is full."""
+    p = Predictor.constant_velocity(fps=fps, radius=5.0, history=5, horizon_s=1.0, n_members=4)
+    for k in range(40):
+        out = p.update(t0 + k / fps, ["a", "b"], [[0.1 * k, 0.0], [2.0, 1.0]])
+        assert out.step == k
+        assert len(out.egos) == (2 if k >= 4 else 0), (k, out.egos)  # 5 steps of history
+        window, _, _ = p.tracks.window()
+        assert not np.isnan(window[max(0, len(window) - 1 - k) :]).any(), k
 
 
 def test_nothing_is_extrapolated_and_long_gaps_are_not_bridged():
@@ -257,7 +272,7 @@ def test_bad_frames_are_clear_errors_that_change_nothing():
             (9.0, ["door"], [[0, 0]]),
             {},
             ValueError,
-            "'door' was seen as kind 'object', now 'person'",
+            "'door' is the name of a key object",
         ),
         ((9.0, ["a"], [[0, 0]]), {"pose": [0, 0]}, ValueError, "pose must be"),
     ]
@@ -363,6 +378,26 @@ def test_summary_of_an_approach_to_a_key_object_and_of_persistence():
     assert a.summary == ["p1 approaches bin, reaches < 1.2 m in about 2.7 s"]
     assert b.summary == ["p1 approaches bin (for the next 1.0 s; now 3.8 m away)"]
     assert b.coords is None and set(b.labels) == {"persist,1", "persist,2"}
+
+
+def test_an_id_that_is_a_key_objects_name_is_refused_and_changes_nothing():
+    p = Predictor.constant_velocity(
+        fps=10.0, radius=5.0, history=3, horizon_s=1.0, n_members=2, objects={"door": (0.0, 0.0)}
+    )
+    p.update(0.0, ["p1"], [[1.0, 0.0]])
+    with pytest.raises(ValueError, match="'door' is the name of a key object"):
+        p.update(0.1, ["p1", "door"], [[1.1, 0.0], [3.0, 3.0]])
+    for f in range(1, 4):  # the stream goes on (it used to refuse every later frame)
+        out = p.update(f / 10, ["p1"], [[1.0 + 0.1 * f, 0.0]])
+    assert out.step == 3 and list(out.egos) == ["p1"] and list(out.members[0]) == ["door", ""]
+
+
+@pytest.mark.parametrize("pose", [[1.0, 2.0, [3.0]], [2e6, 0.0, 0.0], [0.0, 0.0, float("nan")]])
+def test_a_bad_pose_is_named(pose):
+    p = Predictor.constant_velocity(fps=10.0, radius=5.0, history=3, horizon_s=1.0, n_members=2)
+    with pytest.raises(ValueError, match="pose must be the robot's finite"):
+        p.update(0.0, ["p1"], [[1.0, 0.0]], pose=pose)
+    assert p.tracks.step is None  # nothing changed
 
 
 def test_json_lines_round_trip():

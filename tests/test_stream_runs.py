@@ -143,6 +143,17 @@ def test_a_run_trained_with_another_membership_rule_is_warned_about(tmp_path):
         Predictor.load(same, framework="cv")
 
 
+def test_a_checkpoint_inside_a_run_takes_fps_and_refuses_another_framework(tmp_path):
+    run = _run_dir(tmp_path)
+    ckpt = run / "train" / f"qtc4_R{R:g}_T{F / FPS:g}" / "checkpoints" / "best.pt"
+    qtc4 = Predictor.load(run, framework="QTC-4").key
+    assert Predictor.load(ckpt).fps == FPS and Predictor.load(ckpt).key == qtc4
+    assert Predictor.load(ckpt, fps=2 * FPS).fps == 2 * FPS  # was silently the run's
+    assert Predictor.load(ckpt, framework="QTC-4").key == qtc4
+    with pytest.raises(ValueError, match="is a QTC-4 model, not 'cv'"):
+        Predictor.load(ckpt, framework="cv")
+
+
 def test_saved_config_without_config_toml_says_how_to_make_one(tmp_path, capsys):
     run = tmp_path / "empty"
     run.mkdir()

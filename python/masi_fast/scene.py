@@ -29,6 +29,17 @@ KINDS = ("person", "robot", "object")
 _FORMAT = "masi.scene/1"
 
 
+def last_step(t0: float, t: float, fps: float) -> int:
+    """The last step k >= 0 of the grid ``t0 + k / fps`` at or before ``t`` (grid times
+    computed as :meth:`Scene.resample` and the stream's history compute them): a time on
+    the grid is at its step whatever the clock's size (epoch seconds put (t - t0) * fps a
+    millionth of a step off), and 1e-9 of a step below one still counts as on it."""
+    k = max(0, int(math.floor((t - t0) * fps + 1e-9)))
+    while t0 + (k + 1) / fps <= t:
+        k += 1
+    return k
+
+
 def _str_array(values: Any, name: str) -> np.ndarray:
     arr = np.asarray(values)
     if arr.ndim != 1:
@@ -302,7 +313,7 @@ class Scene:
         ts = self.timestamps
         if self.n_frames == 0:
             return self._replace(fps=new_fps)
-        count = int(math.floor((ts[-1] - ts[0]) * new_fps + 1e-9)) + 1
+        count = last_step(ts[0], ts[-1], new_fps) + 1
         new_ts = ts[0] + np.arange(count) / new_fps
         out = np.full((count, self.n_agents, 2), np.nan)
         present = self.present

@@ -158,7 +158,7 @@ def _add_stream(sub: Any) -> None:
             "with a pose, x and y are robot-local), and write one JSON line per frame on "
             'stdout: {"t", "step", "time", "egos": [{"id", "members", "labels", "coords", '
             '"prob"}], "summary", "latency_ms"}. A frame that cannot be used (malformed, a '
-            'repeated or earlier "t") gets {"t", "error"} and changes nothing. See '
+            'repeated or earlier "t") gets {"t", "line", "error"} and changes nothing. See '
             "examples/ros2_bridge.py for a ROS 2 node that drives it."
         ),
     )

@@ -61,8 +61,10 @@ def stream_lines(
 
     Every input line gets exactly one output line. A line that cannot be used -- a blank
     line, bad JSON, a refused frame, or any failure while predicting or writing it -- gets
-    ``{"t", "line", "error"}`` and changes nothing (a refused frame leaves the predictor as it
-    was); with ``strict`` it raises ValueError naming its line instead.
+    ``{"t", "line", "error"}``; a blank line, bad JSON or a refused frame change nothing (the
+    predictor is as it was), a failure after the frame was taken in keeps the frame in the
+    history (the next frame predicts with it); with ``strict`` it raises ValueError naming
+    its line instead.
     """
     done = 0
     for number, line in enumerate(lines, 1):

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from masi_fast import natural_key
+from masi_fast.scene import last_step
 
 #: Default longest gap between two observations of an agent that is interpolated (seconds).
 MAX_GAP_S = 0.5
@@ -96,7 +97,7 @@ class TrackHistory:
         self.check(timestamp, ids, kinds)
         if self.t0 is None:
             self.t0 = timestamp
-        new = int(math.floor((timestamp - self.t0) * self.fps + 1e-9))
+        new = last_step(self.t0, timestamp, self.fps)
         self._advance(new)
         lo = new - self.steps + 1
         for i, p, k in zip(ids, xy, kinds):

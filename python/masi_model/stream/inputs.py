@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -85,11 +85,13 @@ def check_positions(values: Any, count: int) -> np.ndarray:
     return arr.astype(np.float64)
 
 
-def check_kinds(values: Any, count: int) -> list[str]:
-    """A frame's kinds: one of KINDS per id (one for all, or "person" when None)."""
+def check_kinds(values: Any, count: int, names: Sequence[str] = (), objects: Any = ()) -> list[str]:
+    """A frame's kinds: one of KINDS per id (one for all, or "person" when None); a mover
+    (not "object") among ``names`` must not bear a name of ``objects``, the key objects that
+    join every frame under their names."""
     if values is None:
-        return ["person"] * count
-    if isinstance(values, str):
+        values = ["person"] * count
+    elif isinstance(values, str):
         values = [values] * count
     out = [str(k) for k in values]
     if len(out) != count:
@@ -97,16 +99,34 @@ def check_kinds(values: Any, count: int) -> list[str]:
     bad = [k for k in out if k not in KINDS]
     if bad:
         raise ValueError(f"kinds must be one of {KINDS}, got {bad[0]!r}")
+    clash = [n for n, k in zip(names, out) if k != "object" and n in objects]
+    if clash:
+        raise ValueError(
+            f"id {clash[0]!r} is the name of a key object: a tracked {out[names.index(clash[0])]}"
+            " needs another id (this frame was ignored)"
+        )
     return out
 
 
 def check_pose(value: Any) -> np.ndarray | None:
-    """The robot's finite (x, y, yaw) in the world as float64, or None."""
+    """The robot's finite (x, y, yaw) in the world as float64 (x, y within
+    ``MAX_ABS_COORD``), or None."""
     if value is None:
         return None
-    arr = np.asarray(value)
-    if arr.dtype.kind not in "fiu" or arr.shape != (3,) or not np.isfinite(arr).all():
-        raise ValueError(f"pose must be the robot's finite (x, y, yaw) in the world, got {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # ragged, e.g. [1, 2, [3]]
+        arr = np.zeros(0)
+    if (
+        arr.dtype.kind not in "fiu"
+        or arr.shape != (3,)
+        or not np.isfinite(arr).all()
+        or np.abs(arr[:2]).max() > MAX_ABS_COORD
+    ):
+        raise ValueError(
+            f"pose must be the robot's finite (x, y, yaw) in the world, |x|, |y| <= "
+            f"{MAX_ABS_COORD:g} m, got {value!r}"
+        )
     return arr.astype(np.float64)
 
 

@@ -25,7 +25,7 @@ from .events import approach_events, sentence
 from .history import MAX_GAP_S, TrackHistory
 from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
 from .prediction import NEAR_M, FramePrediction
-from .runs import find_experiment, run_objects
+from .runs import checkpoint_in_run, find_experiment, run_objects
 
 
 class Predictor:
@@ -167,13 +167,12 @@ class Predictor:
 
         path = resolve(source)
         if path.is_file():
-            run_dir = path.parents[3] if len(path.parents) > 3 else None
-            if run_dir is not None and (run_dir / "preprocess.json").is_file():
-                key = path.parents[1].name
-                exp, record, cfg = find_experiment(RunDir(run_dir), key=key)
-                model = load_model(path, options.get("device", "cpu"))
-                return cls._from_run(model, exp, record, cfg, RunDir(run_dir), objects, **options)
-            return cls._from_checkpoint(path, radius, fps, objects, **options)
+            found = checkpoint_in_run(path, framework)
+            if found is None:
+                return cls._from_checkpoint(path, radius, fps, objects, **options)
+            run, exp, record, cfg = found
+            model = load_model(path, options.get("device", "cpu"))
+            return cls._from_run(model, exp, record, cfg, run, objects, fps=fps, **options)
         if not (path / "preprocess.json").is_file():
             raise FileNotFoundError(
                 f"{path} is neither a checkpoint nor a run directory (no preprocess.json): "
@@ -338,7 +337,7 @@ class Predictor:
         t = check_timestamp(timestamp)
         names = check_ids(ids)
         xy = check_positions(positions, len(names))
-        kind = check_kinds(kinds, len(names))
+        kind = check_kinds(kinds, len(names), names, self.objects)
         robot_pose = check_pose(pose)
         if robot_pose is not None:
             xy = masi_fast.to_world(xy[None], robot_pose[None])[0] if len(xy) else xy

@@ -52,3 +52,19 @@ def run_objects(run: Any) -> dict[str, tuple[float, float]]:
 
 
 __all__ = ["find_experiment", "run_objects"]
+
+
+def checkpoint_in_run(path: Any, framework: str | None) -> tuple[Any, dict, dict, Any] | None:
+    """(run directory, experiment, record, config) of a checkpoint file inside a run
+    directory (``<run>/train/<experiment>/checkpoints/<file>``), None elsewhere; ValueError
+    when ``framework`` is given and is not the checkpoint's."""
+    from ..rundir import RunDir
+
+    run_dir = path.parents[3] if len(path.parents) > 3 else None
+    if run_dir is None or not (run_dir / "preprocess.json").is_file():
+        return None
+    run = RunDir(run_dir)
+    exp, record, cfg = find_experiment(run, key=path.parents[1].name)
+    if framework not in (None, exp["framework"]):
+        raise ValueError(f"{path} is a {exp['framework']} model, not {framework!r}")
+    return run, exp, record, cfg
