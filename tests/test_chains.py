@@ -453,6 +453,21 @@ def test_bad_input(call, exc, match):
         call()
 
 
+def test_chain_records_refuse_negative_columns_and_short_timestamps():
+    from masi_fast.chains import chain_records
+
+    tracks = np.zeros((4, 3, 2))
+    tracks[:, 1, 0] = [1.0, 2.0, 3.0, 4.0]
+    ch = masi_fast.qtc_chains(masi_fast.encode_qtc_indices(tracks, pairs=[[0, 1]]), "c1")
+    assert chain_records(ch, pairs=[[0, 1]], ids=["a", "b", "c"])[0]["l"] == "b"
+    with pytest.raises(ValueError, match="agent columns >= 0, got -1"):  # was agent 'c'
+        chain_records(ch, pairs=[[0, -1]], ids=["a", "b", "c"])
+    with pytest.raises(ValueError, match="one time per step of the scene"):  # was IndexError
+        chain_records(ch, pairs=[[0, 1]], timestamps=[0.0, 1.0])
+    got = chain_records(ch, pairs=[[0, 1]], timestamps=[0.0, 0.5, 1.0, 1.5])
+    assert got[0]["first_time_s"][0] == 0.5 * got[0]["first_frame"][0]
+
+
 def test_raw_bindings_refuse_what_the_wrappers_check():
     from masi_fast import _masi_fast as rs
 

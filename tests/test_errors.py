@@ -136,6 +136,8 @@ def test_values_stay_plain_value_errors_and_sizes_memory_errors():
         assert not isinstance(info.value, mf.ShapeError), info.value
     with pytest.raises(MemoryError):
         mf.build_samples(TRACKS, 1.0, 1, 1, max_members=2**62)
+    with pytest.raises(MemoryError, match="cannot hold"):  # was an abort: a broadcast view
+        mf.encode_qtc_indices(TRACKS, pairs=np.broadcast_to(np.array([[0, 1]]), (2**40, 2)))
     # except ValueError still catches a ShapeError.
     try:
         mf.encode_qtc(np.zeros((3, 2, 3)))

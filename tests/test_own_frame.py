@@ -186,5 +186,12 @@ def test_bad_inputs_are_named():
         masi_fast.strangers_own_tracks(**{**args, "members": np.zeros((b, 2), np.int64)})
     with pytest.raises(ValueError, match="near_m must be a finite number"):
         masi_fast.strangers_own_tracks(**args, near_m=float("nan"))
+    with pytest.raises(TypeError, match="near_m must be a real number"):
+        masi_fast.strangers_own_tracks(**args, near_m="a")
+    huge = np.full((b, n), 2**64 - 1, np.uint64)  # was wrapped to -1: a fake member
+    with pytest.raises(ValueError, match="members holds .* too large for an int64"):
+        masi_fast.strangers_own_tracks(**{**args, "members": huge})
+    with pytest.raises(ValueError, match="coords must hold finite positions or NaN"):
+        masi_fast.strangers_own_tracks(**{**args, "coords": np.full((b, 3, 1 + n, 2), np.inf)})
     out = masi_fast.strangers_own_tracks(**args)
     assert out.dtype == np.float64 and out.shape == (b, 3, 1 + n, 2)

@@ -51,6 +51,7 @@ def test_ints_become_str_ids_and_input_is_copied():
         ({"kinds": ["person", "dog", "robot"]}, ValueError, "'dog'"),
         ({"fps": 0}, ValueError, "fps must be a finite number > 0"),
         ({"fps": "fast"}, TypeError, "fps must be a number"),
+        ({"fps": True}, TypeError, "fps must be a number"),  # was read as 1 fps
         ({"timestamps": [0, 1, 1, 2, 3]}, ValueError, "strictly increasing: frame 2"),
         ({"timestamps": [0, 1, 2]}, ValueError, r"timestamps must have shape \(T,\)"),
         ({"objects": {"door": (1.0, 2.0)}}, ValueError, "'door' has no column of kind 'object'"),
@@ -67,6 +68,13 @@ def test_bad_construction(kw, exc, match):
     base.update(kw)
     with pytest.raises(exc, match=match):
         Scene(**base)
+
+
+def test_bytes_ids_are_text():
+    scene = Scene(np.zeros((2, 2, 2)), np.array([b"a", b"b"]), ["person"] * 2, 1.0)
+    assert scene.ids.tolist() == ["a", "b"]  # was ["b'a'", "b'b'"]
+    with pytest.raises(ValueError, match="UTF-8 bytes ids"):
+        Scene(np.zeros((2, 2, 2)), np.array([b"\xff", b"b"], dtype=object), ["person"] * 2, 1.0)
 
 
 def test_half_nan_point_is_refused():

@@ -65,6 +65,8 @@ def positive(value: Any, name: str, unit: str = "") -> float:
     """``value`` as a float after checking it is a finite number > 0 (``unit``, e.g.
     "metres", is named in the messages)."""
     what = f" ({unit})" if unit else ""
+    if isinstance(value, (bool, np.bool_)):  # float(True) == 1.0
+        raise TypeError(f"{name} must be a number{what}, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

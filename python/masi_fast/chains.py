@@ -99,6 +99,12 @@ class Chains:
         """(first, last) times of every chain state from the scene's per-step timestamps (an
         inserted state lies between its ``last`` and its ``first`` time)."""
         ts = np.asarray(timestamps, dtype=np.float64)
+        steps = int(max(self.first.max(), self.last.max())) + 1 if len(self.states) else 0
+        if ts.ndim != 1 or len(ts) < steps:
+            raise ValueError(
+                f"timestamps must be one time per step of the scene (at least {steps}), got "
+                f"shape {ts.shape}"
+            )
         return ts[self.first], ts[self.last]
 
     def is_valid(self) -> np.ndarray:
@@ -207,6 +213,8 @@ def _pair_columns(chains: Chains, pairs: Any) -> np.ndarray:
             raise ShapeError(
                 f"pairs must have shape ({len(chains)}, 2), one (k, l) per chain, got {arr.shape}"
             )
+        if arr.size and arr.min() < 0:
+            raise ValueError(f"pairs must be agent columns >= 0, got {int(arr.min())}")
         return arr
     if len(chains.pair_shape) != 2 or chains.pair_shape[0] != chains.pair_shape[1]:
         raise ValueError(

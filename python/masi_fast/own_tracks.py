@@ -14,6 +14,7 @@ import numpy as np
 
 from . import _masi_fast as _rs
 from ._masi_fast import DTypeError, ShapeError
+from .arguments import as_int_array, non_negative
 
 
 def _real(value: Any, name: str, ndim: int, dtype: Any) -> np.ndarray:
@@ -31,7 +32,8 @@ def _ints(value: Any, name: str, ndim: int) -> np.ndarray:
         raise DTypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
     if arr.ndim != ndim:
         raise ShapeError(f"{name} must have {ndim} axes, got shape {arr.shape}")
-    return np.ascontiguousarray(arr, dtype=np.int64)
+    # as_int_array: a uint64 too large for int64 is refused, not wrapped to -1 (a fake member)
+    return np.ascontiguousarray(as_int_array(arr, name))
 
 
 def strangers_own_tracks(
@@ -62,6 +64,8 @@ def strangers_own_tracks(
         float64 (B, T_f, 1 + n*, 2), a new array.
     """
     c = _real(coords, "coords", 4, np.float64)
+    if np.isinf(c).any():
+        raise ValueError("coords must hold finite positions or NaN (absent), found inf")
     xs = _real(x, "x", 4, np.float32)
     a = _real(anchor, "anchor", 3, np.float32)
     m = np.asarray(x_mask)
@@ -70,9 +74,7 @@ def strangers_own_tracks(
     m = np.ascontiguousarray(m)
     ids = [_ints(v, k, 1) for k, v in (("part", part), ("ego", ego), ("start", start))]
     mem = _ints(members, "members", 2)
-    near = float(near_m)
-    if not np.isfinite(near) or near < 0:
-        raise ValueError(f"near_m must be a finite number >= 0, got {near_m!r}")
+    near = non_negative(near_m, "near_m")
     return _rs.strangers_own_tracks(c, xs, m, a, *ids, mem, near)
 
 

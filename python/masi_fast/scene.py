@@ -50,7 +50,12 @@ def _str_array(values: Any, name: str) -> np.ndarray:
         return np.array([], dtype=str)
     if arr.dtype.kind == "f":
         raise TypeError(f"{name} must hold str or int ids, got float dtype {arr.dtype}")
-    return np.array([str(v) for v in arr.tolist()], dtype=str)
+    try:  # bytes (e.g. from an HDF5 or npz file) are text: b"a" is "a", not "b'a'"
+        return np.array(
+            [v.decode() if isinstance(v, bytes) else str(v) for v in arr.tolist()], dtype=str
+        )
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{name} must hold str, int or UTF-8 bytes ids ({e})") from None
 
 
 def _objects_dict(objects: Any) -> dict[str, tuple[float, float]]:

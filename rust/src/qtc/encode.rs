@@ -87,9 +87,18 @@ pub fn pair_list(pairs: ArrayView2<i64>, n: usize) -> KernelResult<Vec<(usize, u
             ))
         })
     };
-    (0..pairs.nrows())
-        .map(|i| Ok((column(i, 0)?, column(i, 1)?)))
-        .collect()
+    // reserved first: a broadcast view can list billions of pairs without holding them
+    let mut list = Vec::new();
+    list.try_reserve_exact(pairs.nrows()).map_err(|_| {
+        KernelError::Size(format!(
+            "pairs: cannot hold {} pairs in memory",
+            pairs.nrows()
+        ))
+    })?;
+    for i in 0..pairs.nrows() {
+        list.push((column(i, 0)?, column(i, 1)?));
+    }
+    Ok(list)
 }
 
 /// Encode `tracks` (T, N, 2) as `opts` says into `out` (see [`Output`]).
