@@ -205,6 +205,19 @@ def test_chronological_split(scene):
     np.testing.assert_array_equal(v2, np.flatnonzero((s.start >= 36) & (s.start <= 41)))
     np.testing.assert_array_equal(te2, np.flatnonzero((s.start >= 48) & (s.start <= 53)))
     assert len(v2) > 0 and len(te2) > 0
+    # fractions the config accepts (a sum within 1e-6 of 1) split too
+    t3, v3, te3 = split_rows(s, fractions=(0.6, 0.2, 0.2000005))
+    np.testing.assert_array_equal(t3, t2)
+    with pytest.raises(ValueError, match="must sum to 1"):
+        split_rows(s, fractions=(0.6, 0.2, 0.21))
+
+
+def test_horizons_count_half_steps_up():
+    from masi_model.pipeline.samples import steps
+
+    # at 2.5 fps: 1.0 s and 1.4 s are 2.5 and 3.5 steps (round() made them 2 and 4)
+    assert [steps(t, 2.5) for t in (1.0, 1.4, 3.2, 4.8, 0.1)] == [3, 4, 8, 12, 1]
+    assert steps(3.2, 15.0) == 48 and steps(4.8, 15.0) == 72
 
 
 def test_random_split(scene):

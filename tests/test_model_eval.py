@@ -274,3 +274,30 @@ def test_predict_matches_evaluate_and_the_baseline():
     assert q["pred_coords"] is None and q["labels"]["persist,1"][0].shape == (1, 4, 3)
     with pytest.raises(ValueError, match="rows"):
         predict(Persistence(), ds, rows=[10])
+
+
+def test_members_unseen_in_the_history_are_not_scored_for_ade():
+    """With membership "window" a member may join after the history: constant velocity has
+    no position for it, so it is scored for no predictor (F^ts's ADE used to count it while
+    constant velocity's could not)."""
+    from masi_model.evaluation.scoring import predict
+    from masi_model.windows.build import cluster_dataset
+
+    tracks = np.full((8, 2, 2), np.nan)
+    tracks[:, 0] = np.stack([0.1 * np.arange(8), np.zeros(8)], 1)  # the ego walks
+    tracks[3:, 1] = np.stack([0.5 + 0.1 * np.arange(5), np.full(5, 0.5)], 1)  # joins late
+    samples = masi_fast.build_samples(tracks, 2.0, 3, 3, membership="window", max_members=1)
+    ds = cluster_dataset("ts", tracks, samples)
+    batch = ds.get_batch(np.arange(len(ds)))
+    seen = batch["x_mask"][:, :, 1].numpy().any(1)
+    real = batch["y_mask"][:, :, 1].numpy()
+    assert (~seen & real.any(1)).any() and (seen & real.any(1)).any()
+    torch.manual_seed(0)
+    model = DARNN(2, 3, 3, hidden=8, residual="velocity").eval()
+    for who in (model, ConstantVelocity()):
+        got = predict(who, ds)
+        np.testing.assert_array_equal(got["coord_mask"][:, :, 1], real & seen[:, None])
+        err = np.linalg.norm(got["pred_coords"] - got["true_coords"], axis=-1)[:, :, 1]
+        want = err[got["coord_mask"][:, :, 1]].mean()
+        entry = [e for e in evaluate(who, ds) if e["framework"] in ("ts,1", "cv,1")][0]
+        assert entry["ade_members"] == pytest.approx(want)

@@ -20,7 +20,7 @@ from .frameworks import PREDICTORS
 EPILOG_CONFIG = (
     "Configs for the paper's experiments ship in the repository's configs/ folder "
     "(cafe_table1.toml, poster_domain_shift.toml, ethucy_*.toml); every key has a default "
-    "(see masi_model/config.py)."
+    "(see masi_model/config/defaults.py)."
 )
 
 

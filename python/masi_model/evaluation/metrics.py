@@ -73,8 +73,9 @@ def displacement_errors(pred: Any, true: Any, mask: Any) -> dict[str, float | No
 
     Args:
         pred, true: (S, T_f, 1 + n*, 2) coordinates; mask: (S, T_f, 1 + n*) True where the
-            true position is real. ADE averages over every real position; FDE over real
-            positions at the last step.
+            position is scored (the evaluation: the truth is real and the series was seen in
+            the history). ADE averages over every scored position; FDE over those at the
+            last step.
     """
     p = np.asarray(pred, dtype=np.float64)
     y = np.asarray(true, dtype=np.float64)

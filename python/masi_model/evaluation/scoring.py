@@ -219,7 +219,10 @@ class _Collector:
         if pred.coords is not None:
             self.coords[0].append(pred.coords)
             self.coords[1].append(batch["y"].numpy())
-            self.coords[2].append(batch["y_mask"].numpy())
+            # scored where the truth is real, for the members seen in the history (the ones
+            # a predictor can extrapolate: constant velocity has no position for the others)
+            seen = batch["x_mask"].numpy().any(axis=1)[:, None, :]
+            self.coords[2].append(batch["y_mask"].numpy() & seen)
             self.inputs.append({k: batch[k] for k in ("x", "x_mask", "anchor", "anchor_mask")})
 
 
@@ -390,7 +393,7 @@ def predict(
         {"labels": {result name: (true (S, T_f, n*), predicted (S, T_f, n*)) int64},
         "pred_coords", "true_coords": (S, T_f, 1+n*, 2) float64 relative to the ego's last
         observed position (only for F^ts and constant velocity, else None), "coord_mask":
-        (S, T_f, 1+n*) bool (True where the true position is real), "rows": the indices}.
+        (S, T_f, 1+n*) bool (true position real, series seen in the history), "rows"}.
     """
     idx = np.arange(len(ds)) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
     if idx.size and (idx.min() < 0 or idx.max() >= len(ds)):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
@@ -20,8 +21,9 @@ def history_steps(cfg: RunConfig, framework: str) -> int:
 
 
 def steps(seconds: float, fps: float) -> int:
-    """A duration as a whole number of steps (at least 1)."""
-    return max(1, int(round(seconds * fps)))
+    """A duration as a whole number of steps (at least 1), halves rounded up (Python's
+    round() takes halves to even: 1.0 s at 2.5 fps would be 2 steps but 1.4 s 4)."""
+    return max(1, math.floor(seconds * fps + 0.5))
 
 
 def run_fps(roles: dict[str, list[Any]]) -> float:

@@ -276,7 +276,7 @@ class Predictor:
     ) -> Predictor:
         """The constant-velocity baseline with no trained model at all (the paper's F^ts
         window by default: T_h = 5 steps, T_f = 3.2 s, n* = 16)."""
-        future = max(1, int(round(horizon_s * fps)))
+        future = max(1, math.floor(horizon_s * fps + 0.5))  # as the runs count it
         return cls(
             ConstantVelocity(),
             framework="cv",

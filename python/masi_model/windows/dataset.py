@@ -338,7 +338,7 @@ def _fractions(fractions: Any) -> tuple[float, float, float]:
         raise TypeError("fractions must be three numbers (train, val, test)") from None
     if len(vals) != 3 or any(not np.isfinite(v) or v < 0 for v in vals):
         raise ValueError(f"fractions must be three finite numbers >= 0, got {fractions!r}")
-    if abs(sum(vals) - 1.0) > 1e-9:
+    if abs(sum(vals) - 1.0) > 1e-6:  # the config's own check
         raise ValueError(f"fractions must sum to 1, got {fractions!r} (sum {sum(vals)})")
     return vals  # type: ignore[return-value]
 
