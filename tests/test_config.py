@@ -68,6 +68,9 @@ def test_unknown_section(tmp_path):
     [
         ("[train]\nepochs = 'many'\n", "'train.epochs' must be int"),
         ("[train]\nepochs = -1\n", "train.epochs must be >= 0"),
+        ("seed = -1\n", r"seed must be a whole number in \[0, 2\*\*32\)"),
+        ("seed = 10000000000000\n", r"seed must be a whole number"),  # overflowed mid-training
+        ("[scene]\nseed = -3\n", r"scene.seed must be a whole number"),
         ("[samples]\nradii = [1.2, '3.7']\n", r"samples.radii must be a list of numbers"),
         ("[split]\nfractions = [0.8, 0.1, true]\n", "split.fractions must be a list of numbers"),
         ("[train]\nframeworks = []\n", "train.frameworks is empty; valid frameworks: QTC-4"),

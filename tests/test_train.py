@@ -148,6 +148,35 @@ def test_resume_equals_uninterrupted(tmp_path, framework):
     assert len(done.history) == 4
 
 
+def test_a_crash_between_the_checkpoint_writes_resumes_to_the_same_best(tmp_path, monkeypatch):
+    from masi_model.training import checkpoints
+
+    train = SyntheticClusters(14, "ts", history=3, future=3, n_members=2, seed=4)
+    val = SyntheticClusters(6, "ts", history=3, future=3, n_members=2, seed=5)
+    cfg = TrainConfig(framework="ts", batch_size=4, epochs=4, **SMALL)
+    full = fit(cfg, train, val, tmp_path / "full")
+    kept = load_checkpoint(tmp_path / "full" / "checkpoints" / "best.pt")["epoch"]
+    assert kept >= 0  # a trained epoch (the test needs one that writes best.pt)
+    real = checkpoints.save_checkpoint
+
+    def dies_writing_the_kept_best(path, state):
+        if path.name == "best.pt" and state.get("epoch") == kept:
+            raise KeyboardInterrupt  # the kept epoch's best.pt: last.pt used to be written
+        return real(path, state)
+
+    monkeypatch.setattr(checkpoints, "save_checkpoint", dies_writing_the_kept_best)
+    with pytest.raises(KeyboardInterrupt):
+        fit(cfg, train, val, tmp_path / "cut")
+    monkeypatch.setattr(checkpoints, "save_checkpoint", real)
+    again = fit(cfg, train, val, tmp_path / "cut")
+    assert again.best_epoch == full.best_epoch
+    a = load_checkpoint(tmp_path / "full" / "checkpoints" / "best.pt")
+    b = load_checkpoint(tmp_path / "cut" / "checkpoints" / "best.pt")
+    assert a["epoch"] == b["epoch"]
+    for k in a["model"]:
+        torch.testing.assert_close(a["model"][k], b["model"][k], rtol=0, atol=0)
+
+
 def test_deterministic_for_a_seed(tmp_path):
     ds = SyntheticClusters(10, "qtc4", history=3, future=2, n_members=2, seed=1)
     cfg = TrainConfig(framework="QTC-4", batch_size=3, epochs=2, **SMALL)
@@ -174,6 +203,12 @@ def test_resume_refuses_other_config(tmp_path):
     with pytest.raises(ResumeMismatch) as err:
         fit(other, ds, None, tmp_path)
     assert err.value.fields == ("batch_size", "hidden")  # epochs may differ: a larger budget
+    # ... but not under the cosine schedule, whose decay ends at the last epoch
+    cosine = dict(framework="QTC-4", batch_size=3, lr_schedule="cosine", **SMALL)
+    fit(TrainConfig(epochs=1, **cosine), ds, None, tmp_path / "cosine")
+    with pytest.raises(ResumeMismatch) as err:
+        fit(TrainConfig(epochs=2, **cosine), ds, None, tmp_path / "cosine")
+    assert err.value.fields == ("epochs",)
     # resume=False starts over
     r = fit(
         TrainConfig(framework="QTC-4", batch_size=3, epochs=1, lr=0.1, **SMALL),

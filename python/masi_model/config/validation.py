@@ -74,6 +74,9 @@ def check(cfg: dict[str, Any]) -> None:
             f"samples.max_members must be >= 0 (0 = largest cluster), got {s['max_members']}"
         )
     _check_train(cfg)
+    for where, seed in (("seed", cfg.get("seed", 0)), ("scene.seed", cfg["scene"].get("seed", 0))):
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+            raise ConfigError(f"{where} must be a whole number in [0, 2**32), got {seed!r}")
     e = cfg["evaluate"]
     if e["batch_size"] < 1:
         raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")

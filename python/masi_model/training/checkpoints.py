@@ -252,11 +252,11 @@ def save_epoch(
         "config": cfg.to_dict(),
         **progress.checkpoint(epoch),
     }
-    save_checkpoint(out / "checkpoints" / "last.pt", state)
+    # best.pt and the metrics before last.pt: a crash between them resumes from the epoch
+    # before and writes all three again (the other order left an older best.pt for good)
     if improved:
-        if best is not None and best is not model:
-            state = {**state, "model": best.state_dict()}
-        save_checkpoint(out / "checkpoints" / "best.pt", state)
+        kept = state if best is None or best is model else {**state, "model": best.state_dict()}
+        save_checkpoint(out / "checkpoints" / "best.pt", kept)
     summary = {
         "framework": cfg.spec.name,
         "epochs_done": len(progress.history),
@@ -273,6 +273,7 @@ def save_epoch(
         "shrink": progress.shrink,
     }
     write_metrics(out, progress.history, summary)
+    save_checkpoint(out / "checkpoints" / "last.pt", state)
 
 
 def save_start(out: Path, cfg: TrainConfig, model: DARNN, progress: Progress) -> None:
