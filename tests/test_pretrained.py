@@ -109,6 +109,16 @@ def test_fine_tuning_starts_from_the_name():
     other = DARNN(**{**shipped.init_args, "heading_frame": False})
     with pytest.raises(ValueError, match="differs from this run's in heading_frame"):
         load_init(TrainConfig.recommended("ts", init=str(path)), other, torch.device("cpu"))
+    # the run records the set by name, not by where the package lies (a resume after the
+    # package moved, editable checkout <-> site-packages, used to be refused)
+    from masi_model.pipeline.training import init_name
+
+    name = init_name(cfg, exp)
+    assert name == f"{NAME}/train/ts_R3.7_T4.8/checkpoints/best.pt"
+    assert pretrained.checkpoint_path(name) == path
+    again = DARNN(**{**shipped.init_args, "own_frame": True})
+    by_name = load_init(TrainConfig.recommended("ts", init=name), again, torch.device("cpu"))
+    assert by_name["sha256"] == record["sha256"]
 
 
 def test_masi_stream_answers_with_the_shipped_model(tmp_path):

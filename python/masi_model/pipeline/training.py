@@ -59,9 +59,21 @@ def training_settings(cfg: RunConfig, exp: Experiment) -> Any:
         value = getattr(t, key)
         changes[key] = float(value) if value > 0 else None
     changes["num_threads"] = int(t.num_threads) or default_threads()
-    changes["init"] = str(init_checkpoint(cfg, exp)) if t.init else None
+    changes["init"] = init_name(cfg, exp) if t.init else None
     make = TrainConfig.paper if t.preset == "paper" else TrainConfig.recommended
     return make(exp.framework, **changes)
+
+
+def init_name(cfg: RunConfig, exp: Experiment) -> str:
+    """``train.init``'s checkpoint for an experiment as the run records it: a path, or for a
+    shipped set ``pretrained:<name>/train/<experiment>/checkpoints/best.pt`` (the same
+    wherever the package is installed, so that an interrupted run resumes after a move)."""
+    from ..pretrained import is_name
+
+    path = init_checkpoint(cfg, exp)
+    if is_name(cfg.train.init) and "/" not in str(cfg.train.init):
+        return f"{cfg.train.init}/train/{exp.key}/checkpoints/best.pt"
+    return str(path)
 
 
 def init_checkpoint(cfg: RunConfig, exp: Experiment) -> Path:

@@ -291,7 +291,9 @@ def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str,
     """Load ``cfg.init``'s weights into ``model``; what the run records of where it started."""
     import hashlib
 
-    path = Path(str(cfg.init))
+    from ..pretrained import checkpoint_path
+
+    path = checkpoint_path(str(cfg.init))
     ck = load_checkpoint(path, device)
     try:  # the checkpoint's arguments with today's defaults (options added since it was made)
         theirs = DARNN(**ck["model_args"]).init_args
