@@ -50,6 +50,7 @@ from .checkpoints import (
     save_checkpoint,
     save_epoch,
 )
+from .collective import from_rank0, summed
 from .loaders import base_dataset, check_dataset, make_loaders
 from .losses import loss_terms, objective, validation_loss
 from .selection import epoch_scores, first_candidates, uses_metric
@@ -277,7 +278,7 @@ def _fit(
         )
         if world > 1 and cfg.max_time_s is not None:
             flag = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
-            dist.broadcast(flag, 0)
+            flag = from_rank0(flag)
             if flag.item() and not progress.stopped:
                 progress.stopped, progress.reason = True, "time"
         if rank == 0:
@@ -378,7 +379,6 @@ def _train_epoch(
 ) -> torch.Tensor:
     """One pass over the training batches (within the budgets); the (loss sum, batches,
     samples) of all processes and the last learning rate."""
-    import torch.distributed as dist
 
     spec = cfg.spec
     show = cfg.progress and rank == 0
@@ -430,7 +430,7 @@ def _train_epoch(
             _write(f"{desc}: {warning}")
     stats = torch.tensor([loss_sum, float(n_batches), float(n_samples)], dtype=torch.float64)
     if world > 1:
-        dist.all_reduce(stats)
+        stats = summed(stats)
     last_lr = float(opt.param_groups[0]["lr"])
     return torch.cat([stats, torch.tensor([last_lr], dtype=torch.float64)])
 

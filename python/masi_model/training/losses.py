@@ -12,6 +12,7 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 from ..frameworks import Framework
+from .collective import summed
 from .settings import TrainConfig
 
 
@@ -168,7 +169,6 @@ def validation_loss(
     """The main loss term over the validation set (RMSE, mean L2 error or cross-entropy)."""
     if loader is None:
         return None
-    import torch.distributed as dist
 
     net.eval()
     module = net.module if hasattr(net, "module") else net
@@ -180,6 +180,6 @@ def validation_loss(
             )
             sums += torch.tensor([float(total), float(count)], dtype=torch.float64)
     if world > 1:
-        dist.all_reduce(sums)
+        sums = summed(sums)
     mean = float(sums[0] / max(float(sums[1]), 1.0))
     return math.sqrt(mean) if spec.loss == "rmse" and cfg.ts_loss == "rmse" else mean
