@@ -467,6 +467,21 @@ def test_csv_bad_input(tmp_path, text, match):
     assert "bad.csv" in str(err.value)
 
 
+def test_csv_fps_comments(tmp_path):
+    p = tmp_path / "c.csv"
+    rows = "frame,agent_id,x,y\n0,1,0,0\n1,1,0.1,0\n"
+    for comment, fps in (("# fps = 2.5", 2.5), ("# FPS: 10", 10.0), ("# fps 15", 15.0)):
+        p.write_text(f"{comment}\n{rows}")
+        assert masi_fast.load_csv(p).fps == fps, comment
+    p.write_text("# fps of the camera was 25, resampled\n# fps = 2.5\n" + rows)
+    assert masi_fast.load_csv(p).fps == 2.5  # a sentence about fps is a comment (it raised)
+    p.write_text("# fps = 2.5\n# fps = 15\n" + rows)
+    with pytest.raises(ValueError, match=r"c.csv:2: a second '# fps' comment, 15, after 2.5"):
+        masi_fast.load_csv(p)  # the last one won silently
+    p.write_text("# fps = 2.5\n# fps: 2.5\n" + rows)
+    assert masi_fast.load_csv(p).fps == 2.5  # the same rate twice is fine
+
+
 def test_csv_round_trip_of_a_scene(tmp_path):
     rng = np.random.default_rng(5)
     tracks = rng.normal(size=(6, 3, 2))

@@ -274,3 +274,26 @@ def test_public_names():
         "simulate_cafe",
     ):
         assert name in masi_fast.__all__ and hasattr(masi_fast, name)
+
+
+@pytest.mark.parametrize("name", ["biwi_eth_excerpt.txt", "crowds_zara01_excerpt.txt"])
+def test_resampling_at_its_own_rate_keeps_every_sample(name):
+    """A grid time one rounding step off a sample is at it: resampling a real file at its own
+    fps gives it back (biwi_eth's excerpt lost 6 of 448 samples, the first of tracks, whose
+    frame time f / 25 and grid time t0 + k / 2.5 differ in the last bit)."""
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "ethucy" / name
+    s = masi_fast.load_ethucy(path)
+    r = s.resample(s.fps)
+    np.testing.assert_array_equal(r.present, s.present)
+    np.testing.assert_array_equal(r.tracks[r.present], s.tracks[s.present])
+
+
+def test_a_15_hz_stream_resampled_to_2_5_hz_takes_every_sixth_frame_as_it_is():
+    f = np.arange(61)
+    tracks = np.stack([np.sin(f / 7.0), np.cos(f / 5.0)], -1)[:, None]  # one wandering walker
+    s = Scene(tracks, ["a"], ["person"], 15.0, timestamps=1.7e9 + f / 15.0)
+    r = s.resample(2.5)
+    assert r.n_frames == 11
+    np.testing.assert_array_equal(r.tracks[:, 0], tracks[::6, 0])

@@ -29,13 +29,19 @@ KINDS = ("person", "robot", "object")
 _FORMAT = "masi.scene/1"
 
 
+#: A time within this fraction of a step of a grid time ``t0 + k / fps`` is at it: clock
+#: rounding (epoch seconds put (t - t0) * fps a millionth of a step off, and a frame time
+#: f / 15 and the grid time k / 2.5 of the same instant can differ in their last bit).
+GRID_TOL = 1e-4
+
+
 def last_step(t0: float, t: float, fps: float) -> int:
-    """The last step k >= 0 of the grid ``t0 + k / fps`` at or before ``t`` (grid times
-    computed as :meth:`Scene.resample` and the stream's history compute them): a time on
-    the grid is at its step whatever the clock's size (epoch seconds put (t - t0) * fps a
-    millionth of a step off), and 1e-9 of a step below one still counts as on it."""
+    """The last step k >= 0 of the grid ``t0 + k / fps`` at or before ``t`` (within
+    ``GRID_TOL`` of a step; grid times computed as :meth:`Scene.resample` and the stream's
+    history compute them)."""
+    tol = GRID_TOL / fps
     k = max(0, int(math.floor((t - t0) * fps + 1e-9)))
-    while t0 + (k + 1) / fps <= t:
+    while t0 + (k + 1) / fps <= t + tol:
         k += 1
     return k
 
@@ -320,6 +326,7 @@ class Scene:
             return self._replace(fps=new_fps)
         count = last_step(ts[0], ts[-1], new_fps) + 1
         new_ts = ts[0] + np.arange(count) / new_fps
+        tol = GRID_TOL / new_fps
         out = np.full((count, self.n_agents, 2), np.nan)
         present = self.present
         for j in range(self.n_agents):
@@ -330,9 +337,9 @@ class Scene:
             if rows.size == 0:
                 continue
             tv, xy = ts[rows], self.tracks[rows, j]
-            k = np.searchsorted(tv, new_ts, side="right") - 1
-            inside = k >= 0
-            exact = inside & (tv[np.clip(k, 0, None)] == new_ts)
+            k = np.searchsorted(tv, new_ts + tol, side="right") - 1  # the last sample at or
+            inside = k >= 0  # just after the grid time (GRID_TOL)
+            exact = inside & (np.abs(tv[np.clip(k, 0, None)] - new_ts) <= tol)
             k1 = np.clip(k + 1, 0, rows.size - 1)
             k0 = np.clip(k, 0, None)
             bracket = inside & (k + 1 < rows.size) & (tv[k1] - tv[k0] <= gap + 1e-12)

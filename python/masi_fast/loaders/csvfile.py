@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import warnings
 from pathlib import Path
 from typing import Any
@@ -78,9 +79,15 @@ def _body(p: Path, text: str) -> tuple[list[tuple[int, str]], float | None]:
         s = line.strip()
         if s.startswith("#"):
             c = s.lstrip("#").strip()
-            if c.lower().startswith("fps"):
-                val = c[3:].strip().lstrip("=:").strip()
-                file_fps = check_fps(val if val else "nan", f"{p}:{ln}: '# fps' comment")
+            # "# fps = 2.5", "# fps: 2.5", "# fps 2.5"; other comments ("# fps of ...") are text
+            m = re.fullmatch(r"(?i)fps\s*[=:]?\s*(\S*)", c)
+            if m and (not m.group(1) or re.fullmatch(r"[-+.\deE]+|nan|inf", m.group(1))):
+                got = check_fps(m.group(1) or "nan", f"{p}:{ln}: '# fps' comment")
+                if file_fps is not None and got != file_fps:
+                    raise ValueError(
+                        f"{p}:{ln}: a second '# fps' comment, {got:g}, after {file_fps:g}"
+                    )
+                file_fps = got
             continue
         if s:
             body.append((ln, line))

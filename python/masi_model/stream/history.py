@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from masi_fast import natural_key
-from masi_fast.scene import last_step
+from masi_fast.scene import GRID_TOL, last_step
 
 #: Default longest gap between two observations of an agent that is interpolated (seconds).
 MAX_GAP_S = 0.5
@@ -98,6 +98,7 @@ class TrackHistory:
         if self.t0 is None:
             self.t0 = timestamp
         new = last_step(self.t0, timestamp, self.fps)
+        tol = GRID_TOL / self.fps
         self._advance(new)
         lo = new - self.steps + 1
         for i, p, k in zip(ids, xy, kinds):
@@ -112,7 +113,7 @@ class TrackHistory:
             gap = timestamp - agent.last_t
             for step in range(first, new + 1):
                 g = self.t0 + step / self.fps
-                if g == timestamp:  # exactly at an observation
+                if abs(g - timestamp) <= tol:  # at an observation (Scene.resample's rule)
                     self._ring[step % self.steps, agent.slot] = p
                     agent.last_step = step
                 elif agent.last_t < g < timestamp and gap <= self.max_gap_s + 1e-12:
