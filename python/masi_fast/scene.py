@@ -314,8 +314,9 @@ class Scene:
         New frames are at ``timestamps[0] + k / fps`` up to the last timestamp. A column gets a
         position at a new time only between two of its own samples that are at most
         ``max_gap_s`` apart (default: 1.5 frame intervals of the current ``fps``, i.e. only
-        between consecutive frames), or exactly at one of its samples; nothing is extrapolated
-        beyond a track's ends. Static objects stay where they are at every frame.
+        between consecutive frames), or at one of its samples (within ``GRID_TOL`` of a step:
+        clock rounding); nothing is extrapolated beyond a track's ends. Static objects stay
+        where they are at every frame.
         """
         new_fps = positive(fps, "fps")
         gap = 1.5 / self.fps if max_gap_s is None else float(max_gap_s)
