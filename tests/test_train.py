@@ -203,12 +203,11 @@ def test_resume_refuses_other_config(tmp_path):
     with pytest.raises(ResumeMismatch) as err:
         fit(other, ds, None, tmp_path)
     assert err.value.fields == ("batch_size", "hidden")  # epochs may differ: a larger budget
-    # ... but not under the cosine schedule, whose decay ends at the last epoch
+    # ... under the cosine schedule, whose decay spans all the epochs, with a warning
     cosine = dict(framework="QTC-4", batch_size=3, lr_schedule="cosine", **SMALL)
     fit(TrainConfig(epochs=1, **cosine), ds, None, tmp_path / "cosine")
-    with pytest.raises(ResumeMismatch) as err:
+    with pytest.warns(UserWarning, match="not the run an uninterrupted 2-epoch training"):
         fit(TrainConfig(epochs=2, **cosine), ds, None, tmp_path / "cosine")
-    assert err.value.fields == ("epochs",)
     # resume=False starts over
     r = fit(
         TrainConfig(framework="QTC-4", batch_size=3, epochs=1, lr=0.1, **SMALL),

@@ -43,6 +43,17 @@ def check_resumable(path: Path, checkpoint: dict[str, Any], cfg: TrainConfig) ->
     diff = cfg.resume_differences(checkpoint["config"])
     if diff:
         raise ResumeMismatch(path, diff)
+    then = checkpoint["config"].get("epochs")
+    if cfg.lr_schedule == "cosine" and then is not None and then != cfg.epochs:
+        import warnings
+
+        warnings.warn(
+            f"{path}: resumed with epochs = {cfg.epochs} (it was trained for {then}) under the "
+            "cosine learning-rate schedule, which decays over all the epochs: the rate jumps "
+            "to the new schedule's, so this is not the run an uninterrupted "
+            f"{cfg.epochs}-epoch training would give",
+            stacklevel=3,
+        )
 
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:

@@ -9,8 +9,8 @@ from masi_fast.arguments import is_positive_number
 
 from ..frameworks import Framework, get_framework
 
-#: Fields that change nothing in the trajectory: a resumed run may differ in them (epochs
-#: only with the constant learning rate: the cosine schedule ends at the last epoch).
+#: Fields that change nothing in the trajectory: a resumed run may differ in them (epochs: a
+#: larger budget continues; under the cosine schedule with a warning, see check_resumable).
 RESUME_FREE = frozenset(
     {
         "epochs",
@@ -278,11 +278,7 @@ class TrainConfig:
         saved = {**ADDED_SINCE, **saved}  # a checkpoint older than an option had its old value
         then = {k: v for k, v in saved.items() if k not in RESUME_FREE}
         now = {k: v for k, v in self.to_dict().items() if k not in RESUME_FREE}
-        out = {k for k in set(then) | set(now) if then.get(k) != now.get(k)}
-        if "cosine" in (saved.get("lr_schedule"), self.lr_schedule):
-            if saved.get("epochs") != self.epochs:  # the cosine decay ends at the last epoch
-                out.add("epochs")
-        return sorted(out)
+        return sorted(k for k in set(then) | set(now) if then.get(k) != now.get(k))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
