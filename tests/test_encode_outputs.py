@@ -96,3 +96,50 @@ def test_an_oversized_chain_request_is_a_memory_error_not_an_abort():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr[-500:]
     assert "MemoryError chain lengths: cannot allocate" in done.stdout
+
+
+def test_the_csv_quotes_ids_with_commas_and_quotes(tmp_path):
+    import csv
+
+    import numpy as np
+
+    import masi_fast
+
+    tracks = np.zeros((3, 2, 2))
+    tracks[:, 1, 0] = [1.0, 1.5, 2.0]
+    scene = masi_fast.Scene(tracks, ["Smith, J", 'ped "2"'], ["person"] * 2, 2.5)
+    scene.save(tmp_path / "s.npz")
+    assert main(["encode", str(tmp_path / "s.npz"), str(tmp_path / "out.csv")]) == 0
+    rows = list(csv.reader((tmp_path / "out.csv").open()))
+    assert all(len(r) == len(rows[0]) == 8 for r in rows)  # an id split the row before
+    assert {r[2] for r in rows[1:]} | {r[3] for r in rows[1:]} == {"Smith, J", 'ped "2"'}
+
+
+def test_scene_save_and_named_temporaries_keep_what_atomic_write_keeps(tmp_path):
+    import numpy as np
+
+    import masi_fast
+    from masi_fast.atomic import atomic_path
+
+    scene = masi_fast.Scene(np.zeros((2, 1, 2)), ["a"], ["person"], 2.5)
+    new = scene.save(tmp_path / "new" / "folder" / "s.npz")  # folders made (it raised)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(new.stat().st_mode) == 0o666 & ~umask  # was 0600
+    real = tmp_path / "real.npz"
+    scene.save(real)
+    os.chmod(real, 0o640)
+    link = tmp_path / "link.npz"
+    link.symlink_to(real)
+    scene.save(link)  # through the link: it stays a link (it was replaced by a file)
+    assert link.is_symlink() and stat.S_IMODE(real.stat().st_mode) == 0o640
+    assert masi_fast.Scene.load(link).ids.tolist() == ["a"]
+    out = tmp_path / "sub" / "movie.mp4"
+    with atomic_path(out, suffix=".mp4") as tmp:  # what ffmpeg writes to, for .mp4 replays
+        assert tmp.endswith(".mp4") and Path(tmp).parent == out.parent
+        Path(tmp).write_bytes(b"x")
+    assert out.read_bytes() == b"x" and len(list(out.parent.iterdir())) == 1
+    with pytest.raises(RuntimeError), atomic_path(out, suffix=".mp4") as tmp:
+        Path(tmp).write_bytes(b"half")
+        raise RuntimeError("ffmpeg died")
+    assert out.read_bytes() == b"x" and len(list(out.parent.iterdir())) == 1  # old one kept

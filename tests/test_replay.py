@@ -186,7 +186,33 @@ def test_bad_replays_are_refused(tmp_path, monkeypatch):
         replay(scene, preds, tmp_path / "r.gif", start_s=100.0)
     with pytest.raises(ValueError, match="every must be an integer >= 1"):
         replay(scene, preds, tmp_path / "r.gif", every=0)
+    empty = masi_fast.Scene(np.zeros((0, 1, 2)), ["a"], ["person"], FPS)
+    with pytest.raises(ValueError, match="is empty"):  # was an IndexError
+        replay(empty, preds, tmp_path / "r.gif")
     assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+def test_predictors_with_other_key_objects_replay_a_scene_without_them(tmp_path):
+    """A café model's predictors carry the café's objects; a scene without them used to raise
+    KeyError (its members were looked up as scene columns). The replay uses the scene's own
+    objects and gives the predictors theirs back."""
+    scene = _scene()
+    preds = _predictors(scene)
+    for p in preds:
+        p.objects = {"table_1": np.array([0.5, 3.2])}  # by the robot, the ego
+    out = replay(scene, preds, tmp_path / "r.html", duration_s=1.0, progress=False)
+    assert out.frames > 0 and out.path.is_file()
+    assert all(list(p.objects) == ["table_1"] for p in preds)
+
+
+def test_the_truth_is_unknown_where_the_ego_is_not_tracked_ahead():
+    from masi_model.replay.pictures import _true_states
+
+    scene = _scene()
+    preds = _predictors(scene)
+    got = _true_states(scene, 30, 0, [2, 3], 3, preds[0], "c1")  # p0 tracked until frame 34
+    assert got is not None and got.shape == (2,)
+    assert _true_states(scene, 32, 0, [2, 3], 3, preds[0], "c1") is None  # 34 -> 35: gone
 
 
 @pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")

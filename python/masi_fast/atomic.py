@@ -3,11 +3,12 @@ a crash leaves the old one."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -62,18 +63,44 @@ def _stage(path: Path, write: Callable[[Any], None], binary: bool) -> str:
             write(f)
             f.flush()
             os.fsync(f.fileno())
-        # mkstemp creates 0600: keep an existing file's mode, else what open() would give.
-        if target.exists():
-            mode = target.stat().st_mode & 0o7777
-        else:
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = 0o666 & ~umask
-        os.chmod(tmp, mode)
+        os.chmod(tmp, _mode_for(target))
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return tmp
+
+
+def _mode_for(target: Path) -> int:
+    """mkstemp creates 0600: an existing file's mode, else what open() would give."""
+    if target.exists():
+        return target.stat().st_mode & 0o7777
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[str]:
+    """A temporary file name beside ``path`` (ending in ``suffix``) for a writer that needs a
+    name rather than a file object (e.g. ffmpeg), renamed into place when the block ends
+    without an error, with :func:`atomic_write`'s rules (folders made, permissions and
+    symbolic links kept, errors naming ``path``)."""
+    target = _real(Path(path))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+    os.close(fd)
+    try:
+        yield tmp
+        os.chmod(tmp, _mode_for(target))
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:
+            raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+    finally:
+        Path(tmp).unlink(missing_ok=True)
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -15,7 +15,6 @@ import json
 import math
 import numbers
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .arguments import positive
+from .atomic import atomic_write
 
 KINDS = ("person", "robot", "object")
 _FORMAT = "masi.scene/1"
@@ -378,15 +378,8 @@ class Scene:
             ),
             "meta": np.array(json.dumps(self.meta)),
         }
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        # atomic: permissions and links kept, folders made, errors naming the path
+        atomic_write(path, lambda fh: np.savez(fh, **arrays), binary=True)
         return path
 
     @classmethod

@@ -6,6 +6,7 @@ pipeline chosen by the file's suffix."""
 
 from __future__ import annotations
 
+import csv
 import io
 from pathlib import Path
 from typing import Any
@@ -72,13 +73,14 @@ def encode_scene(
         t, k, l = np.nonzero(sym[..., 0] != masi_fast.IMPOSSIBLE)
         ids = np.asarray(scene.ids).astype(str)
         buf = io.StringIO()
-        buf.write("frame,time_s,k,l," + ",".join(f"q{i + 1}" for i in range(m)) + "\n")
+        rows_out = csv.writer(buf, lineterminator="\n")  # quotes ids holding "," or '"'
+        rows_out.writerow(["frame", "time_s", "k", "l", *(f"q{i + 1}" for i in range(m))])
         times = np.asarray(scene.timestamps, dtype=float)
         rows = sym[t, k, l]
         for ti, ki, li, row in zip(t, k, l, rows):
             # QTC_BC far pairs have no q3, q4: empty cells.
-            q = ",".join("" if v == masi_fast.NO_SYMBOL else str(v) for v in row)
-            buf.write(f"{ti},{times[ti]:.6f},{ids[ki]},{ids[li]},{q}\n")
+            q = ["" if v == masi_fast.NO_SYMBOL else str(v) for v in row]
+            rows_out.writerow([ti, f"{times[ti]:.6f}", ids[ki], ids[li], *q])
         text = buf.getvalue()
         outputs = [(out, lambda f: f.write(text), False)]
     if chains:  # written with the table in one step: never a new table beside old chains

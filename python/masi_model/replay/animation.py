@@ -57,6 +57,8 @@ def replay(
         progress: a tqdm progress bar.
     """
     path, _ = _output(out)
+    if scene.n_frames == 0:
+        raise ValueError(f"the scene {scene.name!r} is empty (no frames): nothing to replay")
     preds, every = _checked(predictors, every, start_s, duration_s, lookahead_s)
     fps = preds[0].fps
     if abs(float(scene.fps) - fps) > 1e-9:
@@ -136,7 +138,7 @@ def _follow(scene: Any, preds: list[Predictor], span: Span) -> list[Picture]:
     """The pictures, with the predictors following the span's ego alone under the scene's own
     resampling rule; their settings and the torch threads are restored afterwards."""
     fps = preds[0].fps
-    saved = [(p.egos, p.max_gap_s) for p in preds]
+    saved = [(p.egos, p.max_gap_s, p.objects) for p in preds]
     threads = torch.get_num_threads()
     try:
         # One ego at a time: a batch of one, where more threads only wait for each other.
@@ -145,12 +147,13 @@ def _follow(scene: Any, preds: list[Predictor], span: Span) -> list[Picture]:
             p.reset()
             p.egos = {span.ego}
             p.max_gap_s = 1.5 / fps  # the scene's own rule: no gap is bridged
+            p.objects = {}  # the scene's own key objects come with its frames (not the run's)
         return predict_pictures(scene, preds, span)
     finally:
         torch.set_num_threads(threads)
-        for p, (egos, gap) in zip(preds, saved):
+        for p, (egos, gap, objects) in zip(preds, saved):
             p.reset()
-            p.egos, p.max_gap_s = egos, gap
+            p.egos, p.max_gap_s, p.objects = egos, gap, objects
 
 
 def write_replay(

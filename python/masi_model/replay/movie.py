@@ -3,15 +3,12 @@ are set to each picture in turn, written as a palette gif (Pillow) or through ff
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from masi_fast.atomic import atomic_write
+from masi_fast.atomic import atomic_path, atomic_write
 
 from .panel import panel_text
 from .pictures import progress_bar
@@ -276,19 +273,11 @@ def _write_mp4(fig: Any, draw: Any, result: Replay, n: int, bar: Any) -> None:
     from matplotlib.animation import FFMpegWriter
 
     writer = FFMpegWriter(fps=result.fps / result.every)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{result.path.name}.", suffix=".mp4", dir=result.path.parent or "."
-    )
-    os.close(fd)
-    try:
-        with writer.saving(fig, tmp, dpi=DPI):
-            for i in range(n):
-                result.drawn.append(draw(i))
-                writer.grab_frame()
-                bar.update(1)
-        os.replace(tmp, result.path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    with atomic_path(result.path, suffix=".mp4") as tmp, writer.saving(fig, tmp, dpi=DPI):
+        for i in range(n):
+            result.drawn.append(draw(i))
+            writer.grab_frame()
+            bar.update(1)
 
 
 def _gif_frames(fig: Any, draw: Any, n: int, drawn: list, bar: Any) -> Any:

@@ -131,8 +131,11 @@ def _true_states(
 ) -> np.ndarray | None:
     """The true QTC state of (ego, member) for the motion f+k-1 -> f+k (the rule of the
     offline labels, with the predictor's radius and QTC options, in the same frame: relative
-    to the ego at f), or None past the scene's end."""
+    to the ego at f), or None past the scene's end or where the ego is not tracked then
+    (offline such a window is no sample: an ego is present over its whole window)."""
     if f + k >= scene.n_frames or not members:
+        return None
+    if np.isnan(scene.tracks[f + k - 1 : f + k + 1, ego]).any():
         return None
     window = scene.tracks[f + k - 1 : f + k + 1, [ego, *members]] - scene.tracks[f, ego]
     options = pred.qtc_options.as_kwargs()
