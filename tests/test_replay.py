@@ -81,6 +81,15 @@ def test_gif_frames_show_the_scene_and_the_cluster(tmp_path):
         assert set(pic.paths) == {"truth", "ts", "cv"}
         assert all(len(v) == 1 + len(members) for v in pic.paths.values())
         assert drawn["paths"] >= 3
+        # every path starts where its own series is now (the cv paths used to start at the
+        # first predictor's links, and the player failed on a link that had left)
+        now = scene.tracks[pic.frame]
+        col = {i: j for j, i in enumerate(scene.ids.tolist())}
+        for name, arr in pic.paths.items():
+            np.testing.assert_array_equal(arr[0][0], pic.ego_xy)
+            if name == "truth":
+                for ln, path in zip(pic.links, arr[1:]):
+                    np.testing.assert_array_equal(path[0], now[col[ln.member]])
         for ln in pic.links:  # the shown states are the predictor's / the scene's
             assert len(ln.predicted) == 4 or ln.predicted == "out"
     # The robot's members at a frame are the cluster rule's (R = 2 m over the history).

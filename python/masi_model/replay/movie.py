@@ -233,10 +233,8 @@ class _Artists:
             arr = pic.paths.get(name)
             segs = []
             if arr is not None and pic.ego_xy is not None:
-                for j, slot in enumerate(arr):
-                    start = pic.ego_xy if j == 0 else pic.links[j - 1].xy
-                    pts = np.vstack([start, slot])
-                    pts = pts[~np.isnan(pts[:, 0])]
+                for slot in arr:  # each from its series' position now
+                    pts = slot[~np.isnan(slot[:, 0])]
                     if len(pts) > 1:
                         segs.append(pts)
             coll.set_segments(segs)

@@ -111,16 +111,20 @@ def predict_pictures(scene: Any, preds: list[Predictor], span: Span) -> list[Pic
                     COLORS[grade],
                 )
             )
+        # every path starts at its series' position now: a predictor's members (its own
+        # T_h) may differ from the first predictor's, whose links are drawn
         slots = [ego_col] + [col[m] for m in members]
         stop = min(scene.n_frames, f + 1 + main.future)
-        pic.paths["truth"] = np.transpose(scene.tracks[f + 1 : stop, slots], (1, 0, 2))
+        pic.paths["truth"] = np.transpose(scene.tracks[f:stop, slots], (1, 0, 2))
         for p, o in zip(preds, outs):
             if o.coords is None or ego not in o.egos.tolist():
                 continue
             k = o.egos.tolist().index(ego)
             real = np.concatenate([[True], o.members[k] != ""])
-            pic.paths["ts" if p.framework == "ts" else "cv"] = np.transpose(
-                o.coords[k][:, real], (1, 0, 2)
+            now = scene.tracks[f, [ego_col] + [col[m] for m in o.members[k].tolist() if m]]
+            future = np.transpose(o.coords[k][:, real], (1, 0, 2))
+            pic.paths["ts" if p.framework == "ts" else "cv"] = np.concatenate(
+                [now[:, None], future], axis=1
             )
     bar.close()
     return pictures

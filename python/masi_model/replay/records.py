@@ -49,7 +49,7 @@ class Picture:
     ego: str | None
     ego_xy: tuple[float, float] | None
     links: list[Link] = field(default_factory=list)
-    paths: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (slots, T, 2)
+    paths: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (slots, 1 + T, 2)
     events: list[dict[str, Any]] = field(default_factory=list)  # the predictor's approaches
 
 
