@@ -49,6 +49,17 @@ def test_hand_scene_history_membership():
     assert s.ego.dtype == s.start.dtype == s.members.dtype == np.int64
 
 
+def test_a_pair_exactly_r_apart_across_the_zero_cell_edge_is_a_cluster():
+    """-4e-17 and R rounded into grid cells two apart: the kernel missed the pair (the
+    reference found it)."""
+    tracks = np.array([[[5.0, -4e-17], [5.0, 1.2]]] * 2)
+    got = build_samples(tracks, 1.2, 1, 1)
+    want = ref.build_samples(tracks, 1.2, 1, 1)
+    assert got.members.tolist() == want.members.tolist() == [[1], [0]]
+    online = masi_fast.frame_samples(tracks, 1.2, 1)
+    assert online.members.tolist() == [[1], [0]]
+
+
 def test_hand_scene_window_membership_stride_and_cap():
     tracks, static = hand_scene()
     s = build_samples(tracks, 1.0, 2, 2, stride=2, membership="window", static=static)

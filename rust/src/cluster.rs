@@ -89,12 +89,14 @@ impl StepNeighbours {
 
 #[inline]
 fn cell(v: f64, radius: f64) -> i64 {
+    // Cells a millionth wider than R: two points at most R apart then always lie in
+    // neighbouring cells (with width R, -4e-17 and R fell two cells apart by rounding).
     // Saturating float -> int cast: huge coordinates share an edge cell, and the exact
     // distance test below still decides.
-    (v / radius).floor() as i64
+    (v / (radius * (1.0 + 1e-6))).floor() as i64
 }
 
-/// Pairs within `radius` at one step via a uniform grid (cell = radius).
+/// Pairs within `radius` at one step via a uniform grid (cells just wider than radius).
 fn neighbours_at(row: ArrayView2<f64>, radius: f64) -> StepNeighbours {
     let n = row.dim().0;
     let mut cells: Vec<(i64, i64, u32)> = (0..n)
@@ -941,6 +943,20 @@ mod tests {
                 .collect();
             assert_eq!(got, want);
         }
+    }
+
+    #[test]
+    fn pairs_exactly_r_apart_across_a_cell_edge_are_found() {
+        // -4e-17 and 1.2 were two cells of width 1.2 apart: the pair was never compared
+        let mut tracks = Array3::<f64>::zeros((1, 2, 2));
+        tracks[[0, 0, 0]] = 5.0;
+        tracks[[0, 0, 1]] = -4e-17;
+        tracks[[0, 1, 0]] = 5.0;
+        tracks[[0, 1, 1]] = 1.2;
+        let row = tracks.index_axis(Axis(0), 0);
+        assert!(distance(point(&tracks.view(), 0, 0), point(&tracks.view(), 0, 1)) <= 1.2);
+        let nb = neighbours_at(row, 1.2);
+        assert_eq!((nb.of(0).to_vec(), nb.of(1).to_vec()), (vec![1], vec![0]));
     }
 
     #[test]
