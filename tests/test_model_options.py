@@ -65,6 +65,32 @@ def test_zero_position_residual_stands_still_at_the_last_seen_position():
     assert torch.allclose(last[0, 1], x[0, -2, 1])  # gone at the last step: the one before
 
 
+@pytest.mark.parametrize("residual", ["none", "position", "velocity"])
+def test_motion_features_never_read_a_missing_points_fill_value(residual):
+    """The fill value written where a point is missing is no position: the predictions of
+    the other series do not depend on it (with residual "none" the first fed-back velocity
+    was measured from it: a change of 0.14 from fill 0 to 100), by torch and by the kernel."""
+    from masi_model.model import fast
+
+    x, mask = _coords()
+    torch.manual_seed(3)
+    model = DARNN(4, 5, 4, hidden=8, residual=residual, coord_features="motion").eval()
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.1 * torch.randn(p.shape))
+    other = torch.where(mask.unsqueeze(-1), x, torch.full_like(x, 100.0))
+    for engine in ("torch", "rust"):
+        a = fast.forward(model, x, mask, engine=engine)
+        b = fast.forward(model, other, mask, engine=engine)
+        seen = mask.any(dim=1)  # (B, n): series with a position to start from
+        torch.testing.assert_close(
+            a[seen.unsqueeze(1).expand(-1, 4, -1)],
+            b[seen.unsqueeze(1).expand(-1, 4, -1)],
+            rtol=0,
+            atol=1e-5,
+        )
+
+
 def test_heading_frame_predictions_rotate_with_the_scene():
     torch.manual_seed(0)
     model = DARNN(4, 5, 3, hidden=8, residual="velocity", heading_frame=True)

@@ -393,9 +393,9 @@ class DARNN(nn.Module):
         b = feats.shape[0]
         enc, alphas = self._encode(feats)
         uh = self.temporal_attention.u_d(enc)
+        # the last seen point of every series (a missing last point's fill is no position:
+        # with motion features the first fed-back velocity is measured from it)
         pos, last_velocity = motion.last_state(x, mask)
-        if self.residual == "none":
-            pos = x[:, -1]
         prev = feats[:, -1].reshape(b, -1)  # y_0: last observed value of every series
         state = (feats.new_zeros(b, self.hidden), feats.new_zeros(b, self.hidden))
         step, rule = self._stepper(enc, uh), motion.Stepper(self.residual, last_velocity)

@@ -17,13 +17,13 @@ pub struct Prepared {
 }
 
 /// `motion.heading`, `motion.rotate(x, -angle)`, `motion.features` and `motion.last_state`
-/// (`residual_none`: the start is the last step's point, as `DARNN._forward_coords` does).
+/// (the start is each series' last seen point, for every residual rule: a missing last
+/// point's fill value is no position).
 pub fn prepare(
     x: ArrayView4<f32>,
     mask: ArrayView3<bool>,
     heading: bool,
     motion: bool,
-    residual_none: bool,
 ) -> Prepared {
     let (b, th, n, _) = x.dim();
     let mut x = x.to_owned();
@@ -66,8 +66,7 @@ pub fn prepare(
                 }
                 feats[[i, t, k, 4]] = m;
             }
-            let at = if residual_none { Some(th - 1) } else { last };
-            if let Some(t) = at {
+            if let Some(t) = last {
                 start[[i, k, 0]] = x[[i, t, k, 0]];
                 start[[i, k, 1]] = x[[i, t, k, 1]];
             }

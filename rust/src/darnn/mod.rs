@@ -342,9 +342,7 @@ impl Network {
         future: usize,
     ) -> KernelResult<Array4<f32>> {
         let Feedback::Coords {
-            residual,
-            motion,
-            heading,
+            motion, heading, ..
         } = self.feedback
         else {
             return Err(KernelError::Value(
@@ -359,7 +357,7 @@ impl Network {
             start,
             velocity,
             rotation,
-        } = coords::prepare(x, mask, heading, motion, residual == Residual::None);
+        } = coords::prepare(x, mask, heading, motion);
         let start = Some((start.view(), velocity.view()));
         let mut preds = self.forward(feats.view(), None, start, future)?;
         if let Some(rot) = rotation {
