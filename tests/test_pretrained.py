@@ -158,6 +158,16 @@ def test_masi_pretrained_lists_and_verifies(capsys):
 EXCERPT = Path(__file__).parent / "data" / "ethucy" / "crowds_zara01_excerpt.txt"
 
 
+def test_zero_shot_names_a_model_that_is_neither_a_run_nor_a_set(tmp_path, capsys):
+    from masi_model.cli import main
+
+    scene = tmp_path / "s.txt"
+    scene.write_text("0 1 0.0 0.0\n10 1 0.4 0.0\n")
+    assert main(["evaluate", "--model", str(tmp_path / "nothing"), "--scene", str(scene)]) == 1
+    err = capsys.readouterr().err
+    assert "not a trained run directory" in err and "masi ships: pretrained:ethucy" in err
+
+
 def test_zero_shot_scores_a_scene_file_beside_the_baselines(tmp_path, capsys):
     """Every window of a scene none of the set's training saw, with the baselines on the same
     windows (checked against a dataset built by hand); ``masi evaluate --model --scene``."""

@@ -67,10 +67,14 @@ def test_arguments():
     assert empty.n_frames == 16 and (empty.kinds == "object").all()
     with pytest.raises(ValueError, match="duration_s must be"):
         masi_fast.simulate_cafe(duration_s=0)
-    with pytest.raises(ValueError, match="people must be an int >= 0"):
+    with pytest.raises(ValueError, match="people must be a whole number from 0 to 10,000"):
         masi_fast.simulate_cafe(people=-1)
+    with pytest.raises(ValueError, match="people must be a whole number from 0 to 10,000"):
+        masi_fast.simulate_cafe(people=10_001)  # the config's bound (it ran, or hung)
     with pytest.raises(TypeError, match="seed must be an int"):
         masi_fast.simulate_cafe(seed=1.5)
+    with pytest.raises(ValueError, match=r"seed must be a whole number in \[0, 2\*\*32\)"):
+        masi_fast.simulate_cafe(seed=-1)  # numpy's message named no argument
 
 
 def test_missing_extra_names_the_install(monkeypatch):

@@ -26,6 +26,8 @@ from .objects import parse_objects
 from .scene import Scene
 
 FPS = 15.0
+#: Visitors one simulation may have (the config's bound too): beyond, a run takes hours.
+MAX_PEOPLE = 10_000
 _SUBSTEPS = 10  # JuPedSim steps per output frame (dt = 1 / 150 s)
 
 # Walkable outline (counter notch on the north wall, vestibule west of the door at x = 0).
@@ -87,9 +89,13 @@ def simulate_cafe(
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise TypeError(f"seed must be an int, got {type(seed).__name__}")
+    if not 0 <= seed < 2**32:
+        raise ValueError(f"seed must be a whole number in [0, 2**32), got {seed!r}")
     dur = positive(duration_s, "duration_s", "seconds")
-    if isinstance(people, bool) or not isinstance(people, (int, np.integer)) or people < 0:
-        raise ValueError(f"people must be an int >= 0, got {people!r}")
+    if isinstance(people, bool) or not isinstance(people, (int, np.integer)):
+        raise TypeError(f"people must be an int, got {type(people).__name__}")
+    if not 0 <= people <= MAX_PEOPLE:
+        raise ValueError(f"people must be a whole number from 0 to {MAX_PEOPLE:,}, got {people!r}")
     jps = _import_jupedsim()
     rng = np.random.default_rng(int(seed))
     objects = _objects()
@@ -140,10 +146,11 @@ def _visitors(
     """Groups (lists of visitor indices) and every visitor's arrival and choices, all drawn up
     front from the seed, in one fixed order."""
     groups: list[list[int]] = []
-    while sum(map(len, groups)) < people:
-        size = min(int(rng.choice([1, 2, 3], p=[0.55, 0.3, 0.15])), people - sum(map(len, groups)))
-        start = sum(map(len, groups))
-        groups.append(list(range(start, start + size)))
+    total = 0  # a running count (summing the groups each pass was quadratic in people)
+    while total < people:
+        size = min(int(rng.choice([1, 2, 3], p=[0.55, 0.3, 0.15])), people - total)
+        groups.append(list(range(total, total + size)))
+        total += size
     arrivals = np.sort(rng.uniform(0.0, 0.6 * dur, size=len(groups)))
     visitors: list[dict[str, Any]] = []
     for g, members in enumerate(groups):

@@ -7,14 +7,12 @@ from typing import Any
 
 import masi_fast
 from masi_fast.arguments import is_finite_number, is_positive_number
+from masi_fast.sim import MAX_PEOPLE  # the simulated café's bound, one for the API and configs
 
 from ..frameworks import FRAMEWORKS
 from ..training.settings import CHOICES
 from .defaults import _DEVICE, SOURCES, SPLITS
 from .errors import ConfigError
-
-#: The most people a simulated café may have arrive (a bound on the simulation's memory).
-MAX_PEOPLE = 10_000
 
 
 def _numbers(cfg: dict[str, Any], section: str, key: str) -> None:

@@ -35,7 +35,16 @@ def zero_shot(
     from .experiments import Experiment
     from .scenes import load_scene_file
 
-    run = RunDir(resolve(source))
+    path = resolve(source)
+    if not (path / "config.toml").is_file():
+        from ..pretrained import PREFIX, available
+
+        ships = ", ".join(PREFIX + n for n in available()) or "none"
+        raise FileNotFoundError(
+            f"--model {source}: not a trained run directory (no {path / 'config.toml'}) nor a "
+            f"shipped set (masi ships: {ships})"
+        )
+    run = RunDir(path)
     cfg = run.saved_config()
     record = run.preprocess_record()
     if record is None:
