@@ -80,17 +80,30 @@ class MasiStream:
     def send(self, data: dict[str, Any]) -> dict[str, Any]:
         """Write one frame, read its one answer (predictions, or {"error": ...})."""
         assert self.proc.stdin is not None and self.proc.stdout is not None
-        self.proc.stdin.write(json.dumps(data) + "\n")
-        self.proc.stdin.flush()
-        line = self.proc.stdout.readline()
+        try:
+            self.proc.stdin.write(json.dumps(data) + "\n")
+            self.proc.stdin.flush()
+        except OSError:  # BrokenPipeError: the child has exited
+            line = ""
+        else:
+            line = self.proc.stdout.readline()
         if not line:
             raise RuntimeError(f"masi stream exited (code {self.proc.poll()}); see its stderr")
         return json.loads(line)
 
     def close(self) -> None:
+        """End the child: close its input (it finishes the frame in hand), then wait; one that
+        does not end within 30 s is killed."""
         if self.proc.stdin is not None:
-            self.proc.stdin.close()
-        self.proc.wait(timeout=30)
+            try:
+                self.proc.stdin.close()
+            except OSError:  # the child has exited: nothing to flush to
+                pass
+        try:
+            self.proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
 
     def __enter__(self) -> MasiStream:
         return self
@@ -112,6 +125,8 @@ def main(argv: list[str] | None = None) -> None:  # pragma: no cover - needs ROS
     parser.add_argument("--odom", default="/odom", help="nav_msgs/Odometry topic ('' = none)")
     parser.add_argument("--local", action="store_true", help="people are in the robot's frame")
     args = parser.parse_args(argv)
+    if args.local and not args.odom:
+        parser.error("--local needs --odom: robot-local positions are moved by the robot's pose")
 
     import rclpy
     from nav_msgs.msg import Odometry
@@ -136,6 +151,9 @@ def main(argv: list[str] | None = None) -> None:  # pragma: no cover - needs ROS
             self.pose = (p.x, p.y, yaw(q.x, q.y, q.z, q.w))
 
         def on_people(self, msg: People) -> None:
+            if args.local and self.pose is None:  # robot-local points need the pose first
+                self.get_logger().warning("masi: no odometry yet, robot-local frame skipped")
+                return
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             people = [(p.name, p.position.x, p.position.y) for p in msg.people]
             answer = stream.send(frame(stamp, people, self.pose, local=args.local))

@@ -74,3 +74,21 @@ def test_ros2_bridge_drives_masi_stream(quick_demo, one_torch_thread):
     assert bridge.yaw(0.0, 0.0, np.sin(0.3), np.cos(0.3)) == pytest.approx(0.6)
     local = bridge.frame(1.0, [("a", 1.0, 0.0)], (2.0, 3.0, 0.5), local=True)
     assert local == {"t": 1.0, "agents": [{"id": "a", "x": 1.0, "y": 0.0}], "pose": [2.0, 3.0, 0.5]}
+
+
+def test_ros2_bridge_says_when_masi_stream_has_exited():
+    """A child that has exited (a bad --model, a Ctrl-C) is a RuntimeError naming its code,
+    not a BrokenPipeError, and closing it does not raise (it hid the first error)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "ros2_bridge", ROOT / "examples" / "ros2_bridge.py"
+    )
+    bridge = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bridge)
+    stream = bridge.MasiStream([], [sys.executable, "-c", "import sys; sys.exit(3)"])
+    stream.proc.wait(timeout=30)
+    with pytest.raises(RuntimeError, match=r"masi stream exited \(code 3\)"):
+        for _ in range(3):  # the first writes may still land in the pipe's buffer
+            stream.send(bridge.frame(0.0, [("a", 0.0, 0.0)]))
+    stream.close()

@@ -27,7 +27,7 @@ def frame_from_json(line: str) -> dict[str, Any]:
     """One frame of ``masi stream``'s input, ``{"t": .., "agents": [{"id", "x", "y"[, "kind"]}],
     "pose"?: [x, y, yaw]}``, as keyword arguments of :meth:`Predictor.update`."""
     try:
-        data = json.loads(line)
+        data = json.loads(line.rstrip("\r\n"))  # a column of the line, not of the next
     except json.JSONDecodeError as exc:
         raise ValueError(f"not a JSON object: {exc.msg} at column {exc.colno}") from None
     except RecursionError:
