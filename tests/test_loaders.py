@@ -356,6 +356,20 @@ def _trajnet_lines():
             yield {"track": {"f": f, "p": 7, "x": -1.0, "y": 0.2 * f, "prediction_number": 0}}
 
 
+def test_trajnet_frame_step_when_every_frame_is_two_steps_apart(tmp_path):
+    p = tmp_path / "t.ndjson"
+    p.write_text(
+        "".join(
+            json.dumps({"track": {"f": f, "p": 1, "x": 0.1 * f, "y": 0.0}}) + "\n" for f in (0, 20)
+        )
+    )
+    guessed = masi_fast.load_trajnet(p)  # frames 0 and 20 read as consecutive steps
+    assert guessed.timestamps.tolist() == [0.0, 0.4]
+    given = masi_fast.load_trajnet(p, frame_step=10)  # 2.5 fps at a 10-frame step
+    assert given.timestamps.tolist() == [0.0, 0.4, 0.8] and given.n_frames == 3
+    assert np.isnan(given.tracks[1, 0]).all()
+
+
 def test_trajnet(tmp_path):
     p = tmp_path / "a.ndjson"
     p.write_text("\n".join(json.dumps(r) for r in _trajnet_lines()) + "\n")

@@ -11,12 +11,18 @@ from ..scene import Scene
 from .records import PathLike, assemble, check_fps, id_str, read_text
 
 
-def load_trajnet(path: PathLike, *, fps: float | None = None) -> Scene:
+def load_trajnet(
+    path: PathLike, *, fps: float | None = None, frame_step: int | None = None
+) -> Scene:
     """A TrajNet++ ``.ndjson`` file: ``{"scene": {...}}`` and ``{"track": {"f","p","x","y"}}``.
 
     All tracks of the file form one Scene (columns = pedestrian ids ``p`` in first-seen order,
     rows = the frame grid). ``fps`` defaults to the scenes' ``fps`` field (they must agree), or
-    2.5 when absent. The scene records are kept in ``meta["trajnet_scenes"]`` (id, p, s, e).
+    2.5 when absent. ``frame_step``: the frame-number increment of one step (default: the gcd
+    of the frame differences, which reads a file whose frames all lie further apart than one
+    step, e.g. 0 and 20 of a 10-frame step, as a faster clock: give it then; TrajNet++'s
+    ETH/UCY files step by 10). The scene records are kept in ``meta["trajnet_scenes"]`` (id,
+    p, s, e).
     Lines of another record type are counted in ``meta["skipped_records"]`` with a warning.
     """
     p = Path(path)
@@ -57,7 +63,9 @@ def load_trajnet(path: PathLike, *, fps: float | None = None) -> Scene:
             f"{p}: skipped {skipped} lines that are neither 'scene' nor 'track' records",
             stacklevel=2,
         )
-    return assemble(**records, source=str(p), fps=rate, frame_step=None, name=p.stem, meta=meta)
+    return assemble(
+        **records, source=str(p), fps=rate, frame_step=frame_step, name=p.stem, meta=meta
+    )
 
 
 def _track(where: str, tr: Any, ln: int, records: dict[str, list]) -> None:
