@@ -59,3 +59,18 @@ def quick_demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "run"
     assert main(["demo", "--quick", "--out", str(out)]) == 0
     return out
+
+
+@pytest.fixture(scope="session")
+def load_bench():
+    """``load_bench(name)``: the script ``benches/<name>.py`` loaded as a module (benches are
+    scripts, not a package)."""
+    import importlib.util
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(name, ROOT / "benches" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    return load

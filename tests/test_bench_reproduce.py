@@ -4,7 +4,6 @@ the values it was made with; a config is the same wherever its copy lies."""
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 from pathlib import Path
 
@@ -18,14 +17,6 @@ from masi_model.training.checkpoints import load_checkpoint  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = pretrained.resolve("pretrained:ethucy")
 CK = SHIPPED / "train" / "qtc4_R1.2_T4.8" / "checkpoints" / "best.pt"
-
-
-def _bench():
-    path = ROOT / "benches" / "reproduce_pretrained.py"
-    spec = importlib.util.spec_from_file_location("reproduce_pretrained", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _copy(tmp_path: Path, change) -> dict:
@@ -42,8 +33,8 @@ def _newer(ck):  # what today's code writes beside the set's keys
     ck["model_args"] = {**ck["model_args"], "own_frame": False}
 
 
-def test_a_checkpoint_with_newer_keys_at_the_sets_values_is_the_same(tmp_path):
-    bench = _bench()
+def test_a_checkpoint_with_newer_keys_at_the_sets_values_is_the_same(tmp_path, load_bench):
+    bench = load_bench("reproduce_pretrained")
     got = bench._same_checkpoint(load_checkpoint(CK), _copy(tmp_path, _newer))
     assert got is not None and "train.own_frame" in got and "model.own_frame" in got
     assert bench._same_checkpoint(load_checkpoint(CK), load_checkpoint(CK)) == (
@@ -61,16 +52,21 @@ def test_a_checkpoint_with_newer_keys_at_the_sets_values_is_the_same(tmp_path):
         lambda ck: ck["config"].update(brand_new=1),  # a key the rule does not know
     ],
 )
-def test_a_checkpoint_that_differs_is_not(tmp_path, change):
+def test_a_checkpoint_that_differs_is_not(tmp_path, change, load_bench):
     def both(ck):
         _newer(ck)
         change(ck)
 
-    assert _bench()._same_checkpoint(load_checkpoint(CK), _copy(tmp_path, both)) is None
+    assert (
+        load_bench("reproduce_pretrained")._same_checkpoint(
+            load_checkpoint(CK), _copy(tmp_path, both)
+        )
+        is None
+    )
 
 
-def test_a_config_is_compared_wherever_its_copy_lies(tmp_path):
-    bench = _bench()
+def test_a_config_is_compared_wherever_its_copy_lies(tmp_path, load_bench):
+    bench = load_bench("reproduce_pretrained")
     copy = tmp_path / "elsewhere" / "config.toml"
     copy.parent.mkdir()
     shutil.copy(SHIPPED / "config.toml", copy)
@@ -85,10 +81,10 @@ def test_a_config_is_compared_wherever_its_copy_lies(tmp_path):
     assert bench._settings(linked) == bench._settings(SHIPPED / "config.toml")
 
 
-def test_summaries_compare_scores_to_a_tolerance_and_the_rest_exactly(tmp_path):
+def test_summaries_compare_scores_to_a_tolerance_and_the_rest_exactly(tmp_path, load_bench):
     import json
 
-    bench = _bench()
+    bench = load_bench("reproduce_pretrained")
     shipped = SHIPPED / "train" / "ts_R1.2_T4.8" / "train_metrics.json"
     summary = json.loads(shipped.read_text())["summary"]
 

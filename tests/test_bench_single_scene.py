@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -12,15 +11,6 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location(
-        "single_scene", ROOT / "benches" / "single_scene.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _cuts(fractions, total):
@@ -50,8 +40,8 @@ def _check_cuts(bench, steps: int, kept: int) -> None:
 
 
 @pytest.mark.parametrize("steps", [1000, 1237, 360])
-def test_first_part_keeps_the_first_90_percent_of_steps(tmp_path, steps):
-    bench = _bench()
+def test_first_part_keeps_the_first_90_percent_of_steps(tmp_path, steps, load_bench):
+    bench = load_bench("single_scene")
     cut = math.floor(0.9 * steps)
     rows = [
         f"{10 * s + 780}\t{p:.1f}\t{s * 0.4:.2f}\t{p:.2f}"
@@ -73,8 +63,8 @@ def test_first_part_keeps_the_first_90_percent_of_steps(tmp_path, steps):
         bench.first_part(tmp_path / "empty.txt", tmp_path / "x.txt", 0.9)
 
 
-def test_the_real_files_cut_where_the_full_protocol_does(tmp_path):
-    bench = _bench()
+def test_the_real_files_cut_where_the_full_protocol_does(tmp_path, load_bench):
+    bench = load_bench("single_scene")
     root = bench.data_root() / "ethucy" / "all_data"
     if not root.is_dir():
         pytest.skip("no shared ETH/UCY data (MASI_SHARED_DATA)")
@@ -85,8 +75,8 @@ def test_the_real_files_cut_where_the_full_protocol_does(tmp_path):
         _check_cuts(bench, total, kept)
 
 
-def test_a_finished_run_of_other_settings_is_not_reused(tmp_path):
-    bench = _bench()
+def test_a_finished_run_of_other_settings_is_not_reused(tmp_path, load_bench):
+    bench = load_bench("single_scene")
     from masi_model import config
 
     cfg = config.load(bench.CONFIG)

@@ -3,7 +3,6 @@ than one fully present pedestrian (the published rows' loader drops the others).
 
 from __future__ import annotations
 
-import importlib.util
 from collections import Counter
 from pathlib import Path
 
@@ -14,16 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location(
-        "ethucy_standard", ROOT / "benches" / "ethucy_standard.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_social_gan_windows_drop_the_lone_pedestrians(quick_demo):
+def test_social_gan_windows_drop_the_lone_pedestrians(quick_demo, load_bench):
     from masi_model import config
     from masi_model.evaluation.baselines import ConstantVelocity
     from masi_model.evaluation.own_frame import window_ids
@@ -36,7 +26,7 @@ def test_social_gan_windows_drop_the_lone_pedestrians(quick_demo):
     run = RunDir(quick_demo)
     roles = run.load_scenes(cfg)
     exp = next(e for e in planned(cfg, roles, run.preprocess_record()) if e.framework == "ts")
-    got = _bench().social_gan_errors(quick_demo, exp.radius, exp.horizon_s)
+    got = load_bench("ethucy_standard").social_gan_errors(quick_demo, exp.radius, exp.horizon_s)
     ds = datasets(cfg, roles, exp)["test"]
     win = window_ids(ds)
     pedestrians = Counter(zip(win.part.tolist(), win.start.tolist()))  # egos over a window
