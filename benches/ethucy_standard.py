@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
@@ -79,11 +80,17 @@ def social_gan_errors(
     cfg = config.load(run / "config.toml")
     rd = RunDir(run)
     roles = rd.load_scenes(cfg)
-    key = [e for e in planned(cfg, roles, rd.preprocess_record()) if e.framework == "ts"]
-    near = [e for e in key if abs(e.radius - radius) < 1e-9 and abs(e.horizon_s - horizon_s) < 1e-9]
-    if not near:
+    exp = next(
+        (
+            e
+            for e in planned(cfg, roles, rd.preprocess_record())
+            if e.framework == "ts" and math.isclose(e.radius, radius)
+            and math.isclose(e.horizon_s, horizon_s)
+        ),
+        None,
+    )
+    if exp is None:
         raise SystemExit(f"{run}: no F^ts experiment at R = {radius:g} m, T_f = {horizon_s:g} s")
-    exp = near[0]
     ds = datasets(cfg, roles, exp)["test"]
     win = window_ids(ds)
     group = win.part * (int(win.start.max()) + 1) + win.start

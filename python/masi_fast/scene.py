@@ -40,8 +40,8 @@ def last_step(t0: float, t: float, fps: float) -> int:
     ``GRID_TOL`` of a step; grid times computed as :meth:`Scene.resample` and the stream's
     history compute them)."""
     tol = GRID_TOL / fps
-    k = max(0, int(math.floor((t - t0) * fps + 1e-9)))
-    while t0 + (k + 1) / fps <= t + tol:
+    k = max(0, int(math.floor((t - t0) * fps)))
+    while t0 + (k + 1) / fps <= t + tol:  # the floor may land a rounding step short
         k += 1
     return k
 

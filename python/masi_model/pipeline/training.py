@@ -68,11 +68,11 @@ def init_name(cfg: RunConfig, exp: Experiment) -> str:
     """``train.init``'s checkpoint for an experiment as the run records it: a path, or for a
     shipped set ``pretrained:<name>/train/<experiment>/checkpoints/best.pt`` (the same
     wherever the package is installed, so that an interrupted run resumes after a move)."""
-    from ..pretrained import is_name
+    from ..pretrained import is_name, resolve
 
-    path = init_checkpoint(cfg, exp)
-    if is_name(cfg.train.init) and "/" not in str(cfg.train.init):
-        return f"{cfg.train.init}/train/{exp.key}/checkpoints/best.pt"
+    path = init_checkpoint(cfg, exp)  # refuses a set or run without the experiment
+    if is_name(cfg.train.init):
+        return f"{cfg.train.init}/{path.relative_to(resolve(cfg.train.init)).as_posix()}"
     return str(path)
 
 

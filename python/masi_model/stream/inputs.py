@@ -99,12 +99,12 @@ def check_kinds(values: Any, count: int, names: Sequence[str] = (), objects: Any
     bad = [k for k in out if k not in KINDS]
     if bad:
         raise ValueError(f"kinds must be one of {KINDS}, got {bad[0]!r}")
-    clash = [n for n, k in zip(names, out) if k != "object" and n in objects]
-    if clash:
-        raise ValueError(
-            f"id {clash[0]!r} is the name of a key object: a tracked {out[names.index(clash[0])]}"
-            " needs another id (this frame was ignored)"
-        )
+    for n, k in zip(names, out):
+        if k != "object" and n in objects:
+            raise ValueError(
+                f"id {n!r} is the name of a key object: a tracked {k} needs another id (this "
+                "frame was ignored)"
+            )
     return out
 
 

@@ -51,9 +51,6 @@ def run_objects(run: Any) -> dict[str, tuple[float, float]]:
     return {}
 
 
-__all__ = ["find_experiment", "run_objects"]
-
-
 def checkpoint_in_run(path: Any, framework: str | None) -> tuple[Any, dict, dict, Any] | None:
     """(run directory, experiment, record, config) of a checkpoint file inside a run
     directory (``<run>/train/<experiment>/checkpoints/<file>``), None elsewhere; ValueError
@@ -68,3 +65,6 @@ def checkpoint_in_run(path: Any, framework: str | None) -> tuple[Any, dict, dict
     if framework not in (None, exp["framework"]):
         raise ValueError(f"{path} is a {exp['framework']} model, not {framework!r}")
     return run, exp, record, cfg
+
+
+__all__ = ["checkpoint_in_run", "find_experiment", "run_objects"]
