@@ -84,7 +84,8 @@ def social_gan_errors(
         (
             e
             for e in planned(cfg, roles, rd.preprocess_record())
-            if e.framework == "ts" and math.isclose(e.radius, radius)
+            if e.framework == "ts"
+            and math.isclose(e.radius, radius)
             and math.isclose(e.horizon_s, horizon_s)
         ),
         None,
