@@ -66,10 +66,18 @@ def approach_events(
         hit = (member_first | (run_ego >= min(fps, future))) & real
         span = np.where(member_first, run_member, run_ego) / fps
         eta = np.full(mem.shape, np.nan)
+    # one row per event, as Python values in a few array operations (a frame of 60 people
+    # can tell a hundred approaches; per-event indexing of numpy scalars cost 1-2 ms)
+    e_i, j_i = np.nonzero(hit)
+    egos = out.egos[e_i].astype(str).tolist()
+    members = out.members[e_i, j_i].astype(str).tolist()
+    firsts = member_first[e_i, j_i].tolist()
+    dists = dist_now[e_i, j_i].tolist()
+    etas = [None if v != v else v for v in eta[e_i, j_i].tolist()]  # NaN: none
+    spans = [None if v != v else v for v in span[e_i, j_i].tolist()]
     events = []
-    for e, j in zip(*np.nonzero(hit)):
-        ego, member = str(out.egos[e]), str(out.members[e, j])
-        agent, target = (member, ego) if member_first[e, j] else (ego, member)
+    for ego, member, first, dist, eta_s, for_s in zip(egos, members, firsts, dists, etas, spans):
+        agent, target = (member, ego) if first else (ego, member)
         events.append(
             {
                 "ego": ego,
@@ -77,9 +85,9 @@ def approach_events(
                 "agent": agent,
                 "target": target,
                 "relation": "approaches",
-                "distance_m": float(dist_now[e, j]),
-                "eta_s": None if np.isnan(eta[e, j]) else float(eta[e, j]),
-                "for_s": None if np.isnan(span[e, j]) else float(span[e, j]),
+                "distance_m": dist,
+                "eta_s": eta_s,
+                "for_s": for_s,
             }
         )
     return events
