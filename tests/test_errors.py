@@ -143,3 +143,19 @@ def test_values_stay_plain_value_errors_and_sizes_memory_errors():
         mf.encode_qtc(np.zeros((3, 2, 3)))
     except ValueError as err:
         assert isinstance(err, mf.ShapeError)
+
+
+def test_huge_counts_and_negative_radius_are_clear_errors():
+    """Counts past 64 bits act as 2**63 (refused as any size beyond the scene or memory, not
+    an OverflowError naming nothing); a negative radius is told R > 0, not >= 0."""
+    tracks = np.zeros((10, 3, 2))
+    assert len(mf.build_samples(tracks, 1.2, 3, 2, stride=2**64)) == 3  # start 0 only
+    with pytest.raises(ValueError, match="longer than the scene"):
+        mf.build_samples(tracks, 1.2, 2**64, 2)
+    with pytest.raises(ValueError, match="longer than the buffer"):
+        mf.frame_samples(tracks, 1.2, 2**64)
+    with pytest.raises(MemoryError):
+        mf.build_samples(tracks, 1.2, 3, 2, max_members=2**64)
+    told = r"radius must be a finite number > 0 \(metres\), got -1.0"
+    with pytest.raises(ValueError, match=told):
+        mf.build_samples(tracks, -1.0, 3, 2)

@@ -102,7 +102,7 @@ def test_frame_samples_bad_input_is_a_clear_error():
     tracks = np.zeros((3, 2, 2))
     with pytest.raises(ValueError, match="history = 4 steps is longer than the buffer"):
         frame_samples(tracks, 1.0, 4)
-    with pytest.raises(ValueError, match="radius must be > 0"):
+    with pytest.raises(ValueError, match="radius must be a finite number > 0"):
         frame_samples(tracks, 0.0, 2)
     with pytest.raises(ValueError, match="history must be >= 1"):
         frame_samples(tracks, 1.0, 0)

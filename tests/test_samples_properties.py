@@ -197,7 +197,7 @@ def test_velocity_states_refuse_bad_input():
         velocity_states(np.full((1, 2, 2, 2), np.inf), 2, 2, "c1", 1.0)
     with pytest.raises(ValueError, match="history must be >= 1"):
         velocity_states(ok, 0, 2, "c1", 1.0)
-    with pytest.raises(ValueError, match="radius must be > 0"):
+    with pytest.raises(ValueError, match="radius must be a finite number > 0"):
         velocity_states(ok, 2, 2, "c1", 0.0)
     with pytest.raises(ValueError, match="variant"):
         velocity_states(ok, 2, 2, "c3", 1.0)

@@ -32,6 +32,8 @@ they take :func:`build_samples`' and give the history part only.
 
 from __future__ import annotations
 
+import math
+import numbers
 import operator
 from dataclasses import dataclass
 from typing import Any
@@ -40,7 +42,7 @@ import numpy as np
 
 from . import _masi_fast as _rs
 from ._masi_fast import DTypeError, ShapeError
-from .arguments import as_int_array, as_tracks, choice, non_negative
+from .arguments import as_int_array, as_tracks, choice
 from .qtc import _options as _qtc_options
 
 MEMBERSHIPS = ("history", "window")
@@ -97,13 +99,20 @@ def _count(value: Any, name: str, minimum: int = 1) -> int:
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
     if v < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {v}")
-    return int(v)
+    # the kernels take 64-bit sizes: a larger one acts as 2**63, which their checks refuse
+    # as any other size beyond memory or the scene (not the conversion's OverflowError)
+    return min(int(v), _MAX_COUNT)
 
 
-def _radius(value: Any) -> float:
-    r = non_negative(value, "radius")
-    if r <= 0:
-        raise ValueError(f"radius must be > 0 (metres), got {value!r}")
+_MAX_COUNT = 2**63
+
+
+def _radius(value: Any, name: str = "radius") -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number (metres), got {type(value).__name__}")
+    r = float(value)
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"{name} must be a finite number > 0 (metres), got {value!r}")
     return r
 
 
@@ -241,7 +250,7 @@ def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # A Samples can be built by hand: check its scalars too, not only build_samples' output.
     _count(samples.history, "samples.history")
     _count(samples.future, "samples.future", minimum=0)  # 0: frame_samples
-    _radius(samples.radius)
+    _radius(samples.radius, "samples.radius")
     ego = as_int_array(samples.ego, "samples.ego")
     start = as_int_array(samples.start, "samples.start")
     members = as_int_array(samples.members, "samples.members")
