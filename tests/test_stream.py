@@ -380,6 +380,28 @@ def test_summary_of_an_approach_to_a_key_object_and_of_persistence():
     assert b.coords is None and set(b.labels) == {"persist,1", "persist,2"}
 
 
+def test_persistence_does_not_announce_a_member_already_within_near_m():
+    """QTC frameworks (no coordinates) keep the rule F^ts has: a member already within
+    ``near_m`` is not an approach. Persistence of a person walking at a standing one: told at
+    3.8 m, not at 1.0 m (it used to be: the QTC branch had no distance check)."""
+    persist = Predictor(
+        Persistence(),
+        framework="persist",
+        radius=5.0,
+        history=3,
+        future=10,
+        n_members=2,
+        fps=10.0,
+        near_m=1.2,
+    )
+    for x0 in (-4.05, -1.2):
+        persist.reset()
+        for f in range(3):
+            out = persist.update(f / 10, ["a", "b"], [[x0 + 0.1 * f, 0.0], [0.0, 0.0]])
+        told = [e["distance_m"] for e in out.events]
+        assert told == ([pytest.approx(3.85)] if x0 < -2 else []), (x0, out.summary)
+
+
 def test_an_id_that_is_a_key_objects_name_is_refused_and_changes_nothing():
     p = Predictor.constant_velocity(
         fps=10.0, radius=5.0, history=3, horizon_s=1.0, n_members=2, objects={"door": (0.0, 0.0)}

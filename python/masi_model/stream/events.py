@@ -46,9 +46,9 @@ def approach_events(
     ego_now = tracks[-1, samples.ego]
     now = np.where(real[..., None], tracks[-1, col], np.nan)
     dist_now = np.sqrt(((now - ego_now[:, None]) ** 2).sum(axis=-1))  # (E, n*)
+    with np.errstate(invalid="ignore"):
+        far_now = dist_now >= near_m  # a member already within near_m is not announced
     if out.coords is not None:
-        with np.errstate(invalid="ignore"):
-            far_now = dist_now >= near_m
         # Only the pairs that move closer now can be an approach: their predicted distances.
         e_i, j_i = np.nonzero((member_first | ego_moves[:, 0]) & far_now & real)
         diff = out.coords[e_i, :, 1 + j_i] - out.coords[e_i, :, 0]  # (K, T_f, 2)
@@ -63,7 +63,7 @@ def approach_events(
         run_member = np.cumprod(member_moves, axis=1).sum(axis=1)  # leading steps
         run_ego = np.cumprod(ego_moves, axis=1).sum(axis=1)
         member_first = run_member >= min(fps, future)
-        hit = (member_first | (run_ego >= min(fps, future))) & real
+        hit = (member_first | (run_ego >= min(fps, future))) & real & far_now
         span = np.where(member_first, run_member, run_ego) / fps
         eta = np.full(mem.shape, np.nan)
     # one row per event, as Python values in a few array operations (a frame of 60 people
