@@ -402,6 +402,25 @@ def test_persistence_does_not_announce_a_member_already_within_near_m():
         assert told == ([pytest.approx(3.85)] if x0 < -2 else []), (x0, out.summary)
 
 
+@pytest.mark.parametrize(
+    "bad, error, told",
+    [
+        ({"n_members": 0}, ValueError, "n_members must be an integer >= 1, got 0"),
+        ({"history": 0}, ValueError, "history must be an integer >= 1, got 0"),
+        ({"history": 2.0}, TypeError, "history must be an integer"),
+        ({"radius": -1.0}, ValueError, "radius must be a finite number > 0"),
+        ({"radius": float("nan")}, ValueError, "radius must be a finite number > 0"),
+        ({"fps": "fast"}, TypeError, "fps must be a number"),
+        ({"horizon_s": 0.0}, ValueError, "horizon_s must be a finite number > 0"),
+    ],
+)
+def test_a_bad_window_is_refused_when_the_predictor_is_made(bad, error, told):
+    """Not at the first frame (which was kept before the error: resending it was refused)."""
+    args = {"fps": 10.0, "radius": 3.7, **bad}
+    with pytest.raises(error, match=told):
+        Predictor.constant_velocity(**args)
+
+
 def test_an_id_that_is_a_key_objects_name_is_refused_and_changes_nothing():
     p = Predictor.constant_velocity(
         fps=10.0, radius=5.0, history=3, horizon_s=1.0, n_members=2, objects={"door": (0.0, 0.0)}

@@ -148,7 +148,13 @@ def test_a_checkpoint_inside_a_run_takes_fps_and_refuses_another_framework(tmp_p
     ckpt = run / "train" / f"qtc4_R{R:g}_T{F / FPS:g}" / "checkpoints" / "best.pt"
     qtc4 = Predictor.load(run, framework="QTC-4").key
     assert Predictor.load(ckpt).fps == FPS and Predictor.load(ckpt).key == qtc4
-    assert Predictor.load(ckpt, fps=2 * FPS).fps == 2 * FPS  # was silently the run's
+    with pytest.warns(UserWarning, match="every prediction is re-timed"):
+        assert Predictor.load(ckpt, fps=2 * FPS).fps == 2 * FPS  # was silently the run's
+    with pytest.warns(UserWarning, match=f"trained at {FPS:g} fps"):  # the run itself too
+        assert Predictor.load(run, framework="QTC-4", fps=2 * FPS).fps == 2 * FPS
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Predictor.load(run, framework="QTC-4", fps=FPS).fps == FPS  # its own: quiet
     assert Predictor.load(ckpt, framework="QTC-4").key == qtc4
     with pytest.raises(ValueError, match="is a QTC-4 model, not 'cv'"):
         Predictor.load(ckpt, framework="cv")

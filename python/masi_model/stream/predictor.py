@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 import masi_fast
+from masi_fast.arguments import non_negative, positive
 
 from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
@@ -21,11 +22,12 @@ from ..evaluation.labels import DEFAULT_OPTIONS
 from ..evaluation.own_frame import Windows
 from ..evaluation.scoring import predict_batch
 from ..frameworks import PREDICTORS, get_framework
+from . import inputs
 from .events import approach_events, sentence
 from .history import MAX_GAP_S, TrackHistory
 from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
 from .prediction import NEAR_M, FramePrediction
-from .runs import checkpoint_in_run, find_experiment, run_objects
+from .runs import checkpoint_in_run, find_experiment, run_fps, run_objects
 
 
 class Predictor:
@@ -87,8 +89,10 @@ class Predictor:
         want = {"cv": ConstantVelocity, "persist": Persistence}.get(framework, DARNN)
         if not isinstance(model, want):
             raise TypeError(f"a {framework!r} predictor needs a {want.__name__}, got {model!r}")
-        self.radius = float(radius)
-        self.history, self.future, self.n_members = int(history), int(future), int(n_members)
+        self.radius = positive(radius, "radius", "metres")
+        size = inputs.check_size  # checked before any frame is kept (not at the first update)
+        self.history, self.future = size(history, "history"), size(future, "future")
+        self.n_members = size(n_members, "n_members")
         if isinstance(model, DARNN):
             n_series = self.n_members + (1 if self.key == "ts" else 0)
             if (model.history, model.future, model.n_series) != (
@@ -108,8 +112,8 @@ class Predictor:
         self.model = model
         self.engine = None if engine is None else check_engine(engine)
         self.full_probs = bool(full_probs)
-        self.fps = float(fps)
-        self.near_m = float(near_m)
+        self.fps = positive(fps, "fps", "frames per second")
+        self.near_m = non_negative(near_m, "near_m")
         self.robot_id = robot_id
         self.config = config
         # the labels of the frames are made as the run's were
@@ -157,7 +161,8 @@ class Predictor:
                 window settings of the run's F^ts experiment) or "persist"; default: F^ts when
                 the run trained it, else its first experiment.
             radius, horizon_s: choose the experiment (default: the run's first match).
-            fps: the frame rate (a run directory's own by default).
+            fps: the frame rate of a bare checkpoint; for a run its own (another value is
+                warned about: it re-times the models' steps).
             objects: key objects; default: those of the run's scenes (the café's).
             options: the other arguments of :class:`Predictor` (egos, max_gap_s, device, ...).
         """
@@ -221,7 +226,7 @@ class Predictor:
             history=int(exp["history"]),
             future=int(exp["future"]),
             n_members=int(exp["n_members"]),
-            fps=float(fps or record["fps"]),
+            fps=run_fps(fps, record, run.path),
             objects=objects,
             config=cfg,
             **options,
@@ -274,9 +279,9 @@ class Predictor:
         n_members: int = 16,
         **options: Any,
     ) -> Predictor:
-        """The constant-velocity baseline with no trained model at all (the paper's F^ts
-        window by default: T_h = 5 steps, T_f = 3.2 s, n* = 16)."""
-        future = max(1, math.floor(horizon_s * fps + 0.5))  # as the runs count it
+        """Constant velocity, no model (the paper's F^ts window: T_h 5, T_f 3.2 s, n* 16)."""
+        fps = positive(fps, "fps", "frames per second")  # before the product with it
+        future = max(1, math.floor(positive(horizon_s, "horizon_s", "s") * fps + 0.5))
         return cls(
             ConstantVelocity(),
             framework="cv",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import warnings
 from typing import Any
 
 import masi_fast
@@ -67,4 +69,21 @@ def checkpoint_in_run(path: Any, framework: str | None) -> tuple[Any, dict, dict
     return run, exp, record, cfg
 
 
-__all__ = ["checkpoint_in_run", "find_experiment", "run_objects"]
+def run_fps(fps: float | None, record: dict, where: Any) -> float:
+    """The frame rate of a run's experiment ``record``, or ``fps`` when one is asked for:
+    warned about when it differs (the models predict in the run's steps, which another rate
+    re-times: T_f steps at 15 fps are not the run's 4.8 s at 2.5 fps)."""
+    own = float(record["fps"])
+    if fps is None:
+        return own
+    if not math.isclose(float(fps), own, rel_tol=1e-9):
+        warnings.warn(
+            f"fps = {fps:g}: {where} was trained at {own:g} fps, so its models' steps are "
+            f"1/{own:g} s; at {fps:g} fps every prediction is re-timed. To feed a tracker's "
+            "frames, leave fps unset: the stream resamples them to the run's rate",
+            stacklevel=4,
+        )
+    return float(fps)
+
+
+__all__ = ["checkpoint_in_run", "find_experiment", "run_fps", "run_objects"]
