@@ -248,3 +248,29 @@ def test_closing_hint_names_the_other_preset_and_the_run_config(tmp_path):
     paper = cfg.updated({"train": {"preset": "paper"}})
     assert 'train.preset = "masi"' in next_steps(paper, tmp_path)
     assert "cafe_demo_full" in next_steps(pipeline.demo_config(), tmp_path)
+
+
+def test_preprocess_keeps_a_users_files_and_a_refused_config_changes_nothing(tmp_path):
+    """OUT/scenes/ may hold the user's own scene (the config's scene.path even): preprocess
+    replaces only the scenes it wrote (it deleted every .npz there). A config that fails its
+    checks leaves the run's saved config.toml as it was (it was replaced before the checks)."""
+    out = tmp_path / "run"
+    (out / "scenes").mkdir(parents=True)
+    masi_fast.load_csv(_walk(tmp_path / "a.csv", 120, seed=1)).save(out / "scenes" / "mine.npz")
+    (out / "scenes" / "notes_1.npz").write_bytes(b"not masi's")
+    body = "[samples]\nradii = [1.5]\nhorizons_s = [1.0]\nstride = 3\nmax_members = 2\n"
+    cfg = _config(tmp_path, f"[scene]\nsource = 'npz'\npath = '{out}/scenes/mine.npz'\n" + body)
+    for _ in range(2):  # the second run replaces its own all_0.npz, still not the others
+        pipeline.preprocess(cfg, out)
+        cfg = cfg.updated({"samples": {"stride": 4}})
+    names = sorted(p.name for p in (out / "scenes").iterdir())
+    assert names == ["all_0.npz", "mine.npz", "notes_1.npz"]
+    from masi_model.rundir import RunDir
+
+    assert list(RunDir(out).load_scenes(cfg)) == ["all"]  # the user's files are not scenes
+    saved = (out / "config.toml").read_text()
+    bad = _config(tmp_path, "[scene]\nsource = 'csv'\npath = 'missing.csv'\n" + body)
+    with pytest.raises(FileNotFoundError):
+        pipeline.preprocess(bad, out)
+    assert (out / "config.toml").read_text() == saved
+    assert sorted(p.name for p in (out / "scenes").iterdir()) == names

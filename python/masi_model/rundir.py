@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,9 @@ from masi_fast.atomic import write_json, write_text
 
 from . import config as cfgmod
 from .config import RunConfig
+
+#: The names preprocess gives the scenes it saves (its roles, then a number).
+SCENE_FILE = r"(all|train|val|test|shift)_\d+\.npz"
 
 
 def config_hash(data: Any) -> str:
@@ -127,11 +131,17 @@ class RunDir:
         rewrite never looks preprocessed."""
         self.scenes_dir.mkdir(parents=True, exist_ok=True)
         self.preprocess_file.unlink(missing_ok=True)
-        for old in self.scenes_dir.glob("*.npz"):
+        for old in self._scene_files():  # masi's own only: a user's scene may live there
             old.unlink()
         for role, scenes in roles.items():
             for i, sc in enumerate(scenes):
                 sc.save(self.scenes_dir / f"{role}_{i}.npz")
+
+    def _scene_files(self) -> list[Path]:
+        """The scenes preprocess wrote (``<role>_<i>.npz``), sorted; other files are left."""
+        if not self.scenes_dir.is_dir():
+            return []
+        return sorted(p for p in self.scenes_dir.glob("*.npz") if re.fullmatch(SCENE_FILE, p.name))
 
     def write_preprocess_record(self, summary: dict) -> None:
         write_json(self.preprocess_file, summary)
@@ -151,7 +161,7 @@ class RunDir:
                 f"{self.path}' (or use a new --out)"
             )
         roles: dict[str, list[tuple[int, Any]]] = {}
-        for path in sorted(self.scenes_dir.glob("*.npz")):
+        for path in self._scene_files():
             role, _, idx = path.stem.rpartition("_")
             roles.setdefault(role, []).append((int(idx), masi_fast.Scene.load(path)))
         return {r: [s for _, s in sorted(v, key=lambda x: x[0])] for r, v in roles.items()}

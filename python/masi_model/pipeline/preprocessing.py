@@ -27,15 +27,16 @@ def preprocess(cfg: RunConfig, out: Path) -> dict:
     if done is not None and done.get("config_hash") == config_hash(cfg.to_dict()):
         print(f"  preprocess: up to date ({run.preprocess_file})")
         return done
-    run.save_config(cfg)
     t0 = time.perf_counter()
     roles = scene_roles(cfg)
-    run.save_scenes(roles)
     plans = [plan(cfg, roles, exp) for exp in experiments(cfg)]
     counts = [dict(exp.record(), samples=_count(cfg, roles, exp)) for exp in plans]
     for exp, c in zip(plans, counts):
         if c["samples"] == 0:
             datasets(cfg, roles, exp)  # raises the message that says what to change
+    # only now, every check passed: a refused config leaves a finished run as it was
+    run.save_config(cfg)
+    run.save_scenes(roles)
     summary = {
         "scenes": {r: [_scene_summary(s) for s in v] for r, v in roles.items()},
         "fps": smp.run_fps(roles),
