@@ -98,6 +98,12 @@ def test_unknown_section(tmp_path):
         ("[split]\nfractions = [0.5, 0.1]\n", "fractions"),
         ("[scene]\nsource = 'kinect'\n", "scene.source"),
         ("[report]\npaper_table = 'table3'\n", "paper_table"),
+        ("[train]\nweight_decay = nan\n", "train.weight_decay must be finite, got nan"),
+        ("[train]\nmax_time_s = inf\n", "train.max_time_s must be finite, got inf"),
+        ("[split]\nfractions = [0.8, 0.1, nan]\n", "split.fractions must be finite"),
+        ("[samples]\nradii = [1.2, 1.2]\n", r"samples.radii holds a value twice: \[1.2, 1.2\]"),
+        ("[samples]\nhorizons_s = [3.2, 3.2]\n", "samples.horizons_s holds a value twice"),
+        ("[train]\nframeworks = ['ts', 'ts']\n", "train.frameworks holds a value twice"),
         ("not toml = = 1", "not valid TOML"),
     ],
 )
@@ -436,3 +442,12 @@ def test_a_horizon_shorter_than_one_step_is_refused():
     scene = SimpleNamespace(fps=2.5)
     with pytest.raises(config.ConfigError, match="samples.horizons_s holds 0.01 s"):
         plan(cfg, {"all": [scene]}, experiments(cfg)[0])
+
+
+def test_a_name_beyond_the_bmp_round_trips_through_the_saved_config(tmp_path):
+    """json.dumps escaped it as a surrogate pair, which TOML refuses: the run could not read
+    its own config.toml back."""
+    (tmp_path / "c.toml").write_text('name = "café run 🚀"\n', encoding="utf-8")
+    cfg = config.load(tmp_path / "c.toml")
+    (tmp_path / "again.toml").write_text(config.dumps_toml(cfg), encoding="utf-8")
+    assert config.load(tmp_path / "again.toml").name == "café run 🚀"

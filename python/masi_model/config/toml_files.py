@@ -49,16 +49,18 @@ def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, An
 
 
 def dumps_toml(config: RunConfig) -> str:
-    """A TOML rendering of a resolved config (None values are left out)."""
+    """A TOML rendering of a resolved config (None values are left out). JSON's scalars are
+    TOML's; ``ensure_ascii=False`` keeps characters beyond the BMP as they are (JSON's
+    surrogate-pair escapes are not TOML)."""
     cfg = config.to_dict()
     lines: list[str] = []
     tables = [(k, v) for k, v in cfg.items() if isinstance(v, dict)]
     for key, value in cfg.items():
         if not isinstance(value, dict) and value is not None:
-            lines.append(f"{key} = {json.dumps(value)}")
+            lines.append(f"{key} = {json.dumps(value, ensure_ascii=False)}")
     for name, table in tables:
         lines.append(f"\n[{name}]")
         for key, value in table.items():
             if value is not None:
-                lines.append(f"{key} = {json.dumps(value)}")
+                lines.append(f"{key} = {json.dumps(value, ensure_ascii=False)}")
     return "\n".join(lines) + "\n"

@@ -3,6 +3,7 @@ and what it may hold."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import masi_fast
@@ -21,9 +22,26 @@ def _numbers(cfg: dict[str, Any], section: str, key: str) -> None:
         raise ConfigError(f"{section}.{key} must be a list of numbers, got {values!r}")
 
 
+def _finite(value: Any, where: str) -> None:
+    """No NaN or infinity anywhere (TOML reads them; no key means anything by them, and the
+    saved config.toml could not hold them)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _finite(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, list):
+        for v in value:
+            _finite(v, where)
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where} must be finite, got {value!r}")
+
+
 def check(cfg: dict[str, Any]) -> None:
+    _finite(cfg, "")
     for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("split", "fractions")):
         _numbers(cfg, section, key)
+    for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("train", "frameworks")):
+        if len(set(cfg[section][key])) != len(cfg[section][key]):  # each would run twice
+            raise ConfigError(f"{section}.{key} holds a value twice: {cfg[section][key]!r}")
     _check_scenes(cfg)
     if not cfg["train"]["frameworks"]:
         raise ConfigError(f"train.frameworks is empty; valid frameworks: {', '.join(FRAMEWORKS)}")
