@@ -559,6 +559,9 @@ def test_stream_and_replay_refuse_what_they_cannot_use(tmp_path, capsys, quick_d
     assert "--model cv needs --fps and --radius" in capsys.readouterr().err
     assert main(["stream", "--model", str(tmp_path)]) == 1
     assert "neither a checkpoint nor a run directory" in capsys.readouterr().err
+    cv = ["stream", "--model", "cv", "--fps", "15", "--radius", "3.7", "--horizon", "0"]
+    assert main(cv) == 1  # was the default 3.2 s
+    assert "horizon_s must be a finite number > 0" in capsys.readouterr().err
     assert (
         main(["stream", "--model", str(quick_demo), "--framework", "QTC-4", "--horizon", "9"]) == 1
     )

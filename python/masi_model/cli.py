@@ -238,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("preprocess", "load the scene(s) and build the radial-cluster samples"),
         ("train", "train the configured frameworks (resumes an interrupted run)"),
         ("evaluate", "score the trained models and the baselines on the test split"),
-        ("report", "write report.md, metrics.csv and the plots from metrics.json"),
+        ("report", "write report.md and the plots from metrics.json (evaluate writes metrics.csv)"),
     ):
         p = sub.add_parser(name, help=text, description=text + ". " + EPILOG_CONFIG)
         _add_run_args(p, config_required=name == "preprocess", out_required=name != "evaluate")
@@ -386,7 +386,10 @@ def _predictor(args: argparse.Namespace, **options: object) -> object:
         if args.fps is None or args.radius is None:
             raise ValueError("--model cv needs --fps and --radius (no run to read them from)")
         return Predictor.constant_velocity(
-            fps=args.fps, radius=args.radius, horizon_s=args.horizon or 3.2, **options
+            fps=args.fps,
+            radius=args.radius,
+            horizon_s=3.2 if args.horizon is None else args.horizon,
+            **options,
         )
     return Predictor.load(
         args.model,
