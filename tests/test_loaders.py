@@ -635,3 +635,23 @@ def test_text_loaders_round_trip(tmp_path_factory, tracks, step, first):
         np.testing.assert_array_equal(s.tracks, want[::k])
         assert np.isnan(np.delete(want, np.s_[::k], axis=0)).all()
         assert s.meta["first_frame"] == first
+
+
+def test_a_byte_order_mark_is_not_data_and_long_integer_ids_stay_distinct(tmp_path):
+    """Excel's "CSV UTF-8" and Notepad start files with a BOM: it was read as part of the first
+    header name / frame number. Integer ids went through a float, which merged ids that
+    differ beyond 2**53 into one track."""
+    csv = tmp_path / "b.csv"
+    csv.write_text("frame,agent_id,x,y\n0,a,1,2\n1,a,1.5,2\n", encoding="utf-8-sig")
+    assert masi_fast.load_csv(csv, fps=2.5).ids.tolist() == ["a"]
+    eth = tmp_path / "e.txt"
+    eth.write_text("0 1 1.0 2.0\n10 1 1.5 2.0\n", encoding="utf-8-sig")
+    assert masi_fast.load_ethucy(eth).ids.tolist() == ["1"]
+    objects = tmp_path / "o.toml"
+    objects.write_text('[[object]]\nname = "bar"\nx = 1.0\ny = 2.0\n', encoding="utf-8-sig")
+    assert masi_fast.load_objects(objects) == {"bar": (1.0, 2.0)}
+    big = tmp_path / "i.txt"
+    big.write_text("0 10000000000000001 1.0 2.0\n10 10000000000000000 5.0 5.0\n")
+    scene = masi_fast.load_ethucy(big)
+    assert sorted(scene.ids.tolist()) == ["10000000000000000", "10000000000000001"]
+    assert scene.present.sum() == 2 and scene.present.sum(axis=0).tolist() == [1, 1]

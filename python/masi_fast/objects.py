@@ -93,9 +93,9 @@ def load_objects(path: str | os.PathLike[str]) -> dict[str, tuple[float, float]]
     suffix = p.suffix.lower()
     try:
         if suffix == ".toml":
-            data = tomllib.loads(raw.decode("utf-8"))
+            data = tomllib.loads(raw.decode("utf-8-sig"))
         elif suffix == ".json":
-            data = json.loads(raw.decode("utf-8"))
+            data = json.loads(raw.decode("utf-8-sig"))
         else:
             raise ValueError(f"{p}: objects file must end in .toml or .json, got {suffix!r}")
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as err:

@@ -3,7 +3,6 @@ with columns in natural id order, and the checks of frame rates and files."""
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -27,13 +26,10 @@ def id_str(value: Any) -> str:
     if isinstance(value, float):
         return str(int(value)) if value.is_integer() else repr(value)
     text = str(value).strip()
-    try:
-        f = float(text)
-    except ValueError:
-        return text
-    if math.isfinite(f) and f.is_integer() and text.lstrip("+-").replace(".", "", 1).isdigit():
-        return str(int(f))
-    return text
+    # integer text read as an integer, not through a float (whose 53 bits merged distinct
+    # ids beyond 2**53); "12.0" and "12." are 12 as before
+    whole = re.fullmatch(r"([+-]?\d+)(?:\.0*)?", text)
+    return str(int(whole.group(1))) if whole else text
 
 
 def natural_key(text: str) -> tuple:
@@ -170,7 +166,7 @@ def check_fps(fps: Any, name: str = "fps") -> float:
 def read_text(path: Path) -> str:
     """The UTF-8 text of a file; ValueError naming the file when it cannot be read."""
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")  # a BOM (Excel, Notepad) is not data
     except OSError as err:
         raise ValueError(f"{path}: cannot read: {err}") from None
     except UnicodeDecodeError as err:
