@@ -274,3 +274,24 @@ def test_preprocess_keeps_a_users_files_and_a_refused_config_changes_nothing(tmp
         pipeline.preprocess(bad, out)
     assert (out / "config.toml").read_text() == saved
     assert sorted(p.name for p in (out / "scenes").iterdir()) == names
+
+
+def test_a_refused_train_leaves_the_saved_config(tmp_path):
+    """masi train with a config whose settings differ from a trained experiment's is refused
+    before anything is written: the saved config.toml stays the run's (it was replaced first,
+    and evaluate then blamed the user for the refused one's values)."""
+    _walk(tmp_path / "a.csv", 250, seed=2)
+    cfg = _config(
+        tmp_path,
+        "[scene]\nsource = 'csv'\npath = 'a.csv'\n"
+        "[samples]\nradii = [1.5]\nhorizons_s = [1.0]\nstride = 3\nmax_members = 2\n"
+        + TINY
+        + "frameworks = ['ts']\n",
+    )
+    out = tmp_path / "run"
+    pipeline.preprocess(cfg, out)
+    pipeline.train(cfg, out)
+    saved = (out / "config.toml").read_text()
+    with pytest.raises(config.ConfigError, match=r"other train settings \(hidden differ\)"):
+        pipeline.train(cfg.updated({"train": {"hidden": 8}}), out)
+    assert (out / "config.toml").read_text() == saved

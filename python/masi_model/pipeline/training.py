@@ -116,6 +116,7 @@ def train(cfg: RunConfig, out: Path) -> dict[str, Any]:
         run.check_training_data(cfg, exp.key, record=False)
         if cfg.train.init:
             init_checkpoint(cfg, exp)
+        _check_resumable(cfg, exp, run.train_dir(exp.key))
     run.save_config(cfg)
     results = {}
     for i, exp in enumerate(exps, 1):
@@ -135,9 +136,25 @@ def train(cfg: RunConfig, out: Path) -> dict[str, Any]:
                 training_settings(cfg, exp), ds["train"], val, folder, resume=True
             )
         except trainer.ResumeMismatch as exc:
-            raise cfgmod.ConfigError(
-                f"{folder} holds a training with other train settings "
-                f"({', '.join(exc.fields)} differ): to keep it use a new --out, to retrain "
-                f"delete {folder}"
-            ) from None
+            raise _other_settings(folder, exc.fields) from None
     return results
+
+
+def _other_settings(folder: Path, fields: Any) -> cfgmod.ConfigError:
+    return cfgmod.ConfigError(
+        f"{folder} holds a training with other train settings ({', '.join(fields)} differ): "
+        f"to keep it use a new --out, to retrain delete {folder}"
+    )
+
+
+def _check_resumable(cfg: RunConfig, exp: Any, folder: Path) -> None:
+    """The refusal ``fit`` would give on resuming ``folder``'s last.pt, before any file is
+    written (a refused ``masi train --config`` used to leave its config as the run's)."""
+    from ..training.checkpoints import load_checkpoint
+
+    last = folder / "checkpoints" / "last.pt"
+    if last.is_file():
+        saved = load_checkpoint(last, "cpu")["config"]
+        diff = training_settings(cfg, exp).resume_differences(saved)
+        if diff:
+            raise _other_settings(folder, diff)
