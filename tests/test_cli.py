@@ -585,6 +585,27 @@ def test_replay_command_writes_a_gif(quick_demo, tmp_path, capsys):
         assert gif.n_frames == 6
 
 
+def test_replay_of_a_checkpoint_draws_it_beside_constant_velocity(quick_demo, tmp_path, capsys):
+    """A checkpoint has no 'cv' of its own: the partner is constant velocity with its window
+    (inside a run, reloading it as 'cv' was refused; outside one it was the network again)."""
+    import shutil as sh
+
+    from masi_model.replay.animation import cv_beside
+    from masi_model.stream import Predictor
+
+    scene = str(quick_demo / "scenes" / "all_0.npz")
+    ckpt = quick_demo / "train" / "ts_R3.7_T3.2" / "checkpoints" / "best.pt"
+    out = str(tmp_path / "r.html")
+    assert main(["replay", scene, "--model", str(ckpt), "--out", out, "--duration", "1"]) == 0
+    assert "r.html" in capsys.readouterr().err
+    loose = sh.copy(ckpt, tmp_path / "loose.pt")
+    net = Predictor.load(loose, radius=3.7, fps=15.0)
+    cv = cv_beside(net)
+    assert (cv.framework, type(cv.model).__name__) == ("cv", "ConstantVelocity")
+    window = ("fps", "radius", "history", "future", "n_members")
+    assert [getattr(cv, k) for k in window] == [getattr(net, k) for k in window]
+
+
 def test_report_before_evaluate_says_evaluate_first(tmp_path, capsys):
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "config.toml").write_text("")

@@ -415,7 +415,7 @@ def _online(args: argparse.Namespace) -> int:
     require_torch()
     if args.command == "replay":
         from .pipeline.scenes import load_scene_file
-        from .replay import replay
+        from .replay.animation import cv_beside, replay
 
         scene = load_scene_file(args.scene)
         from .pretrained import resolve
@@ -424,8 +424,9 @@ def _online(args: argparse.Namespace) -> int:
         if args.radius is None and run_dir.is_dir():
             args.radius = _largest_radius(run_dir)  # the bigger clusters show more
         models = [_predictor(args)]
-        if models[0].framework != "cv":
-            models.append(_predictor(argparse.Namespace(**{**vars(args), "framework": "cv"})))
+        if models[0].framework != "cv":  # a checkpoint has no cv of its own: its window's
+            cv = argparse.Namespace(**{**vars(args), "framework": "cv"})
+            models.append(cv_beside(models[0]) if run_dir.is_file() else _predictor(cv))
         out = replay(
             scene,
             models,

@@ -196,4 +196,21 @@ def _require_ffmpeg() -> None:
         )
 
 
-__all__ = ["FORMATS", "PICTURES_PER_S", "replay", "write_replay"]
+def cv_beside(model: Any) -> Any:
+    """Constant velocity with ``model``'s window, key objects and egos: the replay partner of
+    a checkpoint, which has no 'cv' of its own (reloading it as one was refused, or was the
+    network again)."""
+    from ..stream import Predictor
+
+    return Predictor.constant_velocity(
+        fps=model.fps,
+        radius=model.radius,
+        history=model.history,
+        horizon_s=model.future / model.fps,
+        n_members=model.n_members,
+        objects=model.objects,
+        egos=model.egos,
+    )
+
+
+__all__ = ["FORMATS", "PICTURES_PER_S", "cv_beside", "replay", "write_replay"]
