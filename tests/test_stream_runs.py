@@ -158,6 +158,18 @@ def test_a_checkpoint_inside_a_run_takes_fps_and_refuses_another_framework(tmp_p
     assert Predictor.load(ckpt, framework="QTC-4").key == qtc4
     with pytest.raises(ValueError, match="is a QTC-4 model, not 'cv'"):
         Predictor.load(ckpt, framework="cv")
+    # one checkpoint is one experiment: another R or T_f asked for is refused, not ignored
+    with pytest.raises(ValueError, match=f"is the model of radius = {R:g}, not 9"):
+        Predictor.load(ckpt, radius=9.0)
+    with pytest.raises(ValueError, match=f"is the model of horizon_s = {F / FPS:g}, not 9"):
+        Predictor.load(ckpt, horizon_s=9.0)
+    assert Predictor.load(ckpt, radius=R, horizon_s=F / FPS).key == qtc4
+    loose = tmp_path / "loose.pt"
+    loose.write_bytes(ckpt.read_bytes())  # outside a run: the same for framework and T_f
+    with pytest.raises(ValueError, match="is a QTC-4 model, not 'QTC-6'"):
+        Predictor.load(loose, radius=R, fps=FPS, framework="QTC-6")
+    with pytest.raises(ValueError, match="is the model of horizon_s"):
+        Predictor.load(loose, radius=R, fps=FPS, horizon_s=9.0)
 
 
 def test_saved_config_without_config_toml_says_how_to_make_one(tmp_path, capsys):

@@ -27,7 +27,7 @@ from .events import approach_events, sentence
 from .history import MAX_GAP_S, TrackHistory
 from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
 from .prediction import NEAR_M, FramePrediction
-from .runs import checkpoint_in_run, find_experiment, run_fps, run_objects
+from .runs import check_asked, checkpoint_in_run, find_experiment, run_fps, run_objects
 
 
 class Predictor:
@@ -47,9 +47,7 @@ class Predictor:
         robot_id: when a frame comes with the robot's ``pose``, the robot joins the frame as
             this id (kind "robot") at the pose's position; None = do not add it.
         near_m: distance under which a predicted approach is reported in the summary.
-        config: the run's config (the dataset settings the model was trained with, its QTC
-            options included).
-        device: torch device of the network.
+        config: the run's config (dataset settings, QTC options); device: the network's (torch).
         engine: the network's path (:mod:`masi_model.model.fast`): "auto" (the Rust kernel
             on the CPU, the default), "rust" or "torch"; None = the process default.
         full_probs: also give F^QTC-4 / F^QTC-6's whole distribution over the dictionary in
@@ -115,8 +113,7 @@ class Predictor:
         self.fps = positive(fps, "fps", "frames per second")
         self.near_m = non_negative(near_m, "near_m")
         self.robot_id = robot_id
-        self.config = config
-        # the labels of the frames are made as the run's were
+        self.config = config  # the frames' labels are made as the run's were:
         self.qtc_options = DEFAULT_OPTIONS if config is None else config.samples.qtc_options()
         if isinstance(egos, (str, numbers.Integral)):
             egos = [egos]
@@ -172,9 +169,10 @@ class Predictor:
 
         path = resolve(source)
         if path.is_file():
-            found = checkpoint_in_run(path, framework)
+            found = checkpoint_in_run(path, framework, radius, horizon_s)
             if found is None:
-                return cls._from_checkpoint(path, radius, fps, objects, **options)
+                asked = (framework, horizon_s)
+                return cls._from_checkpoint(path, radius, fps, objects, asked, **options)
             run, exp, record, cfg = found
             model = load_model(path, options.get("device", "cpu"))
             return cls._from_run(model, exp, record, cfg, run, objects, fps=fps, **options)
@@ -242,6 +240,7 @@ class Predictor:
         radius: float | None,
         fps: float | None,
         objects: dict | None,
+        asked: tuple = (None, None),  # the framework and T_f asked for: the model's or None
         **options: Any,
     ) -> Predictor:
         from ..training.checkpoints import load_model
@@ -255,6 +254,7 @@ class Predictor:
         fw = {None: "ts", 82: "QTC-4", 730: "QTC-6"}.get(model.n_classes)
         if fw is None:
             raise ValueError(f"{path}: a model with {model.n_classes} classes is no framework")
+        check_asked(path, (fw, radius, model.future / float(fps)), asked[0], None, asked[1])
         n_members = model.n_series - (1 if fw == "ts" else 0)
         return cls(
             model,

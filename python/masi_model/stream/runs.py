@@ -53,10 +53,12 @@ def run_objects(run: Any) -> dict[str, tuple[float, float]]:
     return {}
 
 
-def checkpoint_in_run(path: Any, framework: str | None) -> tuple[Any, dict, dict, Any] | None:
+def checkpoint_in_run(
+    path: Any, framework: str | None, radius: float | None = None, horizon_s: float | None = None
+) -> tuple[Any, dict, dict, Any] | None:
     """(run directory, experiment, record, config) of a checkpoint file inside a run
     directory (``<run>/train/<experiment>/checkpoints/<file>``), None elsewhere; ValueError
-    when ``framework`` is given and is not the checkpoint's."""
+    when ``framework``, ``radius`` or ``horizon_s`` is given and is not the checkpoint's."""
     from ..rundir import RunDir
 
     run_dir = path.parents[3] if len(path.parents) > 3 else None
@@ -64,9 +66,20 @@ def checkpoint_in_run(path: Any, framework: str | None) -> tuple[Any, dict, dict
         return None
     run = RunDir(run_dir)
     exp, record, cfg = find_experiment(run, key=path.parents[1].name)
-    if framework not in (None, exp["framework"]):
-        raise ValueError(f"{path} is a {exp['framework']} model, not {framework!r}")
+    check_asked(
+        path, (exp["framework"], exp["radius_m"], exp["horizon_s"]), framework, radius, horizon_s
+    )
     return run, exp, record, cfg
+
+
+def check_asked(path: Any, own: tuple, framework: Any, radius: Any, horizon_s: Any) -> None:
+    """ValueError when a framework, radius or horizon asked for is not a checkpoint's ``own``
+    (framework, R, T_f): one checkpoint is one experiment (they were silently ignored)."""
+    if framework not in (None, own[0]):
+        raise ValueError(f"{path} is a {own[0]} model, not {framework!r}")
+    for name, want, have in (("radius", radius, own[1]), ("horizon_s", horizon_s, own[2])):
+        if want is not None and not math.isclose(float(want), float(have), rel_tol=1e-6):
+            raise ValueError(f"{path} is the model of {name} = {float(have):g}, not {want:g}")
 
 
 def run_fps(fps: float | None, record: dict, where: Any) -> float:
@@ -86,4 +99,4 @@ def run_fps(fps: float | None, record: dict, where: Any) -> float:
     return float(fps)
 
 
-__all__ = ["checkpoint_in_run", "find_experiment", "run_fps", "run_objects"]
+__all__ = ["check_asked", "checkpoint_in_run", "find_experiment", "run_fps", "run_objects"]
