@@ -655,3 +655,27 @@ def test_a_byte_order_mark_is_not_data_and_long_integer_ids_stay_distinct(tmp_pa
     scene = masi_fast.load_ethucy(big)
     assert sorted(scene.ids.tolist()) == ["10000000000000000", "10000000000000001"]
     assert scene.present.sum() == 2 and scene.present.sum(axis=0).tolist() == [1, 1]
+
+
+def test_jrdb_two_keys_naming_one_frame_are_refused(tmp_path):
+    """'000001.pcd' and '1.pcd' are both frame 1: one replaced the other's boxes (or pose)
+    without a word."""
+    (tmp_path / "labels" / "labels_3d").mkdir(parents=True)
+    (tmp_path / "odometry").mkdir()
+
+    def box(cx):
+        return {"label_id": "pedestrian:1", "box": {"cx": cx, "cy": 0.0}}
+
+    pose = {"position": {"x": 0.0, "y": 0.0}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}}
+    labels = tmp_path / "labels" / "labels_3d" / "s.json"
+    odometry = tmp_path / "odometry" / "s.json"
+    frames = {"000000.pcd": [box(1.0)], "000001.pcd": [box(2.0)]}
+    labels.write_text(json.dumps({"labels": {**frames, "1.pcd": [box(9.0)]}}))
+    odometry.write_text(json.dumps({"odometry": {"000000.pcd": pose, "000001.pcd": pose}}))
+    with pytest.raises(ValueError, match="keys '000001.pcd' and '1.pcd' both name frame 1"):
+        masi_fast.load_jrdb(tmp_path, "s")
+    labels.write_text(json.dumps({"labels": frames}))
+    assert masi_fast.load_jrdb(tmp_path, "s").tracks[:, 0, 0].tolist() == [1.0, 2.0]
+    odometry.write_text(json.dumps({"odometry": {"0.pcd": pose, "000000.pcd": pose}}))
+    with pytest.raises(ValueError, match="both name frame 0"):
+        masi_fast.load_jrdb(tmp_path, "s")

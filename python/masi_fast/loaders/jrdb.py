@@ -65,6 +65,7 @@ def _odometry_poses(data: Any, source: Path) -> dict[int, tuple[float, float, fl
         if norm < 1e-9:
             raise ValueError(f"{where}: orientation quaternion has zero norm")
         quat.append([v / norm for v in q])
+    _no_two_keys(zip(keys, data["odometry"], strict=True), source)
     yaw = yaw_from_quaternion(np.array(quat, dtype=np.float64).reshape(-1, 4))
     return {k: (x, y, float(a)) for k, (x, y), a in zip(keys, xyz, np.atleast_1d(yaw), strict=True)}
 
@@ -199,10 +200,22 @@ def _labelled_frames(labels_path: Path) -> list[tuple[int, str, Any]]:
     labels = _load_json(labels_path, "labels")
     if not isinstance(labels, dict) or not isinstance(labels.get("labels"), dict):
         raise ValueError(f"{labels_path}: expected {{'labels': {{'000000.pcd': [box, ...]}}}}")
-    return sorted(
+    frames = sorted(
         ((_frame_number(k, labels_path), k, v) for k, v in labels["labels"].items()),
         key=lambda r: r[0],
     )
+    _no_two_keys(((f, k) for f, k, _ in frames), labels_path)
+    return frames
+
+
+def _no_two_keys(numbered: Any, source: Path) -> None:
+    """ValueError when two keys name one frame ("000001.pcd" and "1.pcd"): one of them would
+    replace the other's boxes or pose without a word."""
+    first: dict[int, str] = {}
+    for frame, key in numbered:
+        if frame in first:
+            raise ValueError(f"{source}: keys {first[frame]!r} and {key!r} both name frame {frame}")
+        first[frame] = key
 
 
 class _Boxes:
