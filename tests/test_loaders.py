@@ -679,3 +679,16 @@ def test_jrdb_two_keys_naming_one_frame_are_refused(tmp_path):
     odometry.write_text(json.dumps({"odometry": {"0.pcd": pose, "000000.pcd": pose}}))
     with pytest.raises(ValueError, match="both name frame 0"):
         masi_fast.load_jrdb(tmp_path, "s")
+
+
+def test_ethucy_trailing_comments_read_alike_whatever_the_ids():
+    """The vectorised parse (numeric ids) dropped a trailing '# ...' and the line-by-line one
+    (text ids) refused it: one text id elsewhere changed how the whole file read."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "c.txt"
+        path.write_text("0 1 1.0 2.0  # first\n10 1 1.5 2.0\n10 ped_2 3.0 3.0\n")
+        scene = masi_fast.load_ethucy(path)
+    assert scene.ids.tolist() == ["1", "ped_2"]
+    np.testing.assert_array_equal(scene.tracks[:, 0], [[1.0, 2.0], [1.5, 2.0]])

@@ -54,8 +54,8 @@ def _load_ethucy_file(path: Path, fps: float, frame_step: int | None) -> Scene:
     xy: list[tuple[float, float]] = []
     lines: list[int] = []
     for ln, line in enumerate(text.splitlines(), start=1):
-        parts = line.split()
-        if not parts or parts[0].startswith("#"):
+        parts = line.split("#", 1)[0].split()  # a comment, whole line or trailing, as loadtxt
+        if not parts:
             continue
         if len(parts) != 4:
             raise ValueError(
