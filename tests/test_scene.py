@@ -297,3 +297,16 @@ def test_a_15_hz_stream_resampled_to_2_5_hz_takes_every_sixth_frame_as_it_is():
     r = s.resample(2.5)
     assert r.n_frames == 11
     np.testing.assert_array_equal(r.tracks[:, 0], tracks[::6, 0])
+
+
+@pytest.mark.parametrize("meta", [{1: "a"}, {"pair": (1, 2)}, {"x": float("nan")}])
+def test_meta_that_would_not_load_back_the_same_is_refused(meta, tmp_path):
+    """save / load are lossless: a meta JSON changes on the way (int keys become str, tuples
+    lists, NaN is not equal to itself) is refused when the scene is made, not altered."""
+    with pytest.raises(TypeError, match="meta must be JSON's own types"):
+        Scene(np.zeros((2, 1, 2)), ["a"], ["person"], fps=2.5, meta=meta)
+    ok = Scene(
+        np.zeros((2, 1, 2)), ["a"], ["person"], fps=2.5, meta={"pair": [1, 2], "n": {"k": 3.5}}
+    )
+    ok.save(tmp_path / "s.npz")
+    assert Scene.load(tmp_path / "s.npz").meta == ok.meta

@@ -166,9 +166,14 @@ class Scene:
             extra = [i for i in extra if i not in objects]
             raise ValueError(f"columns of kind 'object' missing from objects: {extra}")
         try:
-            json.dumps(self.meta)
-        except TypeError as err:
+            text = json.dumps(self.meta)
+        except (TypeError, ValueError) as err:
             raise TypeError(f"meta must be JSON-serialisable: {err}") from None
+        if json.loads(text) != self.meta:  # what save writes must load back the same
+            raise TypeError(
+                "meta must be JSON's own types (str keys, lists rather than tuples, finite "
+                f"numbers) so that save / load keep it as it is, got {self.meta!r}"
+            )
         self.tracks, self.ids, self.kinds, self.fps, self.timestamps = tracks, ids, kinds, fps, ts
         self.objects = objects
         self.name, self.source = str(self.name), str(self.source)
