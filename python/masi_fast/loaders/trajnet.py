@@ -16,7 +16,7 @@ def load_trajnet(
 ) -> Scene:
     """A TrajNet++ ``.ndjson`` file: ``{"scene": {...}}`` and ``{"track": {"f","p","x","y"}}``.
 
-    All tracks of the file form one Scene (columns = pedestrian ids ``p`` in first-seen order,
+    All tracks of the file form one Scene (columns = pedestrian ids ``p`` in natural id order,
     rows = the frame grid). ``fps`` defaults to the scenes' ``fps`` field (they must agree), or
     2.5 when absent. ``frame_step``: the frame-number increment of one step (default: the gcd
     of the frame differences, which reads a file whose frames all lie further apart than one
