@@ -355,6 +355,12 @@ def test_summary_says_who_approaches_and_when():
     assert not [e for e in out.events if e["ego"] == "pedestrian:12"]
 
 
+def _persistence(**kw) -> Predictor:
+    """QTC persistence at 10 fps, R 5 m, T_h 3, T_f 10 steps (1 s), n* 2."""
+    settings = {"radius": 5.0, "history": 3, "future": 10, "n_members": 2, "fps": 10.0}
+    return Predictor(Persistence(), framework="persist", **settings, **kw)
+
+
 def test_summary_of_an_approach_to_a_key_object_and_of_persistence():
     """Walking to a key object: the person approaches it (objects never approach: the
     network's drift of a static series is no motion). QTC persistence has no coordinates: an
@@ -362,16 +368,7 @@ def test_summary_of_an_approach_to_a_key_object_and_of_persistence():
     cv = Predictor.constant_velocity(
         fps=10.0, radius=5.0, history=3, horizon_s=4.0, n_members=2, objects={"bin": (0.0, 0.0)}
     )
-    persist = Predictor(
-        Persistence(),
-        framework="persist",
-        radius=5.0,
-        history=3,
-        future=10,
-        n_members=2,
-        fps=10.0,
-        objects={"bin": (0.0, 0.0)},
-    )
+    persist = _persistence(objects={"bin": (0.0, 0.0)})
     for f in range(3):
         a = cv.update(f / 10, ["p1"], [[0.0, 0.1 * f - 4.05]])
         b = persist.update(f / 10, ["p1"], [[0.0, 0.1 * f - 4.05]])
@@ -384,16 +381,7 @@ def test_persistence_does_not_announce_a_member_already_within_near_m():
     """QTC frameworks (no coordinates) keep the rule F^ts has: a member already within
     ``near_m`` is not an approach. Persistence of a person walking at a standing one: told at
     3.8 m, not at 1.0 m (it used to be: the QTC branch had no distance check)."""
-    persist = Predictor(
-        Persistence(),
-        framework="persist",
-        radius=5.0,
-        history=3,
-        future=10,
-        n_members=2,
-        fps=10.0,
-        near_m=1.2,
-    )
+    persist = _persistence(near_m=1.2)
     for x0 in (-4.05, -1.2):
         persist.reset()
         for f in range(3):
