@@ -227,3 +227,57 @@ def test_player_in_a_headless_browser(tmp_path):
             assert len(circles) == 1, i
             shown += len(fr["links"]) >= 3
     assert shown >= 10  # the ego's cluster is there, with the two members on one spot
+
+
+NODE_TRAILS = r"""
+const fs = require("fs");
+const page = fs.readFileSync(process.argv[1], "utf8");
+const script = page.split("<script>").pop().split("</script>")[0];
+const stub = k => k === "measureText" ? (s => ({width: 6 * s.length})) : () => {};
+const canvas = () => new Proxy({}, {get: (t, k) => k in t ? t[k] : stub(k),
+  set: (t, k, v) => (t[k] = v, true)});
+const els = {};
+global.document = {getElementById: id =>
+  els[id] = els[id] || {id, width: 760, height: 520, style: {}, getContext: canvas}};
+global.setInterval = () => 0; global.clearInterval = () => {};
+const trails = [];
+eval(script + `;
+line = (pts, color) => { if (color === "#bbb") trails[trails.length - 1].push(
+  pts.map(p => p === null ? 0 : 1)); };
+for (let i = 0; i < D.frames.length; i++) { trails.push([]); draw(i); }`);
+console.log(JSON.stringify(trails));
+"""
+
+
+def test_player_draws_trails_between_its_pictures(tmp_path):
+    """With a picture every 2 frames the trail looked up every frame in between, found no
+    position there and broke the line at each: no trail was ever drawn (the default every is
+    3). Now it joins the positions of the pictures before (node runs the page's script on a
+    stubbed canvas; skipped without node)."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed")
+    out = replay(
+        _scene(),
+        _predictors(),
+        tmp_path / "r.html",
+        ego="p0",
+        start_s=0.5,
+        duration_s=3.0,
+        every=EVERY,
+        progress=False,
+    )
+    page = out.path.read_text()
+    data = json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])
+    run = subprocess.run(
+        [node, "-e", NODE_TRAILS, str(out.path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    trails = json.loads(run.stdout)
+    assert len(trails) == len(data["frames"])
+    span = data["trail"] // EVERY  # pictures within the trail's frames before this one
+    late = trails[span]  # every agent of the scene is present throughout
+    assert late and all(points == [1] * (span + 1) for points in late), late
