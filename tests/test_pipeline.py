@@ -97,7 +97,7 @@ def test_domain_shift_random_split_and_table2(tmp_path):
     assert direct[1]["d_qtc_std"] == by["ts,2", "shift"]["d_qtc_std"]
     # Table II layout: a domain-shift column, the paper's numbers in brackets.
     report = (out / "report.md").read_text()
-    assert "R = 1.2 m, domain shift (100%)" in report and "Table 2" in report
+    assert "R = 1.2 m, domain shift (100%)" in report and "Table II" in report
     row = next(ln for ln in report.splitlines() if ln.startswith("| F^ts,1 (3.2 s)"))
     assert "[0.49]" in row and "[0.43]" in row  # PS-2 10 % and PS-1 100 %
 

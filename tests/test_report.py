@@ -74,3 +74,24 @@ def test_notes_say_beats_ties_or_not_and_why():
         "Training: preset masi; epochs 2, batch of the preset, hidden 64, max batches/epoch "
         "all; scale up with configs/cafe_demo_full.toml."  # the simulated café (the default)
     )
+
+
+def test_paper_tables_put_the_in_domain_split_first_and_table1_only_there():
+    """Table II's first column is the in-domain 10 % split ("shift" sorted before "split" as a
+    string); Table I's published numbers are the café's own test split, not a domain shift."""
+    res = [
+        {
+            "framework": f,
+            "horizon_s": 3.2,
+            "radius_m": 1.2,
+            "test_on": t,
+            "d_qtc_mean": 1.0,
+            "d_qtc_std": 2.0,
+        }
+        for f in ("QTC-6", "ts,1")
+        for t in ("shift", "split")
+    ]
+    header = markdown_table(res, paper_table="table2").splitlines()[0]
+    assert header.index("test split") < header.index("domain shift")
+    row = markdown_table(res, paper_table="table1").splitlines()[2]
+    assert row.count("[") == 2  # mu and sigma of the split column only

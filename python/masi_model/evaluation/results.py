@@ -104,13 +104,18 @@ def _num(value: Any, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
+#: Column order of the test sets: the in-domain split first, as Table II has it.
+_TEST_ORDER = {"split": 0, "shift": 1}
+
+
 def _columns(results: Iterable[dict[str, Any]]) -> list[tuple[float, str]]:
-    return sorted({(e["radius_m"], e.get("test_on", "split")) for e in results})
+    cols = {(e["radius_m"], e.get("test_on", "split")) for e in results}
+    return sorted(cols, key=lambda c: (c[0], _TEST_ORDER.get(c[1], 2), c[1]))
 
 
 def _paper_value(table: str, entry_key: tuple, column: tuple[float, str]) -> tuple | None:
     radius, test_on = column
-    if table == "table1":
+    if table == "table1" and test_on == "split":  # Table I is the café's own test split
         return PAPER_TABLE1.get(entry_key, {}).get(radius)
     if table == "table2" and radius == 1.2:
         return PAPER_TABLE2.get(entry_key, {}).get(test_on)
@@ -208,7 +213,7 @@ def write_report(
         "the paper). Lower is better; the best of each column and horizon is in bold."
     )
     if paper_table:
-        which = paper_table.replace("table", "Table ")
+        which = {"table1": "Table I", "table2": "Table II"}[paper_table]
         parts.append(f"Numbers in brackets are the paper's published values ({which}).")
     parts.append("\n" + markdown_table(results, paper_table=paper_table))
     parts.append("## Details\n\n" + detail_table(results))

@@ -223,15 +223,36 @@ def _parameters(model: torch.nn.Module, first: bool = False) -> list[torch.Tenso
     return found
 
 
+#: The model's attributes the kernel is built from (set again after a first prediction, they
+#: must export it again: torch reads them at every call).
+_BUILT_FROM = ("residual", "coord_features", "heading_frame", "decode_rule", "categorical")
+
+
 def _state_key(model: torch.nn.Module) -> tuple:
-    """Changes whenever a parameter or a submodule is replaced or a parameter changed in place
-    (torch's version counter). Not seen: a change through ``p.data`` (a tensor with its own
-    version counter), which torch's optimisers do not make."""
-    key: list = []
-    for p in _parameters(model):
-        key.append(p.data_ptr())
-        key.append(p._version)
-    return tuple(key)
+    """What the exported kernel was made from: every parameter itself (the cache holds them,
+    so a replaced one is never mistaken for a new tensor at its freed address), its version
+    counter (an in-place change), and the attributes of :data:`_BUILT_FROM`. Not seen: a
+    change that bumps no version counter (``p.data`` writes, torch's fused Adam / AdamW on
+    the CPU): call :func:`forget` after one (training does, each epoch)."""
+    params = _parameters(model)
+    return (
+        tuple(params),
+        tuple(p._version for p in params),
+        tuple(getattr(model, a, None) for a in _BUILT_FROM),
+    )
+
+
+def _same_key(a: tuple, b: tuple) -> bool:
+    return (
+        len(a[0]) == len(b[0])
+        and all(x is y for x, y in zip(a[0], b[0], strict=True))
+        and a[1:] == b[1:]
+    )
+
+
+def forget(model: torch.nn.Module) -> None:
+    """Drop the model's exported kernel: the next prediction exports its weights again."""
+    _kernels.pop(model, None)
 
 
 def kernel_of(model: torch.nn.Module):
@@ -244,7 +265,7 @@ def _exported(model: torch.nn.Module) -> tuple[Any, tuple | None]:
     tables)), made again after a weight change."""
     key = _state_key(model)
     cached = _kernels.get(model)
-    if cached is not None and cached[0] == key:
+    if cached is not None and _same_key(cached[0], key):
         return cached[1]
     qtc = None
     if model.categorical:

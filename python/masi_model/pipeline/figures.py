@@ -143,7 +143,6 @@ def track_plot(
     cfg: RunConfig, run: RunDir, roles: dict[str, list[Any]], exp: Experiment, path: Path
 ) -> Path:
     """True and predicted futures (F^ts, constant velocity) of three test samples."""
-    import torch
     from torch.utils.data import default_collate
 
     from .. import plots
@@ -157,8 +156,10 @@ def track_plot(
     items = [ds[i] for i in np.linspace(0, len(ds) - 1, num=min(len(ds), 30)).astype(int)]
     items = sorted(items, key=lambda it: -int(it["x_mask"][-1].sum()))[:n]
     batch = default_collate(items)
-    with torch.no_grad():
-        pred = model(batch["x"]).numpy().astype(float)
+    from ..model import fast
+
+    # as evaluation predicts (the mask: a fill value is no position; the engine's path)
+    pred = fast.forward(model, batch["x"], batch["x_mask"]).numpy().astype(float)
     cv = ConstantVelocity().predict_coords(batch["x"], batch["x_mask"], int(ds.future))
     fake = ~batch["x_mask"].numpy().any(axis=1)  # (B, S)
     pred[np.broadcast_to(fake[:, None, :], pred.shape[:-1])] = np.nan
