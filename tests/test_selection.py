@@ -205,6 +205,28 @@ def test_fine_tuning_starts_from_the_init_checkpoint_and_records_it(tmp_path):
         )
 
 
+def test_the_baseline_of_a_fine_tuning_is_persistence_whatever_its_checkpoints_skips():
+    """A shipped checkpoint that kept its velocity start has its persistence skip at zero: the
+    fine-tuning's "baseline" candidate (a copy of it, output layer zeroed) was then a model of
+    all-zero logits, not persistence. The start candidates take the untrained skips."""
+    import torch
+
+    train, val, *_ = _parts("QTC-6")
+    cfg = TrainConfig.recommended("QTC-6", history=8, future=8, progress=False)
+    untrained = build_model(cfg, train)
+    loaded = build_model(cfg, train)
+    with torch.no_grad():
+        loaded.skip_weight.zero_()
+        loaded.skip_impossible.zero_()
+    cpu = torch.device("cpu")
+    want = validation_scores(start_model(untrained), val, cfg, cpu)
+    assert validation_scores(start_model(loaded), val, cfg, cpu) == want
+    persistence = evaluate(Persistence(), val, batch_size=64)
+    assert want["QTC-6 d_qtc_mean"] == pytest.approx(
+        _by_name(persistence)["persist,2"]["d_qtc_mean"]
+    )
+
+
 def test_a_kept_baseline_is_scored_as_the_baseline(tmp_path):
     """A run whose trainings all diverge (an absurd learning rate) keeps every untrained
     baseline; the evaluation then reports exactly the baselines' numbers for the models."""

@@ -58,7 +58,7 @@ def start_model(model: torch.nn.Module, kind: str = "baseline") -> torch.nn.Modu
     a zero one (the layers below it get no gradient while it is zero)."""
     import copy
 
-    from ..model.skips import SKIPS
+    from ..model.skips import SKIPS, init_skips
 
     off = {"baseline": "velocity_skip", "velocity": "persistence_skip"}.get(kind)
     if off is None:
@@ -66,6 +66,7 @@ def start_model(model: torch.nn.Module, kind: str = "baseline") -> torch.nn.Modu
     if kind == "velocity" and not getattr(model, "velocity_skip", False):
         raise ValueError("kind='velocity' needs a model with the velocity skip")
     start = copy.deepcopy(model)
+    init_skips(start)  # the untrained skips: a fine-tuning's model holds its checkpoint's
     if kind == "velocity" or is_its_baseline_at_zero(start):
         # the skip's own weights: those of the flag being switched off
         names = next(names for flag, *names in SKIPS if flag == off)
