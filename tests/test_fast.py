@@ -488,3 +488,30 @@ def test_rust_factored_decoding_refuses_bad_scores():
         masi_fast._masi_fast.decode_factored(np.zeros((3, 5), np.float32), "argmax")
     with pytest.raises(ValueError, match="rule must be"):
         masi_fast._masi_fast.decode_factored(np.zeros((3, 7), np.float32), "mode")
+
+
+def test_the_exported_kernel_follows_replaced_parameters_attributes_and_forget():
+    """The cache was keyed on (address, version) of each parameter: a parameter replaced twice
+    could land at the freed address of the exported one and the old kernel was served; an
+    attribute the kernel is built from (the residual rule) set after a prediction was not seen
+    at all. A change that bumps no version counter (fused Adam) needs ``fast.forget``."""
+    from torch import nn
+
+    torch.manual_seed(0)
+    m = DARNN(3, 4, 5, hidden=8).eval()
+    x, mask = torch.randn(4, 4, 3, 2), torch.ones(4, 4, 3, dtype=torch.bool)
+    for _ in range(30):
+        m.v_y.weight = nn.Parameter(torch.randn(m.v_y.weight.shape))
+        fast.forward(m, x, mask, engine="rust")
+        for _ in range(3):
+            m.v_y.weight = nn.Parameter(torch.randn(m.v_y.weight.shape))
+        got = fast.forward(m, x, mask, engine="rust")
+        torch.testing.assert_close(got, fast.forward(m, x, mask, engine="torch"), atol=1e-5, rtol=0)
+    m.residual = "position"
+    got = fast.forward(m, x, mask, engine="rust")
+    torch.testing.assert_close(got, fast.forward(m, x, mask, engine="torch"), atol=1e-5, rtol=0)
+    with torch.no_grad():
+        m.v_y.weight.data.add_(1.0)  # no version bump: the cached kernel is stale until forget
+    fast.forget(m)
+    got = fast.forward(m, x, mask, engine="rust")
+    torch.testing.assert_close(got, fast.forward(m, x, mask, engine="torch"), atol=1e-5, rtol=0)

@@ -282,3 +282,23 @@ def test_time_budget_stops_and_resume_continues(tmp_path):
     assert len(again.history) == 1
     more = fit(TrainConfig(**dict(cfg.to_dict(), max_time_s=None)), ds, None, tmp_path)
     assert more.stop_reason is None and len(more.history) == 3
+
+
+def test_the_time_budget_counts_validation_and_starts_no_epoch_past_it(tmp_path, monkeypatch):
+    """One process checked max_time_s only after a training batch: an epoch whose validation
+    ran past the budget was followed by another (a batch, a validation, a checkpoint)."""
+    import time
+
+    from masi_model.training import loop
+
+    real = loop.validation_loss
+
+    def slow(*args, **kwargs):
+        time.sleep(0.6)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(loop, "validation_loss", slow)
+    ds = SyntheticClusters(16, "ts", history=3, future=2)
+    cfg = TrainConfig(framework="ts", **{**SMALL, "epochs": 5, "select": "loss"}, max_time_s=0.3)
+    result = fit(cfg, ds, SyntheticClusters(8, "ts", history=3, future=2, seed=1), tmp_path)
+    assert len(result.history) == 1 and result.stop_reason == "time"

@@ -37,6 +37,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from masi_fast.atomic import write_json
 
+from ..model import fast
 from ..model.darnn import DARNN
 from ..model.devices import resolve_device
 from .augment import augment
@@ -266,6 +267,7 @@ def _fit(
         t0 = time.perf_counter()
         sampler.set_epoch(epoch)
         stats = _train_epoch(net, model, opt, loader, cfg, epoch, device, world, progress, rank, t0)
+        fast.forget(model)  # a step that bumps no version counter (fused Adam) is seen too
         cand, factor = model, 1.0  # the epoch's candidate for best.pt (F^ts: maybe shrunk)
         if by_metric:  # the scores decide: no second validation pass for the loss
             val_loss = None
@@ -276,10 +278,9 @@ def _fit(
         improved = progress.end_epoch(
             cfg, epoch, stats, val_loss, scores, value, time.perf_counter() - t0, factor
         )
-        if world > 1 and cfg.max_time_s is not None:
-            flag = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
-            flag = from_rank0(flag)
-            if flag.item() and not progress.stopped:
+        if cfg.max_time_s is not None:  # validation counts too: no epoch starts past it
+            over = torch.tensor([1.0 if progress.train_time > cfg.max_time_s else 0.0])
+            if (from_rank0(over) if world > 1 else over).item() and not progress.stopped:
                 progress.stopped, progress.reason = True, "time"
         if rank == 0:
             save_epoch(out, cfg, model, opt, epoch, progress, improved, best=cand)
