@@ -302,3 +302,17 @@ def test_the_time_budget_counts_validation_and_starts_no_epoch_past_it(tmp_path,
     cfg = TrainConfig(framework="ts", **{**SMALL, "epochs": 5, "select": "loss"}, max_time_s=0.3)
     result = fit(cfg, ds, SyntheticClusters(8, "ts", history=3, future=2, seed=1), tmp_path)
     assert len(result.history) == 1 and result.stop_reason == "time"
+
+
+def test_resuming_with_another_horizon_or_cluster_size_is_refused(tmp_path):
+    """T_f and n* come from the dataset, not TrainConfig: a run trained at T_f = 2 resumed on
+    T_f = 5 windows silently (no weight depends on T_f); another n* failed in load_state_dict."""
+    from masi_model.training import ResumeMismatch
+
+    cfg = TrainConfig(framework="qtc4", **{**SMALL, "epochs": 1})
+    fit(cfg, SyntheticClusters(8, "qtc4", history=3, future=2, n_members=2), None, tmp_path)
+    more = TrainConfig(framework="qtc4", **{**SMALL, "epochs": 2})
+    for other, field in (({"future": 5}, "model.future"), ({"n_members": 3}, "model.n_series")):
+        ds = SyntheticClusters(8, "qtc4", history=3, **{"future": 2, "n_members": 2, **other})
+        with pytest.raises(ResumeMismatch, match=field):
+            fit(more, ds, None, tmp_path)

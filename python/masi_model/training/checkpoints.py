@@ -37,10 +37,21 @@ class ResumeMismatch(ValueError):
         )
 
 
-def check_resumable(path: Path, checkpoint: dict[str, Any], cfg: TrainConfig) -> None:
+#: The network's sizes that come from the dataset, not from TrainConfig.
+_FROM_DATA = ("history", "future", "n_series", "n_classes")
+
+
+def check_resumable(
+    path: Path, checkpoint: dict[str, Any], cfg: TrainConfig, model_args: dict | None = None
+) -> None:
     """Refuse (:class:`ResumeMismatch`) to resume ``checkpoint`` with ``cfg`` when they differ
-    in anything but the budget-like fields."""
+    in anything but the budget-like fields, or its network (``model_args``: T_f and n* come
+    from the dataset, and no weight depends on T_f) is not the one ``cfg`` would build."""
     diff = cfg.resume_differences(checkpoint["config"])
+    saved = checkpoint.get("model_args") or {}
+    for k in _FROM_DATA if model_args is not None else ():  # the rest is cfg's (above)
+        if k in model_args and saved.get(k, model_args[k]) != model_args[k]:
+            diff.append(f"model.{k}")
     if diff:
         raise ResumeMismatch(path, diff)
     then = checkpoint["config"].get("epochs")

@@ -313,7 +313,7 @@ def _resumed(
 ) -> Progress:
     """Model, optimizer and progress of ``last.pt`` (checked against ``cfg``)."""
     ck = load_checkpoint(last_path, device)
-    check_resumable(last_path, ck, cfg)
+    check_resumable(last_path, ck, cfg, model.init_args)
     model.load_state_dict(ck["model"])
     opt.load_state_dict(ck["optimizer"])
     return Progress.resumed(ck, cfg)
