@@ -316,3 +316,19 @@ def test_resuming_with_another_horizon_or_cluster_size_is_refused(tmp_path):
         ds = SyntheticClusters(8, "qtc4", history=3, **{"future": 2, "n_members": 2, **other})
         with pytest.raises(ResumeMismatch, match=field):
             fit(more, ds, None, tmp_path)
+
+
+@pytest.mark.parametrize(
+    "bad, told",
+    [
+        ({"min_delta": -10.0}, "min_delta must be a finite number >= 0"),  # kept worse epochs
+        ({"min_delta": float("nan")}, "min_delta must be a finite number >= 0"),  # kept none
+        ({"min_delta": "0.1"}, "min_delta must be a finite number >= 0"),  # failed at epoch 1
+        ({"teacher_forcing": "0.5"}, r"teacher_forcing must be in \[0, 1\]"),
+        ({"seed": 2**62}, r"seed must be an integer < 2\*\*32"),  # overflowed at epoch 1
+        ({"weight_decay": float("inf")}, "weight_decay must be a number >= 0"),
+    ],
+)
+def test_train_settings_refuse_what_would_fail_or_mislead_later(bad, told):
+    with pytest.raises(ValueError, match=told):
+        TrainConfig(framework="ts", **SMALL, **bad)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -180,16 +181,19 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.max_batches_per_epoch must be None or >= 1, got {v!r}")
         if not is_positive_number(self.lr):
             raise ValueError(f"TrainConfig.lr must be a finite number > 0, got {self.lr!r}")
-        if not 0.0 <= float(self.teacher_forcing) <= 1.0:
-            raise ValueError(
-                f"TrainConfig.teacher_forcing must be in [0, 1], got {self.teacher_forcing!r}"
-            )
+        tf = self.teacher_forcing
+        if isinstance(tf, bool) or not isinstance(tf, (int, float)) or not 0.0 <= tf <= 1.0:
+            raise ValueError(f"TrainConfig.teacher_forcing must be in [0, 1], got {tf!r}")
+        md = self.min_delta  # a number, finite: NaN kept no epoch, a negative one a worse one
+        if isinstance(md, bool) or not isinstance(md, (int, float)) or not 0 <= md < math.inf:
+            raise ValueError(f"TrainConfig.min_delta must be a finite number >= 0, got {md!r}")
         for name in ("max_time_s", "grad_clip"):
             v = getattr(self, name)
             if v is not None and not is_positive_number(v, finite=False):
                 raise ValueError(f"TrainConfig.{name} must be None or a number > 0, got {v!r}")
-        if not isinstance(self.seed, int):
-            raise ValueError(f"TrainConfig.seed must be an integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed >= 2**32:
+            # the epochs' generators seed with seed * 1_000_003 + epoch, a 64-bit integer
+            raise ValueError(f"TrainConfig.seed must be an integer < 2**32, got {self.seed!r}")
 
     def _check_choices(self, fw: Framework) -> None:
         for name, options in CHOICES.items():
@@ -199,7 +203,7 @@ class TrainConfig:
                 )
         for name in ("membership_weight", "weight_decay", "select_margin"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < math.inf:
                 raise ValueError(f"TrainConfig.{name} must be a number >= 0, got {v!r}")
         shrink = self.shrink
         if not isinstance(shrink, (tuple, list)) or not all(
