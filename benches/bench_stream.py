@@ -5,14 +5,15 @@ Run:  python benches/bench_stream.py                      (the demo's F^ts archi
       python benches/bench_stream.py --paced 0.02         (the cores idle 20 ms before each
                                                            frame, as a robot's between frames)
 
-A synthetic café stream at 15 Hz: ``--agents`` people (default 60) walking in a 16 m x 10 m
+A synthetic café stream at 15 Hz: ``--agents`` people (default 20, 60 and 150) in a 16 m x 10 m
 room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
 frame goes to every predictor in the same loop, in a new random order each frame (``--order``),
 so that they see the same machine load: F^ts at R = 3.7 m (the demo's: T_h = 5, T_f = 3.2 s =
 48 steps, n* = 8, hidden 64, motion features, heading frame, velocity residual; random weights
 without ``--model``: the network's cost does not depend on its weights) and constant velocity
 with the same window, the yardstick, both predicting for every agent; and F^ts predicting for
-one agent only (a robot's own cluster). Each ``update`` is the whole online path: the frame's
+one agent only (a robot's own cluster); each F^ts row by the Rust kernel and by torch
+(``--qtc6``: F^QTC-6 both ways too). Each ``update`` is the whole online path: the frame's
 checks, resampling, the clusters of the current step for every agent
 (``masi_fast.frame_samples``), the batch (a ``ClusterDataset``), ``predict_batch``, the labels
 and the summary. Printed per predictor: median, 90th and 99th percentile and the largest

@@ -515,3 +515,34 @@ def test_the_exported_kernel_follows_replaced_parameters_attributes_and_forget()
     fast.forget(m)
     got = fast.forward(m, x, mask, engine="rust")
     torch.testing.assert_close(got, fast.forward(m, x, mask, engine="torch"), atol=1e-5, rtol=0)
+
+
+def test_an_engine_block_is_its_own_threads():
+    """Two threads' ``using`` blocks overlapping: each sees its own engine, and the default is
+    the same after both (a swapped module global left "torch" for good)."""
+    import threading
+
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+    before = fast.current_engine()
+
+    def a():
+        with fast.using("torch"):
+            a_in.set()
+            b_in.wait(10)
+            seen["A"] = fast.current_engine()
+        a_out.set()
+
+    def b():
+        a_in.wait(10)
+        with fast.using("rust"):
+            b_in.set()
+            a_out.wait(10)
+            seen["B"] = fast.current_engine()
+
+    threads = [threading.Thread(target=f) for f in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(20)
+    assert seen == {"A": "torch", "B": "rust"} and fast.current_engine() == before

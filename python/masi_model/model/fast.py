@@ -23,6 +23,7 @@ can be changed with :func:`set_engine` or for a block with :func:`using`; the CL
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import functools
 import os
 import weakref
@@ -52,23 +53,28 @@ def set_engine(name: str) -> None:
     _engine = check_engine(name)
 
 
+#: A :func:`using` block's engine, per thread / task (a module global swapped by blocks in
+#: two threads left one thread's engine in the other's block, and for good after both).
+_block: contextvars.ContextVar[str | None] = contextvars.ContextVar("masi_engine", default=None)
+
+
 def current_engine() -> str:
-    """The default engine now (``MASI_ENGINE`` or the last :func:`set_engine`)."""
-    return check_engine(_engine)
+    """The engine now: a :func:`using` block's, else ``MASI_ENGINE`` or :func:`set_engine`'s."""
+    return check_engine(_block.get() or _engine)
 
 
 @contextlib.contextmanager
 def using(name: str | None) -> Iterator[None]:
-    """Predict with engine ``name`` inside the block (None: leave the default)."""
-    global _engine
+    """Predict with engine ``name`` inside the block (None: leave the default); the block is
+    this thread's (or asyncio task's) own."""
     if name is None:
         yield
         return
-    old, _engine = _engine, check_engine(name)
+    token = _block.set(check_engine(name))
     try:
         yield
     finally:
-        _engine = old
+        _block.reset(token)
 
 
 @functools.cache
@@ -98,7 +104,7 @@ def _why_not(model: torch.nn.Module, x: torch.Tensor) -> str | None:
 
 def uses_kernel(model: torch.nn.Module, x: torch.Tensor, engine: str | None = None) -> bool:
     """Whether ``engine`` (None: the default) predicts ``x`` with the Rust kernel."""
-    name = check_engine(engine or _engine)
+    name = check_engine(engine or current_engine())
     if name == "torch":
         return False
     why = _why_not(model, x)

@@ -20,7 +20,8 @@ already initialised, the model is wrapped in ``DistributedDataParallel``; ``cfg.
 the *global* batch, split evenly over the ranks (the same sampler order as one process, so the
 same batches); losses are averaged over ranks; only rank 0 writes. With the categorical
 (cross-entropy) loss one process and N processes follow the same trajectory up to float
-summation order; the RMSE of F^ts is a per-rank square root, so there it is close, not equal.
+summation order, without augmentation or ``mask_fake`` (each rank draws its flips from the same
+seed; the masked mean is per rank); the RMSE of F^ts is a per-rank square root: close, not equal.
 """
 
 from __future__ import annotations
