@@ -113,7 +113,14 @@ def snapshot(cfg: RunConfig, roles: dict[str, list[Any]], path: Path) -> Path:
         for j in range(tracks.shape[1])
         if not np.asarray(scene.static)[j] and not np.isnan(tracks[step, j, 0])
     ]
-    sym = masi_fast.encode_qtc(tracks[step - 1 : step + 1], "c1")[1]
+    opts = cfg.samples.qtc_options()  # the run's labels' options, as every other label
+    sym = masi_fast.encode_qtc(
+        tracks[step - 1 : step + 1],
+        "c1",
+        definition=opts.definition,
+        threshold=opts.threshold,
+        angle_threshold=opts.angle_threshold,
+    )[1]
     labels: dict[tuple[int, int], np.ndarray] = {}
     egos = []
     for ego in movers:
