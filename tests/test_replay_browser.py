@@ -163,8 +163,8 @@ def _overlap(a, b) -> bool:
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
-def test_player_in_a_headless_browser(tmp_path):
-    browser = _browser()
+def _replay_page(tmp_path):
+    """The replay of the test scene (3 s from 0.5 s, ego p0) and the data its page holds."""
     out = replay(
         _scene(),
         _predictors(),
@@ -176,7 +176,12 @@ def test_player_in_a_headless_browser(tmp_path):
         progress=False,
     )
     page = out.path.read_text()
-    data = json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])
+    return out, json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])
+
+
+def test_player_in_a_headless_browser(tmp_path):
+    browser = _browser()
+    out, data = _replay_page(tmp_path)
     frames = data["frames"]
     assert len(frames) == out.frames == 15
     got = _run_player(browser, out.path, tmp_path, data["delay"])
@@ -257,18 +262,7 @@ def test_player_draws_trails_between_its_pictures(tmp_path):
     node = shutil.which("node")
     if node is None:
         pytest.skip("node is not installed")
-    out = replay(
-        _scene(),
-        _predictors(),
-        tmp_path / "r.html",
-        ego="p0",
-        start_s=0.5,
-        duration_s=3.0,
-        every=EVERY,
-        progress=False,
-    )
-    page = out.path.read_text()
-    data = json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])
+    out, data = _replay_page(tmp_path)
     run = subprocess.run(
         [node, "-e", NODE_TRAILS, str(out.path)],
         capture_output=True,
