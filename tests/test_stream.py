@@ -393,8 +393,8 @@ def test_persistence_does_not_announce_a_member_already_within_near_m():
 @pytest.mark.parametrize(
     "bad, error, told",
     [
-        ({"n_members": 0}, ValueError, "n_members must be an integer >= 1, got 0"),
-        ({"history": 0}, ValueError, "history must be an integer >= 1, got 0"),
+        ({"n_members": 0}, ValueError, "n_members must be >= 1, got 0"),
+        ({"history": 0}, ValueError, "history must be >= 1, got 0"),
         ({"history": 2.0}, TypeError, "history must be an integer"),
         ({"radius": -1.0}, ValueError, "radius must be a finite number > 0"),
         ({"radius": float("nan")}, ValueError, "radius must be a finite number > 0"),

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from typing import Any
 
 import numpy as np
@@ -74,6 +75,19 @@ def positive(value: Any, name: str, unit: str = "") -> float:
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a finite number > 0{what}, got {value!r}")
     return v
+
+
+def whole_number(value: Any, name: str, minimum: int = 1) -> int:
+    """``value`` as an int after checking it is an integer (not a bool) >= ``minimum``."""
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be an integer, got bool")
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
+    if v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {v}")
+    return int(v)
 
 
 def choice(value: Any, name: str, options: tuple[str, ...]) -> str:

@@ -32,9 +32,6 @@ they take :func:`build_samples`' and give the history part only.
 
 from __future__ import annotations
 
-import math
-import numbers
-import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,7 +39,7 @@ import numpy as np
 
 from . import _masi_fast as _rs
 from ._masi_fast import DTypeError, ShapeError
-from .arguments import as_int_array, as_tracks, choice
+from .arguments import as_int_array, as_tracks, choice, is_number, positive, whole_number
 from .qtc import _options as _qtc_options
 
 MEMBERSHIPS = ("history", "window")
@@ -91,29 +88,18 @@ class Samples:
 
 
 def _count(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be an integer, got bool")
-    try:
-        v = operator.index(value)
-    except TypeError:
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
-    if v < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {v}")
     # the kernels take 64-bit sizes: a larger one acts as 2**63, which their checks refuse
     # as any other size beyond memory or the scene (not the conversion's OverflowError)
-    return min(int(v), _MAX_COUNT)
+    return min(whole_number(value, name, minimum), _MAX_COUNT)
 
 
 _MAX_COUNT = 2**63
 
 
 def _radius(value: Any, name: str = "radius") -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+    if not is_number(value):  # no text: positive() would read "1.2"
         raise TypeError(f"{name} must be a real number (metres), got {type(value).__name__}")
-    r = float(value)
-    if not (math.isfinite(r) and r > 0):
-        raise ValueError(f"{name} must be a finite number > 0 (metres), got {value!r}")
-    return r
+    return positive(value, name, "metres")
 
 
 def _static(value: Any, n_agents: int) -> np.ndarray:

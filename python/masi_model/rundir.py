@@ -131,13 +131,13 @@ class RunDir:
         rewrite never looks preprocessed."""
         self.scenes_dir.mkdir(parents=True, exist_ok=True)
         self.preprocess_file.unlink(missing_ok=True)
-        for old in self._scene_files():  # masi's own only: a user's scene may live there
+        for old in self.scene_files():  # masi's own only: a user's scene may live there
             old.unlink()
         for role, scenes in roles.items():
             for i, sc in enumerate(scenes):
                 sc.save(self.scenes_dir / f"{role}_{i}.npz")
 
-    def _scene_files(self) -> list[Path]:
+    def scene_files(self) -> list[Path]:
         """The scenes preprocess wrote (``<role>_<i>.npz``), sorted; other files are left."""
         if not self.scenes_dir.is_dir():
             return []
@@ -161,7 +161,7 @@ class RunDir:
                 f"{self.path}' (or use a new --out)"
             )
         roles: dict[str, list[tuple[int, Any]]] = {}
-        for path in self._scene_files():
+        for path in self.scene_files():
             role, _, idx = path.stem.rpartition("_")
             roles.setdefault(role, []).append((int(idx), masi_fast.Scene.load(path)))
         return {r: [s for _, s in sorted(v, key=lambda x: x[0])] for r, v in roles.items()}

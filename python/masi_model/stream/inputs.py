@@ -130,15 +130,6 @@ def check_pose(value: Any) -> np.ndarray | None:
     return arr.astype(np.float64)
 
 
-def check_size(value: Any, name: str) -> int:
-    """A window size of a predictor (T_h, T_f, n*): an integer >= 1."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer >= 1, got {value!r}")
-    if value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    return int(value)
-
-
 __all__ = [
     "KINDS",
     "MAX_ABS_COORD",
@@ -148,6 +139,5 @@ __all__ = [
     "check_kinds",
     "check_pose",
     "check_positions",
-    "check_size",
     "check_timestamp",
 ]

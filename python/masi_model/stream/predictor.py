@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 import masi_fast
-from masi_fast.arguments import non_negative, positive
+from masi_fast.arguments import non_negative, positive, whole_number
 
 from ..config import RunConfig
 from ..evaluation.baselines import ConstantVelocity, Persistence
@@ -22,7 +22,6 @@ from ..evaluation.labels import DEFAULT_OPTIONS
 from ..evaluation.own_frame import Windows
 from ..evaluation.scoring import predict_batch
 from ..frameworks import PREDICTORS, get_framework
-from . import inputs
 from .events import approach_events, sentence
 from .history import MAX_GAP_S, TrackHistory
 from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
@@ -88,7 +87,7 @@ class Predictor:
         if not isinstance(model, want):
             raise TypeError(f"a {framework!r} predictor needs a {want.__name__}, got {model!r}")
         self.radius = positive(radius, "radius", "metres")
-        size = inputs.check_size  # checked before any frame is kept (not at the first update)
+        size = whole_number  # checked before any frame is kept (not at the first update)
         self.history, self.future = size(history, "history"), size(future, "future")
         self.n_members = size(n_members, "n_members")
         if isinstance(model, DARNN):

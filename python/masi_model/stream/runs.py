@@ -48,7 +48,7 @@ def find_experiment(
 
 def run_objects(run: Any) -> dict[str, tuple[float, float]]:
     """The key objects of a run's first saved scene."""
-    for path in sorted(run.scenes_dir.glob("*.npz")):
+    for path in run.scene_files():  # preprocess's own (a user's file there is not one)
         return dict(masi_fast.Scene.load(path).objects)
     return {}
 
