@@ -49,9 +49,9 @@ def check_resumable(
     from the dataset, and no weight depends on T_f) is not the one ``cfg`` would build."""
     diff = cfg.resume_differences(checkpoint["config"])
     saved = checkpoint.get("model_args") or {}
-    for k in _FROM_DATA if model_args is not None else ():  # the rest is cfg's (above)
-        if k in model_args and saved.get(k, model_args[k]) != model_args[k]:
-            diff.append(f"model.{k}")
+    if model_args is not None:  # the network's other sizes are cfg's (above)
+        now = {k: model_args[k] for k in _FROM_DATA if k in model_args}
+        diff += [f"model.{k}" for k, v in now.items() if saved.get(k, v) != v]
     if diff:
         raise ResumeMismatch(path, diff)
     then = checkpoint["config"].get("epochs")
