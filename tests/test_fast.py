@@ -390,8 +390,29 @@ def test_kernel_refuses_bad_arrays_with_python_errors():
     good = np.zeros((2, 4, 3, 2), np.float32)
     with pytest.raises(masi_fast.ShapeError, match="x must have shape"):
         kernel.forward_coords(good[:, :3], np.ones((2, 3, 3), bool), 5)
-    with pytest.raises(TypeError):
+    with pytest.raises(
+        masi_fast.DTypeError, match="x must be a 4-D float32 array, got dtype float64"
+    ):
         kernel.forward_coords(good.astype(np.float64), np.ones((2, 4, 3), bool), 5)
+    with pytest.raises(masi_fast.DTypeError, match="mask must be a 3-D bool array, got dtype int8"):
+        kernel.forward_coords(good, np.ones((2, 4, 3), np.int8), 5)
+    with pytest.raises(masi_fast.DTypeError, match="x must be a 4-D numpy float32 array, got list"):
+        kernel.forward_coords([0.0], np.ones((2, 4, 3), bool), 5)
+    with pytest.raises(ValueError, match="future must be >= 1, got -2"):
+        kernel.forward_coords(good, np.ones((2, 4, 3), bool), -2)
+    with pytest.raises(masi_fast.DTypeError, match="start must be a 3-D float32"):
+        kernel.forward(good, 5, start=np.zeros((2, 3, 2)), velocity=np.zeros((2, 3, 2), np.float32))
+    with pytest.raises(
+        masi_fast.ShapeError, match="velocity must be a 3-D float32 array, got shape"
+    ):
+        kernel.forward(good, 5, start=good[:, 0], velocity=good[:, 0, 0])
+    with pytest.raises(masi_fast.DTypeError, match="feats must be a 4-D float32"):
+        kernel.forward(good.astype(np.float16), 5)
+    states = np.zeros((2, 5, 3), np.int32)
+    with pytest.raises(masi_fast.DTypeError, match="skip_rows states must be a 3-D int64 array"):
+        kernel.forward(good, 5, skip_rows=[(np.zeros((3, 2), np.float32), states)])
+    with pytest.raises(masi_fast.DTypeError, match="scores must be a 2-D float32"):
+        masi_fast._masi_fast.decode_factored(np.zeros((2, 19)), "argmax")
     with pytest.raises(ValueError, match="future must be >= 1"):
         kernel.forward_coords(good, np.ones((2, 4, 3), bool), 0)
     with pytest.raises(ValueError, match="need start and velocity"):
@@ -399,6 +420,9 @@ def test_kernel_refuses_bad_arrays_with_python_errors():
     weights = fast.export_weights(model)
     weights["dec_hh"] = weights["dec_hh"][:, :-1].copy()
     with pytest.raises(masi_fast.ShapeError, match="dec_hh must have shape"):
+        masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords", residual="velocity")
+    weights["dec_hh"] = weights["dec_hh"].astype(np.float64)
+    with pytest.raises(masi_fast.DTypeError, match='weights\\["dec_hh"\\] must be a 2-D float32'):
         masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords", residual="velocity")
     del weights["dec_hh"]
     with pytest.raises(ValueError, match='no "dec_hh" entry'):

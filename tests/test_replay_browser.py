@@ -179,6 +179,28 @@ def _replay_page(tmp_path):
     return out, json.loads(page.split("const D = ", 1)[1].split(";\n", 1)[0])
 
 
+def _drawn_area(data) -> list[float]:
+    """The player's area: the scene's view grown to the ego's R circle, its members and the
+    key objects in every frame."""
+    x0, x1, y0, y1 = data["view"]
+    points = [(o[1], o[2], 0.0) for o in data["objects"]]
+    for fr in data["frames"]:
+        if fr["ego"] is not None:
+            points.append((fr["ego"][0], fr["ego"][1], data["radius"]))
+        points += [(ln[0], ln[1], 0.0) for ln in fr["links"]]
+    for x, y, r in points:
+        x0, x1, y0, y1 = min(x0, x - r), max(x1, x + r), min(y0, y - r), max(y1, y + r)
+    return [x0, x1, y0, y1]
+
+
+def _clock(fr, area) -> str:
+    """The clock line of a picture: time, agents, and how many lie outside the area."""
+    x0, x1, y0, y1 = area
+    out = sum(not (x0 <= a[2] <= x1 and y0 <= a[3] <= y1) for a in fr["agents"])
+    beyond = f"; {out} outside the view" if out else ""
+    return f"t = {fr['t']:.1f} s  ({len(fr['agents'])} agents{beyond})"
+
+
 def test_player_in_a_headless_browser(tmp_path):
     browser = _browser()
     out, data = _replay_page(tmp_path)
@@ -188,7 +210,7 @@ def test_player_in_a_headless_browser(tmp_path):
     # It loads: no script error, the title, the slider's range, the first frame drawn.
     assert got["errors"] == []
     assert got["title"] == data["title"] and got["max"] == len(frames) - 1
-    clock = [f"t = {fr['t']:.1f} s  ({len(fr['agents'])} agents)" for fr in frames]
+    clock = [_clock(fr, _drawn_area(data)) for fr in frames]
     assert got["first"] == clock[0]
     # The slider seeks: every frame, its clock and panel.
     assert [f["value"] for f in got["frames"]] == list(range(len(frames)))
@@ -275,3 +297,44 @@ def test_player_draws_trails_between_its_pictures(tmp_path):
     span = data["trail"] // EVERY  # pictures within the trail's frames before this one
     late = trails[span]  # every agent of the scene is present throughout
     assert late and all(points == [1] * (span + 1) for points in late), late
+
+
+NODE_CLOCKS = r"""
+const fs = require("fs");
+const page = fs.readFileSync(process.argv[1], "utf8");
+const script = page.split("<script>").pop().split("</script>")[0];
+const stub = k => k === "measureText" ? (s => ({width: 6 * s.length})) : () => {};
+const canvas = () => new Proxy({}, {get: (t, k) => k in t ? t[k] : stub(k),
+  set: (t, k, v) => (t[k] = v, true)});
+const els = {};
+global.document = {getElementById: id =>
+  els[id] = els[id] || {id, width: 760, height: 520, style: {}, getContext: canvas}};
+global.setInterval = () => 0; global.clearInterval = () => {};
+const clocks = [];
+eval(script + `;
+for (let i = 0; i < D.frames.length; i++) { draw(i); clocks.push(els.clock.textContent); }`);
+console.log(JSON.stringify(clocks));
+"""
+
+
+def test_player_counts_the_agents_outside_its_view(tmp_path):
+    """The player draws the area of the ego's cluster; agents beyond it were left out without
+    a word (the GIF's clock says how many). Its clock now says it too: a page whose view is
+    cut to a corner of the room, without ego or key objects, counts the agents beyond it."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed")
+    out, data = _replay_page(tmp_path)
+    page = out.path.read_text()
+    small = dict(data, view=[0.0, 2.0, 0.0, 2.0], objects=[])
+    small["frames"] = [dict(fr, ego=None, links=[]) for fr in data["frames"]]
+    cut = tmp_path / "cut.html"
+    head, rest = page.split("const D = ", 1)
+    cut.write_text(head + "const D = " + json.dumps(small) + ";\n" + rest.split(";\n", 1)[1])
+    run = subprocess.run(
+        [node, "-e", NODE_CLOCKS, str(cut)], capture_output=True, text=True, timeout=60, check=True
+    )
+    clocks = json.loads(run.stdout)
+    want = [_clock(fr, small["view"]) for fr in small["frames"]]
+    assert clocks == want
+    assert sum("outside the view" in c for c in clocks) == len(clocks)  # the room is larger

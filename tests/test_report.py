@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
+
 from masi_model.evaluation.results import markdown_table, write_metrics, write_report
 
 
@@ -95,3 +97,16 @@ def test_paper_tables_put_the_in_domain_split_first_and_table1_only_there():
     assert header.index("test split") < header.index("domain shift")
     row = markdown_table(res, paper_table="table1").splitlines()[2]
     assert row.count("[") == 2  # mu and sigma of the split column only
+
+
+def test_plots_of_nothing_are_refused_clearly(tmp_path):
+    """An empty list of results (or of training logs) is refused naming it, before any file
+    is made (matplotlib's own error was about a figure of 0 columns)."""
+    pytest.importorskip("matplotlib")
+    from masi_model import plots
+
+    with pytest.raises(ValueError, match="results is empty"):
+        plots.dqtc_per_step([], 2.5, tmp_path / "a.png")
+    with pytest.raises(ValueError, match="histories is empty"):
+        plots.training_curves({}, tmp_path / "b.png")
+    assert not list(tmp_path.iterdir())

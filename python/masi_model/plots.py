@@ -33,6 +33,8 @@ def _save(fig: Any, path: Path) -> Path:
 
 def training_curves(histories: dict[str, list[dict[str, Any]]], path: Path) -> Path:
     """Training and validation loss per epoch, one panel per trained model."""
+    if not histories:
+        raise ValueError("histories is empty: no training curve to plot")
     plt = _plt()
     from matplotlib.ticker import MaxNLocator
 
@@ -61,8 +63,10 @@ def training_curves(histories: dict[str, list[dict[str, Any]]], path: Path) -> P
 def dqtc_per_step(results: Sequence[dict[str, Any]], fps: float, path: Path) -> Path:
     """d_QTC mean against the prediction step, a line per result, a panel per (R, T_f); one
     legend for all panels, under them (inside a panel it would hide curves)."""
-    plt = _plt()
     keys = sorted({(e["radius_m"], e["horizon_s"], e.get("test_on", "split")) for e in results})
+    if not keys:
+        raise ValueError("results is empty: no d_QTC curve to plot")
+    plt = _plt()
     fig, axes = plt.subplots(1, len(keys), figsize=(4.6 * len(keys), 3.6), squeeze=False)
     names: list[str] = []
     lines: dict[str, Any] = {}

@@ -37,7 +37,8 @@ def figures(
             histories[exp.key] = summary["epochs"]
     if histories:
         made.append(plots.training_curves(histories, folder / "training_curves.png"))
-    made.append(plots.dqtc_per_step(results, fps, folder / "dqtc_per_step.png"))
+    if results:  # a run whose evaluation scored nothing still gets its other figures
+        made.append(plots.dqtc_per_step(results, fps, folder / "dqtc_per_step.png"))
     made.append(snapshot(cfg, roles, folder / "scene_snapshot.png"))
     ts = [e for e in exps if e.framework == "ts"]
     if ts:

@@ -2,7 +2,7 @@
 //! and numpy outputs filled by a kernel with the GIL released. Failures are
 //! [`KernelError`]s, turned into Python exceptions by the one adapter in `bindings/mod.rs`.
 
-use numpy::PyArrayMethods;
+use numpy::{PyArrayMethods, PyReadonlyArray, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::error::{KernelError, KernelResult};
@@ -45,6 +45,39 @@ pub fn window_params(
 ) -> KernelResult<QtcParams> {
     let variant = Variant::parse(variant, &WINDOW_VARIANTS)?;
     params(variant, definition, threshold, angle_threshold, 0.0)
+}
+
+/// Argument `name` as a read-only numpy array of `dtype` (numpy's name of `T`) and `D`'s
+/// dimensions, or the errors every wrapper raises: `masi_fast.DTypeError` naming the
+/// argument, the dtype expected and the one given (or the Python type, for a non-array),
+/// `masi_fast.ShapeError` for the wrong number of dimensions.
+pub fn array_arg<'py, T: numpy::Element, D: ndarray::Dimension>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    dtype: &str,
+) -> PyResult<PyReadonlyArray<'py, T, D>> {
+    if let Ok(arr) = obj.extract::<PyReadonlyArray<'py, T, D>>() {
+        return Ok(arr);
+    }
+    // "a" fits: every binding's arrays have a fixed number of dimensions
+    let dims = D::NDIM.map_or(String::new(), |n| format!("{n}-D "));
+    let Ok(given) = obj.cast::<PyUntypedArray>() else {
+        let kind = obj.get_type().name()?;
+        return Err(super::DTypeError::new_err(format!(
+            "{name} must be a {dims}numpy {dtype} array, got {kind}"
+        )));
+    };
+    if D::NDIM.is_some_and(|n| n != given.ndim()) {
+        return Err(KernelError::Shape(format!(
+            "{name} must be a {dims}{dtype} array, got shape {}",
+            crate::error::shape_str(given.shape())
+        ))
+        .into());
+    }
+    Err(super::DTypeError::new_err(format!(
+        "{name} must be a {dims}{dtype} array, got dtype {}",
+        given.dtype()
+    )))
 }
 
 /// A zeroed output from `numpy.zeros`: large ones get transparent huge pages (far fewer page

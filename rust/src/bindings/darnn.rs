@@ -7,27 +7,39 @@ use numpy::{IntoPyArray, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonl
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::common::array_arg;
 use crate::darnn::{Feedback, Mat, Network, Residual, Rule, Skip, Weights};
 use crate::error::KernelError;
 
-/// `weights[name]` as a float32 array of `ndim` dimensions (an error naming the entry).
-fn entry<'py, T: FromPyObjectOwned<'py>>(
+/// `weights[name]` as a float32 array of `D`'s dimensions (an error naming the entry).
+fn entry<'py, D: ndarray::Dimension>(
     weights: &Bound<'py, PyDict>,
     name: &str,
-    ndim: usize,
-) -> PyResult<T> {
+) -> PyResult<numpy::PyReadonlyArray<'py, f32, D>> {
     let item = weights
         .get_item(name)?
         .ok_or_else(|| KernelError::Value(format!("weights: no {name:?} entry")))?;
-    Ok(item.extract().map_err(|_| {
-        KernelError::Shape(format!(
-            "weights[{name:?}] must be a {ndim}-D float32 array"
-        ))
-    })?)
+    array_arg(&item, &format!("weights[{name:?}]"), "float32")
+}
+
+/// A count argument as a usize: a negative one is refused naming it (PyO3's own conversion
+/// raises an `OverflowError` that names nothing).
+fn count(value: i64, name: &str) -> PyResult<usize> {
+    usize::try_from(value)
+        .map_err(|_| KernelError::Value(format!("{name} must be >= 1, got {value}")).into())
+}
+
+/// An optional array argument (see [`array_arg`]).
+fn optional<'py, T: numpy::Element, D: ndarray::Dimension>(
+    obj: Option<&Bound<'py, PyAny>>,
+    name: &str,
+    dtype: &str,
+) -> PyResult<Option<numpy::PyReadonlyArray<'py, T, D>>> {
+    obj.map(|o| array_arg(o, name, dtype)).transpose()
 }
 
 fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
-    let arr: PyReadonlyArray2<f32> = entry(weights, name, 2)?;
+    let arr: PyReadonlyArray2<f32> = entry(weights, name)?;
     let a = arr.as_array();
     Ok(Mat::new(
         a.iter().copied().collect(),
@@ -38,7 +50,7 @@ fn matrix(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Mat> {
 }
 
 fn vector(weights: &Bound<'_, PyDict>, name: &str) -> PyResult<Vec<f32>> {
-    let arr: PyReadonlyArray1<f32> = entry(weights, name, 1)?;
+    let arr: PyReadonlyArray1<f32> = entry(weights, name)?;
     Ok(arr.as_array().to_vec())
 }
 
@@ -88,9 +100,11 @@ impl DarnnKernel {
         residual: &str,
         motion: bool,
         heading: bool,
-        embedding: Option<PyReadonlyArray2<'_, f32>>,
+        embedding: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let w = weights_of(weights)?;
+        let embedding: Option<PyReadonlyArray2<f32>> =
+            optional(embedding.as_ref(), "embedding", "float32")?;
         let table = || {
             embedding
                 .as_ref()
@@ -140,15 +154,17 @@ impl DarnnKernel {
         &self,
         py: Python<'py>,
         feats: Bound<'py, PyAny>,
-        future: usize,
+        future: i64,
         skip: Option<Bound<'py, PyAny>>,
-        start: Option<PyReadonlyArray3<'py, f32>>,
-        velocity: Option<PyReadonlyArray3<'py, f32>>,
+        start: Option<Bound<'py, PyAny>>,
+        velocity: Option<Bound<'py, PyAny>>,
         skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
     ) -> PyResult<Bound<'py, PyArray4<f32>>> {
-        let feats: PyReadonlyArray4<f32> = feats
-            .extract()
-            .map_err(|_| KernelError::Shape("feats must be a 4-D float32 array".into()))?;
+        let feats: PyReadonlyArray4<f32> = array_arg(&feats, "feats", "float32")?;
+        let future = count(future, "future")?;
+        let start: Option<PyReadonlyArray3<f32>> = optional(start.as_ref(), "start", "float32")?;
+        let velocity: Option<PyReadonlyArray3<f32>> =
+            optional(velocity.as_ref(), "velocity", "float32")?;
         let start = match (&start, &velocity) {
             (Some(p), Some(v)) => Some((p.as_array(), v.as_array())),
             (None, None) => None,
@@ -173,15 +189,14 @@ impl DarnnKernel {
         &self,
         py: Python<'py>,
         feats: Bound<'py, PyAny>,
-        future: usize,
+        future: i64,
         rule: &str,
         skip: Option<Bound<'py, PyAny>>,
         skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
     ) -> PyResult<DecodedScores<'py>> {
         let rule = Rule::parse(rule)?;
-        let feats: PyReadonlyArray4<f32> = feats
-            .extract()
-            .map_err(|_| KernelError::Shape("feats must be a 4-D float32 array".into()))?;
+        let feats: PyReadonlyArray4<f32> = array_arg(&feats, "feats", "float32")?;
+        let future = count(future, "future")?;
         let skip = SkipArg::extract(skip, skip_rows)?;
         let (f, sk) = (feats.as_array(), skip.view());
         let net = &self.net;
@@ -198,10 +213,13 @@ impl DarnnKernel {
     fn forward_coords<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray4<'py, f32>,
-        mask: PyReadonlyArray3<'py, bool>,
-        future: usize,
+        x: Bound<'py, PyAny>,
+        mask: Bound<'py, PyAny>,
+        future: i64,
     ) -> PyResult<Bound<'py, PyArray4<f32>>> {
+        let x: PyReadonlyArray4<f32> = array_arg(&x, "x", "float32")?;
+        let mask: PyReadonlyArray3<bool> = array_arg(&mask, "mask", "bool")?;
+        let future = count(future, "future")?;
         let (x, mask) = (x.as_array(), mask.as_array());
         let net = &self.net;
         let out = py.detach(|| net.forward_coords(x, mask, future))?;
@@ -232,11 +250,7 @@ impl<'py> SkipArg<'py> {
             (Some(_), Some(_)) => {
                 Err(KernelError::Value("give skip or skip_rows, not both".into()).into())
             }
-            (Some(k), None) => {
-                Ok(SkipArg::Dense(k.extract().map_err(|_| {
-                    KernelError::Shape("skip must be a 4-D float32 array".into())
-                })?))
-            }
+            (Some(k), None) => Ok(SkipArg::Dense(array_arg(&k, "skip", "float32")?)),
             (None, Some(parts)) => Ok(SkipArg::Rows(skip_parts(&parts)?)),
             (None, None) => Ok(SkipArg::None),
         }
@@ -279,12 +293,8 @@ fn skip_parts<'py>(
     parts
         .iter()
         .map(|(table, states)| {
-            let table: PyReadonlyArray2<f32> = table.extract().map_err(|_| {
-                KernelError::Shape("skip_rows tables must be 2-D float32 arrays".into())
-            })?;
-            let states = states.extract().map_err(|_| {
-                KernelError::Shape("skip_rows states must be 3-D int64 arrays".into())
-            })?;
+            let table: PyReadonlyArray2<f32> = array_arg(table, "a skip_rows table", "float32")?;
+            let states = array_arg(states, "skip_rows states", "int64")?;
             let view = table.as_array();
             let copy = (!view.is_standard_layout()).then(|| view.iter().copied().collect());
             Ok((table, copy, states))
@@ -303,10 +313,11 @@ type Decoded<'py> = (
 #[pyfunction]
 fn decode_factored<'py>(
     py: Python<'py>,
-    scores: PyReadonlyArray2<'py, f32>,
+    scores: Bound<'py, PyAny>,
     rule: &str,
 ) -> PyResult<Decoded<'py>> {
     let rule = Rule::parse(rule)?;
+    let scores: PyReadonlyArray2<f32> = array_arg(&scores, "scores", "float32")?;
     let s = scores.as_array();
     let (states, log_p) = py.detach(|| crate::darnn::decode_factored(s, rule))?;
     Ok((states.into_pyarray(py), log_p.into_pyarray(py)))
