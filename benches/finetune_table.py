@@ -56,7 +56,7 @@ def table(scratch: Path, tuned: Path, source: str) -> str:
     for run in sorted(p for p in tuned.iterdir() if (p / "metrics.json").is_file()):
         a, b = _entries(scratch / run.name), _entries(run)
         pre = _pretrained_scores(run, source)
-        sums = {c: [0.0, 0.0] for c in COLS}
+        sums = {c: [0.0, 0.0, 0] for c in COLS}  # scratch, fine-tuned, cells with both
         for cell in sorted({(r, h) for (_, r, h) in b}):
             texts = []
             for col in COLS:
@@ -67,12 +67,14 @@ def table(scratch: Path, tuned: Path, source: str) -> str:
                 if None not in vals[:2]:
                     sums[col][0] += vals[0]
                     sums[col][1] += vals[1]
+                    sums[col][2] += 1
             rows.append(
                 f"| {run.name} | {cell[0]:g} m | {cell[1]:g} s | " + " | ".join(texts) + " |"
             )
         for col in COLS:
-            wins[col][0] += sums[col][1] <= sums[col][0]
-            wins[col][1] += 1
+            if sums[col][2]:  # a scene with no cell in both runs is no comparison
+                wins[col][0] += sums[col][1] <= sums[col][0]
+                wins[col][1] += 1
     rows.append("")
     rows.append(
         "fine-tuned at or below from scratch (scenes): "

@@ -2,7 +2,7 @@
 
     python benches/single_scene.py --out runs/single            # all eight files
     python benches/single_scene.py --out runs/single --scenes biwi_eth uni_examples
-    python benches/single_scene.py --out runs/single --table    # only print the table
+    python benches/single_scene.py --out runs/single --table    # no training: the table
     python benches/single_scene.py --out runs/single --table --thresholds 0 0.02 0.05 0.1
     masi run --config configs/single_scene_pretrain.toml --out runs/single_pretrain
     python benches/single_scene.py --out runs/single_finetuned --init runs/single_pretrain
@@ -88,7 +88,7 @@ def first_part(path: Path, out: Path, fraction: float) -> tuple[Path, int, int]:
     them. Returns (``out``, T, the copy's steps: its last kept step + 1)."""
     from masi_fast.atomic import write_text
 
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[:1] != "#"]
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip()[:1] not in ("", "#")]
     if not lines:
         raise ValueError(f"{path}: no rows (frame, id, x, y) to cut")
     try:
@@ -311,7 +311,11 @@ def main(argv: list[str] | None = None) -> int:
         help="only these T_f (s), e.g. 4.8 for pretrained:ethucy",
     )
     ap.add_argument("--lr", type=float, help="train.lr (default the config's: masi's 2e-3)")
-    ap.add_argument("--table", action="store_true", help="only print the table of finished runs")
+    ap.add_argument(
+        "--table",
+        action="store_true",
+        help="no training: the table of finished runs (printed, and written to OUT/table.md)",
+    )
     ap.add_argument(
         "--validation-only",
         action="store_true",

@@ -87,3 +87,41 @@ def test_a_finished_run_of_other_settings_is_not_reused(tmp_path, load_bench):
     (run / "config.toml").write_text(dumps_toml(cfg))  # what a run saves
     assert bench._same_run(cfg, run)
     assert not bench._same_run(cfg.updated({"split": {"fractions": [0.7, 0.2, 0.1]}}), run)
+
+
+def test_first_part_skips_indented_comments(tmp_path, load_bench):
+    """A comment line that starts with spaces was read as a row ('#' is no frame number); the
+    library's loader skips it, so the cut must too."""
+    bench = load_bench("single_scene")
+    src = tmp_path / "s.txt"
+    src.write_text(
+        "".join(f"{10 * f} 1 {f / 10} 0\n" for f in range(20)).replace("\n", "\n  # note\n", 1)
+    )
+    out, total, kept = bench.first_part(src, tmp_path / "cut.txt", 0.9)
+    assert (total, kept) == (20, 18) and "#" not in out.read_text()
+
+
+def test_finetune_table_counts_only_scenes_it_can_compare(tmp_path, load_bench, monkeypatch):
+    """A scene whose two runs share no cell (a from-scratch run of other horizons) counted as
+    fine-tuned at or below from scratch: 8 of 8 with nothing compared. It is left out now."""
+    import json
+
+    monkeypatch.syspath_prepend(str(ROOT / "benches"))
+    table = load_bench("finetune_table")
+    monkeypatch.setattr(table, "_pretrained_scores", lambda run, source: {})
+
+    def run(folder, horizon, mu):
+        folder.mkdir(parents=True)
+        rows = [
+            {"framework": fw, "radius_m": 1.2, "horizon_s": horizon, "d_qtc_mean": mu,
+             "ade_ego": mu, "test_on": "split"}
+            for fw in ("QTC-4", "QTC-6", "ts,1", "persist,1", "persist,2", "cv,1")
+        ]  # fmt: skip
+        (folder / "metrics.json").write_text(json.dumps({"results": rows}))
+
+    run(tmp_path / "scratch" / "a", 3.2, 1.0)  # other horizon: nothing to compare
+    run(tmp_path / "tuned" / "a", 4.8, 2.0)
+    run(tmp_path / "scratch" / "b", 4.8, 1.0)  # compared: fine-tuning is worse
+    run(tmp_path / "tuned" / "b", 4.8, 2.0)
+    text = table.table(tmp_path / "scratch", tmp_path / "tuned", "pretrained:ethucy")
+    assert "QTC-4 d_qtc_mean: 0 of 1" in text and "ts,1 ade_ego: 0 of 1" in text

@@ -243,3 +243,27 @@ def test_split_bad_input(scene):
         split_rows(s, fractions=(0.8, 0.2))
     with pytest.raises(ValueError, match="n_steps"):
         split_rows(s, n_steps=10)
+
+
+def test_review_findings_on_arguments(scene):
+    """Found by a review: each refused or misread before. Shorter tracks were blamed on a
+    sample's window, not on the scene's length; a fractional prior_future was cut to an int;
+    split_rows(n_steps=12.0) raised an error naming nothing; a 0-d index gave a batch of one;
+    two parts of NaN fill were refused as different (NaN != NaN)."""
+    tracks, s = scene
+    with pytest.raises(ValueError, match="tracks has T = 59 steps but the samples were built"):
+        ClusterDataset(tracks[:-1], s, "ts")
+    for bad, err in ((2.5, TypeError), ("3", TypeError), (-1, ValueError)):
+        with pytest.raises(err, match="prior_future"):
+            ClusterDataset(tracks, s, "qtc4", velocity_prior=True, prior_future=bad)
+    with pytest.raises(TypeError, match="n_steps must be an integer, got float"):
+        split_rows(s, n_steps=60.0)
+    ds = ClusterDataset(tracks, s, "ts")
+    for index in (torch.tensor(3), np.int64(3), np.array(3)):
+        item = ds[index]
+        assert item["x"].shape == ds[3]["x"].shape and torch.equal(item["x"], ds[3]["x"])
+    parts = [ClusterDataset(tracks, s, "ts", fill=float("nan"), rows=[r]) for r in (0, 1)]
+    joined = ClusterConcat(parts)
+    assert np.isnan(joined.fill) and len(joined) == 2
+    with pytest.raises(ValueError, match="must share fill"):
+        ClusterConcat([parts[0], ClusterDataset(tracks, s, "ts", fill=0.0)])

@@ -146,14 +146,22 @@ def test_values_stay_plain_value_errors_and_sizes_memory_errors():
 
 
 def test_huge_counts_and_negative_radius_are_clear_errors():
-    """Counts past 64 bits act as 2**63 (refused as any size beyond the scene or memory, not
-    an OverflowError naming nothing); a negative radius is told R > 0, not >= 0."""
+    """Counts past 64 bits: a window length is refused naming the value given (not an
+    OverflowError naming nothing, nor the 2**63 the kernels would be given), a stride acts as
+    2**63, a member count is refused as memory; a negative radius is told R > 0, not >= 0."""
     tracks = np.zeros((10, 3, 2))
     assert len(mf.build_samples(tracks, 1.2, 3, 2, stride=2**64)) == 3  # start 0 only
+    told = f"history = {10**30} steps is longer than any scene"
+    with pytest.raises(ValueError, match=told):
+        mf.build_samples(tracks, 1.2, 10**30, 2)
+    with pytest.raises(ValueError, match=f"future = {2**64} steps is longer than any scene"):
+        mf.build_samples(tracks, 1.2, 3, 2**64)
+    with pytest.raises(ValueError, match=told):
+        mf.frame_samples(tracks, 1.2, 10**30)
+    with pytest.raises(ValueError, match=told):
+        mf.velocity_states(np.zeros((1, 3, 2, 2)), 10**30, 1, "c1", 1.0)
     with pytest.raises(ValueError, match="longer than the scene"):
-        mf.build_samples(tracks, 1.2, 2**64, 2)
-    with pytest.raises(ValueError, match="longer than the buffer"):
-        mf.frame_samples(tracks, 1.2, 2**64)
+        mf.build_samples(tracks, 1.2, 2**63 - 1, 2)  # the kernel's own check
     with pytest.raises(MemoryError):
         mf.build_samples(tracks, 1.2, 3, 2, max_members=2**64)
     told = r"radius must be a finite number > 0 \(metres\), got -1.0"

@@ -96,6 +96,15 @@ def _count(value: Any, name: str, minimum: int = 1) -> int:
 _MAX_COUNT = 2**63
 
 
+def _steps(value: Any, name: str, minimum: int = 1) -> int:
+    """A window length: past 64 bits it is longer than any scene, said with the value given
+    (as 2**63 the kernels' messages would name a number the caller never wrote)."""
+    v = whole_number(value, name, minimum)
+    if v >= _MAX_COUNT:
+        raise ValueError(f"{name} = {v} steps is longer than any scene")
+    return v
+
+
 def _radius(value: Any, name: str = "radius") -> float:
     if not is_number(value):  # no text: positive() would read "1.2"
         raise TypeError(f"{name} must be a real number (metres), got {type(value).__name__}")
@@ -149,8 +158,8 @@ def build_samples(
     """
     arr = as_tracks(tracks)
     r = _radius(radius)
-    t_h = _count(history, "history")
-    t_f = _count(future, "future")
+    t_h = _steps(history, "history")
+    t_f = _steps(future, "future")
     step = _count(stride, "stride")
     n_star = None if max_members is None else _count(max_members, "max_members")
     choice(membership, "membership", MEMBERSHIPS)
@@ -204,7 +213,7 @@ def frame_samples(
     """
     arr = as_tracks(tracks)
     r = _radius(radius)
-    t_h = _count(history, "history")
+    t_h = _steps(history, "history")
     n_star = None if max_members is None else _count(max_members, "max_members")
     # The kernel refuses a history longer than the buffer.
     flags = _ego_flags(egos, _static(static, arr.shape[1]), arr.shape[1])

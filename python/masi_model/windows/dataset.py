@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 import masi_fast
-from masi_fast.arguments import choice, non_negative
+from masi_fast.arguments import choice, non_negative, whole_number
 
 from .. import require_torch
 from ..frameworks import BY_KEY, KEYS
@@ -133,6 +133,8 @@ class _BatchedItems(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int | Sequence[int]) -> dict[str, torch.Tensor]:
         """One item; a list / array of positions gives the batched dict of :meth:`get_batch`."""
+        if isinstance(i, (np.ndarray, torch.Tensor)) and i.ndim == 0:
+            i = i.item()  # a 0-d array is one position, as its value
         if isinstance(i, (list, tuple, np.ndarray, torch.Tensor)):
             return self.get_batch(np.asarray(i))
         try:
@@ -193,14 +195,16 @@ class ClusterDataset(_BatchedItems):
         if not isinstance(samples, masi_fast.Samples):
             raise TypeError(f"samples must be a masi_fast.Samples, got {type(samples)}")
         self.framework = choice(framework, "framework", KEYS)
-        # The scene and the samples are checked once here; a batch checks only its rows.
+        # The scene and the samples are checked once here; a batch checks only its rows. The
+        # scene's length first: shorter tracks would fail the windows' check, naming a sample
+        steps = np.shape(tracks)[0] if np.ndim(tracks) else None
+        if samples.n_steps is not None and steps is not None and samples.n_steps != steps:
+            raise ValueError(
+                f"tracks has T = {steps} steps but the samples were built from a scene of "
+                f"{samples.n_steps}"
+            )
         self.index = masi_fast.SampleIndex(tracks, samples)
         self.tracks = self.index.tracks
-        if samples.n_steps is not None and samples.n_steps != self.tracks.shape[0]:
-            raise ValueError(
-                f"tracks has T = {self.tracks.shape[0]} steps but the samples were built from "
-                f"a scene of {samples.n_steps}"
-            )
         self.samples = samples
         self.rows = _check_rows(rows, len(samples))
         try:
@@ -217,7 +221,9 @@ class ClusterDataset(_BatchedItems):
         self.velocity_prior = velocity_prior
         self.history = samples.history
         self.future = samples.future
-        self.prior_future = self.future if prior_future is None else int(prior_future)
+        self.prior_future = (
+            self.future if prior_future is None else whole_number(prior_future, "prior_future", 0)
+        )
         if velocity_prior and self.prior_future < 1:
             raise ValueError(
                 f"the velocity prior needs >= 1 future steps, got {self.prior_future}: give "
@@ -258,6 +264,13 @@ SHARED_ATTRS = (
 )
 
 
+def _same(a: Any, b: Any) -> bool:
+    """Equal settings, a NaN fill equal to a NaN fill."""
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
+    return bool(a == b)
+
+
 class ClusterConcat(_BatchedItems):
     """Several :class:`ClusterDataset` parts (e.g. one per scene) as one dataset, batched.
 
@@ -287,7 +300,7 @@ class ClusterConcat(_BatchedItems):
         for name in SHARED_ATTRS:
             want = getattr(first, name)
             for i, part in enumerate(self.parts[1:], start=1):
-                if getattr(part, name) != want:
+                if not _same(getattr(part, name), want):
                     raise ValueError(
                         f"parts[{i}].{name} = {getattr(part, name)!r} but parts[0].{name} = "
                         f"{want!r}: the parts of one ClusterConcat must share {name}"
@@ -383,7 +396,7 @@ def split_rows(
         n_steps = samples.n_steps
     if n_steps is None:
         n_steps = int(end.max()) if count else 0
-    total = operator.index(n_steps)
+    total = whole_number(n_steps, "n_steps", 0)
     if count and end.max() > total:
         raise ValueError(f"n_steps = {total} is shorter than the samples' last window end")
     cut1 = int(np.floor(round(f_train * total, 9)))
