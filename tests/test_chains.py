@@ -401,13 +401,25 @@ def _two_walkers():
     return tracks, masi_fast.build_samples(tracks, 2.0, 2, 1)
 
 
+def _uint16_with_95_at_1_1_0() -> np.ndarray:
+    a = np.full((3, 2, 2), 90, np.uint16)
+    a[1, 1, 0] = 95
+    return a
+
+
 @pytest.mark.parametrize(
     "call, exc, match",
     [
         (lambda: masi_fast.qtc_chains([0.5, 1], "b"), TypeError, "whole numbers"),
         (lambda: masi_fast.qtc_chains(["a"], "b"), TypeError, "integer array"),
-        (lambda: masi_fast.qtc_chains([0, 10], "b"), ValueError, "outside 0..9"),
-        (lambda: masi_fast.qtc_chains([-1], "b"), ValueError, "outside 0..9"),
+        (lambda: masi_fast.qtc_chains([0, 10], "b"), ValueError, r"indices\[1\] = 10 is outside"),
+        (lambda: masi_fast.qtc_chains([-1], "b"), ValueError, r"the b dictionary \(0..9\)"),
+        # uint16 (read in place) was told a position of the flattened pairs: [1, 2]
+        (
+            lambda: masi_fast.qtc_chains(_uint16_with_95_at_1_1_0(), "bc"),
+            ValueError,
+            r"indices\[1, 1, 0\] = 95 is outside the bc dictionary \(0..90\)",
+        ),
         (lambda: masi_fast.qtc_chains(3, "b"), ValueError, "step axis"),
         (lambda: masi_fast.qtc_chains([0], "c3"), ValueError, "variant must be one of"),
         (lambda: masi_fast.qtc_chains([0], "b", validate=1), TypeError, "validate must be"),

@@ -128,11 +128,14 @@ def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]
     arr = np.asarray(indices)
     if arr.dtype != np.uint16:
         arr = as_int_array(arr, "indices")
-        top = impossible_index(variant)
-        if arr.size and (arr.min() < 0 or arr.max() > top):
-            bad = arr[(arr < 0) | (arr > top)].flat[0]
-            raise ValueError(f"indices hold {bad}, outside 0..{top} of the {variant} dictionary")
-        arr = arr.astype(np.uint16)
+    top = impossible_index(variant)
+    if arr.size and (arr.min() < 0 or arr.max() > top):  # the position in the array given
+        at = tuple(int(i) for i in np.argwhere((arr < 0) | (arr > top))[0])
+        where = ", ".join(map(str, at))
+        raise ValueError(
+            f"indices[{where}] = {arr[at]} is outside the {variant} dictionary (0..{top})"
+        )
+    arr = arr.astype(np.uint16, copy=False)
     if arr.ndim == 0:
         raise ShapeError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
     pair_shape = tuple(int(n) for n in arr.shape[1:])
