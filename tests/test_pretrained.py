@@ -195,3 +195,37 @@ def test_zero_shot_scores_a_scene_file_beside_the_baselines(tmp_path, capsys):
     assert main(["evaluate", "--model", NAME, "--scene", str(EXCERPT)]) == 0
     assert "| QTC-6 | 3.7 m | 4.8 s |" in capsys.readouterr().out
     assert main(["evaluate", "--model", NAME]) == 1
+
+
+def test_review_findings_on_names(tmp_path, capsys):
+    """Found by a review. (1) Framework aliases: "qtc4" (which the first check suggested) was
+    then refused by the Predictor, "CV" was told only the three frameworks; (2) the
+    ``pretrained:<set>/<file>`` form a fine-tuned run records was refused as a name; (3) a
+    bad train.init was found only after preprocessing, not naming the key; (4) an --out that
+    is a file was reported as a clash of zero_shot.json after all the scoring."""
+    from masi_model import config
+    from masi_model.cli import main
+    from masi_model.pipeline.running import run_all
+
+    assert Predictor.load(NAME, framework="qtc4", radius=1.2).framework == "QTC-4"
+    assert Predictor.load(NAME, framework="CV").framework == "cv"
+    with pytest.raises(ValueError, match="'ts', 'QTC-4', 'QTC-6', 'cv', 'persist'"):
+        Predictor.load(NAME, framework="qtc5")
+    inside = f"{NAME}/train/ts_R3.7_T4.8/checkpoints/best.pt"
+    assert pretrained.resolve(inside) == pretrained.checkpoint_path(inside)
+    assert Predictor.load(inside).radius == 3.7
+    for bad, told in ((f"{NAME}/nope.pt", "has no file 'nope.pt'"), (f"{NAME}/../x", "no file")):
+        with pytest.raises(FileNotFoundError, match=told):
+            pretrained.resolve(bad)
+    scene = tmp_path / "s.txt"
+    scene.write_text("".join(f"{10 * t} 1 {0.4 * t} 0.0\n" for t in range(30)))
+    cfg = config.resolve(
+        {"scene": {"source": "ethucy", "path": str(scene)}, "train": {"init": "pretrained:nope"}}
+    )
+    with pytest.raises(config.ConfigError, match="train.init = 'pretrained:nope': no pretrained"):
+        run_all(cfg, tmp_path / "run")
+    assert not (tmp_path / "run").exists()  # refused before any work
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    assert main(["evaluate", "--model", NAME, "--scene", str(scene), "--out", str(afile)]) == 1
+    assert "--out" in capsys.readouterr().err and afile.read_text() == "mine"

@@ -474,7 +474,7 @@ def test_model_and_settings_must_agree():
     with pytest.raises(ValueError, match="framework must be one of"):
         Predictor(
             ConstantVelocity(),
-            framework="CV",
+            framework="qtc5",
             radius=R,
             history=H,
             future=F,

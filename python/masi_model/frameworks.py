@@ -101,6 +101,20 @@ def get_framework(name: str) -> Framework:
     return _SPECS[_ALIASES[name.lower()]]
 
 
+def predictor_name(name: str) -> str:
+    """The online predictor called ``name`` as :data:`PREDICTORS` spells it: a framework by
+    any of its names ("qtc4", "F^QTC-4", ...) or a baseline ("cv", "persist", any case)."""
+    if isinstance(name, str) and name.lower() in ("cv", "persist"):
+        return name.lower()
+    try:
+        return get_framework(name).name
+    except ValueError:
+        raise ValueError(
+            "framework must be one of 'ts', 'QTC-4', 'QTC-6', 'cv', 'persist' (or 'qtc4', "
+            f"'qtc6'); got {name!r}"
+        ) from None
+
+
 __all__ = [
     "BASELINE_OF",
     "BY_KEY",
@@ -110,4 +124,5 @@ __all__ = [
     "RESULT_VARIANT",
     "Framework",
     "get_framework",
+    "predictor_name",
 ]

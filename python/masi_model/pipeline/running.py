@@ -11,7 +11,7 @@ from ..config import RunConfig
 from .evaluation import evaluate
 from .preprocessing import preprocess
 from .reporting import report
-from .training import check_device, train
+from .training import check_device, init_root, train
 
 
 def run_all(cfg: RunConfig, out: Path) -> Path:
@@ -22,6 +22,8 @@ def run_all(cfg: RunConfig, out: Path) -> Path:
     t0 = time.perf_counter()
     print(f"masi: {cfg.name} -> {out}")
     check_device(cfg)  # before the preprocessing, not after it
+    if cfg.train.init:
+        init_root(cfg)
     seconds: dict[str, float] = {}
     for i, (name, step) in enumerate(
         (("preprocess", preprocess), ("train", train), ("evaluate", evaluate)), 1

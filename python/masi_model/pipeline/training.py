@@ -72,16 +72,19 @@ def init_name(cfg: RunConfig, exp: Experiment) -> str:
 
     path = init_checkpoint(cfg, exp)  # refuses a set or run without the experiment
     if is_name(cfg.train.init):
-        return f"{cfg.train.init}/{path.relative_to(resolve(cfg.train.init)).as_posix()}"
+        root = resolve(cfg.train.init)  # the set, or a checkpoint in it named as such
+        return (
+            cfg.train.init
+            if path == root
+            else f"{cfg.train.init}/{path.relative_to(root).as_posix()}"
+        )
     return str(path)
 
 
 def init_checkpoint(cfg: RunConfig, exp: Experiment) -> Path:
     """The checkpoint ``train.init`` gives an experiment: a checkpoint file as it is, or the
     same experiment's ``best.pt`` in a run directory."""
-    from ..pretrained import resolve
-
-    root = resolve(cfg.train.init)
+    root = init_root(cfg)
     path = root if root.is_file() else root / "train" / exp.key / "checkpoints" / "best.pt"
     if not path.is_file():
         raise cfgmod.ConfigError(
@@ -89,6 +92,22 @@ def init_checkpoint(cfg: RunConfig, exp: Experiment) -> Path:
             f"that trained experiment {exp.key}, or a checkpoint file)"
         )
     return path
+
+
+def init_root(cfg: RunConfig) -> Path:
+    """What ``train.init`` names (a shipped set's folder, a run directory or a checkpoint),
+    refused naming the key when it is not there: ``masi run`` checks it before any work."""
+    from ..pretrained import resolve
+
+    try:
+        root = resolve(cfg.train.init)
+    except FileNotFoundError as exc:
+        raise cfgmod.ConfigError(f"train.init = {cfg.train.init!r}: {exc}") from None
+    if not root.exists():
+        raise cfgmod.ConfigError(
+            f"train.init = {cfg.train.init!r}: no such run directory or checkpoint ({root})"
+        )
+    return root
 
 
 def check_device(cfg: RunConfig) -> None:

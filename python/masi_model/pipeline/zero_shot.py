@@ -35,6 +35,8 @@ def zero_shot(
     from .experiments import Experiment
     from .scenes import load_scene_file
 
+    if out is not None and Path(out).exists() and not Path(out).is_dir():
+        raise NotADirectoryError(f"--out {out} is a file: give a folder for zero_shot.json")
     path = resolve(source)
     if not (path / "config.toml").is_file():
         from ..pretrained import PREFIX, available

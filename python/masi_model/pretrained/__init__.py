@@ -39,26 +39,26 @@ def is_name(source: Any) -> bool:
 
 
 def resolve(source: str | os.PathLike) -> Path:
-    """The run directory ``source`` names: a shipped set's folder for ``pretrained:<name>``,
-    else ``source`` itself as a path."""
+    """The path ``source`` names: a shipped set's folder for ``pretrained:<name>``, a file in
+    it for ``pretrained:<name>/<path in the set>`` (how a fine-tuned run records where it
+    started), else ``source`` itself as a path."""
     if not is_name(source):
         return Path(source)
-    name = str(source)[len(PREFIX) :]
+    name, _, rest = str(source)[len(PREFIX) :].partition("/")
     path = ROOT / name
-    if not name or "/" in name or not (path / "card.json").is_file():
+    if not name or not (path / "card.json").is_file():
         have = ", ".join(PREFIX + n for n in available()) or "none"
-        raise FileNotFoundError(f"no pretrained set {source!r}; masi ships: {have}")
-    return path
+        raise FileNotFoundError(f"no pretrained set {PREFIX + name!r}; masi ships: {have}")
+    inside = path / rest
+    if rest and (".." in Path(rest).parts or not inside.exists()):
+        raise FileNotFoundError(f"{source!r}: the set {PREFIX + name} has no file {rest!r}")
+    return inside if rest else path
 
 
 def checkpoint_path(source: str | os.PathLike) -> Path:
     """A checkpoint named as a path, or inside a shipped set as ``pretrained:<name>/<file in
     it>`` (so that a run records where it started wherever the package is installed)."""
-    text = str(source)
-    if is_name(text) and "/" in text:
-        name, rest = text.split("/", 1)
-        return resolve(name) / rest
-    return Path(source)
+    return resolve(source)
 
 
 def card(name: str) -> dict[str, Any]:

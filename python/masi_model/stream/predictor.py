@@ -21,7 +21,7 @@ from ..evaluation.baselines import ConstantVelocity, Persistence
 from ..evaluation.labels import DEFAULT_OPTIONS
 from ..evaluation.own_frame import Windows
 from ..evaluation.scoring import predict_batch
-from ..frameworks import PREDICTORS, get_framework
+from ..frameworks import get_framework, predictor_name
 from .events import approach_events, sentence
 from .history import MAX_GAP_S, TrackHistory
 from .inputs import check_ids, check_kinds, check_pose, check_positions, check_timestamp
@@ -79,9 +79,7 @@ class Predictor:
         from ..model.devices import resolve_device
         from ..model.fast import check_engine
 
-        if framework not in PREDICTORS:
-            raise ValueError(f"framework must be one of {PREDICTORS}, got {framework!r}")
-        self.framework = framework
+        self.framework = framework = predictor_name(framework)  # "qtc4" is "QTC-4"
         self.key = "ts" if framework in ("ts", "cv", "persist") else get_framework(framework).key
         want = {"cv": ConstantVelocity, "persist": Persistence}.get(framework, DARNN)
         if not isinstance(model, want):
@@ -166,6 +164,7 @@ class Predictor:
         from ..rundir import RunDir
         from ..training.checkpoints import load_model
 
+        framework = None if framework is None else predictor_name(framework)
         path = resolve(source)
         if path.is_file():
             found = checkpoint_in_run(path, framework, radius, horizon_s)
