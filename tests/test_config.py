@@ -344,8 +344,14 @@ def test_demo_config_values():
     demo = pipeline.demo_config(seed=3).to_dict()
     assert demo["name"] == "masi demo: simulated café" and demo["seed"] == 3
     assert demo["scene"] == dict(
-        config.DEFAULTS["scene"], source="simulate", duration_s=180.0, people=40, seed=3
-    )
+        config.DEFAULTS["scene"],
+        source="simulate",
+        duration_s=180.0,
+        people=67,
+        warmup_s=120.0,
+        arrivals_until=1.0,
+        seed=3,
+    )  # a café in use from its first frame to its last (the README says why)
     assert demo["samples"] == dict(
         config.DEFAULTS["samples"], radii=[1.2, 3.7], horizons_s=[3.2, 4.8], max_members=8, stride=5
     )
@@ -355,6 +361,7 @@ def test_demo_config_values():
     assert demo["evaluate"] == dict(config.DEFAULTS["evaluate"], batch_size=128, max_samples=2000)
     quick = pipeline.demo_config(quick=True).to_dict()
     assert (quick["scene"]["duration_s"], quick["scene"]["people"]) == (60.0, 12)
+    assert (quick["scene"]["warmup_s"], quick["scene"]["arrivals_until"]) == (0.0, 0.6)
     assert quick["samples"]["horizons_s"] == [3.2] and quick["samples"]["max_members"] == 4
     assert quick["samples"]["stride"] == 10
     assert quick["train"] == dict(
@@ -451,3 +458,19 @@ def test_a_name_beyond_the_bmp_round_trips_through_the_saved_config(tmp_path):
     cfg = config.load(tmp_path / "c.toml")
     (tmp_path / "again.toml").write_text(config.dumps_toml(cfg), encoding="utf-8")
     assert config.load(tmp_path / "again.toml").name == "café run 🚀"
+
+
+def test_the_simulated_cafes_warm_up_and_arrivals():
+    """scene.warmup_s and scene.arrivals_until reach the simulator, checked in the config."""
+    from masi_model import config as cfgmod
+
+    cfg = cfgmod.resolve({"scene": {"warmup_s": 120.0, "arrivals_until": 1.0}})
+    assert (cfg.scene.warmup_s, cfg.scene.arrivals_until) == (120.0, 1.0)
+    assert (cfgmod.resolve().scene.warmup_s, cfgmod.resolve().scene.arrivals_until) == (0.0, 0.6)
+    for bad, told in (
+        ({"warmup_s": -1.0}, "scene.warmup_s must be a finite number >= 0"),
+        ({"arrivals_until": 0.0}, r"scene.arrivals_until must be in \(0, 1\]"),
+        ({"arrivals_until": 1.01}, r"scene.arrivals_until must be in \(0, 1\]"),
+    ):
+        with pytest.raises(cfgmod.ConfigError, match=told):
+            cfgmod.resolve({"scene": bad})

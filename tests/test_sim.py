@@ -106,3 +106,36 @@ def test_visitors_go_through_the_cafe():
         if st == "seated":
             last = p[-1, i]
             assert np.min(np.linalg.norm(tables - last, axis=1)) < 1.2
+
+
+def test_a_steady_cafe_after_a_warm_up():
+    """``warmup_s`` simulates before the scene and ``arrivals_until = 1`` keeps people arriving
+    to its end: the café is in use at the first frame and the last, the scene is as long as
+    asked, and visitors gone during the warm-up are left out (their meta with them)."""
+    warm = masi_fast.simulate_cafe(
+        seed=3, duration_s=20.0, people=20, warmup_s=60.0, arrivals_until=1.0
+    )
+    assert warm.n_frames == 301 and warm.timestamps[0] == 0.0
+    people = warm.tracks[:, warm.kinds == "person"]
+    n = people.shape[1]
+    assert 0 < n < 20 and np.isfinite(people[..., 0]).any(axis=0).all()  # some left before
+    assert np.isfinite(people[0, :, 0]).sum() >= 3  # already in use when the scene starts
+    assert np.isfinite(people[-1, :, 0]).sum() >= 3
+    late = [int(i[1:]) for i in warm.ids[:n]]
+    assert late == sorted(late) and max(late) < 20 and late[0] > 0  # their own numbers kept
+    meta = warm.meta
+    assert len(meta["final_states"]) == len(meta["takeaway"]) == len(meta["tables"]) == n
+    assert sorted(m for g in meta["groups"] for m in g) == list(range(n))
+    assert (meta["warmup_s"], meta["arrivals_until"]) == (60.0, 1.0)
+    assert "warmup_s=60" in warm.source
+    # The defaults are the front-loaded café of before: every visitor in the scene, no key.
+    front = masi_fast.simulate_cafe(seed=3, duration_s=20.0, people=8, warmup_s=0.0)
+    assert "warmup_s" not in front.meta and "warmup_s" not in front.source
+    for bad, told in (
+        ({"warmup_s": -1.0}, "warmup_s must be a finite number >= 0"),
+        ({"warmup_s": float("nan")}, "warmup_s must be a finite number >= 0"),
+        ({"arrivals_until": 0.0}, "arrivals_until must be"),
+        ({"arrivals_until": 1.5}, r"arrivals_until must be in \(0, 1\]"),
+    ):
+        with pytest.raises(ValueError, match=told):
+            masi_fast.simulate_cafe(duration_s=1.0, people=1, **bad)

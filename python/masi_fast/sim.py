@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .arguments import positive
+from .arguments import non_negative, positive
 from .objects import parse_objects
 from .scene import Scene
 
@@ -68,6 +68,8 @@ def simulate_cafe(
     seed: int = 0,
     duration_s: float = 180.0,
     people: int = 40,
+    warmup_s: float = 0.0,
+    arrivals_until: float = 0.6,
     progress: bool = False,
 ) -> Scene:
     """Simulate a café for ``duration_s`` seconds with ``people`` visitors; a 15 Hz Scene.
@@ -75,8 +77,16 @@ def simulate_cafe(
     Args:
         seed: seeds every random choice (arrival times, groups, speeds, service and sitting
             times): the same seed gives the same scene.
-        duration_s: simulated seconds (> 0). Arrivals are spread over the first 60%.
-        people: number of visitors (>= 0); they come alone or in groups of 2-3.
+        duration_s: the scene's seconds (> 0).
+        people: number of visitors (>= 0); they come alone or in groups of 2-3, at times
+            spread uniformly over the first ``arrivals_until`` of the simulated time.
+        warmup_s: seconds simulated before the scene starts (>= 0; not in the scene): with
+            ``arrivals_until = 1`` the café is already in use when the scene starts and
+            people keep arriving to its end, so every part of its time is alike (a
+            chronological split then tests on the café it trained on). Visitors who left
+            during the warm-up are not in the scene.
+        arrivals_until: the share of the simulated time (warm-up included) over which
+            arrivals are spread, in (0, 1]; the default 0.6 fills and then empties the café.
         progress: show a tqdm progress bar (when tqdm is installed).
 
     Returns:
@@ -92,6 +102,10 @@ def simulate_cafe(
     if not 0 <= seed < 2**32:
         raise ValueError(f"seed must be a whole number in [0, 2**32), got {seed!r}")
     dur = positive(duration_s, "duration_s", "seconds")
+    warm = non_negative(warmup_s, "warmup_s")
+    share = positive(arrivals_until, "arrivals_until")
+    if share > 1.0:
+        raise ValueError(f"arrivals_until must be in (0, 1], got {arrivals_until!r}")
     if isinstance(people, bool) or not isinstance(people, (int, np.integer)):
         raise TypeError(f"people must be an int, got {type(people).__name__}")
     if not 0 <= people <= MAX_PEOPLE:
@@ -100,9 +114,10 @@ def simulate_cafe(
     rng = np.random.default_rng(int(seed))
     objects = _objects()
     cafe = _Cafe(jps, objects)
-    groups, visitors = _visitors(rng, int(people), dur)
+    skip = int(round(warm * FPS))  # frames simulated before the scene's first
+    groups, visitors = _visitors(rng, int(people), dur, share * (skip / FPS + dur))
     cafe.groups, cafe.visitors = groups, visitors
-    n_frames = int(math.floor(dur * FPS + 1e-9)) + 1
+    n_frames = skip + int(math.floor(dur * FPS + 1e-9)) + 1
     tracks = np.full((n_frames, len(visitors), 2), np.nan)
     frames = range(n_frames)
     if progress:
@@ -115,43 +130,58 @@ def simulate_cafe(
     for f in frames:
         cafe.step(f, tracks)
 
-    ids = np.array([f"p{i:03d}" for i in range(len(visitors))], dtype=str)
-    meta = {
-        "simulator": f"jupedsim {getattr(jps, '__version__', '?')}",
-        "seed": int(seed),
-        "groups": groups,
-        "takeaway": [v["takeaway"] for v in visitors],
-        "water": [v["water"] for v in visitors],
-        "final_states": [v["state"] for v in visitors],
+    source = f"simulate_cafe(seed={int(seed)}, duration_s={dur:g}, people={int(people)}"
+    head = {"simulator": f"jupedsim {getattr(jps, '__version__', '?')}", "seed": int(seed)}
+    return _scene(tracks[skip:], cafe, source, head, (warm, share)).with_objects(objects)
+
+
+def _scene(
+    tracks: np.ndarray, cafe: _Cafe, source: str, head: dict, options: tuple[float, float]
+) -> Scene:
+    """The scene of the frames kept: every visitor, less those gone during a warm-up (and
+    their entries in ``meta``, which starts with ``head``), and the options (warm-up,
+    arrivals' share) that are not the defaults."""
+    (warm, share), visitors, skip = options, cafe.visitors, options[0] > 0
+    kept = [i for i in range(len(visitors)) if not skip or np.isfinite(tracks[:, i, 0]).any()]
+    column = {v: k for k, v in enumerate(kept)}
+    groups = ([column[m] for m in g if m in column] for g in cafe.groups)
+    meta: dict[str, Any] = {
+        **head,
+        "groups": [g for g in groups if g],
+        "takeaway": [visitors[i]["takeaway"] for i in kept],
+        "water": [visitors[i]["water"] for i in kept],
+        "final_states": [visitors[i]["state"] for i in kept],
         "tables": [
             None if v["seat"] is None else cafe.table_names[cafe.seats[v["seat"]][0]]
-            for v in visitors
+            for v in (visitors[i] for i in kept)
         ],
     }
-    scene = Scene(
-        tracks=tracks,
-        ids=ids,
-        kinds=np.array(["person"] * len(visitors), dtype=str),
+    if warm or share != 0.6:
+        source += f", warmup_s={warm:g}, arrivals_until={share:g}"
+        meta.update(warmup_s=warm, arrivals_until=share)
+    return Scene(
+        tracks=tracks[:, kept],
+        ids=np.array([f"p{i:03d}" for i in kept], dtype=str),
+        kinds=np.array(["person"] * len(kept), dtype=str),
         fps=FPS,
         name="cafe",
-        source=f"simulate_cafe(seed={int(seed)}, duration_s={dur:g}, people={int(people)})",
+        source=source + ")",
         meta=meta,
     )
-    return scene.with_objects(objects)
 
 
 def _visitors(
-    rng: np.random.Generator, people: int, dur: float
+    rng: np.random.Generator, people: int, dur: float, span: float
 ) -> tuple[list[list[int]], list[dict[str, Any]]]:
-    """Groups (lists of visitor indices) and every visitor's arrival and choices, all drawn up
-    front from the seed, in one fixed order."""
+    """Groups (lists of visitor indices) and every visitor's arrival (within the first
+    ``span`` seconds) and choices, all drawn up front from the seed, in one fixed order."""
     groups: list[list[int]] = []
     total = 0  # a running count (summing the groups each pass was quadratic in people)
     while total < people:
         size = min(int(rng.choice([1, 2, 3], p=[0.55, 0.3, 0.15])), people - total)
         groups.append(list(range(total, total + size)))
         total += size
-    arrivals = np.sort(rng.uniform(0.0, 0.6 * dur, size=len(groups)))
+    arrivals = np.sort(rng.uniform(0.0, span, size=len(groups)))
     visitors: list[dict[str, Any]] = []
     for g, members in enumerate(groups):
         takeaway = bool(rng.random() < (0.15 if len(members) > 1 else 0.3))

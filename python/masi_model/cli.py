@@ -210,6 +210,16 @@ def _add_replay(sub: Any) -> None:
     )
 
 
+#: ``masi simulate``'s options: flag, simulate_cafe's argument, type, default, help.
+SIMULATE_OPTIONS = (
+    ("--seed", "seed", int, 0, "seed"),
+    ("--duration", "duration_s", float, 180.0, "seconds"),
+    ("--people", "people", int, 40, "people arriving"),
+    ("--warmup", "warmup_s", float, 0.0, "seconds simulated before the scene, not in it"),
+    ("--arrivals-until", "arrivals_until", float, 0.6, "arrivals over this share of the time"),
+)
+
+
 def _add_simulate(sub: Any) -> None:
     """The ``masi simulate`` command."""
     sim = sub.add_parser(
@@ -218,9 +228,8 @@ def _add_simulate(sub: Any) -> None:
         description="Simulate the built-in café with JuPedSim and save it as a masi scene (.npz).",
     )
     sim.add_argument("output", help="output .npz")
-    sim.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    sim.add_argument("--duration", type=float, default=180.0, help="seconds (default 180)")
-    sim.add_argument("--people", type=int, default=40, help="people arriving (default 40)")
+    for flag, dest, kind, default, text in SIMULATE_OPTIONS:
+        sim.add_argument(flag, dest=dest, type=kind, default=default, help=f"{text} ({default})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -333,10 +342,12 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "simulate":
         from .pipeline.scenes import simulate_scene
 
-        simulate_scene(args.output, seed=args.seed, duration_s=args.duration, people=args.people)
+        simulate_scene(args.output, **{o[1]: getattr(args, o[1]) for o in SIMULATE_OPTIONS})
         return 0
     if args.command in ("stream", "replay"):
-        return _online(args)
+        from .online import online
+
+        return online(args)
     if args.command == "pretrained":
         from .pretrained import listing
 
@@ -370,79 +381,6 @@ def _dispatch(args: argparse.Namespace) -> int:
         "run": pipeline.run_all,
     }
     steps[args.command](cfg, out)
-    return 0
-
-
-def _predictor(args: argparse.Namespace, **options: object) -> object:
-    """The predictor ``--model`` and its options name."""
-    import torch
-
-    from .stream import Predictor
-
-    if args.threads < 1:
-        raise ValueError(f"--threads must be >= 1, got {args.threads}")
-    torch.set_num_threads(args.threads)
-    if args.model == "cv":
-        if args.fps is None or args.radius is None:
-            raise ValueError("--model cv needs --fps and --radius (no run to read them from)")
-        return Predictor.constant_velocity(
-            fps=args.fps,
-            radius=args.radius,
-            horizon_s=3.2 if args.horizon is None else args.horizon,
-            **options,
-        )
-    return Predictor.load(
-        args.model,
-        framework=args.framework,
-        radius=args.radius,
-        horizon_s=args.horizon,
-        fps=args.fps,
-        **options,
-    )
-
-
-def _largest_radius(run_dir: Path) -> float | None:
-    from .rundir import RunDir
-
-    record = RunDir(run_dir).preprocess_record()
-    radii = [float(e["radius_m"]) for e in (record or {}).get("experiments", [])]
-    return max(radii) if radii else None
-
-
-def _online(args: argparse.Namespace) -> int:
-    from . import require_torch
-
-    require_torch()
-    if args.command == "replay":
-        from .pipeline.scenes import load_scene_file
-        from .replay.animation import cv_beside, replay
-
-        scene = load_scene_file(args.scene)
-        from .pretrained import resolve
-
-        run_dir = resolve(args.model)
-        if args.radius is None and run_dir.is_dir():
-            args.radius = _largest_radius(run_dir)  # the bigger clusters show more
-        models = [_predictor(args)]
-        if models[0].framework != "cv":  # a checkpoint has no cv of its own: its window's
-            cv = argparse.Namespace(**{**vars(args), "framework": "cv"})
-            models.append(cv_beside(models[0]) if run_dir.is_file() else _predictor(cv))
-        out = replay(
-            scene,
-            models,
-            args.out,
-            ego=args.ego,
-            start_s=args.start,
-            duration_s=args.duration,
-            every=args.every,
-        )
-        print(f"replay: {out.path} ({out.frames} frames, ego {out.ego})", file=sys.stderr)
-        return 0
-    from .stream import stream_lines
-
-    predictor = _predictor(args, egos=args.egos, max_gap_s=args.max_gap)
-    print(f"stream: {predictor!r}; reading frames on stdin", file=sys.stderr)
-    stream_lines(predictor, sys.stdin, sys.stdout, strict=args.strict)
     return 0
 
 

@@ -26,6 +26,8 @@ _SCENE = {
     "include_robot": False,  # jrdb: add the robot as an agent
     "duration_s": 180.0,  # simulate: length of the café scene
     "people": 40,  # simulate: people arriving
+    "warmup_s": 0.0,  # simulate: seconds simulated before the scene (not in it)
+    "arrivals_until": 0.6,  # simulate: arrivals over this share of the simulated time
     "seed": 0,  # simulate: seed
 }
 

@@ -24,6 +24,8 @@ class SceneTable:
     include_robot: bool
     duration_s: float
     people: int
+    warmup_s: float
+    arrivals_until: float
     seed: int
 
 

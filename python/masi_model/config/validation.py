@@ -119,6 +119,11 @@ def _check_scenes(cfg: dict[str, Any]) -> None:
                 f"{section}.duration_s must be a finite number of seconds > 0, got "
                 f"{spec.get('duration_s')!r}"
             )
+        warm, share = spec.get("warmup_s"), spec.get("arrivals_until")
+        if spec and not (is_finite_number(warm) and warm >= 0):
+            raise ConfigError(f"{section}.warmup_s must be a finite number >= 0, got {warm!r}")
+        if spec and not (is_positive_number(share) and share <= 1):
+            raise ConfigError(f"{section}.arrivals_until must be in (0, 1], got {share!r}")
         people = spec.get("people")
         if spec and not (isinstance(people, int) and 1 <= people <= MAX_PEOPLE):
             raise ConfigError(

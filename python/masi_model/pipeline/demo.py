@@ -16,7 +16,17 @@ def demo_config(
     demo: dict[str, Any] = {
         "name": "masi demo: simulated café",
         "seed": seed,
-        "scene": {"source": "simulate", "duration_s": 180.0, "people": 40, "seed": seed},
+        # A café in use from the start to the end (120 s simulated before the scene, people
+        # arriving throughout): a chronological split then tests on the café it trained on,
+        # not on a café emptying after the arrivals end.
+        "scene": {
+            "source": "simulate",
+            "duration_s": 180.0,
+            "people": 67,
+            "warmup_s": 120.0,
+            "arrivals_until": 1.0,
+            "seed": seed,
+        },
         "samples": {
             "radii": [1.2, 3.7],
             "horizons_s": [3.2, 4.8],
@@ -29,7 +39,7 @@ def demo_config(
         "evaluate": {"batch_size": 128, "max_samples": 2000},
     }
     if quick:
-        demo["scene"].update(duration_s=60.0, people=12)
+        demo["scene"].update(duration_s=60.0, people=12, warmup_s=0.0, arrivals_until=0.6)
         demo["samples"].update(radii=[1.2, 3.7], horizons_s=[3.2], max_members=4, stride=10)
         demo["train"].update(
             epochs=1,

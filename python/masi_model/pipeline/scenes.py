@@ -70,6 +70,8 @@ def load_scenes(spec: SceneTable, where: str = "scene") -> list[Any]:
                 seed=int(spec.seed),
                 duration_s=float(spec.duration_s),
                 people=int(spec.people),
+                warmup_s=float(spec.warmup_s),
+                arrivals_until=float(spec.arrivals_until),
             )
         ]
     else:
@@ -156,12 +158,26 @@ def first_scene(roles: dict[str, list[Any]]) -> Any:
     raise ValueError("no scene was loaded")
 
 
-def simulate_scene(output: str | Path, *, seed: int, duration_s: float, people: int) -> Path:
+def simulate_scene(
+    output: str | Path,
+    *,
+    seed: int,
+    duration_s: float,
+    people: int,
+    warmup_s: float = 0.0,
+    arrivals_until: float = 0.6,
+) -> Path:
     """Simulate the café and save it as a .npz scene."""
     out = Path(output)
     if out.suffix.lower() != ".npz":
         raise ValueError(f"output {out} must end in .npz")
-    scene = masi_fast.simulate_cafe(seed=seed, duration_s=duration_s, people=people)
+    scene = masi_fast.simulate_cafe(
+        seed=seed,
+        duration_s=duration_s,
+        people=people,
+        warmup_s=warmup_s,
+        arrivals_until=arrivals_until,
+    )
     scene.save(out)
     print(f"simulated {scene!r} -> {out}")
     return out
