@@ -160,6 +160,8 @@ def test_huge_counts_and_negative_radius_are_clear_errors():
         mf.frame_samples(tracks, 1.2, 10**30)
     with pytest.raises(ValueError, match=told):
         mf.velocity_states(np.zeros((1, 3, 2, 2)), 10**30, 1, "c1", 1.0)
+    with pytest.raises(MemoryError, match="velocity_states"):  # a future is only output
+        mf.velocity_states(np.zeros((1, 3, 2, 2)), 2, 10**30, "c1", 1.0)
     with pytest.raises(ValueError, match="longer than the scene"):
         mf.build_samples(tracks, 1.2, 2**63 - 1, 2)  # the kernel's own check
     with pytest.raises(MemoryError):

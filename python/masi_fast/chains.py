@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -123,19 +124,27 @@ class Chains:
         return out.reshape(self.pair_shape)
 
 
+def _outside(at: tuple[int, ...], value: Any, variant: str) -> ValueError:
+    """The error of an index outside the dictionary, at its position in the array given."""
+    where = ", ".join(map(str, at))
+    top = impossible_index(variant)
+    return ValueError(f"indices[{where}] = {value} is outside the {variant} dictionary (0..{top})")
+
+
+#: The kernel's message for an index outside the dictionary: position (t, p) of the (T, P) view.
+_KERNEL_OUTSIDE = re.compile(r"indices\[(\d+), (\d+)\] = (\d+) is outside")
+
+
 def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]]:
     """(T, P) uint16 indices (a view when possible) and the pair shape."""
     arr = np.asarray(indices)
-    if arr.dtype != np.uint16:
+    if arr.dtype != np.uint16:  # uint16 is read in place; the kernel checks its values
         arr = as_int_array(arr, "indices")
-    top = impossible_index(variant)
-    if arr.size and (arr.min() < 0 or arr.max() > top):  # the position in the array given
-        at = tuple(int(i) for i in np.argwhere((arr < 0) | (arr > top))[0])
-        where = ", ".join(map(str, at))
-        raise ValueError(
-            f"indices[{where}] = {arr[at]} is outside the {variant} dictionary (0..{top})"
-        )
-    arr = arr.astype(np.uint16, copy=False)
+        top = impossible_index(variant)
+        if arr.size and (arr.min() < 0 or arr.max() > top):
+            at = tuple(int(i) for i in np.argwhere((arr < 0) | (arr > top))[0])
+            raise _outside(at, arr[at], variant)
+        arr = arr.astype(np.uint16)
     if arr.ndim == 0:
         raise ShapeError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
     pair_shape = tuple(int(n) for n in arr.shape[1:])
@@ -172,7 +181,15 @@ def qtc_chains(
         if not isinstance(value, bool | np.bool_):
             raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
     arr, pair_shape = _indices_2d(indices, variant)
-    states, first, last, offsets = _rs.qtc_chains(arr, variant, bool(validate), bool(collapse))
+    try:
+        states, first, last, offsets = _rs.qtc_chains(arr, variant, bool(validate), bool(collapse))
+    except ValueError as exc:  # uint16 input: name the position in the caller's shape
+        found = _KERNEL_OUTSIDE.match(str(exc))
+        if found is None:
+            raise
+        t, p, value = (int(g) for g in found.groups())
+        at = (t, *np.unravel_index(p, pair_shape)) if pair_shape else (t,)
+        raise _outside(tuple(int(i) for i in at), value, variant) from None
     return Chains(variant, states, first, last, offsets, pair_shape, bool(validate), bool(collapse))
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from . import _masi_fast as _rs
 from ._masi_fast import DTypeError, ShapeError
 from .qtc import _options as _qtc_options
-from .samples import _radius, _steps
+from .samples import _count, _radius, _steps
 
 
 def velocity_states(
@@ -51,7 +51,9 @@ def velocity_states(
     arr = np.asarray(windows)
     if arr.dtype.kind not in "fiu":
         raise DTypeError(f"windows must be a real float array (B, T, 1 + n*, 2), got {arr.dtype}")
-    h, f = _steps(history, "history"), _steps(future, "future", minimum=0)
+    # the history lies in the windows; the future is only the output's length (a huge one is
+    # a MemoryError naming the output)
+    h, f = _steps(history, "history"), _count(future, "future", minimum=0)
     if arr.ndim != 4 or arr.shape[3] != 2 or arr.shape[2] < 1 or arr.shape[1] < h:
         raise ShapeError(
             f"windows must have shape (B, T >= history = {h}, 1 + n*, 2), got {arr.shape}"
