@@ -256,7 +256,8 @@ def test_player_in_a_headless_browser(tmp_path):
     assert shown >= 10  # the ego's cluster is there, with the two members on one spot
 
 
-NODE_TRAILS = r"""
+#: The page's script run by node on a stubbed canvas and document (the player's elements).
+NODE_PAGE = r"""
 const fs = require("fs");
 const page = fs.readFileSync(process.argv[1], "utf8");
 const script = page.split("<script>").pop().split("</script>")[0];
@@ -267,6 +268,11 @@ const els = {};
 global.document = {getElementById: id =>
   els[id] = els[id] || {id, width: 760, height: 520, style: {}, getContext: canvas}};
 global.setInterval = () => 0; global.clearInterval = () => {};
+"""
+
+NODE_TRAILS = (
+    NODE_PAGE
+    + r"""
 const trails = [];
 eval(script + `;
 line = (pts, color) => { if (color === "#bbb") trails[trails.length - 1].push(
@@ -274,6 +280,7 @@ line = (pts, color) => { if (color === "#bbb") trails[trails.length - 1].push(
 for (let i = 0; i < D.frames.length; i++) { trails.push([]); draw(i); }`);
 console.log(JSON.stringify(trails));
 """
+)
 
 
 def test_player_draws_trails_between_its_pictures(tmp_path):
@@ -299,22 +306,15 @@ def test_player_draws_trails_between_its_pictures(tmp_path):
     assert late and all(points == [1] * (span + 1) for points in late), late
 
 
-NODE_CLOCKS = r"""
-const fs = require("fs");
-const page = fs.readFileSync(process.argv[1], "utf8");
-const script = page.split("<script>").pop().split("</script>")[0];
-const stub = k => k === "measureText" ? (s => ({width: 6 * s.length})) : () => {};
-const canvas = () => new Proxy({}, {get: (t, k) => k in t ? t[k] : stub(k),
-  set: (t, k, v) => (t[k] = v, true)});
-const els = {};
-global.document = {getElementById: id =>
-  els[id] = els[id] || {id, width: 760, height: 520, style: {}, getContext: canvas}};
-global.setInterval = () => 0; global.clearInterval = () => {};
+NODE_CLOCKS = (
+    NODE_PAGE
+    + r"""
 const clocks = [];
 eval(script + `;
 for (let i = 0; i < D.frames.length; i++) { draw(i); clocks.push(els.clock.textContent); }`);
 console.log(JSON.stringify(clocks));
 """
+)
 
 
 def test_player_counts_the_agents_outside_its_view(tmp_path):
