@@ -214,7 +214,13 @@ def test_review_findings_on_names(tmp_path, capsys):
     inside = f"{NAME}/train/ts_R3.7_T4.8/checkpoints/best.pt"
     assert pretrained.resolve(inside) == pretrained.checkpoint_path(inside)
     assert Predictor.load(inside).radius == 3.7
-    for bad, told in ((f"{NAME}/nope.pt", "has no file 'nope.pt'"), (f"{NAME}/../x", "no file")):
+    bad_names = (
+        (f"{NAME}/nope.pt", "has no file 'nope.pt'"),
+        (f"{NAME}/../x", "no file"),
+        (f"{NAME}//etc/hostname", "no file '/etc/hostname'"),  # Path / "/x" left the set
+        (f"{NAME}/", "no file ''"),  # recorded as pretrained:ethucy//train/... then refused
+    )
+    for bad, told in bad_names:
         with pytest.raises(FileNotFoundError, match=told):
             pretrained.resolve(bad)
     scene = tmp_path / "s.txt"
@@ -225,6 +231,12 @@ def test_review_findings_on_names(tmp_path, capsys):
     with pytest.raises(config.ConfigError, match="train.init = 'pretrained:nope': no pretrained"):
         run_all(cfg, tmp_path / "run")
     assert not (tmp_path / "run").exists()  # refused before any work
+    lines = json.dumps({"t": 0.0, "agents": [{"id": "a", "x": 0.0, "y": 0.0}]}) + "\n"
+    ran = subprocess.run(
+        [sys.executable, "-m", "masi_model.cli", "stream", "--model", NAME, "--framework", "qtc4"],
+        input=lines, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert ran.returncode == 0 and "qtc4_R1.2_T4.8" in ran.stderr, ran.stderr
     afile = tmp_path / "afile"
     afile.write_text("mine")
     assert main(["evaluate", "--model", NAME, "--scene", str(scene), "--out", str(afile)]) == 1

@@ -193,10 +193,14 @@ def _drawn_area(data) -> list[float]:
     return [x0, x1, y0, y1]
 
 
-def _clock(fr, area) -> str:
-    """The clock line of a picture: time, agents, and how many lie outside the area."""
+def _clock(fr, area, width: int, height: int) -> str:
+    """The clock line of a picture: time, agents, and how many lie beyond the canvas that
+    draws ``area`` (its scale the tighter axis', a margin of 12 pixels)."""
     x0, x1, y0, y1 = area
-    out = sum(not (x0 <= a[2] <= x1 and y0 <= a[3] <= y1) for a in fr["agents"])
+    s = min((width - 24) / (x1 - x0), (height - 24) / (y1 - y0))
+    xs = [12 + (a[2] - x0) * s for a in fr["agents"]]
+    ys = [height - 12 - (a[3] - y0) * s for a in fr["agents"]]
+    out = sum(not (0 <= x <= width and 0 <= y <= height) for x, y in zip(xs, ys))
     beyond = f"; {out} outside the view" if out else ""
     return f"t = {fr['t']:.1f} s  ({len(fr['agents'])} agents{beyond})"
 
@@ -210,7 +214,7 @@ def test_player_in_a_headless_browser(tmp_path):
     # It loads: no script error, the title, the slider's range, the first frame drawn.
     assert got["errors"] == []
     assert got["title"] == data["title"] and got["max"] == len(frames) - 1
-    clock = [_clock(fr, _drawn_area(data)) for fr in frames]
+    clock = [_clock(fr, _drawn_area(data), got["width"], got["height"]) for fr in frames]
     assert got["first"] == clock[0]
     # The slider seeks: every frame, its clock and panel.
     assert [f["value"] for f in got["frames"]] == list(range(len(frames)))
@@ -335,6 +339,8 @@ def test_player_counts_the_agents_outside_its_view(tmp_path):
         [node, "-e", NODE_CLOCKS, str(cut)], capture_output=True, text=True, timeout=60, check=True
     )
     clocks = json.loads(run.stdout)
-    want = [_clock(fr, small["view"]) for fr in small["frames"]]
+    want = [_clock(fr, small["view"], 760, 520) for fr in small["frames"]]  # node's canvas
     assert clocks == want
-    assert sum("outside the view" in c for c in clocks) == len(clocks)  # the room is larger
+    assert all("outside the view" in c for c in clocks)  # the room is larger
+    # the canvas is wider than the 2 m x 2 m view: agents in that strip are drawn, not outside
+    assert [_clock(fr, small["view"], 10**6, 520) for fr in small["frames"]] != want

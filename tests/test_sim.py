@@ -128,6 +128,11 @@ def test_a_steady_cafe_after_a_warm_up():
     assert sorted(m for g in meta["groups"] for m in g) == list(range(n))
     assert (meta["warmup_s"], meta["arrivals_until"]) == (60.0, 1.0)
     assert "warmup_s=60" in warm.source
+    # Only those who left during the warm-up go: visitors yet to enter stay, as without one.
+    waiting = masi_fast.simulate_cafe(
+        seed=2, duration_s=20.0, people=20, warmup_s=5.0, arrivals_until=1.0
+    )
+    assert (waiting.kinds == "person").sum() == 20 and "waiting" in waiting.meta["final_states"]
     # The defaults are the front-loaded café of before: every visitor in the scene, no key.
     front = masi_fast.simulate_cafe(seed=3, duration_s=20.0, people=8, warmup_s=0.0)
     assert "warmup_s" not in front.meta and "warmup_s" not in front.source

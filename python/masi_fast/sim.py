@@ -84,15 +84,18 @@ def simulate_cafe(
             ``arrivals_until = 1`` the café is already in use when the scene starts and
             people keep arriving to its end, so every part of its time is alike (a
             chronological split then tests on the café it trained on). Visitors who left
-            during the warm-up are not in the scene.
+            during the warm-up are not in the scene (those not yet arrived at its end are, as
+            columns without a position, as without a warm-up).
         arrivals_until: the share of the simulated time (warm-up included) over which
             arrivals are spread, in (0, 1]; the default 0.6 fills and then empties the café.
         progress: show a tqdm progress bar (when tqdm is installed).
 
     Returns:
         Scene with one "person" column per visitor (ids "p000", ...; NaN before arrival and
-        after leaving), then the café's key objects as static "object" columns.
-        ``meta`` holds the seed, the groups (lists of visitor indices), per-visitor choices
+        after leaving; with a warm-up, those who left before the scene starts are left out,
+        the others keep their numbers), then the café's key objects as static "object"
+        columns.
+        ``meta`` holds the seed, the groups (lists of person columns), per-visitor choices
         (``takeaway``, ``water``), the table each visitor sat at (``tables``, None if none)
         and each visitor's state at the end (``final_states``: "waiting" to enter,
         "ordering", "pickup", "water", "to_seat", "seated", "leaving" or "gone").
@@ -132,17 +135,25 @@ def simulate_cafe(
 
     source = f"simulate_cafe(seed={int(seed)}, duration_s={dur:g}, people={int(people)}"
     head = {"simulator": f"jupedsim {getattr(jps, '__version__', '?')}", "seed": int(seed)}
-    return _scene(tracks[skip:], cafe, source, head, (warm, share)).with_objects(objects)
+    seen = np.isfinite(tracks[..., 0])
+    gone = seen[:skip].any(axis=0) & ~seen[skip:].any(axis=0)  # left during the warm-up
+    scene = _scene(tracks[skip:], np.flatnonzero(~gone), cafe, source, head, (warm, share))
+    return scene.with_objects(objects)
 
 
 def _scene(
-    tracks: np.ndarray, cafe: _Cafe, source: str, head: dict, options: tuple[float, float]
+    tracks: np.ndarray,
+    kept: np.ndarray,
+    cafe: _Cafe,
+    source: str,
+    head: dict,
+    options: tuple[float, float],
 ) -> Scene:
-    """The scene of the frames kept: every visitor, less those gone during a warm-up (and
-    their entries in ``meta``, which starts with ``head``), and the options (warm-up,
-    arrivals' share) that are not the defaults."""
-    (warm, share), visitors, skip = options, cafe.visitors, options[0] > 0
-    kept = [i for i in range(len(visitors)) if not skip or np.isfinite(tracks[:, i, 0]).any()]
+    """The scene of the frames kept and the visitors ``kept`` (their columns and their entries
+    in ``meta``, which starts with ``head``; groups as column positions), and the options
+    (warm-up, arrivals' share) that are not the defaults."""
+    (warm, share), visitors = options, cafe.visitors
+    kept = [int(i) for i in kept]
     column = {v: k for k, v in enumerate(kept)}
     groups = ([column[m] for m in g if m in column] for g in cafe.groups)
     meta: dict[str, Any] = {

@@ -15,7 +15,7 @@ from typing import Any
 
 import masi_fast
 
-from .frameworks import PREDICTORS
+from .frameworks import PREDICTORS, predictor_name
 
 EPILOG_CONFIG = (
     "Configs for the paper's experiments ship in the repository's configs/ folder "
@@ -50,6 +50,13 @@ def _add_run_args(
     p.add_argument("--out", "-o", required=out_required, help="run directory (created if missing)")
 
 
+def _framework(name: str) -> str:
+    try:
+        return predictor_name(name)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--model",
@@ -61,9 +68,10 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--framework",
-        choices=PREDICTORS,
-        help="which of the run's models (default: F^ts when trained, else the first); cv and "
-        "persist are the baselines with the run's window",
+        type=_framework,
+        help=f"which of the run's models: {', '.join(PREDICTORS)} or an alias such as qtc4 "
+        "(default: F^ts when trained, else the first); cv and persist are the baselines with "
+        "the run's window",
     )
     p.add_argument("--radius", type=float, help="choose the experiment by its R (m)")
     p.add_argument("--horizon", type=float, help="choose the experiment by its T_f (s)")

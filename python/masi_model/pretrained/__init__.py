@@ -44,15 +44,17 @@ def resolve(source: str | os.PathLike) -> Path:
     started), else ``source`` itself as a path."""
     if not is_name(source):
         return Path(source)
-    name, _, rest = str(source)[len(PREFIX) :].partition("/")
+    name, slash, rest = str(source)[len(PREFIX) :].partition("/")
     path = ROOT / name
     if not name or not (path / "card.json").is_file():
         have = ", ".join(PREFIX + n for n in available()) or "none"
         raise FileNotFoundError(f"no pretrained set {PREFIX + name!r}; masi ships: {have}")
-    inside = path / rest
-    if rest and (".." in Path(rest).parts or not inside.exists()):
+    if not slash:
+        return path
+    inside = path / rest  # a relative path in the set: no "", "/...", ".." (outside it)
+    if not rest or rest.startswith("/") or ".." in Path(rest).parts or not inside.exists():
         raise FileNotFoundError(f"{source!r}: the set {PREFIX + name} has no file {rest!r}")
-    return inside if rest else path
+    return inside
 
 
 def checkpoint_path(source: str | os.PathLike) -> Path:
