@@ -96,7 +96,10 @@ def _choices(parser, command: str, option: str) -> tuple:
 
 def test_cli_choices_come_from_the_vocabularies():
     parser = build_parser()
-    assert _choices(parser, "stream", "--framework") == PREDICTORS
+    # --framework takes the predictors' vocabulary and its aliases (frameworks.predictor_name)
+    for name, want in [(p, p) for p in PREDICTORS] + [("qtc4", "QTC-4"), ("CV", "cv")]:
+        args = parser.parse_args(["stream", "--model", "m", "--framework", name])
+        assert args.framework == want
     assert _choices(parser, "encode", "--variant") == masi_fast.VARIANTS
     assert _choices(parser, "encode", "--definition") == masi_fast.DEFINITIONS
 
