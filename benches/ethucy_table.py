@@ -33,12 +33,14 @@ HEADER = (
 
 
 def _entries(run: Path) -> dict[tuple[str, float], dict]:
+    """The test entries of a run by (framework, R): its configs have one T_f, and a run of
+    several is refused (one entry would silently replace another)."""
     data = json.loads((run / "metrics.json").read_text())
-    return {
-        (e["framework"], float(e["radius_m"])): e
-        for e in data["results"]
-        if e.get("test_on", "split") == "split"
-    }
+    split = [e for e in data["results"] if e.get("test_on", "split") == "split"]
+    horizons = sorted({float(e["horizon_s"]) for e in split})
+    if len(horizons) > 1:
+        raise SystemExit(f"{run}: several T_f ({horizons}); this table takes runs of one")
+    return {(e["framework"], float(e["radius_m"])): e for e in split}
 
 
 def _pair(a: float | None, b: float | None) -> str:

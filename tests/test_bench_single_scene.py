@@ -125,3 +125,20 @@ def test_finetune_table_counts_only_scenes_it_can_compare(tmp_path, load_bench, 
     run(tmp_path / "tuned" / "b", 4.8, 2.0)
     text = table.table(tmp_path / "scratch", tmp_path / "tuned", "pretrained:ethucy")
     assert "QTC-4 d_qtc_mean: 0 of 1" in text and "ts,1 ade_ego: 0 of 1" in text
+
+
+def test_ethucy_table_refuses_runs_of_several_horizons(tmp_path, load_bench):
+    """Its entries are keyed by (framework, R): a run of two T_f let one replace the other
+    silently (a review's finding; every configs/ethucy_*.toml has one T_f)."""
+    import json
+
+    table = load_bench("ethucy_table")
+    rows = [
+        {"framework": "ts,1", "radius_m": 1.2, "horizon_s": h, "d_qtc_mean": 1.0}
+        for h in (3.2, 4.8)
+    ]
+    (tmp_path / "metrics.json").write_text(json.dumps({"results": rows}))
+    with pytest.raises(SystemExit, match="several T_f"):
+        table._entries(tmp_path)
+    (tmp_path / "metrics.json").write_text(json.dumps({"results": rows[:1]}))
+    assert list(table._entries(tmp_path)) == [("ts,1", 1.2)]
