@@ -283,7 +283,13 @@ def test_pretrain_ethucy_is_the_shipped_sets_config():
 def test_shift_cafe_to_ethucy_trains_on_the_cafe_and_tests_on_all_of_ethucy():
     cfg = config.load(CONFIGS / "shift_cafe_to_ethucy.toml").to_dict()
     assert cfg["scene"] == dict(
-        config.DEFAULTS["scene"], source="simulate", duration_s=600.0, people=80, fps=2.5
+        config.DEFAULTS["scene"],
+        source="simulate",
+        duration_s=600.0,
+        people=160,
+        warmup_s=120.0,  # a café in use throughout (the README says why)
+        arrivals_until=1.0,
+        fps=2.5,
     )
     want = CONFIGS.parent.parent / "shared" / "data" / "ethucy" / "all_data"
     assert cfg["test_scene"] == dict(
