@@ -241,3 +241,31 @@ def test_review_findings_on_names(tmp_path, capsys):
     afile.write_text("mine")
     assert main(["evaluate", "--model", NAME, "--scene", str(scene), "--out", str(afile)]) == 1
     assert "--out" in capsys.readouterr().err and afile.read_text() == "mine"
+
+
+def test_a_set_of_other_windows_is_refused_before_any_training(tmp_path):
+    """A train.init set whose windows differ from the run's (here the scene resampled to 5 fps:
+    T_f 4.8 s is 24 steps, the set's 12) was refused only when that experiment's training
+    started, after the experiments before it had trained in full (a review's finding)."""
+    from masi_model import config
+    from masi_model.pipeline.running import run_all
+
+    excerpt = Path(__file__).parent / "data" / "ethucy" / "crowds_zara01_excerpt.txt"
+    cfg = config.resolve(
+        {
+            "scene": {"source": "ethucy", "path": str(excerpt), "fps": 5.0},
+            "samples": {
+                "radii": [1.2],
+                "horizons_s": [4.8],
+                "history_qtc": 8,
+                "history_ts": 8,
+                "max_members": 8,
+            },
+            "train": {"init": NAME, "frameworks": ["QTC-4", "ts"], "epochs": 1},
+        }
+    )
+    told = r"differs from experiment qtc4_R1.2_T4.8 in future 12 \(this run: 24\):"
+    with pytest.raises(config.ConfigError, match=told):
+        run_all(cfg, tmp_path / "run")
+    trained = list((tmp_path / "run").glob("train/*/checkpoints/*.pt"))
+    assert trained == []  # refused before the first experiment trained

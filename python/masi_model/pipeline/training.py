@@ -110,6 +110,32 @@ def init_root(cfg: RunConfig) -> Path:
     return root
 
 
+def _check_init_shape(cfg: RunConfig, exp: Experiment, path: Path) -> None:
+    """Refuse, before any experiment trains, a ``train.init`` checkpoint of another window or
+    size than ``exp``'s (the full check of its options comes when its training starts)."""
+    from ..training.checkpoints import load_checkpoint
+
+    theirs = load_checkpoint(path, "cpu").get("model_args", {})
+    ts = exp.framework == "ts"
+    want = {
+        "n_series": None if exp.n_members is None else exp.n_members + (1 if ts else 0),
+        "history": exp.history,
+        "future": exp.future,
+        "hidden": cfg.train.hidden,
+    }
+    diff = [
+        f"{k} {theirs.get(k)} (this run: {v})"
+        for k, v in want.items()
+        if v is not None and theirs.get(k) != v
+    ]
+    if diff:
+        raise cfgmod.ConfigError(
+            f"train.init = {cfg.train.init!r}: {path} differs from experiment {exp.key} in "
+            f"{', '.join(diff)}: start from a model of the same windows (T_h, T_f at the same "
+            "fps, n*) and size"
+        )
+
+
 def check_device(cfg: RunConfig) -> None:
     """Fail before any work when train.device asks for a GPU that is not there."""
     from ..model.devices import resolve_device
@@ -134,7 +160,7 @@ def train(cfg: RunConfig, out: Path) -> dict[str, Any]:
     for exp in exps:  # refuse before the saved config is replaced
         run.check_training_data(cfg, exp.key, record=False)
         if cfg.train.init:
-            init_checkpoint(cfg, exp)
+            _check_init_shape(cfg, exp, init_checkpoint(cfg, exp))
         _check_resumable(cfg, exp, run.train_dir(exp.key))
     run.save_config(cfg)
     results = {}
