@@ -115,7 +115,7 @@ def test_fine_tuning_starts_from_the_name():
 
     name = init_name(cfg, exp)
     assert name == f"{NAME}/train/ts_R3.7_T4.8/checkpoints/best.pt"
-    assert pretrained.checkpoint_path(name) == path
+    assert pretrained.resolve(name) == path
     again = DARNN(**{**shipped.init_args, "own_frame": True})
     by_name = load_init(TrainConfig.recommended("ts", init=name), again, torch.device("cpu"))
     assert by_name["sha256"] == record["sha256"]
@@ -212,7 +212,7 @@ def test_review_findings_on_names(tmp_path, capsys):
     with pytest.raises(ValueError, match="'ts', 'QTC-4', 'QTC-6', 'cv', 'persist'"):
         Predictor.load(NAME, framework="qtc5")
     inside = f"{NAME}/train/ts_R3.7_T4.8/checkpoints/best.pt"
-    assert pretrained.resolve(inside) == pretrained.checkpoint_path(inside)
+    assert pretrained.resolve(inside) == pretrained.resolve(NAME) / inside.split("/", 1)[1]
     assert Predictor.load(inside).radius == 3.7
     bad_names = (
         (f"{NAME}/nope.pt", "has no file 'nope.pt'"),

@@ -21,7 +21,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,15 +123,17 @@ class Chains:
         return out.reshape(self.pair_shape)
 
 
-def _outside(at: tuple[int, ...], value: Any, variant: str) -> ValueError:
-    """The error of an index outside the dictionary, at its position in the array given."""
-    where = ", ".join(map(str, at))
+def _outside(arr: np.ndarray, variant: str) -> ValueError | None:
+    """The error of the first index of ``arr`` outside the dictionary, at its position in
+    the array given (None when every index is inside)."""
     top = impossible_index(variant)
-    return ValueError(f"indices[{where}] = {value} is outside the {variant} dictionary (0..{top})")
-
-
-#: The kernel's message for an index outside the dictionary: position (t, p) of the (T, P) view.
-_KERNEL_OUTSIDE = re.compile(r"indices\[(\d+), (\d+)\] = (\d+) is outside")
+    if not arr.size or (arr.min() >= 0 and arr.max() <= top):
+        return None
+    at = tuple(int(i) for i in np.argwhere((arr < 0) | (arr > top))[0])
+    where = ", ".join(map(str, at))
+    return ValueError(
+        f"indices[{where}] = {arr[at]} is outside the {variant} dictionary (0..{top})"
+    )
 
 
 def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -140,10 +141,9 @@ def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]
     arr = np.asarray(indices)
     if arr.dtype != np.uint16:  # uint16 is read in place; the kernel checks its values
         arr = as_int_array(arr, "indices")
-        top = impossible_index(variant)
-        if arr.size and (arr.min() < 0 or arr.max() > top):
-            at = tuple(int(i) for i in np.argwhere((arr < 0) | (arr > top))[0])
-            raise _outside(at, arr[at], variant)
+        err = _outside(arr, variant)
+        if err is not None:
+            raise err
         arr = arr.astype(np.uint16)
     if arr.ndim == 0:
         raise ShapeError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
@@ -183,13 +183,11 @@ def qtc_chains(
     arr, pair_shape = _indices_2d(indices, variant)
     try:
         states, first, last, offsets = _rs.qtc_chains(arr, variant, bool(validate), bool(collapse))
-    except ValueError as exc:  # uint16 input: name the position in the caller's shape
-        found = _KERNEL_OUTSIDE.match(str(exc))
-        if found is None:
+    except ValueError:  # uint16 input: the position in the caller's shape, not the (T, P) view's
+        err = _outside(arr.reshape(arr.shape[:1] + pair_shape), variant)
+        if err is None:
             raise
-        t, p, value = (int(g) for g in found.groups())
-        at = (t, *np.unravel_index(p, pair_shape)) if pair_shape else (t,)
-        raise _outside(tuple(int(i) for i in at), value, variant) from None
+        raise err from None
     return Chains(variant, states, first, last, offsets, pair_shape, bool(validate), bool(collapse))
 
 

@@ -57,12 +57,6 @@ def resolve(source: str | os.PathLike) -> Path:
     return inside
 
 
-def checkpoint_path(source: str | os.PathLike) -> Path:
-    """A checkpoint named as a path, or inside a shipped set as ``pretrained:<name>/<file in
-    it>`` (so that a run records where it started wherever the package is installed)."""
-    return resolve(source)
-
-
 def card(name: str) -> dict[str, Any]:
     """The card (``card.json``) of a shipped set, by name (with or without the prefix)."""
     path = resolve(name if is_name(name) else PREFIX + name)

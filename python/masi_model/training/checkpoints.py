@@ -313,9 +313,9 @@ def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str,
     """Load ``cfg.init``'s weights into ``model``; what the run records of where it started."""
     import hashlib
 
-    from ..pretrained import checkpoint_path
+    from ..pretrained import resolve
 
-    path = checkpoint_path(str(cfg.init))
+    path = resolve(str(cfg.init))  # a path, or pretrained:<set>/<file in it>
     ck = load_checkpoint(path, device)
     try:  # the checkpoint's arguments with today's defaults (options added since it was made)
         theirs = DARNN(**ck["model_args"]).init_args
