@@ -50,8 +50,8 @@ impl Packed<'_> {
 }
 
 /// `out (rows, n) += x (rows, k) w (k, n)`, x and out row-major. Each output adds its sum
-/// over k, taken in order from zero, whatever the path: tiles of 4 rows x one block (sums in
-/// registers, the 16 columns vectorised), the rows left one at a time over 4 blocks at once
+/// over k, taken in order from zero, whatever the path: tiles of 6, then 4 rows x one block
+/// (sums in registers, the 16 columns vectorised), the rows left one at a time over 4 blocks at once
 /// (8 independent sums), then block by block.
 #[inline(always)]
 pub fn gemm_acc(x: &[f32], w: Packed, out: &mut [f32]) {
@@ -62,6 +62,21 @@ pub fn gemm_acc(x: &[f32], w: Packed, out: &mut [f32]) {
     let rows = (x.len() / k).min(out.len() / n);
     let blocks = n.div_ceil(TILE);
     let mut i = 0;
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        while i + 6 <= rows {
+            let xs = [0, 1, 2, 3, 4, 5].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
+            for jb in 0..blocks {
+                // SAFETY: the CPU has AVX2 and FMA; each row of xs has k values, as many as
+                // the block has rows.
+                let sums = unsafe { tile6(xs, w.block(jb)) };
+                for (r, s) in sums.iter().enumerate() {
+                    add_block(s, &mut out[(i + r) * n..(i + r + 1) * n], jb);
+                }
+            }
+            i += 6;
+        }
+    }
     while i + 4 <= rows {
         let xs = [0, 1, 2, 3].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
         for jb in 0..blocks {
@@ -95,6 +110,41 @@ fn add_block(sums: &[f32; TILE], row: &mut [f32], jb: usize) {
     for (o, v) in row[j..(j + TILE).min(n)].iter_mut().zip(sums) {
         *o += v;
     }
+}
+
+/// The sums over k of 6 rows times one block, by AVX2 and FMA: 12 sums in registers, enough
+/// independent chains to keep both FMA units busy through their latency (a 4-row tile's 8
+/// are not). The same fused multiply-adds in the same order as [`tile4`] and [`row1`]
+/// (`mul_add` is one rounding, as `vfmadd` is), so the same bits. Written with intrinsics:
+/// the compiler's own version of this loop spills its sums to the stack.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA; every row of `xs` must hold `block.len() / TILE` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn tile6(xs: [&[f32]; 6], block: &[f32]) -> [[f32; TILE]; 6] {
+    use std::arch::x86_64::{_mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps};
+    use std::arch::x86_64::{_mm256_setzero_ps, _mm256_storeu_ps};
+    let k = block.len() / TILE;
+    let x = xs.map(|r| r.as_ptr());
+    let w = block.as_ptr();
+    let mut acc = [_mm256_setzero_ps(); 12];
+    for kk in 0..k {
+        let w0 = _mm256_loadu_ps(w.add(kk * TILE));
+        let w1 = _mm256_loadu_ps(w.add(kk * TILE + 8));
+        for r in 0..6 {
+            let v = _mm256_set1_ps(*x[r].add(kk));
+            acc[2 * r] = _mm256_fmadd_ps(v, w0, acc[2 * r]);
+            acc[2 * r + 1] = _mm256_fmadd_ps(v, w1, acc[2 * r + 1]);
+        }
+    }
+    let mut out = [[0.0f32; TILE]; 6];
+    for (r, o) in out.iter_mut().enumerate() {
+        _mm256_storeu_ps(o.as_mut_ptr(), acc[2 * r]);
+        _mm256_storeu_ps(o.as_mut_ptr().add(8), acc[2 * r + 1]);
+    }
+    out
 }
 
 /// The sums over k of 4 rows times one block.

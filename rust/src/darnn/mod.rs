@@ -37,9 +37,10 @@ use crate::error::{filled, shape_str, KernelError, KernelResult};
 use skip::ChunkSkip;
 use steps::Buffers;
 
-/// Samples per unit of work: enough rows for the 4-row product tiles, few enough that two
+/// Samples per unit of work: one 6-row product tile (measured against 8 and 12: the weights
+/// read once per step and sample block, a chunk's context maps within L2), few enough that two
 /// threads share a frame's egos evenly.
-const CHUNK: usize = 8;
+const CHUNK: usize = 6;
 
 fn poisoned() -> KernelError {
     KernelError::Value("DA-RNN: a prediction thread failed".into())

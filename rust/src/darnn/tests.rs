@@ -94,6 +94,10 @@ fn gemm_matches_the_naive_product() {
         (1, 128, 64),
         (8, 64, 152),
         (6, 16, 31),
+        (6, 128, 256),
+        (10, 64, 408),
+        (12, 45, 256),
+        (13, 19, 16),
         (8, 64, 18),
         (4, 5, 23),
     ] {
@@ -131,7 +135,7 @@ fn gemm_matches_the_naive_product() {
             );
         }
         // the same sums whatever the tile: each row alone (the one-row path) gives the bits
-        // the row got among the others (4-row tiles, their 8- and end-columns)
+        // the row got among the others (6- and 4-row tiles, their 8- and end-columns)
         for i in 0..rows {
             let mut alone = start[i * n..(i + 1) * n].to_vec();
             math::gemm_acc(&x[i * k..(i + 1) * k], operand(0, k), &mut alone);
