@@ -4,6 +4,8 @@ Run:  python benches/bench_stream.py                      (the demo's F^ts archi
       python benches/bench_stream.py --model runs/demo    (the demo's trained F^ts model)
       python benches/bench_stream.py --paced 0.02         (the cores idle 20 ms before each
                                                            frame, as a robot's between frames)
+      python benches/bench_stream.py --kernel 300          (also the Rust kernel alone, 300
+                                                           calls on each count's last batch)
 
 A synthetic café stream at 15 Hz: ``--agents`` people (default 20, 60 and 150) in a 16 m x 10 m
 room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
@@ -160,6 +162,7 @@ def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[
     lat = {p.name: [] for p in preds}
     net = {p.name: [] for p in preds}
     egos = []
+    last: dict[str, Any] = {}
     for p in preds:
         p.reset()
     rng = np.random.default_rng(args.seed)
@@ -174,12 +177,44 @@ def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[
             t0 = time.perf_counter()
             out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
             dt = time.perf_counter() - t0
+            last[p.name] = out
             if f >= args.warmup:
                 lat[p.name].append(dt)
                 net[p.name].append(out.model_seconds)
                 if p is preds[0]:
                     egos.append(len(out.egos))
-    return {"lat": lat, "net": net, "egos": int(np.median(egos)) if egos else 0}
+    return {"lat": lat, "net": net, "egos": int(np.median(egos)) if egos else 0, "last": last}
+
+
+def _kernel_alone(preds: list[Predictor], res: dict[str, Any], calls: int) -> None:
+    """The Rust kernel alone on the last frame's batch of every Rust predictor for every agent,
+    ``calls`` times in a loop: its 10th percentile and median, steadier than a whole frame's
+    latency on a noisy machine (what changes in the kernel shows here first)."""
+    from masi_model.model import fast
+
+    print(f"kernel alone, {calls} calls on the last frame's batch: p10 / median")
+    for p in preds:
+        batch = getattr(res["last"].get(p.name), "inputs", None)
+        if "rust" not in p.name or "1 ego" in p.name or batch is None:
+            continue
+        times = []
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            _kernel_once(fast, p.model, batch)
+            times.append(time.perf_counter() - t0)
+        ms = 1e3 * np.array(times)
+        p10, med, n = np.percentile(ms, 10), np.median(ms), len(batch["x"])
+        print(f"{p.name:>17} {p10:7.2f}ms {med:7.2f}ms  ({n} samples)")
+
+
+def _kernel_once(fast: Any, model: Any, batch: dict[str, Any]) -> None:
+    """One kernel call on a frame's batch, as the stream makes it (F^QTC: forward and decoding
+    in one call, with the velocity prior where the model reads it)."""
+    if model.categorical:
+        prior = batch.get("prior") if model.velocity_skip else None
+        fast.forward_decoded(model, batch["x"], prior)
+    else:
+        fast.forward(model, batch["x"], batch["x_mask"], "rust")
 
 
 def _report(preds: list[Predictor], agents: int, res: dict[str, Any]) -> None:
@@ -216,6 +251,13 @@ def main() -> None:
     p.add_argument("--qtc6", action="store_true", help="also F^QTC-6 (factored, 730 states)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
+        "--kernel",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also time the Rust kernel alone, N calls on each count's last batch (default 0)",
+    )
+    p.add_argument(
         "--paced",
         type=float,
         default=0.0,
@@ -232,6 +274,8 @@ def main() -> None:
     args = p.parse_args()
     if not args.paced >= 0:
         p.error(f"--paced must be a number of seconds >= 0, got {args.paced}")
+    if args.kernel < 0:
+        p.error(f"--kernel must be a number of calls >= 0, got {args.kernel}")
     torch.set_num_threads(args.threads)
     preds = _predictors(args)
     print(
@@ -244,7 +288,10 @@ def main() -> None:
     load0, busy0 = os.getloadavg(), _busy_jiffies()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     for agents in args.agents:
-        _report(preds, agents, _run(preds, agents, args))
+        res = _run(preds, agents, args)
+        _report(preds, agents, res)
+        if args.kernel:
+            _kernel_alone(preds, res, args.kernel)
     wall = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     busy1, load1 = _busy_jiffies(), os.getloadavg()
