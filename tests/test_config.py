@@ -477,6 +477,11 @@ def test_the_simulated_cafes_warm_up_and_arrivals():
         ({"warmup_s": -1.0}, "scene.warmup_s must be a finite number >= 0"),
         ({"arrivals_until": 0.0}, r"scene.arrivals_until must be in \(0, 1\]"),
         ({"arrivals_until": 1.01}, r"scene.arrivals_until must be in \(0, 1\]"),
+        # more than a day simulated: refused here, not as numpy's "maximum dimension" later
+        ({"warmup_s": 1e20}, r"scene.warmup_s \+ scene.duration_s must be at most 86,400"),
+        ({"warmup_s": 86_300.0, "duration_s": 101.0}, "at most 86,400 seconds"),
     ):
         with pytest.raises(cfgmod.ConfigError, match=told):
             cfgmod.resolve({"scene": bad})
+    day = cfgmod.resolve({"scene": {"warmup_s": 86_300.0, "duration_s": 100.0}}).scene
+    assert day.warmup_s + day.duration_s == 86_400.0

@@ -127,7 +127,7 @@ def test_a_steady_cafe_after_a_warm_up():
     assert len(meta["final_states"]) == len(meta["takeaway"]) == len(meta["tables"]) == n
     assert sorted(m for g in meta["groups"] for m in g) == list(range(n))
     assert (meta["warmup_s"], meta["arrivals_until"]) == (60.0, 1.0)
-    assert "warmup_s=60" in warm.source
+    assert "warmup_s=60.0, arrivals_until=1.0" in warm.source
     # Only those who left during the warm-up go: visitors yet to enter stay, as without one.
     waiting = masi_fast.simulate_cafe(
         seed=2, duration_s=20.0, people=20, warmup_s=5.0, arrivals_until=1.0
@@ -141,6 +141,25 @@ def test_a_steady_cafe_after_a_warm_up():
         ({"warmup_s": float("nan")}, "warmup_s must be a finite number >= 0"),
         ({"arrivals_until": 0.0}, "arrivals_until must be"),
         ({"arrivals_until": 1.5}, r"arrivals_until must be in \(0, 1\]"),
+        ({"warmup_s": 1e20}, r"warmup_s \+ duration_s must be at most 86,400 seconds"),
+        ({"duration_s": 86_400.5}, r"warmup_s \+ duration_s must be at most 86,400 seconds"),
     ):
         with pytest.raises(ValueError, match=told):
-            masi_fast.simulate_cafe(duration_s=1.0, people=1, **bad)
+            masi_fast.simulate_cafe(**{"duration_s": 1.0, "people": 1, **bad})
+    for bad in ({"arrivals_until": "0.5"}, {"duration_s": "5"}, {"warmup_s": "5"}):
+        with pytest.raises(TypeError, match=f"{next(iter(bad))} must be a"):
+            masi_fast.simulate_cafe(**{"duration_s": 1.0, "people": 1, **bad})
+
+
+def test_the_warm_up_is_whole_frames_and_recorded_as_simulated():
+    """A warm-up is simulated in whole frames (1/15 s); meta and source say what was
+    simulated, not the value asked for: under half a frame is no warm-up at all."""
+    plain = masi_fast.simulate_cafe(seed=1, duration_s=2.0, people=3)
+    tiny = masi_fast.simulate_cafe(seed=1, duration_s=2.0, people=3, warmup_s=0.03)
+    assert np.array_equal(plain.tracks, tiny.tracks, equal_nan=True)
+    assert "warmup_s" not in tiny.meta and "warmup_s" not in tiny.source
+    asked = masi_fast.simulate_cafe(seed=1, duration_s=2.0, people=3, warmup_s=0.05)
+    frame = masi_fast.simulate_cafe(seed=1, duration_s=2.0, people=3, warmup_s=1 / 15)
+    assert np.array_equal(asked.tracks, frame.tracks, equal_nan=True)
+    assert asked.meta["warmup_s"] == frame.meta["warmup_s"] == 1 / 15
+    assert asked.source == frame.source and f"warmup_s={1 / 15!r}" in asked.source

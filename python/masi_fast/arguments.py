@@ -66,7 +66,8 @@ def positive(value: Any, name: str, unit: str = "") -> float:
     """``value`` as a float after checking it is a finite number > 0 (``unit``, e.g.
     "metres", is named in the messages)."""
     what = f" ({unit})" if unit else ""
-    if isinstance(value, (bool, np.bool_)):  # float(True) == 1.0
+    # float(True) == 1.0 and float("1.2") == 1.2: neither is a number a caller meant
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise TypeError(f"{name} must be a number{what}, got {value!r}")
     try:
         v = float(value)

@@ -28,6 +28,9 @@ from .scene import Scene
 FPS = 15.0
 #: Visitors one simulation may have (the config's bound too): beyond, a run takes hours.
 MAX_PEOPLE = 10_000
+#: Seconds one simulation may cover, warm-up included (the config's bound too): a day of café
+#: is 1.3 million frames, hours of simulation; beyond, numpy's arrays cannot be made at all.
+MAX_SECONDS = 86_400.0
 _SUBSTEPS = 10  # JuPedSim steps per output frame (dt = 1 / 150 s)
 
 # Walkable outline (counter notch on the north wall, vestibule west of the door at x = 0).
@@ -77,10 +80,12 @@ def simulate_cafe(
     Args:
         seed: seeds every random choice (arrival times, groups, speeds, service and sitting
             times): the same seed gives the same scene.
-        duration_s: the scene's seconds (> 0).
+        duration_s: the scene's seconds (> 0; with ``warmup_s`` at most ``MAX_SECONDS``, a
+            day).
         people: number of visitors (>= 0); they come alone or in groups of 2-3, at times
             spread uniformly over the first ``arrivals_until`` of the simulated time.
-        warmup_s: seconds simulated before the scene starts (>= 0; not in the scene): with
+        warmup_s: seconds simulated before the scene starts (>= 0, rounded to whole frames
+            of 1/15 s, the value ``meta`` and ``source`` record; not in the scene): with
             ``arrivals_until = 1`` the café is already in use when the scene starts and
             people keep arriving to its end, so every part of its time is alike (a
             chronological split then tests on the café it trained on). Visitors who left
@@ -106,6 +111,11 @@ def simulate_cafe(
         raise ValueError(f"seed must be a whole number in [0, 2**32), got {seed!r}")
     dur = positive(duration_s, "duration_s", "seconds")
     warm = non_negative(warmup_s, "warmup_s")
+    if dur + warm > MAX_SECONDS:
+        raise ValueError(
+            f"warmup_s + duration_s must be at most {MAX_SECONDS:,.0f} seconds (a day of café), "
+            f"got {warm!r} + {dur!r}"
+        )
     share = positive(arrivals_until, "arrivals_until")
     if share > 1.0:
         raise ValueError(f"arrivals_until must be in (0, 1], got {arrivals_until!r}")
@@ -118,6 +128,7 @@ def simulate_cafe(
     objects = _objects()
     cafe = _Cafe(jps, objects)
     skip = int(round(warm * FPS))  # frames simulated before the scene's first
+    warm = skip / FPS  # what is simulated, and so what meta and source record
     groups, visitors = _visitors(rng, int(people), dur, share * (skip / FPS + dur))
     cafe.groups, cafe.visitors = groups, visitors
     n_frames = skip + int(math.floor(dur * FPS + 1e-9)) + 1
@@ -168,7 +179,7 @@ def _scene(
         ],
     }
     if warm or share != 0.6:
-        source += f", warmup_s={warm:g}, arrivals_until={share:g}"
+        source += f", warmup_s={warm!r}, arrivals_until={share!r}"
         meta.update(warmup_s=warm, arrivals_until=share)
     return Scene(
         tracks=tracks[:, kept],

@@ -82,7 +82,7 @@ def _body(p: Path, text: str) -> tuple[list[tuple[int, str]], float | None]:
             # "# fps = 2.5", "# fps: 2.5", "# fps 2.5"; other comments ("# fps of ...") are text
             m = re.fullmatch(r"(?i)fps\s*[=:]?\s*(\S*)", c)
             if m and (not m.group(1) or re.fullmatch(r"[-+.\deE]+|nan|inf", m.group(1))):
-                got = check_fps(m.group(1) or "nan", f"{p}:{ln}: '# fps' comment")
+                got = _comment_fps(m.group(1), f"{p}:{ln}: '# fps' comment")
                 if file_fps is not None and got != file_fps:
                     raise ValueError(
                         f"{p}:{ln}: a second '# fps' comment, {got:g}, after {file_fps:g}"
@@ -149,3 +149,12 @@ def _kind(p: Path, ln: int, aid: str, k: str, kinds: dict[str, str]) -> None:
         raise ValueError(f"{p}:{ln}: field 'kind' must be one of {KINDS}, got {k!r}")
     if kinds.setdefault(aid, k) != k:
         raise ValueError(f"{p}:{ln}: agent {aid!r} has kind {k!r} here but {kinds[aid]!r} before")
+
+
+def _comment_fps(text: str, where: str) -> float:
+    """The rate a '# fps' comment gives: its number read from the text, then checked."""
+    try:
+        value = float(text or "nan")
+    except ValueError:
+        raise ValueError(f"{where} must be a number (frames per second), got {text!r}") from None
+    return check_fps(value, where)

@@ -8,7 +8,7 @@ from typing import Any
 
 import masi_fast
 from masi_fast.arguments import is_finite_number, is_positive_number
-from masi_fast.sim import MAX_PEOPLE  # the simulated café's bound, one for the API and configs
+from masi_fast.sim import MAX_PEOPLE, MAX_SECONDS  # the simulated café's bounds (API and configs)
 
 from ..frameworks import FRAMEWORKS
 from ..training.settings import CHOICES
@@ -122,6 +122,11 @@ def _check_scenes(cfg: dict[str, Any]) -> None:
         warm, share = spec.get("warmup_s"), spec.get("arrivals_until")
         if spec and not (is_finite_number(warm) and warm >= 0):
             raise ConfigError(f"{section}.warmup_s must be a finite number >= 0, got {warm!r}")
+        if spec and warm + spec["duration_s"] > MAX_SECONDS:
+            raise ConfigError(
+                f"{section}.warmup_s + {section}.duration_s must be at most {MAX_SECONDS:,.0f} "
+                f"seconds (a day of café), got {warm!r} + {spec['duration_s']!r}"
+            )
         if spec and not (is_positive_number(share) and share <= 1):
             raise ConfigError(f"{section}.arrivals_until must be in (0, 1], got {share!r}")
         people = spec.get("people")
