@@ -7,6 +7,8 @@ from __future__ import annotations
 import contextlib
 import copy
 import itertools
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -398,7 +400,7 @@ def test_kernel_refuses_bad_arrays_with_python_errors():
         kernel.forward_coords(good, np.ones((2, 4, 3), np.int8), 5)
     with pytest.raises(masi_fast.DTypeError, match="x must be a 4-D numpy float32 array, got list"):
         kernel.forward_coords([0.0], np.ones((2, 4, 3), bool), 5)
-    with pytest.raises(ValueError, match="future must be >= 1, got -2"):
+    with pytest.raises(ValueError, match="future must be a whole number >= 1, got -2"):
         kernel.forward_coords(good, np.ones((2, 4, 3), bool), -2)
     with pytest.raises(masi_fast.DTypeError, match="start must be a 3-D float32"):
         kernel.forward(good, 5, start=np.zeros((2, 3, 2)), velocity=np.zeros((2, 3, 2), np.float32))
@@ -429,6 +431,55 @@ def test_kernel_refuses_bad_arrays_with_python_errors():
         masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords")
     with pytest.raises(ValueError, match="residual must be"):
         masi_fast._masi_fast.DarnnKernel(fast.export_weights(model), 4, 3, "coords", residual="x")
+
+
+def test_kernel_counts_and_outputs_too_large_are_python_errors():
+    """Counts past 64 bits, negative or not ints are refused naming the argument (PyO3 gave an
+    OverflowError naming nothing); an empty batch whose output shape numpy cannot make is a
+    MemoryError (numpy's refusal reached the binding as a NULL array: a segfault); skip_rows
+    that are not pairs are refused naming skip_rows."""
+    model = DARNN(3, 4, 5, hidden=8, residual="velocity")
+    kernel = fast.kernel_of(model)
+    empty, mask = np.zeros((0, 4, 3, 2), np.float32), np.zeros((0, 4, 3), bool)
+    for future, error, told in (
+        (2**63, ValueError, "future must be a whole number >= 1, got 9223372036854775808"),
+        (-(2**70), ValueError, "future must be a whole number >= 1"),
+        (True, TypeError, "future must be an int, got bool"),
+        (3.0, TypeError, "future must be an int, got float"),
+    ):
+        with pytest.raises(error, match=told):
+            kernel.forward_coords(empty, mask, future)
+    assert kernel.forward_coords(empty, mask, 7).shape == (0, 7, 3, 2)
+    weights = fast.export_weights(model)
+    for history, n_series, told in (
+        (-1, 3, "history must be a whole number >= 1, got -1"),
+        (2**63 + 4, 3, "history must be a whole number >= 1"),
+        (4, -1, "n_series must be a whole number >= 1, got -1"),
+    ):
+        with pytest.raises(ValueError, match=told):
+            masi_fast._masi_fast.DarnnKernel(weights, history, n_series, "coords", "velocity")
+    # history x 5 motion features past 64 bits: once wrapped to a size that could match u_e
+    motion = fast.export_weights(DARNN(3, 4, 5, hidden=8, coord_features="motion"))
+    with pytest.raises(masi_fast.ShapeError, match="history 4611686018427387904 is longer"):
+        masi_fast._masi_fast.DarnnKernel(motion, 2**62, 3, "coords", motion=True)
+    qtc = fast.kernel_of(DARNN(3, 4, 5, n_classes=730, hidden=8, output="factored"))
+    for skip_rows in ([(np.zeros((730, 19), np.float32),)], np.zeros((1, 2)), "ab", 5):
+        with pytest.raises(TypeError, match="skip_rows must be a list of .table, states. pairs"):
+            qtc.forward(np.zeros((1, 4, 3, 32), np.float32), 3, skip_rows=skip_rows)
+    # in a child process: the build before this one crashed the interpreter here
+    code = (
+        "import numpy as np; from masi_model.model import DARNN, fast\n"
+        "k = fast.kernel_of(DARNN(3, 4, 5, hidden=8, residual='velocity'))\n"
+        "x, m = np.zeros((0, 4, 3, 2), np.float32), np.zeros((0, 4, 3), bool)\n"
+        "for future in (2**58, 2**60):\n"
+        "    try:\n"
+        "        k.forward_coords(x, m, future)\n"
+        "    except MemoryError as e:\n"
+        "        print(e)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.count("are too large for an array") == 2, run.stdout
 
 
 def test_cli_engine_switch(tmp_path, quick_demo, capsys):

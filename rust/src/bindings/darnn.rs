@@ -5,6 +5,7 @@
 use numpy::PyReadonlyArray4;
 use numpy::{IntoPyArray, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
+use pyo3::types::PyBool;
 use pyo3::types::PyDict;
 
 use super::common::array_arg;
@@ -22,11 +23,45 @@ fn entry<'py, D: ndarray::Dimension>(
     array_arg(&item, &format!("weights[{name:?}]"), "float32")
 }
 
-/// A count argument as a usize: a negative one is refused naming it (PyO3's own conversion
-/// raises an `OverflowError` that names nothing).
-fn count(value: i64, name: &str) -> PyResult<usize> {
-    usize::try_from(value)
-        .map_err(|_| KernelError::Value(format!("{name} must be >= 1, got {value}")).into())
+/// A count argument as a usize: a Python int, refused naming it when negative or past 64 bits
+/// (PyO3's own conversion raises an `OverflowError` that names nothing).
+fn count(value: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    if !value.is_instance_of::<pyo3::types::PyInt>() || value.is_instance_of::<PyBool>() {
+        let kind = value.get_type().name()?;
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "{name} must be an int, got {kind}"
+        )));
+    }
+    value
+        .extract::<i64>()
+        .ok()
+        .and_then(|v| usize::try_from(v).ok())
+        .ok_or_else(|| {
+            KernelError::Value(format!("{name} must be a whole number >= 1, got {value}")).into()
+        })
+}
+
+/// `skip_rows`'s (table, states) pairs as given.
+type Pairs<'py> = Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>;
+
+/// `skip_rows` as (table, states) pairs, or a TypeError naming it (PyO3's own extraction names
+/// neither the argument nor what it expects).
+fn pairs<'py>(obj: Option<Bound<'py, PyAny>>) -> PyResult<Option<Pairs<'py>>> {
+    let Some(obj) = obj else { return Ok(None) };
+    let bad = || {
+        pyo3::exceptions::PyTypeError::new_err(
+            "skip_rows must be a list of (table, states) pairs of arrays",
+        )
+    };
+    if obj.is_instance_of::<pyo3::types::PyString>() {
+        return Err(bad());
+    }
+    let items: Vec<Bound<'py, PyAny>> = obj.extract().map_err(|_| bad())?;
+    items
+        .iter()
+        .map(|item| item.extract().map_err(|_| bad()))
+        .collect::<PyResult<Vec<_>>>()
+        .map(Some)
 }
 
 /// An optional array argument (see [`array_arg`]).
@@ -94,8 +129,8 @@ impl DarnnKernel {
     #[allow(clippy::too_many_arguments)]
     fn new(
         weights: &Bound<'_, PyDict>,
-        history: usize,
-        n_series: usize,
+        history: Bound<'_, PyAny>,
+        n_series: Bound<'_, PyAny>,
         feedback: &str,
         residual: &str,
         motion: bool,
@@ -141,7 +176,12 @@ impl DarnnKernel {
             }
         };
         Ok(DarnnKernel {
-            net: Network::new(w, history, n_series, fb)?,
+            net: Network::new(
+                w,
+                count(&history, "history")?,
+                count(&n_series, "n_series")?,
+                fb,
+            )?,
         })
     }
 
@@ -154,14 +194,14 @@ impl DarnnKernel {
         &self,
         py: Python<'py>,
         feats: Bound<'py, PyAny>,
-        future: i64,
+        future: Bound<'py, PyAny>,
         skip: Option<Bound<'py, PyAny>>,
         start: Option<Bound<'py, PyAny>>,
         velocity: Option<Bound<'py, PyAny>>,
-        skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
+        skip_rows: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray4<f32>>> {
         let feats: PyReadonlyArray4<f32> = array_arg(&feats, "feats", "float32")?;
-        let future = count(future, "future")?;
+        let future = count(&future, "future")?;
         let start: Option<PyReadonlyArray3<f32>> = optional(start.as_ref(), "start", "float32")?;
         let velocity: Option<PyReadonlyArray3<f32>> =
             optional(velocity.as_ref(), "velocity", "float32")?;
@@ -174,7 +214,7 @@ impl DarnnKernel {
                 )
             }
         };
-        let skip = SkipArg::extract(skip, skip_rows)?;
+        let skip = SkipArg::extract(skip, pairs(skip_rows)?)?;
         let (f, sk) = (feats.as_array(), skip.view());
         let net = &self.net;
         let out = py.detach(|| net.forward(f, sk, start, future))?;
@@ -189,15 +229,15 @@ impl DarnnKernel {
         &self,
         py: Python<'py>,
         feats: Bound<'py, PyAny>,
-        future: i64,
+        future: Bound<'py, PyAny>,
         rule: &str,
         skip: Option<Bound<'py, PyAny>>,
-        skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
+        skip_rows: Option<Bound<'py, PyAny>>,
     ) -> PyResult<DecodedScores<'py>> {
         let rule = Rule::parse(rule)?;
         let feats: PyReadonlyArray4<f32> = array_arg(&feats, "feats", "float32")?;
-        let future = count(future, "future")?;
-        let skip = SkipArg::extract(skip, skip_rows)?;
+        let future = count(&future, "future")?;
+        let skip = SkipArg::extract(skip, pairs(skip_rows)?)?;
         let (f, sk) = (feats.as_array(), skip.view());
         let net = &self.net;
         let (scores, states, log_p) = py.detach(|| net.forward_decoded(f, sk, future, rule))?;
@@ -215,11 +255,11 @@ impl DarnnKernel {
         py: Python<'py>,
         x: Bound<'py, PyAny>,
         mask: Bound<'py, PyAny>,
-        future: i64,
+        future: Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray4<f32>>> {
         let x: PyReadonlyArray4<f32> = array_arg(&x, "x", "float32")?;
         let mask: PyReadonlyArray3<bool> = array_arg(&mask, "mask", "bool")?;
-        let future = count(future, "future")?;
+        let future = count(&future, "future")?;
         let (x, mask) = (x.as_array(), mask.as_array());
         let net = &self.net;
         let out = py.detach(|| net.forward_coords(x, mask, future))?;
@@ -242,10 +282,7 @@ enum SkipArg<'py> {
 }
 
 impl<'py> SkipArg<'py> {
-    fn extract(
-        skip: Option<Bound<'py, PyAny>>,
-        skip_rows: Option<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>>,
-    ) -> PyResult<Self> {
+    fn extract(skip: Option<Bound<'py, PyAny>>, skip_rows: Option<Pairs<'py>>) -> PyResult<Self> {
         match (skip, skip_rows) {
             (Some(_), Some(_)) => {
                 Err(KernelError::Value("give skip or skip_rows, not both".into()).into())

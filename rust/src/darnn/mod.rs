@@ -155,6 +155,11 @@ impl Network {
     pub fn new(w: Weights, history: usize, n: usize, feedback: Feedback) -> KernelResult<Self> {
         let hidden = w.enc_hh.rows;
         let features = w.enc_ih.rows / n.max(1);
+        if history.checked_mul(features.max(1)).is_none() {
+            return Err(KernelError::Shape(format!(
+                "weights: history {history} is longer than any input"
+            )));
+        }
         if n == 0 || history < 2 || hidden == 0 || features == 0 || features * n != w.enc_ih.rows {
             return Err(KernelError::Shape(format!(
                 "weights: n_series {n}, history {history} and enc_ih {} do not fit",
@@ -269,6 +274,22 @@ impl Network {
             return Err(KernelError::Value("future must be >= 1".into()));
         }
         let d = self.out_dim();
+        // numpy refuses an array whose extents (each counted at least once, as numpy counts
+        // them even for an empty batch) times 8 bytes pass isize: a batch of 0 samples has no
+        // values, so `filled` would pass it, and numpy's NULL would crash the binding
+        let extents = [b, future, sz.n, d];
+        let cells = extents
+            .iter()
+            .try_fold(1usize, |a, &x| a.checked_mul(x.max(1)));
+        if cells
+            .and_then(|c| c.checked_mul(8))
+            .is_none_or(|v| v > isize::MAX as usize)
+        {
+            return Err(KernelError::Size(format!(
+                "future = {future} steps: predictions of shape {} are too large for an array",
+                shape_str(&extents)
+            )));
+        }
         let rows = b.checked_mul(future).and_then(|v| v.checked_mul(sz.n));
         let mut out = filled(
             rows.and_then(|r| r.checked_mul(d)),
