@@ -105,24 +105,7 @@ def simulate_cafe(
         and each visitor's state at the end (``final_states``: "waiting" to enter,
         "ordering", "pickup", "water", "to_seat", "seated", "leaving" or "gone").
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed must be an int, got {type(seed).__name__}")
-    if not 0 <= seed < 2**32:
-        raise ValueError(f"seed must be a whole number in [0, 2**32), got {seed!r}")
-    dur = positive(duration_s, "duration_s", "seconds")
-    warm = non_negative(warmup_s, "warmup_s")
-    if dur + warm > MAX_SECONDS:
-        raise ValueError(
-            f"warmup_s + duration_s must be at most {MAX_SECONDS:,.0f} seconds (a day of café), "
-            f"got {warm!r} + {dur!r}"
-        )
-    share = positive(arrivals_until, "arrivals_until")
-    if share > 1.0:
-        raise ValueError(f"arrivals_until must be in (0, 1], got {arrivals_until!r}")
-    if isinstance(people, bool) or not isinstance(people, (int, np.integer)):
-        raise TypeError(f"people must be an int, got {type(people).__name__}")
-    if not 0 <= people <= MAX_PEOPLE:
-        raise ValueError(f"people must be a whole number from 0 to {MAX_PEOPLE:,}, got {people!r}")
+    dur, warm, share = _checked(seed, duration_s, people, warmup_s, arrivals_until)
     jps = _import_jupedsim()
     rng = np.random.default_rng(int(seed))
     objects = _objects()
@@ -150,6 +133,31 @@ def simulate_cafe(
     gone = seen[:skip].any(axis=0) & ~seen[skip:].any(axis=0)  # left during the warm-up
     scene = _scene(tracks[skip:], np.flatnonzero(~gone), cafe, source, head, (warm, share))
     return scene.with_objects(objects)
+
+
+def _checked(
+    seed: Any, duration_s: Any, people: Any, warmup_s: Any, arrivals_until: Any
+) -> tuple[float, float, float]:
+    """``simulate_cafe``'s arguments checked: (duration, warm-up, arrivals' share) as floats."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be an int, got {type(seed).__name__}")
+    if not 0 <= seed < 2**32:
+        raise ValueError(f"seed must be a whole number in [0, 2**32), got {seed!r}")
+    dur = positive(duration_s, "duration_s", "seconds")
+    warm = non_negative(warmup_s, "warmup_s")
+    if dur + warm > MAX_SECONDS:
+        raise ValueError(
+            f"warmup_s + duration_s must be at most {MAX_SECONDS:,.0f} seconds (a day of café), "
+            f"got {warm!r} + {dur!r}"
+        )
+    share = positive(arrivals_until, "arrivals_until")
+    if share > 1.0:
+        raise ValueError(f"arrivals_until must be in (0, 1], got {arrivals_until!r}")
+    if isinstance(people, bool) or not isinstance(people, (int, np.integer)):
+        raise TypeError(f"people must be an int, got {type(people).__name__}")
+    if not 0 <= people <= MAX_PEOPLE:
+        raise ValueError(f"people must be a whole number from 0 to {MAX_PEOPLE:,}, got {people!r}")
+    return dur, warm, share
 
 
 def _scene(
