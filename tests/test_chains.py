@@ -562,3 +562,21 @@ def test_exact_ties_from_the_readme():
         assert encode(step, threshold=2.0)[1, 0, 1].tolist() == [0, 0, 0, 0]
         assert encode(step, threshold=1.999)[1, 0, 1].tolist() == [-1, 0, 0, 0]
         assert encode(step, threshold=0.999)[1, 0, 1].tolist() == [-1, 0, -1, 0]
+
+
+def test_records_name_huge_columns_without_listing_every_agent():
+    """Without ids a column is named by its number, made for the columns used: a pair with
+    column 2**40 made a list of 2**40 names (hours, terabytes)."""
+    chains = masi_fast.qtc_chains(np.array([[81, 81], [3, 4], [3, 4]]), "c1")
+    records = masi_fast.chain_records(chains, pairs=np.array([[0, 1], [1, 2**40]]))
+    assert [(r["k"], r["l"]) for r in records] == [("0", "1"), ("1", str(2**40))]
+
+
+def test_a_pair_is_integers_not_truncated_floats_or_text():
+    chains = masi_fast.qtc_chains(
+        np.array([[81, 0, 1], [0, 81, 2], [5, 5, 81]])[None].repeat(3, 0), "c1"
+    )
+    assert chains.chain(np.int64(1), 2).tolist() == [2]
+    for pair in ((0.9, 1.7), (True, 2), ("2", 1), (np.nan, 0)):
+        with pytest.raises(TypeError, match="a pair's indices must be integers"):
+            chains.chain(*pair)

@@ -195,3 +195,13 @@ def test_bad_inputs_are_named():
         masi_fast.strangers_own_tracks(**{**args, "coords": np.full((b, 3, 1 + n, 2), np.inf)})
     out = masi_fast.strangers_own_tracks(**args)
     assert out.dtype == np.float64 and out.shape == (b, 3, 1 + n, 2)
+
+
+def test_an_x_mask_with_other_axes_is_a_shape_error():
+    """x_mask is (B, T_h, 1 + n*): other axes were rust-numpy's bare "dimensionality mismatch"."""
+    b, tf, th, n = 2, 2, 3, 1
+    args = (np.zeros((b, tf, n + 1, 2)), np.zeros((b, th, n + 1, 2)))
+    rest = (np.zeros((b, n + 1, 2)), np.zeros(b, int), np.arange(b), np.zeros(b, int))
+    for mask in (np.ones((b, th), bool), np.bool_(True)):
+        with pytest.raises(masi_fast.ShapeError, match=r"x_mask must be a \(B, T_h, 1 \+ n\*\)"):
+            masi_fast.strangers_own_tracks(*args, mask, *rest, np.zeros((b, n), int))

@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -77,6 +78,8 @@ class Chains:
             )
         flat = 0
         for i, n in zip(pair, self.pair_shape):
+            if isinstance(i, bool | np.bool_) or not isinstance(i, numbers.Integral):
+                raise TypeError(f"a pair's indices must be integers, got {pair!r}")
             if not -n <= int(i) < n:
                 raise IndexError(f"pair {pair} outside pair_shape {self.pair_shape}")
             flat = flat * n + int(i) % n
@@ -243,6 +246,13 @@ def _pair_columns(chains: Chains, pairs: Any) -> np.ndarray:
     return np.stack([k, l], axis=1)
 
 
+class _ColumnNames:
+    """An agent column's name when no ids are given: its number as text."""
+
+    def __getitem__(self, col: Any) -> str:
+        return str(int(col))
+
+
 def chain_records(
     chains: Chains, *, ids: Any = None, timestamps: Any = None, pairs: Any = None
 ) -> list[dict[str, Any]]:
@@ -251,9 +261,12 @@ def chain_records(
     ``timestamps``, ``first_time_s`` and ``last_time_s``."""
     cols = _pair_columns(chains, pairs)
     n_agents = int(cols.max()) + 1 if cols.size else 0
-    names = [str(i) for i in (range(n_agents) if ids is None else ids)]
-    if len(names) < n_agents:
-        raise ValueError(f"ids names {len(names)} agents, the chains have {n_agents}")
+    if ids is None:  # a column's own number, made for the columns used (one may be 2**40)
+        names: Any = _ColumnNames()
+    else:
+        names = [str(i) for i in ids]
+        if len(names) < n_agents:
+            raise ValueError(f"ids names {len(names)} agents, the chains have {n_agents}")
     strings = state_strings(chains.states, chains.variant)
     times = None if timestamps is None else chains.times(timestamps)
     out = []

@@ -71,6 +71,8 @@ def strangers_own_tracks(
     m = np.asarray(x_mask)
     if m.dtype != np.bool_:
         raise DTypeError(f"x_mask must be a bool array, got dtype {m.dtype}")
+    if m.ndim != 3:
+        raise ShapeError(f"x_mask must be a (B, T_h, 1 + n*) bool array, got shape {m.shape}")
     m = np.ascontiguousarray(m)
     ids = [_ints(v, k, 1) for k, v in (("part", part), ("ego", ego), ("start", start))]
     mem = _ints(members, "members", 2)

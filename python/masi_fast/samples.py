@@ -243,8 +243,8 @@ def _rows(rows: Any, count: int) -> np.ndarray:
 
 def _arrays(samples: Samples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # A Samples can be built by hand: check its scalars too, not only build_samples' output.
-    _count(samples.history, "samples.history")
-    _count(samples.future, "samples.future", minimum=0)  # 0: frame_samples
+    _steps(samples.history, "samples.history")
+    _steps(samples.future, "samples.future", minimum=0)  # 0: frame_samples
     _radius(samples.radius, "samples.radius")
     ego = as_int_array(samples.ego, "samples.ego")
     start = as_int_array(samples.start, "samples.start")
@@ -282,7 +282,8 @@ class SampleIndex(_rs.SampleIndex):
         # broadcast view), not Rust.
         arr = np.ascontiguousarray(as_tracks(tracks))
         ego, start, members = (np.ascontiguousarray(a) for a in _arrays(s))
-        return super().__new__(cls, arr, ego, start, members, s.history, s.future, float(s.radius))
+        steps = int(s.history), int(s.future)  # checked by _arrays: below 2**63
+        return super().__new__(cls, arr, ego, start, members, *steps, float(s.radius))
 
     def __reduce__(self) -> tuple:
         arrays = (self.tracks, self.ego, self.start, self.members)

@@ -562,19 +562,19 @@ pub fn coord_windows(
     future: usize,
     n_star: usize,
 ) -> KernelResult<Array4<f64>> {
-    let w = history + future;
+    let per = window_cells(history, future, n_star, "coord_windows")?[0];
+    let w = history + future; // within 64 bits: checked by window_cells
     let tracks = tracks.as_standard_layout();
     let scene = Scene {
         data: tracks.as_slice().unwrap_or(&[]),
         n: tracks.dim().1,
     };
-    let per = w * (1 + n_star) * 2;
     let mut data = filled(
         samples.len().checked_mul(per),
         0.0f64,
         "coord_windows (B, W, 1 + n*, 2)",
     )?;
-    if per > 0 {
+    if per > 0 && !samples.is_empty() {
         data.par_chunks_mut(per)
             .zip(samples.par_iter())
             .with_min_len(MIN_SAMPLES)
@@ -590,6 +590,32 @@ pub fn coord_windows(
             });
     }
     shaped((samples.len(), w, 1 + n_star, 2), data, "coord_windows")
+}
+
+/// The values per sample of a window of `history + future` steps and `n_star` members: its
+/// coordinates (W (1 + n*) 2), its labels (W n*) and the labels' buffer ((W + 1) (1 + n*) 2),
+/// or a [`KernelError::Size`] when one of them passes 64 bits (a hand-built `Samples` may hold
+/// any sizes, and an empty batch allocates nothing that would catch them).
+fn window_cells(
+    history: usize,
+    future: usize,
+    n_star: usize,
+    what: &str,
+) -> KernelResult<[usize; 3]> {
+    let w = history.checked_add(future);
+    let series = n_star.checked_add(1);
+    let sizes = w.zip(series).and_then(|(w, s)| {
+        Some([
+            w.checked_mul(s)?.checked_mul(2)?,
+            w.checked_mul(n_star)?,
+            w.checked_add(1)?.checked_mul(s)?.checked_mul(2)?,
+        ])
+    });
+    sizes.ok_or_else(|| {
+        KernelError::Size(format!(
+            "{what}: windows of {history} + {future} steps and {n_star} members are too large"
+        ))
+    })
 }
 
 /// QTC indices of a batch of coordinate windows (B, T, 1 + n*, 2) -> (B, T-1, n*), the rules
@@ -645,24 +671,25 @@ pub fn qtc_windows(
     radius: f64,
     p: &QtcParams,
 ) -> KernelResult<Array3<u16>> {
-    let w = history + future;
+    let [_, per, buf] = window_cells(history, future, n_star, "qtc_windows")?;
+    let w = history + future; // within 64 bits: checked by window_cells
     let tracks = tracks.as_standard_layout();
     let scene = Scene {
         data: tracks.as_slice().unwrap_or(&[]),
         n: tracks.dim().1,
     };
-    let per = w * n_star;
     let mut data = filled(
         samples.len().checked_mul(per),
         0u16,
         "qtc_windows (B, W, n*)",
     )?;
-    if per > 0 {
+    // an empty batch makes no buffer (rayon would make one for no sample)
+    if per > 0 && !samples.is_empty() {
         data.par_chunks_mut(per)
             .zip(samples.par_iter())
             .with_min_len(MIN_SAMPLES)
             .for_each_init(
-                || vec![0.0f64; (w + 1) * (1 + n_star) * 2],
+                || vec![0.0f64; buf],
                 |buf, (o, &smp)| {
                     let (first, anchor) = (
                         smp.start as isize - 1,

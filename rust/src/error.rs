@@ -90,8 +90,25 @@ pub fn shaped<D: ndarray::Dimension, Sh: ndarray::ShapeBuilder<Dim = D>, T>(
     data: Vec<T>,
     what: &str,
 ) -> KernelResult<ndarray::Array<T, D>> {
-    ndarray::Array::from_shape_vec(shape, data)
-        .map_err(|e| KernelError::Shape(format!("{what}: {e}")))
+    let arr = ndarray::Array::from_shape_vec(shape, data).map_err(|e| match e.kind() {
+        ndarray::ErrorKind::Overflow => KernelError::Size(format!("{what}: too large an array")),
+        _ => KernelError::Shape(format!("{what}: {e}")),
+    })?;
+    // numpy refuses a shape whose extents (a zero one skipped) times the item size pass
+    // isize, and rust-numpy hands its NULL on: an empty array of such a shape would crash the
+    // binding that returns it, so it is refused here as too large
+    let cells = arr
+        .shape()
+        .iter()
+        .try_fold(1usize, |a, &x| a.checked_mul(x.max(1)));
+    let bytes = cells.and_then(|c| c.checked_mul(std::mem::size_of::<T>().max(1)));
+    if bytes.is_none_or(|b| b > isize::MAX as usize) {
+        return Err(KernelError::Size(format!(
+            "{what}: an array of shape {} is too large",
+            shape_str(arr.shape())
+        )));
+    }
+    Ok(arr)
 }
 
 #[cfg(test)]
