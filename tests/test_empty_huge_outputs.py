@@ -44,6 +44,13 @@ CASES = [
         "MemoryError",
         "qtc_windows: windows of 1 + 4611686018427387904 steps and 1 members are too large",
     ),
+    # outputs numpy makes for a kernel to fill: numpy's ValueError, the MemoryError documented
+    ("mf.encode_qtc(np.empty((0, 2**31, 2)))", "MemoryError", "the output: array is too big"),
+    (
+        "mf.encode_qtc_indices(np.empty((0, 2**31, 2)), 'c1')",
+        "MemoryError",
+        "the output: array is too big",
+    ),
     (
         "mf.coord_windows(np.zeros((1, 1, 2)), hand(2**64, 1))",
         "ValueError",

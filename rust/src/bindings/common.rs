@@ -88,11 +88,17 @@ pub fn numpy_zeros<'py, A: numpy::Element, D: ndarray::Dimension>(
     shape: impl pyo3::IntoPyObject<'py>,
     dtype: &str,
 ) -> PyResult<Bound<'py, numpy::PyArray<A, D>>> {
-    let out = py
-        .import("numpy")?
-        .call_method1("zeros", (shape, dtype))?
-        .cast_into::<numpy::PyArray<A, D>>()?;
-    Ok(out)
+    let zeros = py.import("numpy")?.call_method1("zeros", (shape, dtype));
+    // numpy's ValueError for a shape whose bytes pass its index type (an empty axis beside a
+    // huge one): the shapes here are never negative, so that is the one it can mean
+    let zeros = zeros.map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyValueError>(py) {
+            pyo3::exceptions::PyMemoryError::new_err(format!("the output: {}", e.value(py)))
+        } else {
+            e
+        }
+    })?;
+    Ok(zeros.cast_into::<numpy::PyArray<A, D>>()?)
 }
 
 /// A new zeroed numpy array of `shape`, filled by `fill` on its flat (C-order) buffer with
