@@ -692,3 +692,36 @@ def test_ethucy_trailing_comments_read_alike_whatever_the_ids():
         scene = masi_fast.load_ethucy(path)
     assert scene.ids.tolist() == ["1", "ped_2"]
     np.testing.assert_array_equal(scene.tracks[:, 0], [[1.0, 2.0], [1.5, 2.0]])
+
+
+def test_a_wrong_frame_number_does_not_ask_for_gigabytes(tmp_path):
+    """The frame grid runs from the first frame to the last: one frame of 10**9 in a 25-byte
+    file made 100 million frames (6 GB); more than 2**24 steps is refused, naming the frames."""
+    p = tmp_path / "gap.txt"
+    p.write_text("0 1 1 1\n1000000000 1 2 2\n")
+    with pytest.raises(ValueError, match=r"gap.txt: frames 0 to 1000000000 make a grid of "):
+        masi_fast.load_ethucy(p)
+    p.write_text("0 1 1 1\n10 1 2 2\n")
+    assert masi_fast.load_ethucy(p).n_frames == 2
+
+
+def test_resampling_a_scene_of_absurd_times_is_refused_not_a_hang(tmp_path):
+    """'# fps = 1e-29' puts frame 1 at 1e29 s: the grid search's loop no longer advanced (a
+    step does not change 1e29) and never ended; now a bounded search and a refused grid."""
+    from masi_fast.scene import last_step
+
+    assert abs(last_step(0.0, 1e29, 2.5) - 2.5e29) < 1e-9 * 2.5e29  # returns, near the end
+    p = tmp_path / "slow.csv"
+    p.write_text("# fps = 1e-29\nframe,agent_id,x,y\n0,a,0,0\n1,a,1,1\n")
+    scene = masi_fast.load_csv(p)
+    with pytest.raises(ValueError, match="resample: 1e.29 s at 2.5 fps is .* steps, more than"):
+        scene.resample(2.5)
+
+
+def test_an_id_of_digit_like_characters_is_text():
+    """'²' is a digit to str.isdigit but no number int() reads: the sort key raised, and a
+    stream frame naming it was refused half-applied."""
+    from masi_fast.loaders.records import natural_key, sorted_columns
+
+    assert natural_key("²") == ((1, 0, "²"),)
+    assert list(sorted_columns(["p10", "²", "p9"])) == ["p9", "p10", "²"]

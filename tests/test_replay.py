@@ -199,6 +199,12 @@ def test_bad_replays_are_refused(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="is empty"):  # was an IndexError
         replay(empty, preds, tmp_path / "r.gif")
     assert not list(tmp_path.iterdir())  # nothing half-written
+    # an output that is a folder, or in none, refused before any work (was after the drawing)
+    (tmp_path / "dir.gif").mkdir()
+    with pytest.raises(IsADirectoryError, match="dir.gif is a directory"):
+        replay(scene, preds, tmp_path / "dir.gif")
+    with pytest.raises(FileNotFoundError, match="output folder .*nowhere does not exist"):
+        replay(scene, preds, tmp_path / "nowhere" / "r.gif")
 
 
 def test_predictors_with_other_key_objects_replay_a_scene_without_them(tmp_path):

@@ -310,3 +310,26 @@ def test_meta_that_would_not_load_back_the_same_is_refused(meta, tmp_path):
     )
     ok.save(tmp_path / "s.npz")
     assert Scene.load(tmp_path / "s.npz").meta == ok.meta
+
+
+def test_a_damaged_scene_file_is_a_value_error_naming_it(tmp_path):
+    """Truncated, a bare .npy, an entry missing or of another shape: each a ValueError naming
+    the file (were zipfile's BadZipFile, a TypeError, a KeyError, numpy's unpacking)."""
+    scene = masi_fast.Scene(np.zeros((3, 2, 2)), ["a", "b"], ["person", "person"], 2.5)
+    good = scene.save(tmp_path / "good.npz")
+    raw = good.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(raw[: len(raw) // 2])
+    np.save(tmp_path / "bare.npy", np.zeros(3))
+    arrays = dict(np.load(good, allow_pickle=False))
+    np.savez(tmp_path / "no_names.npz", **{k: v for k, v in arrays.items() if k != "object_names"})
+    np.savez(tmp_path / "meta_list.npz", **{**arrays, "meta": np.array('[["a", 1]]')})
+    for name, told in (
+        ("cut.npz", "not a readable masi scene"),
+        ("bare.npy", "not a readable masi scene"),
+        ("no_names.npz", "a damaged masi scene file: KeyError"),
+        ("meta_list.npz", "'meta' must be a JSON object, got list"),
+    ):
+        with pytest.raises(ValueError, match=told) as err:
+            masi_fast.Scene.load(tmp_path / name)
+        assert name in str(err.value)
+    assert masi_fast.Scene.load(good).n_frames == 3

@@ -15,6 +15,7 @@ import json
 import math
 import numbers
 import os
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,8 @@ _FORMAT = "masi.scene/1"
 #: rounding (epoch seconds put (t - t0) * fps a millionth of a step off, and a frame time
 #: f / 15 and the grid time k / 2.5 of the same instant can differ in their last bit).
 GRID_TOL = 1e-4
+#: Steps a resampled scene may have: the loaders' bound on a frame grid (12.9 days at 15 Hz).
+_MAX_GRID = 2**24
 
 
 def last_step(t0: float, t: float, fps: float) -> int:
@@ -41,9 +44,37 @@ def last_step(t0: float, t: float, fps: float) -> int:
     history compute them)."""
     tol = GRID_TOL / fps
     k = max(0, int(math.floor((t - t0) * fps)))
-    while t0 + (k + 1) / fps <= t + tol:  # the floor may land a rounding step short
+    # the floor may land a rounding step short; a few steps at most (where t is so far from
+    # t0 that a step no longer changes t0 + k / fps, a while loop never ended)
+    for _ in range(4):
+        if t0 + (k + 1) / fps > t + tol:
+            break
         k += 1
     return k
+
+
+def _scene_fields(data: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The arguments of a Scene from the arrays of its .npz (see :meth:`Scene.save`)."""
+    for key in ("name", "source", "meta", "fps"):
+        if data[key].ndim != 0:
+            raise ValueError(f"{key!r} must be a single value, got shape {data[key].shape}")
+    meta = json.loads(str(data["meta"]))
+    if not isinstance(meta, dict):
+        raise ValueError(f"'meta' must be a JSON object, got {type(meta).__name__}")
+    names, xy = data["object_names"], np.asarray(data["object_xy"], dtype=np.float64)
+    if names.ndim != 1 or xy.shape != (len(names), 2):
+        raise ValueError(f"object_xy must be ({len(names)}, 2), got {xy.shape}")
+    return {
+        "tracks": data["tracks"],
+        "ids": data["ids"],
+        "kinds": data["kinds"],
+        "fps": float(data["fps"]),
+        "timestamps": data["timestamps"],
+        "name": str(data["name"]),
+        "source": str(data["source"]),
+        "objects": {str(k): (float(x), float(y)) for k, (x, y) in zip(names.tolist(), xy)},
+        "meta": meta,
+    }
 
 
 def _str_array(values: Any, name: str) -> np.ndarray:
@@ -331,6 +362,11 @@ class Scene:
         if self.n_frames == 0:
             return self._replace(fps=new_fps)
         count = last_step(ts[0], ts[-1], new_fps) + 1
+        if count > _MAX_GRID:
+            raise ValueError(
+                f"resample: {ts[-1] - ts[0]:g} s at {new_fps:g} fps is {count:,} steps, more "
+                f"than {_MAX_GRID:,} (timestamps in another unit?)"
+            )
         new_ts = ts[0] + np.arange(count) / new_fps
         tol = GRID_TOL / new_fps
         out = np.full((count, self.n_agents, 2), np.nan)
@@ -392,27 +428,21 @@ class Scene:
         """Read a scene written by :meth:`save`."""
         path = Path(path)
         try:
-            with np.load(path, allow_pickle=False) as z:
+            z = np.load(path, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile):  # a bare .npy array
+                raise ValueError("an .npy array, not an .npz archive")
+            with z:
                 data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as err:
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
             raise ValueError(f"{path}: not a readable masi scene (.npz): {err}") from None
         if str(data.get("format", "")) != _FORMAT:
             raise ValueError(f"{path}: not a masi scene file (format {_FORMAT!r} expected)")
-        objects = {
-            str(k): (float(x), float(y))
-            for k, (x, y) in zip(data["object_names"].tolist(), data["object_xy"], strict=True)
-        }
-        return cls(
-            tracks=data["tracks"],
-            ids=data["ids"],
-            kinds=data["kinds"],
-            fps=float(data["fps"]),
-            timestamps=data["timestamps"],
-            name=str(data["name"]),
-            source=str(data["source"]),
-            objects=objects,
-            meta=json.loads(str(data["meta"])),
-        )
+        # Scene's own checks name what is wrong; a missing or misshapen entry is named here
+        try:
+            fields = _scene_fields(data)
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{path}: a damaged masi scene file: {err!r}") from None
+        return cls(**fields)
 
     # -- display ----------------------------------------------------------------------------
     def summary(self) -> str:

@@ -35,7 +35,8 @@ def id_str(value: Any) -> str:
 def natural_key(text: str) -> tuple:
     """Sort key that orders "pedestrian:9" before "pedestrian:10" and "2" before "10"."""
     parts = re.split(r"(\d+)", text)
-    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in parts if p)
+    # isdecimal, as \d: "²" is a digit to isdigit, but not a number int() reads
+    return tuple((0, int(p), "") if p.isdecimal() else (1, 0, p) for p in parts if p)
 
 
 def sorted_columns(first_seen: Iterable[str]) -> dict[str, int]:
@@ -63,6 +64,18 @@ def _frame_step(frames: np.ndarray, given: int | None, source: str, lines: np.nd
 
 # Frame numbers beyond this are refused: differences of frames then always fit in int64.
 _MAX_FRAME = 2**53
+#: Steps a loaded scene's frame grid may have (12.9 days at 15 Hz): the grid runs from the
+#: first frame to the last, so one wrong frame number in a tiny file would ask for gigabytes.
+MAX_GRID_FRAMES = 2**24
+
+
+def check_grid(steps: int, first: int, last: int, source: Any) -> None:
+    """Refuse a frame grid of more than :data:`MAX_GRID_FRAMES` steps, naming the frames."""
+    if steps > MAX_GRID_FRAMES:
+        raise ValueError(
+            f"{source}: frames {first} to {last} make a grid of {steps:,} steps, more than "
+            f"{MAX_GRID_FRAMES:,} (a wrong frame number?)"
+        )
 
 
 def assemble(
@@ -107,6 +120,7 @@ def assemble(
     order = sorted_columns(dict.fromkeys(ids))
     cols = np.fromiter((order[i] for i in ids), dtype=np.int64, count=len(ids))
     t = int(rows.max()) + 1
+    check_grid(t, f0, int(frames.max()), source)
     n = len(order)
     key = rows * n + cols
     uniq, first_idx, counts = np.unique(key, return_index=True, return_counts=True)

@@ -183,6 +183,10 @@ def _output(out: str | os.PathLike) -> tuple[Path, str]:
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
         raise ValueError(f"the replay's output must end in {', '.join(FORMATS)}; got {path.name}")
+    if path.is_dir():
+        raise IsADirectoryError(f"the replay's output {path} is a directory: give a file name")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"the replay's output folder {path.parent} does not exist")
     if suffix == ".mp4":
         _require_ffmpeg()
     return path, suffix
