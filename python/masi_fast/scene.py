@@ -25,6 +25,7 @@ import numpy as np
 
 from .arguments import positive
 from .atomic import atomic_write
+from .scene_file import scene_fields
 
 KINDS = ("person", "robot", "object")
 _FORMAT = "masi.scene/1"
@@ -51,30 +52,6 @@ def last_step(t0: float, t: float, fps: float) -> int:
             break
         k += 1
     return k
-
-
-def _scene_fields(data: dict[str, np.ndarray]) -> dict[str, Any]:
-    """The arguments of a Scene from the arrays of its .npz (see :meth:`Scene.save`)."""
-    for key in ("name", "source", "meta", "fps"):
-        if data[key].ndim != 0:
-            raise ValueError(f"{key!r} must be a single value, got shape {data[key].shape}")
-    meta = json.loads(str(data["meta"]))
-    if not isinstance(meta, dict):
-        raise ValueError(f"'meta' must be a JSON object, got {type(meta).__name__}")
-    names, xy = data["object_names"], np.asarray(data["object_xy"], dtype=np.float64)
-    if names.ndim != 1 or xy.shape != (len(names), 2):
-        raise ValueError(f"object_xy must be ({len(names)}, 2), got {xy.shape}")
-    return {
-        "tracks": data["tracks"],
-        "ids": data["ids"],
-        "kinds": data["kinds"],
-        "fps": float(data["fps"]),
-        "timestamps": data["timestamps"],
-        "name": str(data["name"]),
-        "source": str(data["source"]),
-        "objects": {str(k): (float(x), float(y)) for k, (x, y) in zip(names.tolist(), xy)},
-        "meta": meta,
-    }
 
 
 def _str_array(values: Any, name: str) -> np.ndarray:
@@ -439,7 +416,7 @@ class Scene:
             raise ValueError(f"{path}: not a masi scene file (format {_FORMAT!r} expected)")
         # Scene's own checks name what is wrong; a missing or misshapen entry is named here
         try:
-            fields = _scene_fields(data)
+            fields = scene_fields(data)
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{path}: a damaged masi scene file: {err!r}") from None
         return cls(**fields)

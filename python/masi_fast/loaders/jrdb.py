@@ -14,7 +14,7 @@ import numpy as np
 from ..arguments import positive
 from ..scene import Scene
 from ..transform import to_local, to_world, yaw_from_quaternion
-from .records import PathLike, check_fps, check_grid, sorted_columns
+from .records import PathLike, check_fps, grid_frames, sorted_columns
 
 
 def _load_json(path: Path, what: str) -> Any:
@@ -142,9 +142,7 @@ def load_jrdb(
     odo_src, poses = _odometry(root_p, sequence, odometry)
     if not frame_boxes:
         raise ValueError(f"{labels_path}: no labelled frames")
-    first, last = frame_boxes[0][0], frame_boxes[-1][0]
-    check_grid(last - first + 1, first, last, labels_path)
-    frames = np.arange(first, last + 1)
+    frames = grid_frames(frame_boxes[0][0], frame_boxes[-1][0], labels_path)
     boxes = _Boxes(labels_path, cats, max_d)
     for f, key, frame in frame_boxes:
         boxes.add_frame(f - int(frames[0]), key, frame, f in poses)

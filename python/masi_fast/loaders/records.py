@@ -69,6 +69,12 @@ _MAX_FRAME = 2**53
 MAX_GRID_FRAMES = 2**24
 
 
+def grid_frames(first: int, last: int, source: Any) -> np.ndarray:
+    """Every frame number from ``first`` to ``last`` (:func:`check_grid`'s bound)."""
+    check_grid(last - first + 1, first, last, source)
+    return np.arange(first, last + 1)
+
+
 def check_grid(steps: int, first: int, last: int, source: Any) -> None:
     """Refuse a frame grid of more than :data:`MAX_GRID_FRAMES` steps, naming the frames."""
     if steps > MAX_GRID_FRAMES:
