@@ -725,3 +725,21 @@ def test_an_id_of_digit_like_characters_is_text():
 
     assert natural_key("²") == ((1, 0, "²"),)
     assert list(sorted_columns(["p10", "²", "p9"])) == ["p9", "p10", "²"]
+
+
+def test_jrdb_timestamps_are_matched_by_their_urls_frame(jrdb_copy):
+    """Each timestamp entry names its point cloud (".../000123.pcd"): a file that lists other
+    frames, or in another order, gives each frame its own time (it was read by position)."""
+    path = jrdb_copy / "timestamps" / SEQ / "frames_pc.json"
+    data = json.loads(path.read_text())
+    want = masi_fast.load_jrdb(jrdb_copy, SEQ).timestamps
+    _edit(path, lambda d: d.update(data=d["data"][::-1]))  # the same entries, reversed
+    np.testing.assert_array_equal(masi_fast.load_jrdb(jrdb_copy, SEQ).timestamps, want)
+    _edit(path, lambda d: d.update(data=d["data"][:-1] + d["data"][-2:-1]))  # a frame twice
+    with pytest.raises(ValueError, match=r"two timestamps for frame \d+ \(their urls\)"):
+        masi_fast.load_jrdb(jrdb_copy, SEQ)
+    without = [
+        {"pointclouds": [{"timestamp": e["pointclouds"][0]["timestamp"]}]} for e in data["data"]
+    ]
+    _edit(path, lambda d: d.update(data=without))  # no urls: by position, as before
+    np.testing.assert_array_equal(masi_fast.load_jrdb(jrdb_copy, SEQ).timestamps, want)

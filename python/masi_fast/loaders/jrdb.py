@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -70,16 +71,39 @@ def _odometry_poses(data: Any, source: Path) -> dict[int, tuple[float, float, fl
     return {k: (x, y, float(a)) for k, (x, y), a in zip(keys, xyz, np.atleast_1d(yaw), strict=True)}
 
 
+def _by_frame(entries: list, path: Path) -> dict[int, Any]:
+    """The timestamp entries by frame: the number in each point cloud's ``url``
+    (".../000123.pcd") where every entry has one, else the entry's position in the list."""
+    urls = [
+        re.search(r"(\d+)\.pcd$", str(e["pointclouds"][0].get("url", "")))
+        if isinstance(e, dict)
+        and e.get("pointclouds")
+        and isinstance(e["pointclouds"], list)
+        and isinstance(e["pointclouds"][0], dict)
+        else None
+        for e in entries
+    ]
+    if not entries or not all(urls):
+        return dict(enumerate(entries))
+    out: dict[int, Any] = {}
+    for m, e in zip(urls, entries):
+        f = int(m.group(1))
+        if f in out:
+            raise ValueError(f"{path}: two timestamps for frame {f} (their urls)")
+        out[f] = e
+    return out
+
+
 def _timestamps(path: Path, frames: np.ndarray, fps: float) -> tuple[np.ndarray, bool]:
     if not path.is_file():
         return frames / fps, False
     data = _load_json(path, "timestamps")
     if not isinstance(data, dict) or not isinstance(data.get("data"), list):
         raise ValueError(f"{path}: expected {{'data': [{{'pointclouds': [...]}}, ...]}}")
-    entries = data["data"]
+    entries = _by_frame(data["data"], path)
     out = np.empty(frames.size)
     for i, f in enumerate(frames.tolist()):
-        if f >= len(entries):
+        if f not in entries:
             raise ValueError(f"{path}: no timestamp for frame {f} (the file has {len(entries)})")
         e = entries[f]
         clouds = e.get("pointclouds") if isinstance(e, dict) else None
