@@ -743,3 +743,40 @@ def test_jrdb_timestamps_are_matched_by_their_urls_frame(jrdb_copy):
     ]
     _edit(path, lambda d: d.update(data=without))  # no urls: by position, as before
     np.testing.assert_array_equal(masi_fast.load_jrdb(jrdb_copy, SEQ).timestamps, want)
+
+
+def test_deep_nesting_and_huge_integers_are_value_errors_naming_the_file(tmp_path):
+    """200,000 '[' was a RecursionError and a 400-digit coordinate an OverflowError (objects,
+    TrajNet); each is now the loader's ValueError naming the file (and line)."""
+    big = "1" + "0" * 400
+    cases = [
+        (
+            "o.json",
+            '{"objects": [{"name": "bar", "x": BIG, "y": 1}]}'.replace("BIG", big),
+            masi_fast.load_objects,
+            r"o.json: object #0 \('bar'\): field 'x' must be a finite",
+        ),
+        ("deep.json", "[" * 200_000, masi_fast.load_objects, "deep.json: malformed JSON: nested"),
+        (
+            "t.ndjson",
+            '{"track": {"f": 0, "p": 1, "x": BIG, "y": 1}}\n'.replace("BIG", big),
+            masi_fast.load_trajnet,
+            "t.ndjson:1: track field 'x' is too large for a number",
+        ),
+        (
+            "f.ndjson",
+            '{"track": {"f": BIG, "p": 1, "x": 1, "y": 1}}\n'.replace("BIG", big),
+            masi_fast.load_trajnet,
+            "f.ndjson:1: track field 'f' must be a whole frame number",
+        ),
+        (
+            "d.ndjson",
+            "[" * 200_000 + "\n",
+            masi_fast.load_trajnet,
+            "d.ndjson:1: malformed JSON: nested too deeply",
+        ),
+    ]
+    for name, text, load, told in cases:
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ValueError, match=told):
+            load(tmp_path / name)

@@ -108,11 +108,19 @@ def is_number(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
 
+def _isfinite(value: Any) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int past float's range (e.g. 400 digits in a JSON file)
+        return False
+
+
 def is_finite_number(value: Any) -> bool:
-    """A real number, not a bool, that is finite (the test of every score before it is shown)."""
-    return is_number(value) and math.isfinite(value)
+    """A real number, not a bool, that is finite (the test of every score before it is shown);
+    an int too large for a float is not."""
+    return is_number(value) and _isfinite(value)
 
 
 def is_positive_number(value: Any, *, finite: bool = True) -> bool:
     """A real number > 0, not a bool; finite too unless ``finite=False``."""
-    return is_number(value) and value > 0 and (not finite or math.isfinite(value))
+    return is_number(value) and value > 0 and (not finite or _isfinite(value))

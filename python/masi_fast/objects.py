@@ -15,12 +15,13 @@ their names are reported in a warning so that nothing goes unnoticed.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import warnings
 from pathlib import Path
 from typing import Any
+
+from .arguments import is_finite_number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -61,7 +62,7 @@ def parse_objects(data: Any, source: str = "<objects>") -> dict[str, tuple[float
         xy = []
         for f in ("x", "y"):
             v = rec[f]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            if not isinstance(v, (int, float)) or not is_finite_number(v):
                 raise ValueError(
                     f"{where} ({name!r}): field {f!r} must be a finite number, got {v!r}"
                 )
@@ -100,4 +101,6 @@ def load_objects(path: str | os.PathLike[str]) -> dict[str, tuple[float, float]]
             raise ValueError(f"{p}: objects file must end in .toml or .json, got {suffix!r}")
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"{p}: malformed {suffix[1:].upper()}: {err}") from None
+    except RecursionError:
+        raise ValueError(f"{p}: malformed {suffix[1:].upper()}: nested too deeply") from None
     return parse_objects(data, str(p))

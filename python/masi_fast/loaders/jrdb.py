@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..arguments import positive
+from ..arguments import is_finite_number, positive
 from ..scene import Scene
 from ..transform import to_local, to_world, yaw_from_quaternion
 from .records import PathLike, check_fps, grid_frames, sorted_columns
@@ -26,6 +26,8 @@ def _load_json(path: Path, what: str) -> Any:
             return json.load(fh)
     except json.JSONDecodeError as err:
         raise ValueError(f"{path}: malformed JSON ({what}): {err}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: malformed JSON ({what}): nested too deeply") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ValueError(f"{path}: cannot read {what}: {err}") from None
 
@@ -41,7 +43,7 @@ def _number(obj: Mapping[str, Any], field: str, where: str) -> float:
     if field not in obj:
         raise ValueError(f"{where}: missing field {field!r}")
     v = obj[field]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if not isinstance(v, (int, float)) or not is_finite_number(v):
         raise ValueError(f"{where}: field {field!r} must be a finite number, got {v!r}")
     return float(v)
 

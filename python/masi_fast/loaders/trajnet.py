@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from ..arguments import is_finite_number
 from ..scene import Scene
 from .records import PathLike, assemble, check_fps, id_str, read_text
 
@@ -38,6 +39,8 @@ def load_trajnet(
             rec = json.loads(line)
         except json.JSONDecodeError as err:
             raise ValueError(f"{p}:{ln}: malformed JSON: {err.msg}") from None
+        except RecursionError:
+            raise ValueError(f"{p}:{ln}: malformed JSON: nested too deeply") from None
         if not isinstance(rec, dict):
             raise ValueError(f"{p}:{ln}: expected a JSON object, got {type(rec).__name__}")
         if "track" in rec:
@@ -76,13 +79,15 @@ def _track(where: str, tr: Any, ln: int, records: dict[str, list]) -> None:
         if f not in tr:
             raise ValueError(f"{where}: track lacks the field {f!r}")
     fr = tr["f"]
-    if isinstance(fr, bool) or not isinstance(fr, (int, float)) or not float(fr).is_integer():
+    if not isinstance(fr, (int, float)) or not is_finite_number(fr) or not float(fr).is_integer():
         raise ValueError(f"{where}: track field 'f' must be a whole frame number")
     vals = []
     for f in ("x", "y"):
         v = tr[f]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ValueError(f"{where}: track field {f!r} must be a number, got {v!r}")
+        if isinstance(v, int) and not is_finite_number(v):
+            raise ValueError(f"{where}: track field {f!r} is too large for a number (metres)")
         vals.append(float(v))
     records["frames"].append(int(fr))
     records["ids"].append(id_str(tr["p"]))
