@@ -170,3 +170,14 @@ def test_ids_with_control_characters_are_refused_and_others_kept(bad):
     with pytest.raises(ValueError, match="control character"):
         check_ids(["ok", f"ped{bad}7"])
     assert check_ids([" ", "~", "\xa0", "é", "行人", 3]) == [" ", "~", "\xa0", "é", "行人", "3"]
+
+
+def test_kinds_not_a_list_and_ragged_positions_are_named():
+    """kinds=5 was "'int' object is not iterable", ragged rows numpy's "inhomogeneous shape"."""
+    from masi_model.stream.inputs import check_kinds, check_positions
+
+    with pytest.raises(TypeError, match="kinds must be a kind, a list of kinds or None, got int"):
+        check_kinds(5, 2)
+    with pytest.raises(ValueError, match=r"positions must have shape \(N, 2\) = \(2, 2\).*rows of"):
+        check_positions([[1.0, 2.0], [3.0]], 2)
+    assert check_kinds(iter(["person", "robot"]), 2) == ["person", "robot"]

@@ -66,7 +66,13 @@ def check_ids(values: Any) -> list[str]:
 
 def check_positions(values: Any, count: int) -> np.ndarray:
     """A frame's positions: (count, 2) finite reals, as float64."""
-    arr = np.asarray(values)
+    try:
+        arr = np.asarray(values)
+    except ValueError:  # ragged rows: numpy's "inhomogeneous shape" names no argument
+        raise ValueError(
+            f"positions must have shape (N, 2) = ({count}, 2), one (x, y) per id; got rows of "
+            "different lengths"
+        ) from None
     if count == 0 and arr.size == 0:  # an empty frame: [] or (0, 2)
         return np.zeros((0, 2))
     if arr.dtype.kind not in "fiu":
@@ -93,6 +99,10 @@ def check_kinds(values: Any, count: int, names: Sequence[str] = (), objects: Any
         values = ["person"] * count
     elif isinstance(values, str):
         values = [values] * count
+    elif not isinstance(values, Iterable):
+        raise TypeError(
+            f"kinds must be a kind, a list of kinds or None, got {type(values).__name__}"
+        )
     out = [str(k) for k in values]
     if len(out) != count:
         raise ValueError(f"kinds must have one entry per id ({count}), got {len(out)}")
