@@ -479,7 +479,7 @@ def test_kernel_counts_and_outputs_too_large_are_python_errors():
     )
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-2000:]
-    assert run.stdout.count("are too large for an array") == 2, run.stdout
+    assert run.stdout.count("steps: the predictions: an array of shape (0, ") == 2, run.stdout
 
 
 def test_cli_engine_switch(tmp_path, quick_demo, capsys):

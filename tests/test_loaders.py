@@ -183,6 +183,10 @@ def test_jrdb_tolerates_extra_fields_and_other_categories(jrdb_copy):
             lambda p: _edit(p, lambda d: d["labels"].update({"frame_x.pcd": []})),
             "frame key 'frame_x.pcd'",
         ),
+        (  # a digit to str.isdigit, no number to int (was int()'s message, naming no file)
+            lambda p: _edit(p, lambda d: d["labels"].update({"².pcd": []})),
+            "frame key '².pcd' is not of the form",
+        ),
     ],
 )
 def test_jrdb_bad_labels(jrdb_copy, breaker, match):

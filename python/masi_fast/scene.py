@@ -35,8 +35,10 @@ _FORMAT = "masi.scene/1"
 #: rounding (epoch seconds put (t - t0) * fps a millionth of a step off, and a frame time
 #: f / 15 and the grid time k / 2.5 of the same instant can differ in their last bit).
 GRID_TOL = 1e-4
-#: Steps a resampled scene may have: the loaders' bound on a frame grid (12.9 days at 15 Hz).
-_MAX_GRID = 2**24
+#: Steps a scene's time grid may have (12.9 days at 15 Hz): a resampled one, and a loaded
+#: one (the loaders' grid runs from the first frame to the last, so one wrong frame number
+#: in a tiny file would ask for gigabytes).
+MAX_GRID_FRAMES = 2**24
 
 
 def last_step(t0: float, t: float, fps: float) -> int:
@@ -339,10 +341,10 @@ class Scene:
         if self.n_frames == 0:
             return self._replace(fps=new_fps)
         count = last_step(ts[0], ts[-1], new_fps) + 1
-        if count > _MAX_GRID:
+        if count > MAX_GRID_FRAMES:
             raise ValueError(
                 f"resample: {ts[-1] - ts[0]:g} s at {new_fps:g} fps is {count:,} steps, more "
-                f"than {_MAX_GRID:,} (timestamps in another unit?)"
+                f"than {MAX_GRID_FRAMES:,} (timestamps in another unit?)"
             )
         new_ts = ts[0] + np.arange(count) / new_fps
         tol = GRID_TOL / new_fps

@@ -112,7 +112,7 @@ def simulate_cafe(
     cafe = _Cafe(jps, objects)
     skip = int(round(warm * FPS))  # frames simulated before the scene's first
     warm = skip / FPS  # what is simulated, and so what meta and source record
-    groups, visitors = _visitors(rng, int(people), dur, share * (skip / FPS + dur))
+    groups, visitors = _visitors(rng, int(people), dur, share * (warm + dur))
     cafe.groups, cafe.visitors = groups, visitors
     n_frames = skip + int(math.floor(dur * FPS + 1e-9)) + 1
     tracks = np.full((n_frames, len(visitors), 2), np.nan)

@@ -94,21 +94,26 @@ pub fn shaped<D: ndarray::Dimension, Sh: ndarray::ShapeBuilder<Dim = D>, T>(
         ndarray::ErrorKind::Overflow => KernelError::Size(format!("{what}: too large an array")),
         _ => KernelError::Shape(format!("{what}: {e}")),
     })?;
-    // numpy refuses a shape whose extents (a zero one skipped) times the item size pass
-    // isize, and rust-numpy hands its NULL on: an empty array of such a shape would crash the
-    // binding that returns it, so it is refused here as too large
-    let cells = arr
-        .shape()
+    numpy_can_hold(arr.shape(), std::mem::size_of::<T>(), what)?;
+    Ok(arr)
+}
+
+/// A [`KernelError::Size`] naming `what` unless numpy can make an array of `shape` with items
+/// of `item` bytes: numpy refuses one whose extents (a zero one counted once) times the item
+/// size pass isize, and rust-numpy hands its NULL on, so an empty output of such a shape
+/// would crash the binding that returns it.
+pub fn numpy_can_hold(shape: &[usize], item: usize, what: &str) -> KernelResult<()> {
+    let cells = shape
         .iter()
         .try_fold(1usize, |a, &x| a.checked_mul(x.max(1)));
-    let bytes = cells.and_then(|c| c.checked_mul(std::mem::size_of::<T>().max(1)));
+    let bytes = cells.and_then(|c| c.checked_mul(item.max(1)));
     if bytes.is_none_or(|b| b > isize::MAX as usize) {
         return Err(KernelError::Size(format!(
             "{what}: an array of shape {} is too large",
-            shape_str(arr.shape())
+            shape_str(shape)
         )));
     }
-    Ok(arr)
+    Ok(())
 }
 
 #[cfg(test)]

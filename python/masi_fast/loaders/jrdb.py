@@ -34,7 +34,7 @@ def _load_json(path: Path, what: str) -> Any:
 
 def _frame_number(name: Any, source: Path) -> int:
     stem = str(name).split(".", 1)[0]
-    if not stem.isdigit():
+    if not stem.isdecimal():  # "²" is a digit to isdigit, not a number to int
         raise ValueError(f"{source}: frame key {name!r} is not of the form '000123.pcd'")
     return int(stem)
 
@@ -73,23 +73,23 @@ def _odometry_poses(data: Any, source: Path) -> dict[int, tuple[float, float, fl
     return {k: (x, y, float(a)) for k, (x, y), a in zip(keys, xyz, np.atleast_1d(yaw), strict=True)}
 
 
+def _url_frame(entry: Any) -> int | None:
+    """The frame an entry's first point cloud names (".../000123.pcd"), if it names one."""
+    clouds = entry.get("pointclouds") if isinstance(entry, dict) else None
+    first = clouds[0] if isinstance(clouds, list) and clouds else None
+    url = first.get("url") if isinstance(first, dict) else None
+    m = re.search(r"(\d+)\.pcd$", url) if isinstance(url, str) else None
+    return int(m.group(1)) if m else None
+
+
 def _by_frame(entries: list, path: Path) -> dict[int, Any]:
     """The timestamp entries by frame: the number in each point cloud's ``url``
     (".../000123.pcd") where every entry has one, else the entry's position in the list."""
-    urls = [
-        re.search(r"(\d+)\.pcd$", str(e["pointclouds"][0].get("url", "")))
-        if isinstance(e, dict)
-        and e.get("pointclouds")
-        and isinstance(e["pointclouds"], list)
-        and isinstance(e["pointclouds"][0], dict)
-        else None
-        for e in entries
-    ]
-    if not entries or not all(urls):
+    frames = [_url_frame(e) for e in entries]
+    if not entries or None in frames:
         return dict(enumerate(entries))
     out: dict[int, Any] = {}
-    for m, e in zip(urls, entries):
-        f = int(m.group(1))
+    for f, e in zip(frames, entries):
         if f in out:
             raise ValueError(f"{path}: two timestamps for frame {f} (their urls)")
         out[f] = e

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..arguments import positive
-from ..scene import Scene
+from ..scene import MAX_GRID_FRAMES, Scene
 
 PathLike = str | os.PathLike[str]
 
@@ -64,9 +64,6 @@ def _frame_step(frames: np.ndarray, given: int | None, source: str, lines: np.nd
 
 # Frame numbers beyond this are refused: differences of frames then always fit in int64.
 _MAX_FRAME = 2**53
-#: Steps a loaded scene's frame grid may have (12.9 days at 15 Hz): the grid runs from the
-#: first frame to the last, so one wrong frame number in a tiny file would ask for gigabytes.
-MAX_GRID_FRAMES = 2**24
 
 
 def grid_frames(first: int, last: int, source: Any) -> np.ndarray:

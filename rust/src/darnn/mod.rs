@@ -33,7 +33,7 @@ type Rows = (Vec<i64>, Vec<f32>);
 /// What [`Network::forward_decoded`] returns: scores, states and their log-probabilities.
 pub type Decoded = (Array4<f32>, ndarray::Array3<i64>, ndarray::Array3<f32>);
 
-use crate::error::{filled, shape_str, KernelError, KernelResult};
+use crate::error::{filled, numpy_can_hold, shape_str, KernelError, KernelResult};
 use skip::ChunkSkip;
 use steps::Buffers;
 
@@ -274,22 +274,10 @@ impl Network {
             return Err(KernelError::Value("future must be >= 1".into()));
         }
         let d = self.out_dim();
-        // numpy refuses an array whose extents (each counted at least once, as numpy counts
-        // them even for an empty batch) times 8 bytes pass isize: a batch of 0 samples has no
-        // values, so `filled` would pass it, and numpy's NULL would crash the binding
-        let extents = [b, future, sz.n, d];
-        let cells = extents
-            .iter()
-            .try_fold(1usize, |a, &x| a.checked_mul(x.max(1)));
-        if cells
-            .and_then(|c| c.checked_mul(8))
-            .is_none_or(|v| v > isize::MAX as usize)
-        {
-            return Err(KernelError::Size(format!(
-                "future = {future} steps: predictions of shape {} are too large for an array",
-                shape_str(&extents)
-            )));
-        }
+        // before any work: an empty batch has no values for `filled` to refuse (8 bytes: the
+        // decoded states' int64 too)
+        let what = format!("future = {future} steps: the predictions");
+        numpy_can_hold(&[b, future, sz.n, d], 8, &what)?;
         let rows = b.checked_mul(future).and_then(|v| v.checked_mul(sz.n));
         let mut out = filled(
             rows.and_then(|r| r.checked_mul(d)),
