@@ -137,6 +137,8 @@ def run_scene(
     horizons: list[float] | None = None,
     lr: float | None = None,
     validation_only: bool = False,
+    frameworks: list[str] | None = None,
+    seed: int | None = None,
 ) -> Path:
     from masi_model import config
     from masi_model.pipeline.running import run_all
@@ -159,8 +161,12 @@ def run_scene(
         train["init"] = init if init.startswith("pretrained:") else str(Path(init).resolve())
     if lr is not None:
         train["lr"] = lr
+    if frameworks:
+        train["frameworks"] = list(frameworks)
     if train:
         changes["train"] = train
+    if seed is not None:
+        changes["seed"] = seed
     if horizons:
         changes["samples"] = {"horizons_s": [float(h) for h in horizons]}
     cfg = base.updated(changes)
@@ -310,6 +316,13 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         help="only these T_f (s), e.g. 4.8 for pretrained:ethucy",
     )
+    ap.add_argument(
+        "--frameworks",
+        nargs="+",
+        choices=("QTC-4", "QTC-6", "ts"),
+        help="train only these (default the config's: all three)",
+    )
+    ap.add_argument("--seed", type=int, help="the run's seed (default the config's: 0)")
     ap.add_argument("--lr", type=float, help="train.lr (default the config's: masi's 2e-3)")
     ap.add_argument(
         "--table",
@@ -339,6 +352,8 @@ def main(argv: list[str] | None = None) -> int:
                 args.horizons,
                 args.lr,
                 args.validation_only,
+                args.frameworks,
+                args.seed,
             )
         if (run / "metrics.json").is_file():
             runs.append(run)

@@ -142,3 +142,22 @@ def test_ethucy_table_refuses_runs_of_several_horizons(tmp_path, load_bench):
         table._entries(tmp_path)
     (tmp_path / "metrics.json").write_text(json.dumps({"results": rows[:1]}))
     assert list(table._entries(tmp_path)) == [("ts,1", 1.2)]
+
+
+def test_frameworks_and_seed_reach_the_run_config(tmp_path, load_bench, monkeypatch):
+    bench = load_bench("single_scene")
+    if not (bench.data_root() / "ethucy" / "all_data" / "biwi_hotel.txt").is_file():
+        pytest.skip("no ../shared data")
+    from masi_model.pipeline import running
+
+    seen = {}
+    monkeypatch.setattr(running, "run_all", lambda cfg, run: seen.update(cfg=cfg))
+    bench.run_scene(
+        "biwi_hotel", tmp_path, "chronological", frameworks=["ts"], seed=3, horizons=[4.8]
+    )
+    cfg = seen["cfg"]
+    assert list(cfg.train.frameworks) == ["ts"] and cfg.seed == 3
+    assert list(cfg.samples.horizons_s) == [4.8]
+    bench.run_scene("biwi_hotel", tmp_path, "chronological")
+    assert list(seen["cfg"].train.frameworks) == ["QTC-4", "QTC-6", "ts"]
+    assert seen["cfg"].seed == 0
