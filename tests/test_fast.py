@@ -96,7 +96,8 @@ def test_coordinates_equal_the_torch_path(residual, features, heading):
 
 
 @pytest.mark.parametrize("classes,output,skip,decode", QTC_OPTIONS)
-def test_qtc_logits_and_states_equal_the_torch_path(classes, output, skip, decode):
+@pytest.mark.parametrize("embedding", [8, 16])  # 16: the kernel folds the factored feedback
+def test_qtc_logits_and_states_equal_the_torch_path(classes, output, skip, decode, embedding):
     model = _perturbed(
         DARNN(
             8,
@@ -104,7 +105,7 @@ def test_qtc_logits_and_states_equal_the_torch_path(classes, output, skip, decod
             20,
             n_classes=classes,
             hidden=24,
-            embedding_dim=8,
+            embedding_dim=embedding,
             output=output,
             persistence_skip=skip,
             decode=decode,

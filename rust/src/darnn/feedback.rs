@@ -117,7 +117,9 @@ impl Feedback {
     }
 
     /// Step `t` of `future` (n series): its predictions into `preds` (b, future, n, out_dim)
-    /// and the next decoder input into `prev` (b, n F), from the output layer `out` (b, n O).
+    /// and the next decoder input into `prev` (b, n F), from the output layer `out` (b, n O);
+    /// `folded` (a factored rule only): `prev` gets the folded feedback's 2m + 1 coefficients
+    /// per series instead (`super::Fold`), (b n, 2m + 1) at its start.
     /// Inlined into the step loop, so that its products are compiled with the loop's CPU
     /// features (`f32::mul_add` is a slow library call without FMA).
     #[inline(always)]
@@ -128,6 +130,7 @@ impl Feedback {
         prev: &mut [f32],
         preds: &mut [f32],
         (t, future, n): (usize, usize, usize),
+        folded: bool,
     ) -> KernelResult<()> {
         let table = match self {
             Feedback::Coords {
@@ -154,6 +157,10 @@ impl Feedback {
         for (i, values) in out.chunks_exact(row).enumerate() {
             let at = (i * future + t) * row;
             preds[at..at + row].copy_from_slice(values);
+        }
+        if folded {
+            fold_coefficients(&state.probs, o, prev);
+            return Ok(());
         }
         // the expected embedding probs E is the next input (b n rows of F = b rows of n F)
         prev.fill(0.0);
@@ -201,6 +208,21 @@ fn coords_step(
             state.pos[2 * r] = x;
             state.pos[2 * r + 1] = y;
         }
+    }
+}
+
+/// Each row of factored marginals (rows of k = 3m + 1) as the fold's coefficients (rows of
+/// 2m + 1 at the start of `coef`): p_i1 for every symbol i, p_i2, then p(real), the sum of
+/// the first symbol's three.
+#[inline(always)]
+fn fold_coefficients(probs: &[f32], k: usize, coef: &mut [f32]) {
+    let m = (k - 1) / 3;
+    for (p, c) in probs.chunks_exact(k).zip(coef.chunks_exact_mut(2 * m + 1)) {
+        for i in 0..m {
+            c[i] = p[3 * i + 1];
+            c[m + i] = p[3 * i + 2];
+        }
+        c[2 * m] = p[0] + p[1] + p[2];
     }
 }
 

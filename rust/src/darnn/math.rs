@@ -29,6 +29,19 @@ pub fn pack(w: &[f32], k: usize, n: usize) -> Vec<f32> {
     out
 }
 
+/// The row-major values (k, n) of [`pack`]'s blocks.
+pub fn unpack(packed: &[f32], k: usize, n: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; k * n];
+    for jb in 0..n.div_ceil(TILE) {
+        let (j, width) = (jb * TILE, TILE.min(n - jb * TILE));
+        for r in 0..k {
+            out[r * n + j..r * n + j + width]
+                .copy_from_slice(&packed[(jb * k + r) * TILE..][..width]);
+        }
+    }
+    out
+}
+
 /// Rows `lo .. lo + k` of a packed matrix of `rows` rows and `n` columns: the right operand
 /// of [`gemm_acc`].
 #[derive(Clone, Copy)]

@@ -72,6 +72,11 @@ impl Mat {
         [self.rows, self.cols]
     }
 
+    /// The values, row by row.
+    fn values(&self) -> Vec<f32> {
+        math::unpack(&self.packed, self.rows, self.cols)
+    }
+
     /// Rows `lo .. hi` as the right operand of a product.
     #[inline(always)]
     fn rows_of(&self, lo: usize, hi: usize) -> math::Packed<'_> {
@@ -126,6 +131,57 @@ pub struct Network {
     w: Weights,
     feedback: Feedback,
     sizes: Sizes,
+    fold: Option<Fold>,
+}
+
+/// The factored feedback folded into the decoder's input product. A series' fed-back input
+/// is its marginals p (3m per-symbol values, then "impossible") times the vectors V (K, F),
+/// and the gates get that times its rows W of `dec_prev` (F, 4H): p (V W). Each symbol's three
+/// values sum to p(real) and p(impossible) = 1 - p(real), so p (V W) = sum_i p_i1 (M_i1 -
+/// M_i0) + p_i2 (M_i2 - M_i0) + p(real) (sum_i M_i0 - M_imp) + M_imp with M = V W: 2m + 1
+/// coefficients a series instead of F features (13 against 16 for QTC_C2 and masi's
+/// embedding size), and no product p V. Equal up to float rounding; used where 2m + 1 < F.
+#[derive(Debug)]
+struct Fold {
+    /// (n (2m + 1), 4H): each series' rows.
+    coef: Mat,
+    /// (4H): every series' M_imp, added to the gates.
+    bias: Vec<f32>,
+}
+
+impl Fold {
+    fn new(dec_prev: &Mat, vectors: &Mat, n: usize, f: usize) -> KernelResult<Option<Self>> {
+        let (k, g) = (vectors.rows, dec_prev.cols);
+        let m = (k - 1) / 3;
+        let width = 2 * m + 1;
+        if width >= f {
+            return Ok(None);
+        }
+        let v = vectors.values();
+        let mut data = vec![0.0f32; n * width * g];
+        let mut bias = vec![0.0f32; g];
+        let mut mj = vec![0.0f32; k * g];
+        for j in 0..n {
+            mj.fill(0.0);
+            math::gemm_acc(&v, dec_prev.rows_of(j * f, (j + 1) * f), &mut mj);
+            let row = |c: usize, col: usize| mj[c * g + col];
+            let at = |r: usize, col: usize| (j * width + r) * g + col;
+            for col in 0..g {
+                let mut real = -row(k - 1, col);
+                for i in 0..m {
+                    data[at(i, col)] = row(3 * i + 1, col) - row(3 * i, col);
+                    data[at(m + i, col)] = row(3 * i + 2, col) - row(3 * i, col);
+                    real += row(3 * i, col);
+                }
+                data[at(2 * m, col)] = real;
+                bias[col] += row(k - 1, col);
+            }
+        }
+        Ok(Some(Fold {
+            coef: Mat::new(data, n * width, g, "the folded feedback")?,
+            bias,
+        }))
+    }
 }
 
 /// The sizes the weights imply.
@@ -197,7 +253,16 @@ impl Network {
             outputs: no / n,
         };
         feedback.check(sizes.features, sizes.outputs)?;
-        Ok(Network { w, feedback, sizes })
+        let fold = match &feedback {
+            Feedback::Factored { vectors } => Fold::new(&w.dec_prev, vectors, n, features)?,
+            _ => None,
+        };
+        Ok(Network {
+            w,
+            feedback,
+            sizes,
+            fold,
+        })
     }
 
     /// Values per series and step of [`Network::forward`]'s output: 2 positions for
@@ -437,15 +502,32 @@ impl Network {
                 let out = &mut buf.out[i * n * sz.outputs..(i + 1) * n * sz.outputs];
                 out.copy_from_slice(&buf.ctx[i * co + g..(i + 1) * co]);
             }
-            steps::mul_add(&prev, &w.dec_prev, &mut buf.gates);
+            match &self.fold {
+                // from the second step on, prev holds the fold's coefficients
+                Some(fold) if t > 0 => {
+                    steps::mul_add(&prev[..b * fold.coef.rows], &fold.coef, &mut buf.gates);
+                    for row in buf.gates.chunks_exact_mut(g) {
+                        for (x, &c) in row.iter_mut().zip(&fold.bias) {
+                            *x += c;
+                        }
+                    }
+                }
+                _ => steps::mul_add(&prev, &w.dec_prev, &mut buf.gates),
+            }
             steps::mul_add(&buf.h, &w.dec_hh, &mut buf.gates);
             steps::lstm_update(&buf.gates, &mut buf.h, &mut buf.s, h);
             steps::mul_add(&buf.h, &w.out_d, &mut buf.out);
             if let Some(skip) = &input.skip {
                 skip.add_step(t, n, sz.outputs, &mut buf.out);
             }
-            self.feedback
-                .apply(&buf.out, &mut state, &mut prev, preds, (t, future, n))?;
+            self.feedback.apply(
+                &buf.out,
+                &mut state,
+                &mut prev,
+                preds,
+                (t, future, n),
+                self.fold.is_some(),
+            )?;
         }
         Ok(())
     }

@@ -437,3 +437,49 @@ fn decoding_in_the_forward_pass_is_decode_factored_bit_for_bit() {
         .forward_decoded(feats.view(), None, 3, Rule::Argmax)
         .is_err());
 }
+
+#[test]
+fn the_folded_factored_feedback_equals_the_unfolded_one() {
+    use super::Skip;
+    // K = 19 (QTC_C2) and 13 (QTC_C1) with F = 16 fold (2m + 1 < F); F = 8 for K = 19 does not
+    for (k, f, folds) in [(19usize, 16usize, true), (13, 16, true), (19, 8, false)] {
+        let vectors = super::Mat::new(
+            (0..k * f)
+                .map(|i| ((i * 37) % 23) as f32 * 0.05 - 0.55)
+                .collect(),
+            k,
+            f,
+            "v",
+        )
+        .unwrap();
+        let mut net = random_network(3, 4, f, 8, k, super::Feedback::Factored { vectors });
+        assert_eq!(net.fold.is_some(), folds, "k {k}, f {f}");
+        let feats = ndarray::Array4::from_shape_fn((13, 4, 3, f), |(i, t, s, d)| {
+            ((i + 2 * t + 3 * s + d) % 7) as f32 * 0.3 - 0.9
+        });
+        let skip = ndarray::Array4::from_shape_fn((13, 1, 3, k), |(i, _, s, c)| {
+            ((i * 5 + s * 3 + c) % 11) as f32 * 0.7 - 3.0
+        });
+        let run = |net: &super::Network| {
+            net.forward(feats.view(), Some(Skip::Dense(skip.view())), None, 9)
+                .unwrap()
+        };
+        let folded = run(&net);
+        net.fold = None;
+        let plain = run(&net);
+        let worst = folded
+            .iter()
+            .zip(plain.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "k {k}, f {f}: {worst}");
+    }
+}
+
+#[test]
+fn unpack_inverts_pack() {
+    for (k, n) in [(1usize, 1usize), (3, 16), (5, 17), (4, 40)] {
+        let w: Vec<f32> = (0..k * n).map(|i| i as f32 * 0.5 - 3.0).collect();
+        assert_eq!(super::math::unpack(&super::math::pack(&w, k, n), k, n), w);
+    }
+}
