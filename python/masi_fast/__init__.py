@@ -6,9 +6,10 @@ samples. ``masi_fast.reference`` holds a plain Python/numpy implementation of ev
 used as the oracle of the tests.
 
 Errors: an array argument of the wrong shape raises :class:`ShapeError` (a ``ValueError``), one
-of the wrong dtype :class:`DTypeError` (a ``TypeError``), from the Python checks and from the
-Rust kernels alike; other bad values raise ``ValueError``, an output too large for memory
-``MemoryError``.
+of the wrong dtype :class:`DTypeError` (a ``TypeError``), from the public functions' checks
+(they convert every array before the Rust call) and the kernels' own checks alike; other bad
+values raise ``ValueError``, an output too large for memory ``MemoryError``. The private
+``_masi_fast`` bindings are not the API (a wrong dtype there is PyO3's plain ``TypeError``).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from ._masi_fast import DTypeError, ShapeError
 
 def as_tracks(value: Any, name: str = "tracks") -> np.ndarray:
     """Return ``value`` as a float64 (T, N, 2) array (zero-copy when it already is one)."""
-    arr = np.asarray(value)
+    arr = as_array(value, name, "must have shape (T, N, 2) (steps, agents, xy)")
     if arr.dtype.kind not in "fiu":
         raise DTypeError(
             f"{name} must be a real float array of shape (T, N, 2), got dtype {arr.dtype}"
@@ -36,30 +36,48 @@ def as_tracks(value: Any, name: str = "tracks") -> np.ndarray:
 
 def as_int_array(value: Any, name: str) -> np.ndarray:
     """Return ``value`` as an int64 array, refusing floats with a fractional part."""
-    arr = np.asarray(value)
+    arr = as_array(value, name, "must be a rectangular array of integers")
     if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size:
         if arr.max() > np.iinfo(np.int64).max:
             # astype(int64) would wrap these to negative numbers (-1 = a fake member!).
             raise ValueError(f"{name} holds {arr.max()}, too large for an int64 index")
     if arr.dtype.kind in "iu":
-        return arr.astype(np.int64, copy=False)
+        return _int64(arr, name)
     if arr.dtype.kind == "b" or arr.dtype.kind not in "f":
         raise DTypeError(f"{name} must be an integer array, got dtype {arr.dtype}")
     if arr.size and not np.all(np.isfinite(arr) & (arr == np.round(arr))):
         raise DTypeError(f"{name} must hold whole numbers, got non-integer floats")
     if arr.size and np.abs(arr).max() >= 2.0**63:
         raise ValueError(f"{name} holds {np.abs(arr).max()}, too large for an int64 index")
-    return arr.astype(np.int64)
+    return _int64(arr, name)
+
+
+def as_array(value: Any, name: str, expected: str) -> np.ndarray:
+    """``np.asarray(value)``, naming ``name`` and what it ``expected`` (e.g. "must have shape
+    (T, N, 2)") when numpy cannot make one array of it (rows of different lengths)."""
+    try:
+        return np.asarray(value)
+    except ValueError as err:  # numpy's "inhomogeneous shape" names no argument
+        raise ShapeError(f"{name} {expected}, got a ragged sequence: {err}") from None
+
+
+def _int64(arr: np.ndarray, name: str) -> np.ndarray:
+    """``arr`` as int64; an empty array whose int64 strides overflow (shape (0, 2**61)) is
+    refused as too large, as numpy refuses it, but naming the argument."""
+    try:
+        return arr.astype(np.int64, copy=False)
+    except ValueError:  # numpy's "array is too big"
+        raise MemoryError(f"{name}: an int64 array of shape {arr.shape} is too large") from None
 
 
 def non_negative(value: float, name: str) -> float:
     """Check a threshold-like scalar: a real number (not a string or bool), finite and >= 0."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    v = float(value)
-    if not np.isfinite(v) or v < 0:
+    # _isfinite first: float() of an int past float's range raises OverflowError
+    if not _isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return v
+    return float(value)
 
 
 def positive(value: Any, name: str, unit: str = "") -> float:
@@ -73,6 +91,8 @@ def positive(value: Any, name: str, unit: str = "") -> float:
         v = float(value)
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a number{what}, got {value!r}") from None
+    except OverflowError:  # an int past float's range: a number, but not a finite one
+        v = math.inf
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a finite number > 0{what}, got {value!r}")
     return v
@@ -89,6 +109,14 @@ def whole_number(value: Any, name: str, minimum: int = 1) -> int:
     if v < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {v}")
     return int(v)
+
+
+def flag(value: Any, name: str) -> bool:
+    """``value`` as a bool after checking it is one (numpy's bool too): ``"no"`` or 1 would
+    pass a truthiness test unnoticed."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
+    return bool(value)
 
 
 def choice(value: Any, name: str, options: tuple[str, ...]) -> str:

@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from . import _masi_fast as _rs
-from ._masi_fast import ShapeError
-from .arguments import as_int_array, choice
+from ._masi_fast import DTypeError, ShapeError
+from .arguments import as_array, as_int_array, choice, flag
 from .atomic import write_text
 from .qtc import IMPOSSIBLE, NO_SYMBOL, SYMBOLS, VARIANTS, impossible_index, qtc_symbols
 
@@ -101,13 +101,14 @@ class Chains:
     def times(self, timestamps: Any) -> tuple[np.ndarray, np.ndarray]:
         """(first, last) times of every chain state from the scene's per-step timestamps (an
         inserted state lies between its ``last`` and its ``first`` time)."""
-        ts = np.asarray(timestamps, dtype=np.float64)
         steps = int(max(self.first.max(), self.last.max())) + 1 if len(self.states) else 0
+        expected = f"must be one time per step of the scene (at least {steps})"
+        ts = as_array(timestamps, "timestamps", expected)
+        if ts.dtype.kind not in "fiu":  # float() of "a" names no argument
+            raise DTypeError(f"timestamps must be real numbers, one per step, got dtype {ts.dtype}")
+        ts = ts.astype(np.float64, copy=False)
         if ts.ndim != 1 or len(ts) < steps:
-            raise ValueError(
-                f"timestamps must be one time per step of the scene (at least {steps}), got "
-                f"shape {ts.shape}"
-            )
+            raise ValueError(f"timestamps {expected}, got shape {ts.shape}")
         return ts[self.first], ts[self.last]
 
     def is_valid(self) -> np.ndarray:
@@ -141,15 +142,17 @@ def _outside(arr: np.ndarray, variant: str) -> ValueError | None:
 
 def _indices_2d(indices: Any, variant: str) -> tuple[np.ndarray, tuple[int, ...]]:
     """(T, P) uint16 indices (a view when possible) and the pair shape."""
-    arr = np.asarray(indices)
-    if arr.dtype != np.uint16:  # uint16 is read in place; the kernel checks its values
+    arr = as_array(indices, "indices", "must be a rectangular array of integers")
+    if arr.dtype != np.uint16:
         arr = as_int_array(arr, "indices")
+    # The shape before the values: a scalar is refused for what it is, whatever its value.
+    if arr.ndim == 0:
+        raise ShapeError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
+    if arr.dtype != np.uint16:  # uint16 is read in place; the kernel checks its values
         err = _outside(arr, variant)
         if err is not None:
             raise err
         arr = arr.astype(np.uint16)
-    if arr.ndim == 0:
-        raise ShapeError("indices must have a step axis first: (T,), (T, P) or (T, N, N)")
     pair_shape = tuple(int(n) for n in arr.shape[1:])
     return arr.reshape(arr.shape[0], int(np.prod(pair_shape, dtype=np.int64))), pair_shape
 
@@ -180,18 +183,16 @@ def qtc_chains(
     Collapsing and validation run in Rust, pairs in parallel, with the GIL released.
     """
     choice(variant, "variant", VARIANTS)
-    for name, value in (("validate", validate), ("collapse", collapse)):
-        if not isinstance(value, bool | np.bool_):
-            raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
+    validate, collapse = flag(validate, "validate"), flag(collapse, "collapse")
     arr, pair_shape = _indices_2d(indices, variant)
     try:
-        states, first, last, offsets = _rs.qtc_chains(arr, variant, bool(validate), bool(collapse))
+        states, first, last, offsets = _rs.qtc_chains(arr, variant, validate, collapse)
     except ValueError:  # uint16 input: the position in the caller's shape, not the (T, P) view's
         err = _outside(arr.reshape(arr.shape[:1] + pair_shape), variant)
         if err is None:
             raise
         raise err from None
-    return Chains(variant, states, first, last, offsets, pair_shape, bool(validate), bool(collapse))
+    return Chains(variant, states, first, last, offsets, pair_shape, validate, collapse)
 
 
 def legal_transitions(variant: str) -> np.ndarray:
@@ -253,6 +254,18 @@ class _ColumnNames:
         return str(int(col))
 
 
+def _id_names(ids: Any) -> list[str]:
+    """The agent ids as text, one per column; a str is refused (it would name agent 0 by its
+    first letter), as is anything not iterable (5, a 0-d array)."""
+    expected = "ids must be a sequence of agent ids, one per column (a list or 1-D array)"
+    if isinstance(ids, str | bytes):
+        raise TypeError(f"{expected}, got {type(ids).__name__}")
+    try:
+        return [str(i) for i in ids]
+    except TypeError:  # "'int' object is not iterable" names no argument
+        raise TypeError(f"{expected}, got {type(ids).__name__}") from None
+
+
 def chain_records(
     chains: Chains, *, ids: Any = None, timestamps: Any = None, pairs: Any = None
 ) -> list[dict[str, Any]]:
@@ -264,7 +277,7 @@ def chain_records(
     if ids is None:  # a column's own number, made for the columns used (one may be 2**40)
         names: Any = _ColumnNames()
     else:
-        names = [str(i) for i in ids]
+        names = _id_names(ids)
         if len(names) < n_agents:
             raise ValueError(f"ids names {len(names)} agents, the chains have {n_agents}")
     strings = state_strings(chains.states, chains.variant)

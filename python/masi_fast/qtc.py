@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _masi_fast as _rs
 from ._masi_fast import DTypeError, ShapeError
-from .arguments import as_int_array, as_tracks, choice, non_negative
+from .arguments import as_array, as_int_array, as_tracks, choice, flag, non_negative
 
 IMPOSSIBLE: int = 10
 #: q3 and q4 of a QTC_BC state in B mode (the two agents farther apart than the threshold).
@@ -45,7 +45,8 @@ def impossible_index(variant: str) -> int:
 
 
 def dictionary(variant: str) -> np.ndarray:
-    """All states of a dictionary in index order, int8 of shape (3**m + 1, m)."""
+    """All states of a dictionary in index order, int8 of shape (S, m): (3**m + 1, m) for
+    "b", "c1" and "c2" (10, 82, 730 states), (91, 4) for "bc"."""
     return qtc_symbols(np.arange(dictionary_size(variant)), variant)
 
 
@@ -161,7 +162,7 @@ def qtc_index(symbols: Any, variant: str | None = None) -> np.ndarray:
     of B states) need ``variant="bc"``: B states get 3 (q1 + 1) + (q2 + 1), C states 9 + their
     C1 index, impossible 90.
     """
-    arr = np.asarray(symbols)
+    arr = as_array(symbols, "symbols", "must be a rectangular array of integers")
     if arr.dtype.kind not in "iu":
         raise DTypeError(f"symbols must be an integer array, got dtype {arr.dtype}")
     if variant is not None:
@@ -205,8 +206,9 @@ def conceptual_distance(a: Any, b: Any, variant: str, *, masked: bool = False) -
     ``masked``, positions whose true state is impossible give 0 (see :func:`distance_stats` to
     leave them out of means). Returns int64 of the common shape.
     """
+    masked = flag(masked, "masked")
     a_arr, b_arr = _index_pair(a, b, variant)
-    return _rs.conceptual_distance(a_arr, b_arr, variant, bool(masked)).astype(np.int64)
+    return _rs.conceptual_distance(a_arr, b_arr, variant, masked).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -224,6 +226,7 @@ def distance_stats(a: Any, b: Any, variant: str, *, masked: bool = False) -> Dis
     With ``masked``, positions whose true state is impossible are left out; if none is left,
     mean and std are NaN and count is 0.
     """
+    masked = flag(masked, "masked")
     a_arr, b_arr = _index_pair(a, b, variant)
     d = _rs.conceptual_distance(a_arr, b_arr, variant, False).astype(np.float64)
     if masked:
