@@ -485,3 +485,18 @@ def test_the_simulated_cafes_warm_up_and_arrivals():
             cfgmod.resolve({"scene": bad})
     day = cfgmod.resolve({"scene": {"warmup_s": 86_300.0, "duration_s": 100.0}}).scene
     assert day.warmup_s + day.duration_s == 86_400.0
+
+
+def test_demo_seed_flag_is_over_the_files_seeds(tmp_path):
+    """``masi demo --seed 3 --config FILE`` with ``seed = 0`` in the file trained with the
+    file's seed and simulated with the flag's; now the flag is both, and without it the file's
+    seed stands."""
+    from masi_model import pipeline
+
+    f = tmp_path / "o.toml"
+    f.write_text("seed = 5\n[scene]\nseed = 7\n")
+    cfg = pipeline.demo_config(quick=True, seed=3, overrides=str(f))
+    assert (cfg.seed, cfg.scene.seed) == (3, 3)
+    cfg = pipeline.demo_config(quick=True, overrides=str(f))
+    assert (cfg.seed, cfg.scene.seed) == (5, 7)
+    assert pipeline.demo_config(quick=True).seed == 0

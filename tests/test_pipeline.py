@@ -295,3 +295,43 @@ def test_a_refused_train_leaves_the_saved_config(tmp_path):
     with pytest.raises(config.ConfigError, match=r"other train settings \(hidden differ\)"):
         pipeline.train(cfg.updated({"train": {"hidden": 8}}), out)
     assert (out / "config.toml").read_text() == saved
+
+
+def test_preprocess_refuses_to_orphan_trained_models(tmp_path):
+    """A trained run preprocessed again with other data settings (here the horizon) would lose
+    the config and scenes its models were trained with: refused before any work, nothing
+    changed; the same data settings (another framework list) are fine."""
+    _walk(tmp_path / "a.csv", 250, seed=2)
+    body = "[scene]\nsource = 'csv'\npath = 'a.csv'\n[samples]\nradii = [1.5]\nstride = 3\n"
+    cfg = _config(tmp_path, body + "horizons_s = [1.0]\nmax_members = 2\n" + TINY)
+    out = tmp_path / "run"
+    pipeline.preprocess(cfg, out)
+    pipeline.train(cfg.updated({"train": {"frameworks": ["ts"]}}), out)
+    saved = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    other = cfg.updated({"samples": {"horizons_s": [2.0]}})
+    with pytest.raises(config.ConfigError, match="trained on other data"):
+        pipeline.preprocess(other, out)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == saved
+    pipeline.preprocess(cfg.updated({"train": {"frameworks": ["ts", "QTC-4"]}}), out)
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(config.ConfigError, match="is a file"):
+        pipeline.preprocess(cfg, tmp_path / "notes.txt")
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize(
+    "horizons,match",
+    [([0.09], "less than one step"), ([1.0, 1.04], "both 10 steps")],
+)
+def test_horizons_shorter_than_a_step_or_of_the_same_steps_are_refused(tmp_path, horizons, match):
+    """At 10 fps a step is 0.1 s: 0.09 s is refused (it was rounded up to a step), and 1.0 s
+    and 1.04 s are both 10 steps: the same windows trained twice."""
+    _walk(tmp_path / "a.csv", 120, seed=3)
+    cfg = _config(
+        tmp_path,
+        f"[scene]\nsource = 'csv'\npath = 'a.csv'\n[samples]\nradii = [1.5]\nhorizons_s = "
+        f"{horizons}\n" + TINY,
+    )
+    with pytest.raises(config.ConfigError, match=match):
+        pipeline.preprocess(cfg, tmp_path / "run")
+    assert not (tmp_path / "run" / "config.toml").exists()

@@ -195,6 +195,18 @@ def test_zero_shot_scores_a_scene_file_beside_the_baselines(tmp_path, capsys):
     assert main(["evaluate", "--model", NAME, "--scene", str(EXCERPT)]) == 0
     assert "| QTC-6 | 3.7 m | 4.8 s |" in capsys.readouterr().out
     assert main(["evaluate", "--model", NAME]) == 1
+    # the same model and scene again replace their own scores; another scene's are kept
+    assert zero_shot(NAME, EXCERPT, out=tmp_path, baselines=False)
+    other = tmp_path / "other.txt"
+    other.write_bytes(EXCERPT.read_bytes())
+    before = (tmp_path / "zero_shot.json").read_bytes()
+    with pytest.raises(FileExistsError, match="holds other zero-shot scores"):
+        zero_shot(NAME, other, out=tmp_path)
+    assert (tmp_path / "zero_shot.json").read_bytes() == before
+    (tmp_path / "zero_shot.json").write_text("keep")  # the user's own file
+    with pytest.raises(FileExistsError, match="not masi's"):
+        zero_shot(NAME, EXCERPT, out=tmp_path)
+    assert (tmp_path / "zero_shot.json").read_text() == "keep"
 
 
 def test_review_findings_on_names(tmp_path, capsys):

@@ -199,3 +199,14 @@ def test_saved_config_without_config_toml_says_how_to_make_one(tmp_path, capsys)
     assert again.saved_config() == cfg
     text = again.config_file.read_text()
     assert "seed = 7" in text and 'membership = "window"' in text
+
+
+def test_a_bad_fps_is_refused_before_any_warning_about_it():
+    import warnings
+
+    from masi_model.stream import Predictor
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the re-timing warning came first, then the refusal
+        with pytest.raises(ValueError, match="fps must be a finite number > 0"):
+            Predictor.load("pretrained:ethucy", framework="ts", radius=3.7, fps=-2.5)

@@ -97,7 +97,9 @@ def _add_demo(sub: Any) -> None:
     demo.add_argument("--out", "-o", default="runs/demo", help="run directory (default: runs/demo)")
     demo.add_argument("--quick", action="store_true", help="a budget of seconds (smoke test)")
     demo.add_argument(
-        "--seed", type=int, default=0, help="seed of the scene and the training (default 0)"
+        "--seed",
+        type=int,
+        help="seed of the scene and the training, over a --config file's (default: its, or 0)",
     )
     demo.add_argument("--config", "-c", help="TOML overrides of the demo's settings")
     _add_engine(demo)

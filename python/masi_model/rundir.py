@@ -183,6 +183,24 @@ class RunDir:
         elif record:
             write_json(marker, {"data_hash": want})
 
+    def check_no_other_trainings(self, cfg: RunConfig) -> None:
+        """Preprocessing replaces the run's config and scenes: refused while the run holds a
+        model trained on other data (its config would be gone, and evaluate would refuse it
+        without saying why)."""
+        want = data_hash(cfg)
+        for marker in sorted((self.path / "train").glob("*/data.json")):
+            try:
+                got = json.loads(marker.read_text()).get("data_hash")
+            except (OSError, ValueError, AttributeError):
+                got = None
+            if got != want:
+                raise cfgmod.ConfigError(
+                    f"{marker.parent} was trained on other data than this config describes "
+                    "(scene, samples, split, seed or train.max_val_samples differ): "
+                    "preprocessing would replace the config and scenes it was trained with; "
+                    f"use a new --out, or delete {marker.parent} (or {self.path / 'train'})"
+                )
+
     def best_checkpoint(self, key: str) -> Path:
         """``checkpoints/best.pt`` of a trained model, refused when training has not run."""
         path = self.train_dir(key) / "checkpoints" / "best.pt"

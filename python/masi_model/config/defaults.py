@@ -14,6 +14,9 @@ _MASI = {**RECOMMENDED_COMMON, **RECOMMENDED_TS, **RECOMMENDED_QTC}
 
 SOURCES = ("simulate", "jrdb", "ethucy", "trajnet", "csv", "npz")
 SPLITS = ("chronological", "random", "folders")
+#: The most cluster members (n*) a config may ask for: every window holds n* member columns,
+#: so a huge n* would only exhaust memory; far more people than any scene's cluster holds.
+MAX_MEMBERS = 1_000
 _DEVICE = re.compile(r"auto|cpu|cuda(:[0-9]+)?")
 
 _SCENE = {
@@ -43,7 +46,7 @@ DEFAULTS: dict[str, Any] = {
         "history_qtc": 10,  # T_h (steps) of F^QTC-4 / F^QTC-6 (paper: 10)
         "history_ts": 5,  # T_h (steps) of F^ts (paper: 5)
         "stride": 1,  # window starts every `stride` steps
-        "max_members": 16,  # n*; 0 = the largest cluster seen
+        "max_members": 16,  # n*, at most MAX_MEMBERS (1,000); 0 = the largest cluster seen
         "membership": "history",  # "history" or "window" (see masi_fast.build_samples)
         # How coordinates become QTC symbols, for every label of the run (the true labels,
         # persistence, the labels of F^ts and constant velocity): "paper" or "qsrlib", the

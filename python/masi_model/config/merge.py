@@ -12,6 +12,7 @@ from .validation import check
 
 
 def _merge(base: dict[str, Any], update: dict[str, Any], where: str) -> dict[str, Any]:
+    """``base`` updated with ``update`` key by key; ``where`` prefixes the keys named in errors."""
     out = copy.deepcopy(base)
     for key, value in update.items():
         if key not in base:
@@ -21,8 +22,12 @@ def _merge(base: dict[str, Any], update: dict[str, Any], where: str) -> dict[str
         if isinstance(default, dict):
             if not isinstance(value, dict):
                 raise ConfigError(f"config key '{where}{key}' must be a table")
+            if key == "test_scene" and not value:
+                out[key] = {}  # an empty [test_scene]: no domain-shift test
+                continue
+            # Any other table, even an empty one, is its defaults updated key by key.
             sub = _SCENE if key == "test_scene" else default
-            out[key] = _merge(sub, value, f"{where}{key}.") if value else {}
+            out[key] = _merge(sub, value, f"{where}{key}.")
         elif default is not None and not _same_kind(default, value):
             raise ConfigError(
                 f"config key '{where}{key}' must be {type(default).__name__}, got {value!r}"

@@ -31,7 +31,8 @@ class SceneTable:
 
 @dataclass(frozen=True)
 class SamplesTable:
-    """``[samples]``: the radial clusters and windows of every experiment."""
+    """``[samples]``: the radial clusters and windows of every experiment (``max_members``:
+    n*, from 0 = the largest cluster seen to ``defaults.MAX_MEMBERS`` = 1,000)."""
 
     radii: tuple[float, ...]
     horizons_s: tuple[float, ...]

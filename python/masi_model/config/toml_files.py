@@ -25,6 +25,8 @@ def read(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"config file {p} does not exist (see configs/ for examples)")
     try:
         return tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:  # TOML is UTF-8: a Latin-1 file is not TOML either
+        raise ConfigError(f"config file {p} is not UTF-8 text (save it as UTF-8): {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {p} is not valid TOML: {exc}") from None
 
@@ -48,19 +50,55 @@ def with_absolute_paths(cfg: dict[str, Any], folder: str | Path) -> dict[str, An
     return cfg
 
 
+#: The escapes of TOML's basic strings; every other control character is written \uXXXX.
+_ESCAPES = {
+    '"': '\\"',
+    "\\": "\\\\",
+    "\b": "\\b",
+    "\t": "\\t",
+    "\n": "\\n",
+    "\f": "\\f",
+    "\r": "\\r",
+}
+
+
+def _toml_string(text: str) -> str:
+    """``text`` as a TOML basic string. TOML forbids raw control characters (U+0000-U+001F
+    and U+007F) in a string, which json.dumps leaves as they are for U+007F; everything else
+    (non-ASCII text included) is written as it is."""
+    out = []
+    for ch in text:
+        if ch in _ESCAPES:
+            out.append(_ESCAPES[ch])
+        elif ch < " " or ch == "\x7f":
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _toml_value(value: Any) -> str:
+    """A TOML rendering of a config value: a string, bool, number or list of them (the
+    numbers are finite, checked when the config was read)."""
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return json.dumps(value)  # JSON's true/false, ints and floats (1e-05, 2.5) are TOML's
+
+
 def dumps_toml(config: RunConfig) -> str:
-    """A TOML rendering of a resolved config (None values are left out). JSON's scalars are
-    TOML's; ``ensure_ascii=False`` keeps characters beyond the BMP as they are (JSON's
-    surrogate-pair escapes are not TOML)."""
+    """A TOML rendering of a resolved config (None values are left out) that reads back to
+    the same config (:func:`_toml_string`)."""
     cfg = config.to_dict()
     lines: list[str] = []
     tables = [(k, v) for k, v in cfg.items() if isinstance(v, dict)]
     for key, value in cfg.items():
         if not isinstance(value, dict) and value is not None:
-            lines.append(f"{key} = {json.dumps(value, ensure_ascii=False)}")
+            lines.append(f"{key} = {_toml_value(value)}")
     for name, table in tables:
         lines.append(f"\n[{name}]")
         for key, value in table.items():
             if value is not None:
-                lines.append(f"{key} = {json.dumps(value, ensure_ascii=False)}")
+                lines.append(f"{key} = {_toml_value(value)}")
     return "\n".join(lines) + "\n"

@@ -12,7 +12,7 @@ from masi_fast.sim import MAX_PEOPLE, MAX_SECONDS  # the simulated café's bound
 
 from ..frameworks import FRAMEWORKS
 from ..training.settings import CHOICES
-from .defaults import _DEVICE, SOURCES, SPLITS
+from .defaults import _DEVICE, MAX_MEMBERS, SOURCES, SPLITS
 from .errors import ConfigError
 
 
@@ -36,20 +36,17 @@ def _finite(value: Any, where: str) -> None:
 
 
 def check(cfg: dict[str, Any]) -> None:
+    """Refuse the first bad value of a merged table (every key present) with a
+    :class:`ConfigError` naming its key and what it may hold."""
     _finite(cfg, "")
     for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("split", "fractions")):
         _numbers(cfg, section, key)
+    _check_frameworks(cfg["train"]["frameworks"])
+    # Item types are checked above: set() below cannot meet an unhashable list or table.
     for section, key in (("samples", "radii"), ("samples", "horizons_s"), ("train", "frameworks")):
         if len(set(cfg[section][key])) != len(cfg[section][key]):  # each would run twice
             raise ConfigError(f"{section}.{key} holds a value twice: {cfg[section][key]!r}")
     _check_scenes(cfg)
-    if not cfg["train"]["frameworks"]:
-        raise ConfigError(f"train.frameworks is empty; valid frameworks: {', '.join(FRAMEWORKS)}")
-    for fw in cfg["train"]["frameworks"]:
-        if fw not in FRAMEWORKS:
-            raise ConfigError(
-                f"train.frameworks holds {fw!r}; valid frameworks: {', '.join(FRAMEWORKS)}"
-            )
     table = cfg["report"]["paper_table"]
     if table not in ("", "table1", "table2"):
         raise ConfigError(f"report.paper_table must be '', 'table1' or 'table2'; got {table!r}")
@@ -65,7 +62,33 @@ def check(cfg: dict[str, Any]) -> None:
             f"split.fractions = {fr} leaves no train or no test samples: give train (first) "
             "and test (last) a fraction > 0"
         )
-    s = cfg["samples"]
+    _check_samples(cfg["samples"])
+    _check_train(cfg)
+    seeds = [("seed", cfg.get("seed", 0)), ("scene.seed", cfg["scene"].get("seed", 0))]
+    if cfg["test_scene"]:
+        seeds.append(("test_scene.seed", cfg["test_scene"].get("seed", 0)))
+    for where, seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+            raise ConfigError(f"{where} must be a whole number in [0, 2**32), got {seed!r}")
+    e = cfg["evaluate"]
+    if e["batch_size"] < 1:
+        raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")
+    if e["max_samples"] < 0:
+        raise ConfigError(f"evaluate.max_samples must be >= 0 (0 = all), got {e['max_samples']}")
+
+
+def _check_frameworks(frameworks: list[Any]) -> None:
+    """train.frameworks: a non-empty list of framework names (strings, not lists or tables)."""
+    valid = ", ".join(FRAMEWORKS)
+    if not frameworks:
+        raise ConfigError(f"train.frameworks is empty; valid frameworks: {valid}")
+    for fw in frameworks:
+        if not isinstance(fw, str) or fw not in FRAMEWORKS:
+            raise ConfigError(f"train.frameworks holds {fw!r}; valid frameworks: {valid}")
+
+
+def _check_samples(s: dict[str, Any]) -> None:
+    """The [samples] table: radii, horizons, windows, membership and QTC options."""
     if not s["radii"] or not all(is_positive_number(r) for r in s["radii"]):
         raise ConfigError(f"samples.radii must be finite metres > 0, got {s['radii']}")
     if not s["horizons_s"] or not all(is_positive_number(h) for h in s["horizons_s"]):
@@ -89,15 +112,11 @@ def check(cfg: dict[str, Any]) -> None:
         raise ConfigError(
             f"samples.max_members must be >= 0 (0 = largest cluster), got {s['max_members']}"
         )
-    _check_train(cfg)
-    for where, seed in (("seed", cfg.get("seed", 0)), ("scene.seed", cfg["scene"].get("seed", 0))):
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
-            raise ConfigError(f"{where} must be a whole number in [0, 2**32), got {seed!r}")
-    e = cfg["evaluate"]
-    if e["batch_size"] < 1:
-        raise ConfigError(f"evaluate.batch_size must be >= 1, got {e['batch_size']}")
-    if e["max_samples"] < 0:
-        raise ConfigError(f"evaluate.max_samples must be >= 0 (0 = all), got {e['max_samples']}")
+    if s["max_members"] > MAX_MEMBERS:  # n* columns per window: a huge n* exhausts memory
+        raise ConfigError(
+            f"samples.max_members must be at most {MAX_MEMBERS:,} members (0 = the largest "
+            f"cluster seen), got {s['max_members']}"
+        )
 
 
 def _check_scenes(cfg: dict[str, Any]) -> None:
@@ -114,6 +133,8 @@ def _check_scenes(cfg: dict[str, Any]) -> None:
             v = spec.get(key)
             if v is not None and not is_positive_number(v):
                 raise ConfigError(f"{section}.{key} must be a positive number, got {v!r}")
+        if spec:
+            _check_source_keys(section, spec)
         if spec and not is_positive_number(spec.get("duration_s")):
             raise ConfigError(
                 f"{section}.duration_s must be a finite number of seconds > 0, got "
@@ -138,7 +159,7 @@ def _check_scenes(cfg: dict[str, Any]) -> None:
 
 
 def _check_train(cfg: dict[str, Any]) -> None:
-    """The [train] table's numbers, choices and device (its frameworks: :func:`_check`)."""
+    """The [train] table's numbers, choices and device (frameworks: :func:`_check_frameworks`)."""
     t = cfg["train"]
     if not isinstance(t["init"], str):
         raise ConfigError(f"train.init must be a run directory (a string), got {t['init']!r}")
@@ -174,3 +195,25 @@ def _check_train(cfg: dict[str, Any]) -> None:
         raise ConfigError(
             f"train.device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got {t['device']!r}"
         )
+
+
+def _check_source_keys(section: str, spec: dict[str, Any]) -> None:
+    """Refuse the keys a [scene] / [test_scene] source would silently ignore: a ``path`` for
+    the simulated café (it reads no file) and the JRDB options for any other source. (The
+    simulator's keys have values by default, so they cannot be told apart from unset ones.)"""
+    src = spec["source"]
+    if src == "simulate" and spec.get("path") is not None:
+        loaders = ", ".join(s for s in SOURCES if s != "simulate")
+        raise ConfigError(
+            f"{section}.path {spec['path']!r} is set, but {section}.source 'simulate' reads no "
+            f"file (it simulates a café): set {section}.source to the file's loader "
+            f"({loaders}) or leave {section}.path out"
+        )
+    if src == "jrdb":
+        return
+    for key, unset in (("sequence", None), ("max_distance", None), ("include_robot", False)):
+        if spec.get(key, unset) != unset:
+            raise ConfigError(
+                f"{section}.{key} = {spec[key]!r} is only for source 'jrdb', but "
+                f"{section}.source is {src!r}: leave {section}.{key} out"
+            )

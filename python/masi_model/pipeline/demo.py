@@ -10,9 +10,15 @@ from ..config.tables import deep_update
 
 
 def demo_config(
-    *, quick: bool = False, seed: int = 0, overrides: str | None = None
+    *, quick: bool = False, seed: int | None = None, overrides: str | None = None
 ) -> cfgmod.RunConfig:
-    """The settings of ``masi demo`` (small budgets; ``quick``: seconds), plus TOML overrides."""
+    """The settings of ``masi demo`` (small budgets; ``quick``: seconds), plus TOML overrides.
+
+    ``seed`` (``--seed``) is the training's and the café's seed, over a file's own ``seed`` and
+    ``scene.seed`` too (it was half taken: the file's training seed, the flag's café); None:
+    the file's, else 0.
+    """
+    given, seed = seed, 0 if seed is None else seed
     demo: dict[str, Any] = {
         "name": "masi demo: simulated café",
         "seed": seed,
@@ -54,4 +60,7 @@ def demo_config(
         return cfgmod.resolve(demo)
     # The user's table on top of the demo's own (not of its resolved defaults), so that a
     # train.preset there fills every train key neither of them sets.
-    return cfgmod.from_table(deep_update(demo, cfgmod.read(overrides)), Path(overrides).parent)
+    table = deep_update(demo, cfgmod.read(overrides))
+    if given is not None:
+        table = deep_update(table, {"seed": given, "scene": {"seed": given}})
+    return cfgmod.from_table(table, Path(overrides).parent)

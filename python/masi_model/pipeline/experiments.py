@@ -76,7 +76,7 @@ def plan(cfg: RunConfig, roles: dict[str, list[Any]], exp: Experiment) -> Experi
         return exp
     history = smp.history_steps(cfg, exp.framework)
     fps = smp.run_fps(roles)
-    if exp.horizon_s * fps < 0.5:
+    if exp.horizon_s * fps < 1 - 1e-9:
         from ..config import ConfigError
 
         raise ConfigError(
@@ -95,4 +95,22 @@ def planned(cfg: RunConfig, roles: dict[str, list[Any]], record: dict | None) ->
 
     if record is not None and record.get("experiments_hash") == experiments_hash(cfg):
         return [Experiment.from_record(e) for e in record["experiments"]]
-    return [plan(cfg, roles, exp) for exp in experiments(cfg)]
+    return plan_all(cfg, roles)
+
+
+def plan_all(cfg: RunConfig, roles: dict[str, list[Any]]) -> list[Experiment]:
+    """Every experiment of the config, planned; refused where two horizons come to the same
+    number of steps at the scenes' rate (the same windows, trained twice)."""
+    plans = [plan(cfg, roles, exp) for exp in experiments(cfg)]
+    seen: dict[tuple, float] = {}
+    for exp in plans:
+        other = seen.setdefault((exp.framework, exp.radius, exp.future), exp.horizon_s)
+        if other != exp.horizon_s:
+            from ..config import ConfigError
+
+            raise ConfigError(
+                f"samples.horizons_s holds {other:g} s and {exp.horizon_s:g} s, both "
+                f"{exp.future} steps at the scenes' {smp.run_fps(roles):g} fps: the same "
+                "experiment twice; keep one"
+            )
+    return plans

@@ -13,7 +13,7 @@ from ..config import RunConfig
 from ..rundir import RunDir, config_hash, experiments_hash, scenes_hash
 from . import samples as smp
 from .datasets import datasets
-from .experiments import experiments, plan
+from .experiments import plan_all
 from .scenes import scene_roles
 
 
@@ -27,9 +27,14 @@ def preprocess(cfg: RunConfig, out: Path) -> dict:
     if done is not None and done.get("config_hash") == config_hash(cfg.to_dict()):
         print(f"  preprocess: up to date ({run.preprocess_file})")
         return done
+    if run.path.exists() and not run.path.is_dir():
+        from ..config import ConfigError
+
+        raise ConfigError(f"the run directory {run.path} is a file: give a folder (new or a run's)")
+    run.check_no_other_trainings(cfg)  # before any work
     t0 = time.perf_counter()
     roles = scene_roles(cfg)
-    plans = [plan(cfg, roles, exp) for exp in experiments(cfg)]
+    plans = plan_all(cfg, roles)
     counts = [dict(exp.record(), samples=_count(cfg, roles, exp)) for exp in plans]
     for exp, c in zip(plans, counts):
         if c["samples"] == 0:

@@ -37,6 +37,8 @@ def zero_shot(
 
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         raise NotADirectoryError(f"--out {out} is a file: give a folder for zero_shot.json")
+    if out is not None:
+        _check_earlier(Path(out) / "zero_shot.json", str(source), str(scene_file))
     path = resolve(source)
     if not (path / "config.toml").is_file():
         from ..pretrained import PREFIX, available
@@ -83,6 +85,25 @@ def zero_shot(
             {"model": str(source), "scene": str(scene_file), "fps": fps, "results": results},
         )
     return results
+
+
+def _check_earlier(path: Path, model: str, scene: str) -> None:
+    """Refuse to replace a zero_shot.json of another model or scene (or one that is not
+    masi's): a second zero-shot into the same folder replaced the first one's scores."""
+    if not path.exists():
+        return
+    import json
+
+    try:
+        earlier = json.loads(path.read_text())
+        same = [earlier.get("model"), earlier.get("scene")] == [model, scene]
+    except (OSError, ValueError, AttributeError):
+        same = False
+    if not same:
+        raise FileExistsError(
+            f"{path} holds other zero-shot scores (or is not masi's): give another --out, "
+            "or delete it"
+        )
 
 
 def table(results: list[dict[str, Any]]) -> str:

@@ -7,6 +7,7 @@ import warnings
 from typing import Any
 
 import masi_fast
+from masi_fast.arguments import positive
 
 from ..frameworks import get_framework
 
@@ -89,6 +90,7 @@ def run_fps(fps: float | None, record: dict, where: Any) -> float:
     own = float(record["fps"])
     if fps is None:
         return own
+    fps = positive(fps, "fps", "frames per second")  # checked before it is warned about
     if not math.isclose(float(fps), own, rel_tol=1e-9):
         warnings.warn(
             f"fps = {fps:g}: {where} was trained at {own:g} fps, so its models' steps are "
