@@ -432,6 +432,15 @@ def test_kernel_refuses_bad_arrays_with_python_errors():
         masi_fast._masi_fast.DarnnKernel(weights, 4, 3, "coords")
     with pytest.raises(ValueError, match="residual must be"):
         masi_fast._masi_fast.DarnnKernel(fast.export_weights(model), 4, 3, "coords", residual="x")
+    # attention sizes of 0 (no model makes them): nothing bounded the history a chunk copies
+    for name, width in (("u_e", 4), ("u_d", 8)):
+        w = fast.export_weights(model)
+        w[name] = np.zeros((width * (2 if name == "u_e" else 1), 0), np.float32)
+        w[name + "_bias"] = np.zeros(0, np.float32)
+        w["w_e" if name == "u_e" else "w_d"] = np.zeros((16, 0), np.float32)
+        w["v_e" if name == "u_e" else "v_d"] = np.zeros(0, np.float32)
+        with pytest.raises(masi_fast.ShapeError, match="attention sizes must be >= 1"):
+            masi_fast._masi_fast.DarnnKernel(w, 4, 3, "coords", residual="velocity")
 
 
 def test_kernel_counts_and_outputs_too_large_are_python_errors():

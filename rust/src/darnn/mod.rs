@@ -230,6 +230,15 @@ impl Network {
             )));
         }
         let (ai, at) = (w.u_e.cols, w.u_d.cols);
+        if ai == 0 || at == 0 {
+            // no attention at all, and nothing in the weights then bounds the history a
+            // chunk copies (an input of 2^36 broadcast steps aborted the process)
+            return Err(KernelError::Shape(format!(
+                "weights: the attention sizes must be >= 1, got u_e {} and u_d {}",
+                shape_str(&w.u_e.shape()),
+                shape_str(&w.u_d.shape())
+            )));
+        }
         expect("w_e", &w.w_e.shape(), &[2 * hidden, ai])?;
         expect("u_e", &w.u_e.shape(), &[history * features, ai])?;
         expect("u_e_bias", &[w.u_e_bias.len()], &[ai])?;
@@ -384,7 +393,7 @@ impl Network {
                         return Ok(());
                     };
                     let (lo, hi) = (i * CHUNK, (i * CHUNK + CHUNK).min(b));
-                    let chunk = Chunk::gather(feats, skip.as_ref(), start, lo, hi);
+                    let chunk = Chunk::gather(feats, skip.as_ref(), start, lo, hi)?;
                     self.run_chunk(chunk, future, part)?;
                     if let Some(rule) = decode {
                         decode::decode_block(st, lp, part, d, rule);
@@ -593,14 +602,14 @@ impl<'a> Chunk<'a> {
         start: Option<(ArrayView3<f32>, ArrayView3<f32>)>,
         lo: usize,
         hi: usize,
-    ) -> Chunk<'a> {
+    ) -> KernelResult<Chunk<'a>> {
         let rows = |a: ArrayView3<f32>| copy(a.slice(ndarray::s![lo..hi, .., ..]));
-        Chunk {
+        Ok(Chunk {
             b: hi - lo,
             feats: copy(feats.slice(ndarray::s![lo..hi, .., .., ..])),
-            skip: skip.map(|k| k.chunk(lo, hi)),
+            skip: skip.map(|k| k.chunk(lo, hi)).transpose()?,
             start: start.map(|(p, v)| (rows(p), rows(v))),
-        }
+        })
     }
 }
 

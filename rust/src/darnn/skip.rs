@@ -72,21 +72,34 @@ impl Skip<'_> {
         }
     }
 
-    /// Samples `lo..hi`, in C order.
-    pub(super) fn chunk(&self, lo: usize, hi: usize) -> ChunkSkip<'_> {
+    /// Samples `lo..hi`, in C order. The states are checked again on their copy, the one the
+    /// steps index: the caller's array is read without the GIL, and another Python thread
+    /// may have written it since [`Skip::check`] (an index out of the table panicked).
+    pub(super) fn chunk(&self, lo: usize, hi: usize) -> KernelResult<ChunkSkip<'_>> {
         let rows = |k: ArrayView4<f32>| super::copy(k.slice(ndarray::s![lo..hi, .., .., ..]));
-        match self {
+        Ok(match self {
             Skip::Dense(k) => ChunkSkip::Dense(rows(*k), k.shape()[1]),
-            Skip::Rows(parts) => ChunkSkip::Rows(
-                parts
-                    .iter()
-                    .map(|(table, _, states)| {
-                        let s = states.slice(ndarray::s![lo..hi, .., ..]);
-                        (*table, s.iter().copied().collect(), states.shape()[1])
-                    })
-                    .collect(),
-            ),
-        }
+            Skip::Rows(parts) => {
+                let mut out = Vec::with_capacity(parts.len());
+                for (table, cols, states) in parts {
+                    let s: Vec<i64> = states
+                        .slice(ndarray::s![lo..hi, .., ..])
+                        .iter()
+                        .copied()
+                        .collect();
+                    let rows = (table.len() / (*cols).max(1)) as i64;
+                    if s.iter().any(|&v| v < 0 || v >= rows) {
+                        return Err(KernelError::Value(
+                            "skip_rows states changed during the call (another thread wrote \
+                             them): out of the table"
+                                .into(),
+                        ));
+                    }
+                    out.push((*table, s, states.shape()[1]));
+                }
+                ChunkSkip::Rows(out)
+            }
+        })
     }
 }
 

@@ -483,3 +483,20 @@ fn unpack_inverts_pack() {
         assert_eq!(super::math::unpack(&super::math::pack(&w, k, n), k, n), w);
     }
 }
+
+#[test]
+fn skip_states_out_of_the_table_in_a_chunk_are_an_error_not_a_panic() {
+    // what a state written by another thread after the check looks like to a chunk
+    let table = vec![0.5f32; 3 * 4];
+    let states = ndarray::Array3::<i64>::from_elem((2, 1, 3), 1);
+    let mut bad = states.clone();
+    bad[[1, 0, 2]] = 3;
+    let ok = super::Skip::Rows(vec![(&table[..], 4, states.view())]);
+    assert!(ok.chunk(0, 2).is_ok());
+    let changed = super::Skip::Rows(vec![(&table[..], 4, bad.view())]);
+    assert!(changed.chunk(0, 1).is_ok()); // the sample it reads is unchanged
+    assert!(matches!(
+        changed.chunk(1, 2),
+        Err(crate::error::KernelError::Value(_))
+    ));
+}
