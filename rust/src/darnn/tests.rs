@@ -487,7 +487,7 @@ fn unpack_inverts_pack() {
 #[test]
 fn skip_states_out_of_the_table_in_a_chunk_are_an_error_not_a_panic() {
     // what a state written by another thread after the check looks like to a chunk
-    let table = vec![0.5f32; 3 * 4];
+    let table = [0.5f32; 3 * 4];
     let states = ndarray::Array3::<i64>::from_elem((2, 1, 3), 1);
     let mut bad = states.clone();
     bad[[1, 0, 2]] = 3;
