@@ -8,6 +8,7 @@ only need the base install (no torch).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -188,6 +189,35 @@ def _add_stream(sub: Any) -> None:
     )
 
 
+def _every(text: str) -> int:
+    """``--every``: an integer >= 1 (argparse names the flag in its error)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0  # refused below, with the flag's rule
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return n
+
+
+def _seconds(positive: bool) -> Any:
+    """The type of ``--start`` (>= 0) and ``--duration`` (> 0): finite seconds."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan  # refused below, with the flag's rule
+        if not math.isfinite(v) or v < 0 or (positive and v == 0):
+            least = "> 0" if positive else ">= 0"
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number of seconds {least}, got {text}"
+            )
+        return v
+
+    return parse
+
+
 def _add_replay(sub: Any) -> None:
     """The ``masi replay`` command."""
     replay = sub.add_parser(
@@ -208,14 +238,17 @@ def _add_replay(sub: Any) -> None:
         "--ego", help="the ego to follow (default: the robot, else the busiest walking agent)"
     )
     replay.add_argument(
-        "--start", type=float, default=0.0, help="seconds from the scene's start (default 0.0)"
+        "--start",
+        type=_seconds(False),
+        default=0.0,
+        help="seconds from the scene's start (default 0.0)",
     )
     replay.add_argument(
-        "--duration", type=float, default=60.0, help="seconds to replay (default 60.0)"
+        "--duration", type=_seconds(True), default=60.0, help="seconds to replay (default 60.0)"
     )
     replay.add_argument(
         "--every",
-        type=int,
+        type=_every,
         help="draw every N-th step of the model (default: about 5 pictures a second)",
     )
 
@@ -356,6 +389,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command in ("stream", "replay"):
         from .online import online
+
+        if args.command == "replay":
+            from .replay.command import check_model_options
+
+            check_model_options(args)  # by the flags' names, before the scene is loaded
 
         return online(args)
     if args.command == "pretrained":

@@ -33,6 +33,35 @@ from .config import RunConfig
 SCENE_FILE = r"(all|train|val|test|shift)_\d+\.npz"
 
 
+#: What the record readers check: a key's type, and its name in the error.
+_KINDS: dict[type, str] = {list: "a list", dict: "an object", float: "a number"}
+
+
+def read_record(
+    path: Path, rewrite: str, need: dict[str, type], may: dict[str, type] | None = None
+) -> dict:
+    """The JSON object masi wrote at ``path``, with every key of ``need`` (and those of
+    ``may`` that it has, not null) of its type (``float``: any number). A damaged file
+    (copied in part, edited by hand) is one ValueError naming it and what to do
+    (``rewrite``), not a decoder's message without the file or a KeyError in a caller."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError
+        raise ValueError(f"{path} is damaged (not JSON: {exc}): {rewrite}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} is damaged (not a JSON object): {rewrite}")
+    wanted = list(need.items())
+    wanted += [(k, t) for k, t in (may or {}).items() if data.get(k) is not None]
+    for key, kind in wanted:
+        value = data.get(key)
+        ok = isinstance(value, (int, float)) if kind is float else isinstance(value, kind)
+        if not ok or isinstance(value, bool):
+            raise ValueError(
+                f"{path} is damaged ({key!r} missing or not {_KINDS[kind]}): {rewrite}"
+            )
+    return data
+
+
 def config_hash(data: Any) -> str:
     """A short hash of a JSON-able value (a config or part of one)."""
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
@@ -121,10 +150,14 @@ class RunDir:
 
     # --- preprocess.json and the scenes ------------------------------------------------------
     def preprocess_record(self) -> dict | None:
-        """The summary preprocess wrote, or None before it ran."""
+        """The summary preprocess wrote, or None before it ran; ValueError when damaged."""
         if not self.preprocess_file.is_file():
             return None
-        return json.loads(self.preprocess_file.read_text())
+        # preprocess reads it too (to skip an up-to-date run): it cannot rewrite it in place
+        rewrite = (
+            f"delete it and run 'masi preprocess --config FILE --out {self.path}' to rewrite it"
+        )
+        return read_record(self.preprocess_file, rewrite, {"experiments": list, "fps": float})
 
     def save_scenes(self, roles: dict[str, list[Any]]) -> None:
         """Replace the saved scenes; the preprocess record goes first, so that an interrupted
@@ -154,7 +187,7 @@ class RunDir:
                 f"{self.path} has not been preprocessed: run 'masi preprocess --config FILE "
                 f"--out {self.path}'"
             )
-        if record["scenes_hash"] != scenes_hash(cfg):
+        if record.get("scenes_hash") != scenes_hash(cfg):
             raise cfgmod.ConfigError(
                 f"the scenes in {self.scenes_dir} were made with other scene/test_scene/split.how "
                 f"settings than this config: rerun 'masi preprocess --config FILE --out "
@@ -231,8 +264,14 @@ class RunDir:
         return model
 
     def train_summary(self, key: str) -> dict | None:
-        """``train_metrics.json`` of a trained model ({"summary", "epochs"}), or None."""
+        """``train_metrics.json`` of a trained model ({"summary", "epochs"}), or None;
+        ValueError when damaged."""
         path = self.train_dir(key) / "train_metrics.json"
         if not path.is_file():
             return None
-        return json.loads(path.read_text())
+        # train skips a finished model (its last.pt): only a retraining rewrites the file
+        rewrite = (
+            f"delete {self.train_dir(key)} and run 'masi train --out {self.path}' to retrain "
+            "that model"
+        )
+        return read_record(path, rewrite, {"summary": dict}, {"epochs": list})

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from masi_fast.arguments import is_finite_number
 
 from ..config import RunConfig
 from ..frameworks import BASELINE_OF
-from ..rundir import RunDir
+from ..rundir import RunDir, read_record
 from .experiments import planned
 from .figures import figures, test_replay
 
@@ -19,9 +18,7 @@ def report(cfg: RunConfig, out: Path) -> Path:
     from ..evaluation.results import write_report
 
     run = RunDir(out)
-    if not run.metrics_file.is_file():
-        raise FileNotFoundError(f"{out} has no metrics.json: run 'masi evaluate --out {out}' first")
-    metrics = json.loads(run.metrics_file.read_text())
+    metrics = _metrics(run)
     results = metrics["results"]
     roles = run.load_scenes(cfg)
     exps = planned(cfg, roles, run.preprocess_record())
@@ -36,6 +33,27 @@ def report(cfg: RunConfig, out: Path) -> Path:
         plots=[str(p.relative_to(run.path)) for p in plots],
         replays=[str(p.relative_to(run.path)) for p in replays],
     )
+
+
+#: The keys of a result that the report reads (evaluate writes them in every one).
+RESULT_KEYS = ("framework", "radius_m", "horizon_s", "d_qtc_mean", "d_qtc_std")
+
+
+def _metrics(run: RunDir) -> dict:
+    """metrics.json, refused with what to do when it is missing or damaged."""
+    path = run.metrics_file
+    evaluate = f"run 'masi evaluate --out {run.path}'"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run.path} has no metrics.json: {evaluate} first")
+    rewrite = f"{evaluate} to rewrite it"
+    metrics = read_record(path, rewrite, {"results": list}, {"fps": float})
+    for i, entry in enumerate(metrics["results"]):
+        missing = [k for k in RESULT_KEYS if not isinstance(entry, dict) or k not in entry]
+        if missing:
+            raise ValueError(
+                f"{path} is damaged (result {i} has no {', '.join(map(repr, missing))}): {rewrite}"
+            )
+    return metrics
 
 
 def notes(cfg: RunConfig, results: list[dict]) -> list[str]:

@@ -113,9 +113,12 @@ def init_root(cfg: RunConfig) -> Path:
 def _check_init_shape(cfg: RunConfig, exp: Experiment, path: Path) -> None:
     """Refuse, before any experiment trains, a ``train.init`` checkpoint of another window or
     size than ``exp``'s (the full check of its options comes when its training starts)."""
-    from ..training.checkpoints import load_checkpoint
+    from ..training.checkpoints import DamagedCheckpoint, load_checkpoint
 
-    theirs = load_checkpoint(path, "cpu").get("model_args", {})
+    try:
+        theirs = load_checkpoint(path, "cpu").get("model_args", {})
+    except DamagedCheckpoint as exc:  # say which setting named the file
+        raise DamagedCheckpoint(path, exc.why, f"train.init = {cfg.train.init!r}") from None
     ts = exp.framework == "ts"
     want = {
         "n_series": None if exp.n_members is None else exp.n_members + (1 if ts else 0),
@@ -193,13 +196,15 @@ def _other_settings(folder: Path, fields: Any) -> cfgmod.ConfigError:
 
 
 def _check_resumable(cfg: RunConfig, exp: Any, folder: Path) -> None:
-    """The refusal ``fit`` would give on resuming ``folder``'s last.pt, before any file is
-    written (a refused ``masi train --config`` used to leave its config as the run's)."""
-    from ..training.checkpoints import load_checkpoint
+    """The refusal ``fit`` would give on resuming ``folder``'s last.pt (other settings, a
+    damaged last.pt, a missing best.pt), before any file is written (a refused ``masi train
+    --config`` used to leave its config as the run's)."""
+    from ..training.checkpoints import load_last
 
     last = folder / "checkpoints" / "last.pt"
     if last.is_file():
-        saved = load_checkpoint(last, "cpu")["config"]
-        diff = training_settings(cfg, exp).resume_differences(saved)
+        settings = training_settings(cfg, exp)
+        saved = load_last(last, settings, "cpu")[0]["config"]
+        diff = settings.resume_differences(saved)
         if diff:
             raise _other_settings(folder, diff)

@@ -114,12 +114,19 @@ def _checked(
     if not isinstance(every, int) or isinstance(every, bool) or every < 1:
         raise ValueError(f"every must be an integer >= 1, got {every!r}")
     for name, v in (("start_s", start_s), ("duration_s", duration_s), ("lookahead_s", lookahead_s)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-            raise ValueError(f"{name} must be a finite number of seconds >= 0, got {v!r}")
+        _seconds(name, v)
     fps = preds[0].fps
     if any(abs(p.fps - fps) > 1e-9 for p in preds):
         raise ValueError("the predictors of one replay must share a frame rate")
     return preds, every
+
+
+def _seconds(name: str, v: Any, *, positive: bool = False) -> None:
+    """ValueError unless ``v`` is a finite number of seconds >= 0 (``positive``: > 0)."""
+    least = "> 0" if positive else ">= 0"
+    number = isinstance(v, (int, float)) and math.isfinite(v)
+    if not number or v < 0 or (positive and v == 0):
+        raise ValueError(f"{name} must be a finite number of seconds {least}, got {v!r}")
 
 
 def _shown(scene: Any, start_s: float, duration_s: float) -> np.ndarray:
@@ -164,11 +171,21 @@ def write_replay(
     progress: bool = True,
 ) -> Replay:
     """Write the pictures of a :func:`replay` to another file (``.gif``, ``.mp4``, ``.html``),
-    all of them or those of its first ``duration_s`` seconds; the written :class:`Replay`."""
+    all of them or those of its first ``duration_s`` seconds; the written :class:`Replay`.
+
+    ``duration_s`` must be a finite number of seconds > 0 (0 would leave no picture: a
+    ValueError, as for a replay without pictures); one shorter than the time between two
+    pictures keeps the first picture alone.
+    """
+    if duration_s is not None:
+        _seconds("duration_s", duration_s, positive=True)
     path, suffix = _output(out)
     pictures = result.pictures
-    if duration_s is not None and pictures:
-        pictures = [p for p in pictures if p.time - pictures[0].time < duration_s - 1e-9]
+    if duration_s is not None and pictures:  # the first picture always: it is at 0 s
+        t0 = pictures[0].time
+        pictures = pictures[:1] + [p for p in pictures[1:] if p.time - t0 < duration_s - 1e-9]
+    if not pictures:  # a gif of none was a StopIteration, an html a player of 0 frames
+        raise ValueError(f"the replay {result.path} has no pictures to write")
     part = replace(result, path=path, pictures=pictures, drawn=[])
     if suffix == ".html":
         write_html(part)

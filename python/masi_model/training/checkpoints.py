@@ -74,16 +74,37 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()), binary=True)
 
 
-class DamagedCheckpoint(ValueError):
-    """A file that is not a readable masi checkpoint (truncated, empty, another format)."""
+def run_layout(path: Path) -> tuple[Path, Path] | None:
+    """(run directory, experiment folder) when ``path`` is a run's checkpoint
+    (RUN/train/<key>/checkpoints/<file>.pt), else None: only then is the folder ours to
+    name for deletion."""
+    up = Path(path).absolute().parents
+    if Path(path).suffix == ".pt" and len(up) > 3 and up[0].name == "checkpoints":
+        if up[2].name == "train":
+            return up[3], up[1]
+    return None
 
-    def __init__(self, path: Path, why: str) -> None:
-        self.path = Path(path)
-        super().__init__(
-            f"{path} is damaged or not a masi checkpoint ({why}); it was not loaded. Retrain "
-            f"it: delete {self.path.parent.parent} (the experiment's folder) and run 'masi "
-            "train --out RUN_DIR' again, which trains the missing experiments"
-        )
+
+class DamagedCheckpoint(ValueError):
+    """A file that is not a readable masi checkpoint (truncated, empty, another format).
+
+    Attributes:
+        path: the file.
+        why: what is wrong with it.
+    """
+
+    def __init__(self, path: Path, why: str, setting: str | None = None) -> None:
+        self.path, self.why = Path(path), why
+        text = f"{path} is damaged or not a masi checkpoint ({why}); it was not loaded"
+        layout = run_layout(self.path)
+        if layout is None:  # not a run's file: any folder around it may be the user's
+            text += " (masi checkpoints are the best.pt / last.pt that 'masi train' writes)"
+        else:
+            text += (
+                f". Retrain it: delete {layout[1]} (the experiment's folder) and run 'masi "
+                f"train --out {layout[0]}' again, which trains the missing experiments"
+            )
+        super().__init__(f"{setting}: {text}" if setting else text)
 
 
 def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu") -> dict[str, Any]:
@@ -104,6 +125,62 @@ def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu")
     if missing:
         raise DamagedCheckpoint(p, f"no {' and no '.join(missing)} entry")
     return ck
+
+
+#: Every entry that resuming reads from last.pt (:meth:`Progress.resumed`, the states).
+RESUME_KEYS = (
+    *("model", "model_args", "optimizer", "config", "epoch", "history", "best_val"),
+    *("best_epoch", "bad_epochs", "train_time_s", "stopped"),
+)
+
+
+def load_last(
+    path: Path, cfg: TrainConfig, device: str | torch.device = "cpu"
+) -> tuple[dict[str, Any], Progress]:
+    """``last.pt`` and its :class:`Progress` under ``cfg``. Refused: a file without an entry
+    that resuming reads (:class:`DamagedCheckpoint`; a best.pt copied over it has no
+    optimizer), or whose best.pt is gone (FileNotFoundError: last.pt holds the last epoch's
+    weights, not the kept ones, so a resumed run would keep none or the wrong ones)."""
+    ck = load_checkpoint(path, device)
+    missing = [k for k in RESUME_KEYS if k not in ck]
+    if missing:
+        raise DamagedCheckpoint(path, f"not a resumable last.pt: no {', '.join(missing)} entry")
+    try:
+        if not isinstance(ck["config"], dict) or not isinstance(ck["optimizer"], dict):
+            raise TypeError("its config or optimizer is not a dict")
+        progress = Progress.resumed(ck, cfg)
+    except (TypeError, ValueError) as exc:
+        raise DamagedCheckpoint(path, f"not a resumable last.pt: {exc}") from None
+    best = Path(path).parent / "best.pt"
+    # a best epoch (or the untrained candidates of select = "metric") means best.pt was written
+    if (progress.best_epoch >= 0 or progress.start_parts is not None) and not best.is_file():
+        layout = run_layout(best)
+        how = (
+            "train into a new out_dir, or pass resume=False to start this training over"
+            if layout is None
+            else f"delete {layout[1]} (the experiment's folder) and run 'masi train --out "
+            f"{layout[0]}' again, which trains the missing experiments"
+        )
+        raise FileNotFoundError(
+            f"{best} is missing, but {path} says it was written: it held the kept weights, "
+            f"which last.pt cannot give back. To retrain, {how}"
+        )
+    return ck, progress
+
+
+def resume_into(
+    path: Path, cfg: TrainConfig, model: DARNN, opt: torch.optim.Optimizer, device: Any
+) -> Progress:
+    """Load ``last.pt`` (:func:`load_last`, checked against ``cfg``) into ``model`` and
+    ``opt``; the progress it holds."""
+    ck, progress = load_last(path, cfg, device)
+    check_resumable(path, ck, cfg, model.init_args)
+    try:
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+    except (TypeError, ValueError, RuntimeError, KeyError) as exc:
+        raise DamagedCheckpoint(path, f"its states do not fit its model: {exc}") from None
+    return progress
 
 
 def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> DARNN:
@@ -179,10 +256,11 @@ class Progress:
             start_parts=ck.get("start_parts") or None,
             shrink=float(ck.get("shrink", 1.0)),
         )
-        if progress.reason == "time" and (
-            cfg.max_time_s is None or progress.train_time < cfg.max_time_s
-        ):
+        spent = cfg.max_time_s is not None and progress.train_time >= cfg.max_time_s
+        if progress.reason == "time" and not spent:
             progress.stopped, progress.reason = False, None  # a larger (or no) time budget
+        elif spent and not progress.stopped and progress.start_epoch < cfg.epochs:
+            progress.stopped, progress.reason = True, "time"  # no epoch starts past it
         return progress
 
     def checkpoint(self, epoch: int) -> dict[str, Any]:
@@ -316,11 +394,15 @@ def load_init(cfg: TrainConfig, model: DARNN, device: torch.device) -> dict[str,
     from ..pretrained import resolve
 
     path = resolve(str(cfg.init))  # a path, or pretrained:<set>/<file in it>
-    ck = load_checkpoint(path, device)
+    setting = f"TrainConfig.init = {str(cfg.init)!r}"
+    try:
+        ck = load_checkpoint(path, device)
+    except DamagedCheckpoint as exc:
+        raise DamagedCheckpoint(path, exc.why, setting) from None
     try:  # the checkpoint's arguments with today's defaults (options added since it was made)
         theirs = DARNN(**ck["model_args"]).init_args
     except (TypeError, ValueError) as exc:
-        raise DamagedCheckpoint(path, f"its model cannot be rebuilt: {exc}") from None
+        raise DamagedCheckpoint(path, f"its model cannot be rebuilt: {exc}", setting) from None
     ours = model.init_args
     # own_frame decides how predictions are scored, not which weights the network has
     diff = sorted(k for k in ours if k != "own_frame" and theirs.get(k) != ours[k])

@@ -45,10 +45,10 @@ from .augment import augment
 from .checkpoints import (
     Progress,
     ResumeMismatch,
-    check_resumable,
     load_checkpoint,
     load_init,
     load_model,
+    resume_into,
     save_checkpoint,
     save_epoch,
 )
@@ -248,7 +248,7 @@ def _fit(
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     progress = Progress()
     if resume and last_path.is_file():
-        progress = _resumed(cfg, last_path, model, opt, device)
+        progress = resume_into(last_path, cfg, model, opt, device)
     if rank == 0:
         _write_run_config(out, cfg, model, train_ds, val_ds, world, device, init)
     by_metric = uses_metric(cfg, val_ds)
@@ -303,21 +303,6 @@ def _check_pair(cfg: TrainConfig, train_ds: Dataset, val_ds: Dataset | None) -> 
                 f"train_ds and val_ds differ in (n_series, history, future): {shapes[0]} vs "
                 f"{shapes[1]}"
             )
-
-
-def _resumed(
-    cfg: TrainConfig,
-    last_path: Path,
-    model: DARNN,
-    opt: torch.optim.Optimizer,
-    device: torch.device,
-) -> Progress:
-    """Model, optimizer and progress of ``last.pt`` (checked against ``cfg``)."""
-    ck = load_checkpoint(last_path, device)
-    check_resumable(last_path, ck, cfg, model.init_args)
-    model.load_state_dict(ck["model"])
-    opt.load_state_dict(ck["optimizer"])
-    return Progress.resumed(ck, cfg)
 
 
 def _result(
