@@ -182,6 +182,9 @@ def test_dataset_bad_input(scene):
     ds = ClusterDataset(tracks, s, "qtc4", rows=[0, 1])
     with pytest.raises(IndexError):
         ds[2]
+    for huge in (2**64 - 1, [2**64 - 2], np.array([2**63], np.uint64)):  # wrapped to -1, -2
+        with pytest.raises(IndexError):
+            ds[huge]
     with pytest.raises(TypeError):
         ds[0.5]
 

@@ -143,3 +143,26 @@ def test_scene_save_and_named_temporaries_keep_what_atomic_write_keeps(tmp_path)
         Path(tmp).write_bytes(b"half")
         raise RuntimeError("ffmpeg died")
     assert out.read_bytes() == b"x" and len(list(out.parent.iterdir())) == 1  # old one kept
+
+
+def test_a_folder_in_the_way_of_the_chains_leaves_the_old_table(tmp_path, capsys):
+    """The table was renamed into place before the chains' rename failed (a folder of that
+    name): the user's old table was gone and the new one had no chains. Now refused first."""
+    out = tmp_path / "f.npz"
+    out.write_text("my own file")
+    (tmp_path / "f.chains.json").mkdir()
+    assert main(["encode", str(_scene_copy(tmp_path)), str(out), "--chains"]) == 1
+    assert "f.chains.json" in capsys.readouterr().err
+    assert out.read_text() == "my own file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.chains.json", "f.npz", "scene.txt"]
+
+
+@pytest.mark.parametrize("flag,value", [("--threshold", "-1"), ("--distance-threshold", "nan")])
+def test_bad_thresholds_are_named_by_their_flags(tmp_path, capsys, flag, value):
+    """Refused when the command line is read, naming the flag (was the function's argument,
+    threshold / distance_threshold, after the scene was loaded)."""
+    with pytest.raises(SystemExit) as exc:
+        main(["encode", str(_scene_copy(tmp_path)), str(tmp_path / "o.npz"), flag, value])
+    assert exc.value.code == 2
+    assert f"argument {flag}: must be a finite number of metres >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "o.npz").exists()

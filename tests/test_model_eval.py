@@ -131,6 +131,10 @@ def test_displacement_errors_by_hand():
     assert e["fde_ego"] == pytest.approx(0.0)
     assert e["ade_members"] == pytest.approx(2.0)
     assert e["fde_members"] == pytest.approx(2.0)
+    pred[0, 1, 0] = [np.nan, 0.0]  # a diverged ego prediction at a scored step
+    e = displacement_errors(pred, true, mask)
+    assert e["ade_ego"] is None and e["fde_ego"] is None  # was 5.0 / None: the rest alone
+    assert e["ade_members"] == pytest.approx(2.0)
 
 
 def test_true_coordinates_give_the_true_labels():

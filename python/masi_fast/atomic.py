@@ -27,6 +27,11 @@ def atomic_writes(items: list[tuple[str | Path, Callable[[Any], None], bool]]) -
     write, binary)`` as :func:`atomic_write`: every one is written to its temporary file
     first, and only when all are complete are they renamed into place, so an interruption
     leaves either all the old files or all the new ones (bar the instant of the renames)."""
+    for path, _, _ in items:
+        # a rename that would fail (a folder in the way) found before any is made: a failed
+        # second rename left the first output replaced and its partner the old one
+        if _real(Path(path)).is_dir():
+            raise IsADirectoryError(21, f"cannot write {path}: Is a directory")
     staged: list[tuple[str, Path]] = []
     try:
         for path, write, binary in items:

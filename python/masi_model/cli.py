@@ -135,10 +135,12 @@ def _add_encode(sub: Any) -> None:
         choices=masi_fast.DEFINITIONS,
         help="the paper's q1/q2 rule or STRANDS QSRlib's qtccs (see README); default paper",
     )
-    enc.add_argument("--threshold", type=float, default=0.0, help="metres counted as 0 (default 0)")
+    enc.add_argument(
+        "--threshold", type=_finite(False, "metres"), default=0.0, help="metres counted as 0"
+    )
     enc.add_argument(
         "--distance-threshold",
-        type=float,
+        type=_finite(False, "metres"),
         default=1.22,
         help="bc: pairs farther apart than this (metres) get QTC_B (default 1.22, QSRlib's)",
     )
@@ -200,8 +202,9 @@ def _every(text: str) -> int:
     return n
 
 
-def _seconds(positive: bool) -> Any:
-    """The type of ``--start`` (>= 0) and ``--duration`` (> 0): finite seconds."""
+def _finite(positive: bool, unit: str = "seconds") -> Any:
+    """The type of a flag that is a finite number >= 0 (``positive``: > 0) of ``unit``: its
+    error names the flag (``--start``, ``--threshold``), not the function's argument."""
 
     def parse(text: str) -> float:
         try:
@@ -211,7 +214,7 @@ def _seconds(positive: bool) -> Any:
         if not math.isfinite(v) or v < 0 or (positive and v == 0):
             least = "> 0" if positive else ">= 0"
             raise argparse.ArgumentTypeError(
-                f"must be a finite number of seconds {least}, got {text}"
+                f"must be a finite number of {unit} {least}, got {text}"
             )
         return v
 
@@ -239,12 +242,12 @@ def _add_replay(sub: Any) -> None:
     )
     replay.add_argument(
         "--start",
-        type=_seconds(False),
+        type=_finite(False),
         default=0.0,
         help="seconds from the scene's start (default 0.0)",
     )
     replay.add_argument(
-        "--duration", type=_seconds(True), default=60.0, help="seconds to replay (default 60.0)"
+        "--duration", type=_finite(True), default=60.0, help="seconds to replay (default 60.0)"
     )
     replay.add_argument(
         "--every",

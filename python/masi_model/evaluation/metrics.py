@@ -75,13 +75,13 @@ def displacement_errors(pred: Any, true: Any, mask: Any) -> dict[str, float | No
         pred, true: (S, T_f, 1 + n*, 2) coordinates; mask: (S, T_f, 1 + n*) True where the
             position is scored (the evaluation: the truth is real and the series was seen in
             the history). ADE averages over every scored position; FDE over those at the
-            last step.
+            last step. A non-finite prediction at a scored position (a diverged network)
+            makes the score None: none is left out, which would score the rest alone.
     """
     p = np.asarray(pred, dtype=np.float64)
     y = np.asarray(true, dtype=np.float64)
     m = np.asarray(mask, dtype=bool)
     err = np.linalg.norm(p - y, axis=-1)
-    m = m & np.isfinite(err)
     out: dict[str, float | None] = {}
     for name, sl in (("ego", slice(0, 1)), ("members", slice(1, None))):
         e, mk = err[:, :, sl], m[:, :, sl]

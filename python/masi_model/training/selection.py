@@ -102,7 +102,9 @@ def validation_parts(
     for name, key in SCORES[cfg.spec.name]:
         if key == "ade_ego":
             err = np.linalg.norm(got["pred_coords"][:, :, 0] - got["true_coords"][:, :, 0], axis=-1)
-            mask = got["coord_mask"][:, :, 0] & np.isfinite(err)
+            # a non-finite prediction stays in (a diverged epoch's score is not finite and
+            # cannot replace the start; left out, the rest alone could look better)
+            mask = got["coord_mask"][:, :, 0]
             num, den = np.where(mask, err, 0.0).sum(axis=1), mask.sum(axis=1).astype(np.float64)
         else:
             true, pred = got["labels"][name]

@@ -45,11 +45,11 @@ ROW_SPLITS = ("chronological", "random")
 
 
 def _positions(idxs: Sequence[int] | np.ndarray, n: int) -> np.ndarray:
-    """Dataset positions as int64 in 0..n-1 (negative ones counted from the end)."""
+    """Dataset positions as int64 in 0..n-1 (negatives count from the end; no uint64 wraps)."""
     arr = np.asarray(idxs)
     if arr.dtype.kind not in "iu" and arr.size:
         raise TypeError(f"dataset indices must be integers, got dtype {arr.dtype}")
-    arr = arr.astype(np.int64).reshape(-1)
+    arr = (np.minimum(arr, n) if arr.dtype.kind == "u" else arr).astype(np.int64).reshape(-1)
     if arr.size and (arr.min() < -n or arr.max() >= n):
         raise IndexError(f"dataset index out of range for a dataset of {n} samples")
     return np.where(arr < 0, arr + n, arr)
