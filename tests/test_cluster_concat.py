@@ -96,6 +96,12 @@ def test_limit_keeps_the_batched_path(scenes):
     want = _stacked_items(parts, idx[[5, 99, 0, 42]])
     _assert_same(sub[[5, 99, 0, 42]], want)
     _assert_same(torch.utils.data.default_collate(sub.__getitems__([5, 99, 0, 42])), want)
+    assert np.array_equal(limit(cat, 100, seed=3).indices, sub.indices)  # the same subset
+    for bad, what in ((2.5, "max_samples"), ("3", "max_samples"), (True, "max_samples")):
+        with pytest.raises(TypeError, match=what):
+            limit(cat, bad, seed=3)
+    with pytest.raises(TypeError, match="seed must be an integer, got NoneType"):
+        limit(cat, 100, seed=None)  # another subset on every call
 
 
 class CountingIndex:

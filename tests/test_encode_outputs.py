@@ -166,3 +166,11 @@ def test_bad_thresholds_are_named_by_their_flags(tmp_path, capsys, flag, value):
     assert exc.value.code == 2
     assert f"argument {flag}: must be a finite number of metres >= 0" in capsys.readouterr().err
     assert not (tmp_path / "o.npz").exists()
+
+
+@pytest.mark.parametrize("flag", ["--no-collapse", "--no-validate"])
+def test_chain_options_without_chains_are_refused(tmp_path, capsys, flag):
+    """They did nothing without --chains, silently."""
+    out = tmp_path / "o.npz"
+    assert main(["encode", str(_scene_copy(tmp_path)), str(out), flag]) == 1
+    assert "add --chains" in capsys.readouterr().err and not out.exists()

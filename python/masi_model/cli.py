@@ -373,6 +373,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "encode":
         from .pipeline.encoding import encode_scene
 
+        if not args.chains and (args.no_collapse or not args.validate):
+            raise ValueError("--no-collapse and --no-validate are for the chains: add --chains")
         encode_scene(
             args.scene,
             args.output,

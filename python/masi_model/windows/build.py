@@ -58,8 +58,13 @@ def limit(ds: Any, max_samples: int, seed: int) -> Any:
     """A fixed random subset of ``max_samples`` items (all of them when 0 or fewer).
 
     A ``Subset`` that keeps the batched access: ``sub[list]`` and ``__getitems__`` forward the
-    whole list to the dataset (one kernel call per scene).
+    whole list to the dataset (one kernel call per scene). ``seed`` must be an int: None would
+    draw another subset on every call.
     """
+    from masi_fast.arguments import whole_number
+
+    max_samples = whole_number(max_samples, "max_samples", -(2**63))
+    seed = whole_number(seed, "seed", 0)
     if max_samples <= 0 or len(ds) <= max_samples:
         return ds
     from torch.utils.data import Subset
