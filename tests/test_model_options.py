@@ -237,7 +237,7 @@ def test_membership_term_pulls_members_to_the_right_side_of_r():
     wrong[0, 0, 1, 0], wrong[0, 0, 2, 0] = 1.5, 0.5
     wrong.requires_grad_(True)
     good, bad = (membership_term(p, batch, 1.0, 0.2) for p in (right, wrong))
-    assert float(good) < 0.1 < float(bad)
+    assert float(good.detach()) < 0.1 < float(bad.detach())
     bad.backward()
     assert torch.all(wrong.grad[0, 0, 0] == 0)  # the ego is held fixed
     assert wrong.grad[0, 0, 1, 0] > 0 and wrong.grad[0, 0, 2, 0] < 0  # in / out

@@ -100,10 +100,12 @@ def test_empty_training_set(tmp_path):
 
 def test_overfit_drives_d_qtc_to_zero(tmp_path):
     ds = SyntheticClusters(20, "qtc4", history=4, future=4, n_members=3, seed=3)
+    # 60 epochs were borderline: torch 2.16 on one thread left one label wrong (d_QTC 0.18);
+    # 100 reach 0 on one and two threads and on seeds 3 and 4
     cfg = TrainConfig(
         framework="QTC-4",
         batch_size=10,
-        epochs=60,
+        epochs=100,
         lr=1e-2,
         **dict(SMALL, hidden=32, embedding_dim=8),
     )
