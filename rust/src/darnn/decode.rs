@@ -79,12 +79,25 @@ pub(super) fn decode_block(
     rule: Rule,
 ) {
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
-            return unsafe { decode_block_avx2(states, log_p, rows, k, rule) };
-        }
+    match math::isa() {
+        // SAFETY: the CPU has AVX-512F, AVX2 and FMA, the function's features.
+        math::Isa::Avx512 => return unsafe { decode_block_avx512(states, log_p, rows, k, rule) },
+        // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
+        math::Isa::Avx2 => return unsafe { decode_block_avx2(states, log_p, rows, k, rule) },
+        math::Isa::Plain => {}
     }
+    decode_block_body(states, log_p, rows, k, rule)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn decode_block_avx512(
+    states: &mut [i64],
+    log_p: &mut [f32],
+    rows: &[f32],
+    k: usize,
+    rule: Rule,
+) {
     decode_block_body(states, log_p, rows, k, rule)
 }
 

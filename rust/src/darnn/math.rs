@@ -10,6 +10,48 @@
 //! multiply-adds (`f32::mul_add`, one rounding), one instruction with FMA and a (slow but
 //! equal) library call without it.
 
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// The vector instructions a kernel path is compiled for, from none to the widest.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Isa {
+    /// Plain Rust (`mul_add` a library call where there is no FMA).
+    Plain,
+    /// AVX2 and FMA: 256-bit lanes.
+    Avx2,
+    /// AVX-512F as well: 512-bit lanes.
+    Avx512,
+}
+
+/// The widest [`Isa`] the paths may use (all of them unless a test lowers it).
+static CAP: AtomicU8 = AtomicU8::new(Isa::Avx512 as u8);
+
+/// The widest instruction set both the CPU has and [`CAP`] allows. Every level computes the
+/// same operations in the same order (only more lanes at once), so the same bits.
+#[inline(always)]
+pub fn isa() -> Isa {
+    let cap = CAP.load(Ordering::Relaxed);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            if cap >= Isa::Avx512 as u8 && std::is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if cap >= Isa::Avx2 as u8 {
+                return Isa::Avx2;
+            }
+        }
+    }
+    let _ = cap;
+    Isa::Plain
+}
+
+/// Lowers (or raises back) the widest [`Isa`] used: for tests that compare the levels.
+#[cfg(test)]
+pub fn cap_isa(level: Isa) {
+    CAP.store(level as u8, Ordering::Relaxed);
+}
+
 /// Columns per block of a packed matrix: a 4-row tile's 4 x 16 sums are 8 AVX registers.
 const TILE: usize = 16;
 
@@ -76,10 +118,23 @@ pub fn gemm_acc(x: &[f32], w: Packed, out: &mut [f32]) {
     let blocks = n.div_ceil(TILE);
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+    if isa() >= Isa::Avx2 {
+        let wide = isa() == Isa::Avx512;
         while i + 6 <= rows {
             let xs = [0, 1, 2, 3, 4, 5].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
-            for jb in 0..blocks {
+            let mut jb = 0;
+            while wide && jb + 2 <= blocks {
+                // SAFETY: the CPU has AVX-512F; each row of xs has k values, as many as
+                // each block has rows.
+                let sums = unsafe { tile6x2(xs, w.block(jb), w.block(jb + 1)) };
+                for (r, s) in sums.iter().enumerate() {
+                    let row = &mut out[(i + r) * n..(i + r + 1) * n];
+                    add_block(&s[0], row, jb);
+                    add_block(&s[1], row, jb + 1);
+                }
+                jb += 2;
+            }
+            for jb in jb..blocks {
                 // SAFETY: the CPU has AVX2 and FMA; each row of xs has k values, as many as
                 // the block has rows.
                 let sums = unsafe { tile6(xs, w.block(jb)) };
@@ -156,6 +211,40 @@ unsafe fn tile6(xs: [&[f32]; 6], block: &[f32]) -> [[f32; TILE]; 6] {
     for (r, o) in out.iter_mut().enumerate() {
         _mm256_storeu_ps(o.as_mut_ptr(), acc[2 * r]);
         _mm256_storeu_ps(o.as_mut_ptr().add(8), acc[2 * r + 1]);
+    }
+    out
+}
+
+/// The sums over k of 6 rows times two blocks, by AVX-512: one register a row and block, 12
+/// sums as in [`tile6`], each its fused multiply-adds in the same order, so the same bits;
+/// the 512-bit lanes do twice a 256-bit FMA's work where the core has full-width units.
+///
+/// # Safety
+/// The CPU must have AVX-512F; both blocks must have as many rows as every row of `xs` has
+/// values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn tile6x2(xs: [&[f32]; 6], b0: &[f32], b1: &[f32]) -> [[[f32; TILE]; 2]; 6] {
+    use std::arch::x86_64::{_mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps};
+    use std::arch::x86_64::{_mm512_setzero_ps, _mm512_storeu_ps};
+    let k = b0.len().min(b1.len()) / TILE;
+    let x = xs.map(|r| r.as_ptr());
+    let (p0, p1) = (b0.as_ptr(), b1.as_ptr());
+    let mut acc = [_mm512_setzero_ps(); 12];
+    for kk in 0..k {
+        let w0 = _mm512_loadu_ps(p0.add(kk * TILE));
+        let w1 = _mm512_loadu_ps(p1.add(kk * TILE));
+        for r in 0..6 {
+            let v = _mm512_set1_ps(*x[r].add(kk));
+            acc[2 * r] = _mm512_fmadd_ps(v, w0, acc[2 * r]);
+            acc[2 * r + 1] = _mm512_fmadd_ps(v, w1, acc[2 * r + 1]);
+        }
+    }
+    let mut out = [[[0.0f32; TILE]; 2]; 6];
+    for (r, o) in out.iter_mut().enumerate() {
+        _mm512_storeu_ps(o[0].as_mut_ptr(), acc[2 * r]);
+        _mm512_storeu_ps(o[1].as_mut_ptr(), acc[2 * r + 1]);
     }
     out
 }

@@ -455,12 +455,26 @@ impl Network {
     /// fused in one instruction).
     fn run_chunk(&self, input: Chunk, future: usize, preds: &mut [f32]) -> KernelResult<()> {
         #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
-                return unsafe { self.run_chunk_avx2(input, future, preds) };
-            }
+        match math::isa() {
+            // SAFETY: the CPU has AVX-512F, AVX2 and FMA, the function's features.
+            math::Isa::Avx512 => return unsafe { self.run_chunk_avx512(input, future, preds) },
+            // SAFETY: the CPU has AVX2 and FMA, the features the function is compiled for.
+            math::Isa::Avx2 => return unsafe { self.run_chunk_avx2(input, future, preds) },
+            math::Isa::Plain => {}
         }
+        self.chunk_body(input, future, preds)
+    }
+
+    /// The step loop with 512-bit vectors: the element-wise loops (LSTM cell, attention's
+    /// tanh, the feedback) do twice as many lanes an instruction, each lane as before.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    unsafe fn run_chunk_avx512(
+        &self,
+        input: Chunk,
+        future: usize,
+        preds: &mut [f32],
+    ) -> KernelResult<()> {
         self.chunk_body(input, future, preds)
     }
 

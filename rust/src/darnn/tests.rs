@@ -500,3 +500,66 @@ fn skip_states_out_of_the_table_in_a_chunk_are_an_error_not_a_panic() {
         Err(crate::error::KernelError::Value(_))
     ));
 }
+
+#[test]
+fn every_instruction_set_gives_the_same_bits() {
+    // the plain, AVX2 and AVX-512 paths (those this CPU has) of the step loop, the products'
+    // tiles and the decoding: the same operations in the same order, so the same bits; a
+    // hidden size of 16 makes gate products of 4 blocks (the 6 x 2-block tile) and 13
+    // samples two 6-row chunks and one row
+    use super::{math, Rule, Skip};
+    let vectors = super::Mat::new(
+        (0..19 * 16)
+            .map(|i| ((i * 37) % 23) as f32 * 0.05 - 0.55)
+            .collect(),
+        19,
+        16,
+        "v",
+    )
+    .unwrap();
+    let factored = random_network(3, 4, 16, 16, 19, super::Feedback::Factored { vectors });
+    let coords = random_network(
+        3,
+        4,
+        5,
+        16,
+        2,
+        super::Feedback::Coords {
+            residual: super::Residual::Velocity,
+            motion: true,
+            heading: true,
+        },
+    );
+    let feats = ndarray::Array4::from_shape_fn((13, 4, 3, 16), |(i, t, s, d)| {
+        ((i + 2 * t + 3 * s + d) % 7) as f32 * 0.3 - 0.9
+    });
+    let skip = ndarray::Array4::from_shape_fn((13, 1, 3, 19), |(i, _, s, c)| {
+        ((i * 5 + s * 3 + c) % 11) as f32 * 0.7 - 3.0
+    });
+    let (x, mask) = walk(13);
+    let bits = |v: ndarray::ArrayViewD<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let run = || {
+        let (scores, states, log_p) = factored
+            .forward_decoded(
+                feats.view(),
+                Some(Skip::Dense(skip.view())),
+                7,
+                Rule::MinDistance,
+            )
+            .unwrap();
+        let xy = coords.forward_coords(x.view(), mask.view(), 6).unwrap();
+        (
+            bits(scores.view().into_dyn()),
+            states.iter().copied().collect::<Vec<_>>(),
+            bits(log_p.view().into_dyn()),
+            bits(xy.view().into_dyn()),
+        )
+    };
+    let widest = run();
+    for level in [math::Isa::Avx2, math::Isa::Plain] {
+        math::cap_isa(level);
+        let got = run();
+        math::cap_isa(math::Isa::Avx512);
+        assert!(got == widest, "{level:?} differs from {:?}", math::isa());
+    }
+}
