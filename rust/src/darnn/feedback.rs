@@ -71,7 +71,7 @@ impl Feedback {
             Feedback::Factored { vectors } => {
                 [vectors.rows, vectors.cols] == [outputs, features]
                     && outputs >= 4
-                    && (outputs - 1) % 3 == 0
+                    && (outputs - 1).is_multiple_of(3)
                     && (outputs - 1) / 3 <= MAX_SYMBOLS
             }
         };

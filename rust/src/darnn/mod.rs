@@ -224,7 +224,7 @@ impl Network {
         }
         let g = 4 * hidden;
         let no = w.out_d.cols;
-        if no == 0 || no % n != 0 {
+        if no == 0 || !no.is_multiple_of(n) {
             return Err(KernelError::Shape(format!(
                 "out_d's {no} columns are not a positive multiple of n_series {n}"
             )));
