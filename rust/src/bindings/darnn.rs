@@ -4,6 +4,7 @@
 
 use numpy::PyReadonlyArray4;
 use numpy::{IntoPyArray, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBool;
 use pyo3::types::PyDict;
@@ -367,9 +368,31 @@ fn thread_count() -> usize {
     rayon::current_num_threads()
 }
 
+/// The vector instructions the DA-RNN kernel runs with now: "plain", "avx2" or "avx512".
+#[pyfunction]
+fn instruction_set() -> &'static str {
+    crate::darnn::isa().name()
+}
+
+/// Keeps the DA-RNN kernel to at most `widest` ("plain", "avx2" or "avx512"; the CPU's own
+/// limit still holds), for the whole process; the level now used.
+#[pyfunction]
+fn limit_instruction_set(widest: &str) -> PyResult<&'static str> {
+    use crate::darnn::{cap_isa, isa, Isa};
+    let level = Isa::parse(widest).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "widest must be 'plain', 'avx2' or 'avx512', got {widest:?}"
+        ))
+    })?;
+    cap_isa(level);
+    Ok(isa().name())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<DarnnKernel>()?;
     m.add_function(wrap_pyfunction!(thread_count, m)?)?;
+    m.add_function(wrap_pyfunction!(instruction_set, m)?)?;
+    m.add_function(wrap_pyfunction!(limit_instruction_set, m)?)?;
     m.add_function(wrap_pyfunction!(decode_factored, m)?)?;
     Ok(())
 }

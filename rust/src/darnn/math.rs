@@ -23,7 +23,26 @@ pub enum Isa {
     Avx512,
 }
 
-/// The widest [`Isa`] the paths may use (all of them unless a test lowers it).
+impl Isa {
+    /// Every level, from none to the widest.
+    pub const ALL: [Isa; 3] = [Isa::Plain, Isa::Avx2, Isa::Avx512];
+
+    /// Its name: "plain", "avx2" or "avx512".
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Plain => "plain",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+
+    /// The level of a name ([`Isa::name`]).
+    pub fn parse(name: &str) -> Option<Isa> {
+        Isa::ALL.into_iter().find(|l| l.name() == name)
+    }
+}
+
+/// The widest [`Isa`] the paths may use (all of them unless lowered by [`cap_isa`]).
 static CAP: AtomicU8 = AtomicU8::new(Isa::Avx512 as u8);
 
 /// The widest instruction set both the CPU has and [`CAP`] allows. Every level computes the
@@ -46,8 +65,8 @@ pub fn isa() -> Isa {
     Isa::Plain
 }
 
-/// Lowers (or raises back) the widest [`Isa`] used: for tests that compare the levels.
-#[cfg(test)]
+/// Lowers (or raises back) the widest [`Isa`] the kernels use, for the whole process: to
+/// compare the levels (tests, benches) or to keep a CPU off wide vectors that slow its clock.
 pub fn cap_isa(level: Isa) {
     CAP.store(level as u8, Ordering::Relaxed);
 }

@@ -25,6 +25,7 @@ use std::sync::Mutex;
 
 pub use decode::{decode_factored, Rule};
 pub use feedback::{Feedback, Residual};
+pub use math::{cap_isa, isa, Isa};
 pub use skip::Skip;
 
 /// Decoded rows: states and their log-probabilities, row-major.
