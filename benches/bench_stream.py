@@ -6,6 +6,8 @@ Run:  python benches/bench_stream.py                      (the demo's F^ts archi
                                                            frame, as a robot's between frames)
       python benches/bench_stream.py --kernel 300          (also the Rust kernel alone, 300
                                                            calls on each count's last batch)
+      python benches/bench_stream.py --narrow avx2         (also every Rust row with the
+                                                           kernel kept to AVX2)
 
 A synthetic café stream at 15 Hz: ``--agents`` people (default 20, 60 and 150) in a 16 m x 10 m
 room, bouncing off its walls, each missing from 2% of the frames (a tracker's dropouts). Every
@@ -143,9 +145,12 @@ def _predictors(args: argparse.Namespace) -> list[Predictor]:
     ):
         if fw == "QTC-6" and not args.qtc6:
             continue
-        p = make(fw, engine, **kw)
-        p.name = name
-        out.append(p)
+        levels = [None] + ([args.narrow] if engine == "rust" and args.narrow else [])
+        for level in levels:
+            p = make(fw, engine, **kw)
+            p.name = name if level is None else name.replace("rust", f"rust {level}")
+            p.isa = level or "avx512"  # the widest the CPU has unless --narrow
+            out.append(p)
     return out
 
 
@@ -174,6 +179,7 @@ def _run(preds: list[Predictor], agents: int, args: argparse.Namespace) -> dict[
         for p in order:
             if args.paced:
                 time.sleep(args.paced)  # the cores idle, as between a tracker's frames
+            masi_fast.darnn.limit_instruction_set(p.isa)
             t0 = time.perf_counter()
             out = p.update(f / fps, ids[seen[f]], tracks[f, seen[f]])
             dt = time.perf_counter() - t0
@@ -198,13 +204,14 @@ def _kernel_alone(preds: list[Predictor], res: dict[str, Any], calls: int) -> No
         if "rust" not in p.name or "1 ego" in p.name or batch is None:
             continue
         times = []
+        masi_fast.darnn.limit_instruction_set(p.isa)
         for _ in range(calls):
             t0 = time.perf_counter()
             _kernel_once(fast, p.model, batch)
             times.append(time.perf_counter() - t0)
         ms = 1e3 * np.array(times)
         p10, med, n = np.percentile(ms, 10), np.median(ms), len(batch["x"])
-        print(f"{p.name:>17} {p10:7.2f}ms {med:7.2f}ms  ({n} samples)")
+        print(f"{p.name:>20} {p10:7.2f}ms {med:7.2f}ms  ({n} samples)")
 
 
 def _kernel_once(fast: Any, model: Any, batch: dict[str, Any]) -> None:
@@ -220,7 +227,7 @@ def _kernel_once(fast: Any, model: Any, batch: dict[str, Any]) -> None:
 def _report(preds: list[Predictor], agents: int, res: dict[str, Any]) -> None:
     fps = preds[0].fps
     print(f"\n{agents} agents: egos per frame median {res['egos']}")
-    print(f"{'predictor':>17} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'network':>8}  / cv")
+    print(f"{'predictor':>20} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'network':>8}  / cv")
     med = {p.name: float(np.median(res["lat"][p.name])) for p in preds}
     for p in preds:
         ms = 1e3 * np.array(res["lat"][p.name])
@@ -228,14 +235,18 @@ def _report(preds: list[Predictor], agents: int, res: dict[str, Any]) -> None:
         cv = "cv, 1 ego" if "1 ego" in p.name else "cv"
         ratio = med[p.name] / med[cv]
         print(
-            f"{p.name:>17} {np.median(ms):7.2f}ms {np.percentile(ms, 90):7.2f}ms "
+            f"{p.name:>20} {np.median(ms):7.2f}ms {np.percentile(ms, 90):7.2f}ms "
             f"{np.percentile(ms, 99):7.2f}ms {ms.max():7.2f}ms {share:7.2f}ms  {ratio:5.2f}x"
         )
     budget = 1e3 / fps
-    worst = max(np.percentile(1e3 * np.array(v), 99) for v in res["lat"].values())
+    p99 = {k: np.percentile(1e3 * np.array(v), 99) for k, v in res["lat"].items()}
+    worst = max(p99.values())
+    # the default paths: the Rust kernel where it applies, and constant velocity
+    default = max(p99[p.name] for p in preds if "torch" not in p.name and p.isa == "avx512")
     print(
         f"frame period at {fps:g} Hz: {budget:.1f} ms; largest p99 {worst:.1f} ms "
-        f"({worst / budget:.0%} of it)"
+        f"({worst / budget:.0%} of it), of the Rust and constant-velocity rows {default:.1f} ms "
+        f"({default / budget:.0%})"
     )
 
 
@@ -256,6 +267,12 @@ def main() -> None:
         default=0,
         metavar="N",
         help="also time the Rust kernel alone, N calls on each count's last batch (default 0)",
+    )
+    p.add_argument(
+        "--narrow",
+        choices=[lvl for lvl in masi_fast.darnn.INSTRUCTION_SETS if lvl != "avx512"],
+        help="also every Rust row with the kernel kept to this vector instruction set (the "
+        "two levels side by side in one run)",
     )
     p.add_argument(
         "--paced",
@@ -281,7 +298,8 @@ def main() -> None:
     print(
         f"{preds[0].fps:g} Hz, R = {args.radius:g} m, T_f = {args.horizon:g} s, "
         f"{args.frames} frames per count, n* = {preds[0].n_members}; torch threads "
-        f"{args.threads}, Rust kernel threads {masi_fast.darnn.thread_count()}; "
+        f"{args.threads}, Rust kernel threads {masi_fast.darnn.thread_count()} "
+        f"({masi_fast.darnn.instruction_set()}); "
         f"{'trained model ' + args.model if args.model else 'random weights (demo sizes)'}"
         + (f"; {args.paced * 1e3:g} ms idle before each frame" if args.paced else "")
     )

@@ -30,3 +30,22 @@ def test_kernel_calls_must_not_be_negative(load_bench, monkeypatch, capsys):
     with pytest.raises(SystemExit):
         bench.main()
     assert "--kernel must be a number of calls >= 0, got -1" in capsys.readouterr().err
+
+
+def test_narrow_adds_rust_rows_at_the_lower_level(load_bench, monkeypatch, capsys):
+    import masi_fast.darnn
+
+    bench = load_bench("bench_stream")
+    argv = ["bench_stream.py", "--agents", "6", "--frames", "3", "--warmup", "4"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--narrow", "plain", "--kernel", "2"])
+    try:
+        bench.main()
+    finally:
+        masi_fast.darnn.limit_instruction_set("avx512")
+    out = capsys.readouterr().out
+    names = re.findall(r"^\s*(.+?) +[0-9.]+ms +[0-9.]+ms +[0-9.]+ms", out, re.M)
+    assert "ts rust plain" in names and "ts rust plain, 1 ego" in names and "ts rust" in names
+    assert "of the Rust and constant-velocity rows" in out
+    # the kernel alone at both levels
+    kernel = re.findall(r"^\s+(.+?) +[0-9.]+ms +[0-9.]+ms +\(\d+ samples\)$", out, re.M)
+    assert kernel == ["ts rust", "ts rust plain"]
