@@ -243,7 +243,7 @@ def test_membership_term_pulls_members_to_the_right_side_of_r():
     assert wrong.grad[0, 0, 1, 0] > 0 and wrong.grad[0, 0, 2, 0] < 0  # in / out
     gone = dict(batch, y_mask=batch["y_mask"].clone())
     gone["y_mask"][0, 0, 1] = False  # a member that vanishes counts as outside
-    assert float(membership_term(right, gone, 1.0, 0.2)) > float(good)
+    assert float(membership_term(right, gone, 1.0, 0.2).detach()) > float(good.detach())
 
 
 def test_cosine_schedule_warms_up_and_decays_to_zero():
