@@ -43,8 +43,8 @@ INSTRUCTION_SETS = ("plain", "avx2", "avx512")
 def instruction_set() -> str:
     """The vector instructions the DA-RNN kernel runs with now: "plain", "avx2" (AVX2 and FMA)
     or "avx512" (AVX-512F too): the widest the CPU has, unless lowered by
-    :func:`limit_instruction_set`. Every level gives the same bits (the same operations in
-    the same order, more lanes at once)."""
+    :func:`limit_instruction_set`. On one machine every level gives the same bits (the same
+    operations in the same order, more lanes at once), but for a NaN's sign bit."""
     return _masi_fast.instruction_set()
 
 

@@ -69,8 +69,9 @@ pub fn decode_factored(scores: ArrayView2<f32>, rule: Rule) -> KernelResult<(Vec
     Ok((states, log_p))
 }
 
-/// Every row of `rows` (N, k) into `states` / `log_p`, the loop compiled for AVX2 and FMA
-/// where the CPU has them (`math::exp`'s fused multiply-adds are a library call without FMA).
+/// Every row of `rows` (N, k) into `states` / `log_p`, the loop compiled for AVX-512 or AVX2
+/// and FMA where the CPU has them ([`math::isa`]; `math::exp`'s fused multiply-adds are a
+/// library call without FMA).
 pub(super) fn decode_block(
     states: &mut [i64],
     log_p: &mut [f32],

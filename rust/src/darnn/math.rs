@@ -4,9 +4,9 @@
 //! every call, which costs more than these products),
 //! and branch-free `exp` and `tanh` (libm's are scalar calls, and one decoder step takes
 //! hundreds per sample). Every function is `#[inline(always)]`, so it is compiled into each
-//! caller, the AVX2 + FMA copies of the step loop (`super::Network::run_chunk`) and of the
-//! factored decoding (`super::decode`) among them: the same operations in the same order on
-//! every CPU, only wider. The products' sums are fused
+//! caller, the AVX-512 and AVX2 + FMA copies of the step loop (`super::Network::run_chunk`)
+//! and of the factored decoding (`super::decode`) among them: the same operations in the
+//! same order at every level ([`Isa`]), only wider. The products' sums are fused
 //! multiply-adds (`f32::mul_add`, one rounding), one instruction with FMA and a (slow but
 //! equal) library call without it.
 
@@ -46,7 +46,9 @@ impl Isa {
 static CAP: AtomicU8 = AtomicU8::new(Isa::Avx512 as u8);
 
 /// The widest instruction set both the CPU has and [`CAP`] allows. Every level computes the
-/// same operations in the same order (only more lanes at once), so the same bits.
+/// same operations in the same order (only more lanes at once), so on one machine the same
+/// bits for every value that is not NaN (a NaN stays NaN; its sign bit, which the compiler
+/// leaves unspecified, may differ between levels).
 #[inline(always)]
 pub fn isa() -> Isa {
     let cap = CAP.load(Ordering::Relaxed);
@@ -71,7 +73,7 @@ pub fn cap_isa(level: Isa) {
     CAP.store(level as u8, Ordering::Relaxed);
 }
 
-/// Columns per block of a packed matrix: a 4-row tile's 4 x 16 sums are 8 AVX registers.
+/// Columns per block of a packed matrix: one AVX-512 register, two AVX ones.
 const TILE: usize = 16;
 
 /// `w` (k, n, row-major) in blocks of [`TILE`] columns, the last one padded with zeros: block
@@ -124,9 +126,10 @@ impl Packed<'_> {
 }
 
 /// `out (rows, n) += x (rows, k) w (k, n)`, x and out row-major. Each output adds its sum
-/// over k, taken in order from zero, whatever the path: tiles of 6, then 4 rows x one block
-/// (sums in registers, the 16 columns vectorised), the rows left one at a time over 4 blocks at once
-/// (8 independent sums), then block by block.
+/// over k, taken in order from zero, whatever the path: tiles of 6 rows x 2 blocks (AVX-512)
+/// or x 1 block (AVX2), then 4 rows x one block (sums in registers, the 16 columns
+/// vectorised), the rows left one at a time over 4 blocks at once (8 independent sums), then
+/// block by block.
 #[inline(always)]
 pub fn gemm_acc(x: &[f32], w: Packed, out: &mut [f32]) {
     let (k, n) = (w.k, w.n);

@@ -452,8 +452,8 @@ impl Network {
     }
 
     /// One chunk's predictions (b, future, n, out_dim) into `preds` in C order, with the step
-    /// loop compiled for AVX2 and FMA where the CPU has them (the same operations, wider and
-    /// fused in one instruction).
+    /// loop compiled for AVX-512 or AVX2 and FMA where the CPU has them ([`math::isa`]: the
+    /// same operations, wider and fused in one instruction).
     fn run_chunk(&self, input: Chunk, future: usize, preds: &mut [f32]) -> KernelResult<()> {
         #[cfg(target_arch = "x86_64")]
         match math::isa() {

@@ -537,7 +537,16 @@ fn every_instruction_set_gives_the_same_bits() {
         ((i * 5 + s * 3 + c) % 11) as f32 * 0.7 - 3.0
     });
     let (x, mask) = walk(13);
-    let bits = |v: ndarray::ArrayViewD<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    // one NaN and one infinite skip score: NaN outputs compare as NaN (their sign bit is
+    // not specified), every other value bit for bit
+    let mut skip = skip;
+    skip[[2, 0, 1, 4]] = f32::NAN;
+    skip[[5, 0, 0, 7]] = f32::NEG_INFINITY;
+    let bits = |v: ndarray::ArrayViewD<f32>| {
+        v.iter()
+            .map(|x| if x.is_nan() { u32::MAX } else { x.to_bits() })
+            .collect::<Vec<_>>()
+    };
     let run = || {
         let (scores, states, log_p) = factored
             .forward_decoded(
@@ -556,6 +565,16 @@ fn every_instruction_set_gives_the_same_bits() {
         )
     };
     let widest = run();
+    assert!(widest.0.contains(&u32::MAX), "a NaN score");
+    // the level is process-wide: put back even if a run panics (other tests running meanwhile
+    // compare only finite values, which every level gives alike)
+    struct Restore;
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            math::cap_isa(math::Isa::Avx512);
+        }
+    }
+    let _restore = Restore;
     for level in [math::Isa::Avx2, math::Isa::Plain] {
         math::cap_isa(level);
         let got = run();
