@@ -174,3 +174,24 @@ def test_chain_options_without_chains_are_refused(tmp_path, capsys, flag):
     out = tmp_path / "o.npz"
     assert main(["encode", str(_scene_copy(tmp_path)), str(out), flag]) == 1
     assert "add --chains" in capsys.readouterr().err and not out.exists()
+
+
+def test_distance_threshold_without_bc_is_refused_and_bc_defaults_to_qsrlibs(tmp_path, capsys):
+    """--distance-threshold did nothing for another variant, silently; bc without it uses
+    QSRlib's 1.22."""
+    import numpy as np
+
+    import masi_fast
+
+    scene, out = _scene_copy(tmp_path), tmp_path / "o.npz"
+    assert main(["encode", str(scene), str(out), "--distance-threshold", "3"]) == 1
+    assert "--distance-threshold is for --variant bc" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["encode", str(scene), str(out), "--variant", "bc"]) == 0
+    tracks = masi_fast.load_ethucy(scene).tracks
+    with np.load(out) as saved:
+        index, recorded = saved["indices"], float(saved["distance_threshold"])
+    want = masi_fast.encode_qtc_indices(tracks, "bc", distance_threshold=1.22)
+    far = masi_fast.encode_qtc_indices(tracks, "bc", distance_threshold=100.0)
+    assert recorded == 1.22
+    assert np.array_equal(index, want) and not np.array_equal(want, far)

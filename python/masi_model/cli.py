@@ -141,7 +141,7 @@ def _add_encode(sub: Any) -> None:
     enc.add_argument(
         "--distance-threshold",
         type=_finite(False, "metres"),
-        default=1.22,
+        default=None,
         help="bc: pairs farther apart than this (metres) get QTC_B (default 1.22, QSRlib's)",
     )
     enc.add_argument(
@@ -375,13 +375,19 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         if not args.chains and (args.no_collapse or not args.validate):
             raise ValueError("--no-collapse and --no-validate are for the chains: add --chains")
+        if args.distance_threshold is not None and args.variant != "bc":
+            raise ValueError(
+                f"--distance-threshold is for --variant bc (got --variant {args.variant}): "
+                "drop it or add --variant bc"
+            )
+        distance = args.distance_threshold
         encode_scene(
             args.scene,
             args.output,
             args.variant,
             args.definition,
             args.threshold,
-            distance_threshold=args.distance_threshold,
+            distance_threshold=masi_fast.BC_DISTANCE_THRESHOLD if distance is None else distance,
             chains=args.chains,
             validate=args.validate,
             collapse=not args.no_collapse,
