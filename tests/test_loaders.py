@@ -471,6 +471,10 @@ def test_csv_units_unknown_columns_and_default_fps(tmp_path):
         ("frame,agent_id,x,y,kind\n0,o,0,0,object\n1,o,1,0,object\n", "object 'o' must be present"),
         ("# fps = 10\nframe,agent_id,x,y\n0,1,0,0\n", None),
         ("frame,agent_id,x,y,x\n0,1,0,0,0\n", "duplicate column names"),
+        # a quoted field over two lines (was zip()'s 'argument 2 is shorter than argument 1')
+        ('frame,agent_id,x,y\n0,"a\nb",1,2\n1,a,1,2\n', r":2: a quoted field runs on to line 3"),
+        ('frame,"agent\n_id",x,y\n0,a,1,2\n', r":1: a quoted field runs on to line 2"),
+        ('frame,agent_id,x,y\n0,a,1,2\n\n# c\n1,"b,1,2\n2,a,1,2\n', r":5: .* to line 6"),
     ],
 )
 def test_csv_bad_input(tmp_path, text, match):

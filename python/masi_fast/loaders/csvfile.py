@@ -96,12 +96,26 @@ def _body(p: Path, text: str) -> tuple[list[tuple[int, str]], float | None]:
     return body, file_fps
 
 
+def _one_line(p: Path, body: list[tuple[int, str]], reader: Any, i: int) -> int:
+    """The file line of record ``i`` (0: the header), which the reader has just read: refused
+    where a quoted field ran on over further lines (the csv module joins them into one
+    record; the loader's records are one per line)."""
+    if reader.line_num != i + 1:
+        end = body[reader.line_num - 1][0]
+        raise ValueError(
+            f"{p}:{body[i][0]}: a quoted field runs on to line {end}: one record per line "
+            "(close the quote on its own line)"
+        )
+    return body[i][0]
+
+
 def _records(
     p: Path, body: list[tuple[int, str]], scale: float
 ) -> tuple[list[str], dict[str, list], dict[str, str]]:
     """The header, the records (frames, ids, xy in metres, lines) and the kind of each agent."""
     reader = csv.reader([line for _, line in body])
     header = [h.strip() for h in next(reader)]
+    _one_line(p, body, reader, 0)
     missing = [h for h in _REQUIRED if h not in header]
     if missing:
         raise ValueError(
@@ -113,7 +127,8 @@ def _records(
     col = {h: i for i, h in enumerate(header)}
     records: dict[str, list] = {"frames": [], "ids": [], "xy": [], "lines": []}
     kinds: dict[str, str] = {}
-    for (ln, _), row in zip(body[1:], reader, strict=True):
+    for i, row in enumerate(reader, start=1):
+        ln = _one_line(p, body, reader, i)
         if len(row) != len(header):
             raise ValueError(f"{p}:{ln}: expected {len(header)} fields, got {len(row)}")
         try:
