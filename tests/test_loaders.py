@@ -374,6 +374,17 @@ def test_trajnet_frame_step_when_every_frame_is_two_steps_apart(tmp_path):
     assert np.isnan(given.tracks[1, 0]).all()
 
 
+@pytest.mark.parametrize("odd", ["", "0 2.5 0.0 0.0\n"])
+def test_ethucy_number_ids_are_one_agent_whichever_parse_reads_the_file(tmp_path, odd):
+    """"1e0" and "1" are one pedestrian in the vectorised parse (numpy reads numbers); a
+    non-integral id elsewhere ("2.5") sends the file line by line, which kept "1e0" apart."""
+    p = tmp_path / "ids.txt"
+    p.write_text("0 1e0 0.0 0.0\n10 1 0.4 0.0\n20 1.0 0.8 0.0\n" + odd)
+    s = masi_fast.load_ethucy(p)
+    assert s.ids.tolist()[:1] == ["1"] and len(s.ids) == 1 + bool(odd)
+    np.testing.assert_allclose(s.tracks[:, 0, 0], [0.0, 0.4, 0.8])
+
+
 def test_trajnet(tmp_path):
     p = tmp_path / "a.ndjson"
     p.write_text("\n".join(json.dumps(r) for r in _trajnet_lines()) + "\n")
@@ -401,6 +412,11 @@ def test_trajnet(tmp_path):
         (['{"scene": {"id": 0, "p": 1}}'], r":1: scene lacks the fields \['s', 'e'\]"),
         (['{"scene": {"id": 0, "p": 1, "s": 0, "e": 1}}'], "no track records"),
         (["[1, 2]"], r":1: expected a JSON object"),
+        # null was the agent "None", merged with a "None" string id
+        (['{"track": {"f": 0, "p": null, "x": 0.0, "y": 0.0}}'], r":1: track field 'p' must be"),
+        (['{"track": {"f": 0, "p": [1], "x": 0.0, "y": 0.0}}'], r":1: track field 'p' must be"),
+        (['{"track": {"f": 0, "p": true, "x": 0.0, "y": 0.0}}'], r":1: track field 'p' must be"),
+        (['{"track": {"f": 0, "p": NaN, "x": 0.0, "y": 0.0}}'], r":1: track field 'p' must be"),
     ],
 )
 def test_trajnet_bad_input(tmp_path, lines, match):

@@ -35,6 +35,8 @@ def load_csv(
 
     ``kind`` (when present) is per agent: "person", "robot" or "object" (an object must then
     be present, unmoving, at every frame). Unknown columns are ignored and named in a warning.
+    ``agent_id`` is text, as written less surrounding spaces: "1" and "1.0" are two agents
+    (ETH/UCY's and TrajNet's ids are numbers and read as numbers: there they are one).
     """
     p = Path(path)
     if units not in _UNITS:

@@ -29,7 +29,20 @@ def id_str(value: Any) -> str:
     # integer text read as an integer, not through a float (whose 53 bits merged distinct
     # ids beyond 2**53); "12.0" and "12." are 12 as before
     whole = re.fullmatch(r"([+-]?\d+)(?:\.0*)?", text)
-    return str(int(whole.group(1))) if whole else text
+    if whole:
+        return str(int(whole.group(1)))
+    # other number text that is a whole number a float holds exactly ("1e0", "1.5e1"): that
+    # number, as numpy's parse of a whole file reads it (so one odd line elsewhere, which
+    # sends the file through the line-by-line parse, no longer splits "1e0" from "1")
+    if _FLOAT_TEXT.fullmatch(text):
+        number = float(text)
+        if number.is_integer() and abs(number) < 2**53:
+            return str(int(number))
+    return text
+
+
+#: A decimal float as text (no "nan", "inf", hex or underscores).
+_FLOAT_TEXT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
 def natural_key(text: str) -> tuple:

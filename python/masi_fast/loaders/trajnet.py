@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any
@@ -89,8 +90,14 @@ def _track(where: str, tr: Any, ln: int, records: dict[str, list]) -> None:
         if isinstance(v, int) and not is_finite_number(v):
             raise ValueError(f"{where}: track field {f!r} is too large for a number (metres)")
         vals.append(float(v))
+    pid = tr["p"]
+    if isinstance(pid, bool) or not isinstance(pid, (int, float, str)):
+        # null was the agent "None", one with a "None" string id; a list or object is no id
+        raise ValueError(f"{where}: track field 'p' must be a number or a string, got {pid!r}")
+    if isinstance(pid, float) and not math.isfinite(pid):
+        raise ValueError(f"{where}: track field 'p' must be finite, got {pid!r}")
     records["frames"].append(int(fr))
-    records["ids"].append(id_str(tr["p"]))
+    records["ids"].append(id_str(pid))
     records["xy"].append((vals[0], vals[1]))
     records["lines"].append(ln)
 
