@@ -234,6 +234,11 @@ def test_random_split(scene):
         np.testing.assert_array_equal(a, b)
     other = split_rows(s, "random", seed=4)
     assert not np.array_equal(train, other[0])
+    # None drew another split at each call (numpy's fresh entropy), silently
+    with pytest.raises(TypeError, match="seed must be an integer, got NoneType"):
+        split_rows(s, "random", seed=None)
+    with pytest.raises(ValueError, match="seed must be >= 0"):
+        split_rows(s, "random", seed=-1)
 
 
 def test_split_bad_input(scene):

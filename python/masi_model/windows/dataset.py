@@ -376,7 +376,7 @@ def split_rows(
             window) then share steps between parts: test windows overlap training windows,
             which leaks and flatters the test scores.
         fractions: (train, val, test), non-negative, summing to 1.
-        seed: seed of the "random" shuffle.
+        seed: seed of the "random" shuffle (an int >= 0; None would split anew each call).
         n_steps: T of the scene; default: ``samples.n_steps`` (or the end of the last window).
     """
     if not isinstance(samples, masi_fast.Samples):
@@ -385,7 +385,7 @@ def split_rows(
     f_train, f_val, _ = _fractions(fractions)
     count = len(samples)
     if how == "random":
-        order = np.random.default_rng(seed).permutation(count)
+        order = np.random.default_rng(whole_number(seed, "seed", 0)).permutation(count)
         n_train = int(np.floor(round(f_train * count, 9)))
         n_val = int(np.floor(round(f_val * count, 9)))
         parts = (order[:n_train], order[n_train : n_train + n_val], order[n_train + n_val :])
