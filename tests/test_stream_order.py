@@ -63,3 +63,15 @@ def test_members_at_equal_distance_come_in_natural_id_order(n_members):
     np.testing.assert_allclose(record["egos"][a]["coords"][0][1][1], 0.75, atol=1e-3)
     # p2's own cluster: a and p10 are not at equal distance, a comes first (nearer).
     assert out.members[egos.index("p2")].tolist()[:2] == ["a", "p10"]
+
+
+def test_a_record_before_any_frame_is_json():
+    """predict() before any frame: no egos, and both times null (they were NaN, which is not
+    JSON: json.dumps wrote NaN and strict readers refuse it)."""
+    p = Predictor.constant_velocity(fps=FPS, radius=3.0, history=H, horizon_s=0.3)
+    record = p.predict().record()
+    text = json.dumps(record, allow_nan=False)
+    assert json.loads(text)["t"] is None and record["time"] is None and record["egos"] == []
+    t, ids, xy = next(iter(_frames()))
+    after = p.update(t, ids, xy).record()
+    assert after["t"] == t and after["time"] == round(t, 6)

@@ -77,10 +77,14 @@ class FramePrediction:
             if self.state_probs is not None:
                 item["prob"] = r(self.state_probs[e][:, real])
             egos.append(item)
+        def finite(x: float, nd: int | None = None) -> float | None:
+            # before any frame both times are NaN, which is not JSON: null
+            return None if not np.isfinite(x) else (x if nd is None else round(x, nd))
+
         return {
-            "t": self.timestamp,
+            "t": finite(self.timestamp),
             "step": self.step,
-            "time": round(self.time, 6),
+            "time": finite(self.time, 6),
             "egos": egos,
             "summary": self.summary,
             "latency_ms": round(1e3 * self.seconds, 3),
