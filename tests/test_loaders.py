@@ -376,7 +376,7 @@ def test_trajnet_frame_step_when_every_frame_is_two_steps_apart(tmp_path):
 
 @pytest.mark.parametrize("odd", ["", "0 2.5 0.0 0.0\n"])
 def test_ethucy_number_ids_are_one_agent_whichever_parse_reads_the_file(tmp_path, odd):
-    """"1e0" and "1" are one pedestrian in the vectorised parse (numpy reads numbers); a
+    """ "1e0" and "1" are one pedestrian in the vectorised parse (numpy reads numbers); a
     non-integral id elsewhere ("2.5") sends the file line by line, which kept "1e0" apart."""
     p = tmp_path / "ids.txt"
     p.write_text("0 1e0 0.0 0.0\n10 1 0.4 0.0\n20 1.0 0.8 0.0\n" + odd)

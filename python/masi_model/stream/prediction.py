@@ -77,6 +77,7 @@ class FramePrediction:
             if self.state_probs is not None:
                 item["prob"] = r(self.state_probs[e][:, real])
             egos.append(item)
+
         def finite(x: float, nd: int | None = None) -> float | None:
             # before any frame both times are NaN, which is not JSON: null
             return None if not np.isfinite(x) else (x if nd is None else round(x, nd))
