@@ -13,6 +13,7 @@ import pytest
 import torch
 
 import masi_fast
+from masi_fast.scene import GRID_TOL
 from masi_model.evaluation import predict_batch
 from masi_model.evaluation.baselines import ConstantVelocity, Persistence
 from masi_model.evaluation.labels import DEFAULT_OPTIONS
@@ -211,6 +212,25 @@ def test_resampling_is_scene_resample_of_the_frames_so_far(seed, clock):
                 np.testing.assert_array_equal(window[:, got_ids.index(i)], want[:, j])
             else:
                 assert not has.any(), (f, i)
+
+
+@pytest.mark.parametrize("clock", [0.0, 1.7e9 + 0.123])
+def test_two_observations_at_one_grid_time_keep_the_later_as_the_resample_does(clock):
+    """Two frames within GRID_TOL of one step (6 us either side at 15 Hz): Scene.resample
+    keeps the later observation there; the stream kept the first."""
+    eps = 0.4 * GRID_TOL / FPS
+    times = clock + np.array([0.0, 1 / FPS, 2 / FPS - eps, 2 / FPS + eps, 3 / FPS])
+    x = np.array([0.0, 0.1, 0.2, 0.7, 0.3])
+    tracks = np.stack([x, np.zeros(5)], axis=-1)[:, None]
+    hist = TrackHistory(FPS, 4, max_gap_s=0.5)
+    for f, t in enumerate(times):
+        hist.add(float(t), ["a"], tracks[f], ["person"])
+        past = masi_fast.Scene(tracks[: f + 1], ["a"], ["person"], 1.0, times[: f + 1])
+        grid = past.resample(FPS, max_gap_s=0.5).tracks
+        window, _, _ = hist.window()
+        k = min(4, len(grid))
+        np.testing.assert_array_equal(window[4 - k :, 0], grid[len(grid) - k :, 0])
+    assert hist.window()[0][2, 0, 0] == 0.7  # step 2: the later of the two
 
 
 @pytest.mark.parametrize("fps", [2.5, 10.0, 15.0])

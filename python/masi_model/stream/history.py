@@ -110,6 +110,8 @@ class TrackHistory:
                 agent.last_xy, agent.last_t, agent.last_step = p, timestamp, new
                 continue
             first = max(lo, 0 if agent.last_step is None else agent.last_step + 1)
+            if first > lo and abs(self.t0 + (first - 1) / self.fps - timestamp) <= tol:
+                first -= 1  # a second observation at that step: the later one, as resample
             gap = timestamp - agent.last_t
             for step in range(first, new + 1):
                 g = self.t0 + step / self.fps
