@@ -213,7 +213,9 @@ def conceptual_distance(a: Any, b: Any, variant: str, *, masked: bool = False) -
 
 @dataclass(frozen=True)
 class DistanceStats:
-    """The paper's normalised d_QTC: mean and std over labels, horizon steps and samples."""
+    """d_QTC over labels, horizon steps and samples: the paper's normalised mean, and the
+    population std over those positions (not the paper's σ, which is smaller than any std of
+    whole numbers can be at its means: likely a spread of per-batch means)."""
 
     mean: float
     std: float

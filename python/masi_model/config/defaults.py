@@ -51,7 +51,7 @@ DEFAULTS: dict[str, Any] = {
         # How coordinates become QTC symbols, for every label of the run (the true labels,
         # persistence, the labels of F^ts and constant velocity): "paper" or "qsrlib", the
         # metres of movement counted as 0 (QSRlib's quantisation_factor; a real tracker's
-        # jitter needs a few cm per step) and the side symbols' dead zone.
+        # jitter needs a few cm per step) and q6's dead zone (radians of relative angle).
         "definition": "paper",
         "threshold": 0.0,
         "angle_threshold": 0.0,

@@ -30,7 +30,8 @@ class QtcOptions:
         definition: "paper" or "qsrlib" (which pairs of points the symbols compare).
         threshold: metres of distance change counted as 0 (QSRlib's ``quantisation_factor``;
             a real tracker's jitter needs a few centimetres per step).
-        angle_threshold: the side symbols' dead zone, as :func:`masi_fast.encode_qtc`.
+        angle_threshold: q6's dead zone (radians of relative angle counted as 0), as
+            :func:`masi_fast.encode_qtc`.
     """
 
     definition: str = "paper"

@@ -210,11 +210,16 @@ def write_report(
     parts.append(
         "Normalised mean (μ) and standard deviation (σ) of the conceptual QTC distance d_QTC over "
         "labels, horizon steps and test samples (impossible symbols counted literally as 10, as in "
-        "the paper). Lower is better; the best of each column and horizon is in bold."
+        "the paper; σ over every label position). Lower is better; the best of each column and "
+        "horizon is in bold."
     )
     if paper_table:
         which = {"table1": "Table I", "table2": "Table II"}[paper_table]
-        parts.append(f"Numbers in brackets are the paper's published values ({which}).")
+        parts.append(
+            f"Numbers in brackets are the paper's published values ({which}); its σ is of "
+            "another quantity (smaller than any spread of whole-number distances at its μ can "
+            "be: likely over per-batch means), so compare μ only."
+        )
     parts.append("\n" + markdown_table(results, paper_table=paper_table))
     parts.append("## Details\n\n" + detail_table(results))
     if notes:
