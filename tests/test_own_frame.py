@@ -122,6 +122,63 @@ def _scene_and_model(radius):
     return tracks, samples, model.eval()
 
 
+def _history_only(model, tracks, samples):
+    """Every agent's window of the history alone at each start, as the stream makes them
+    (frame_samples), predicted: (its batch with "coords", its Windows)."""
+    h, rows, ids = samples.history, [], [[], [], [], []]
+    for s in np.unique(samples.start).tolist():
+        fs = masi_fast.frame_samples(tracks[s : s + h], samples.radius, h, max_members=4)
+        b = ClusterDataset(tracks[s : s + h], fs, "ts").get_batch(np.arange(len(fs)), future=False)
+        b["coords"] = predict_batch(
+            model, b, framework="ts", radius=samples.radius, future=3
+        ).coords
+        rows.append(b)
+        for out, a in zip(ids, (np.zeros(len(fs), np.int64), fs.ego, fs.start + s, fs.members)):
+            out.append(a)
+    batch = {k: np.concatenate([np.asarray(r[k]) for r in rows]) for k in rows[0]}
+    batch = {k: (torch.from_numpy(v) if k != "coords" else v) for k, v in batch.items()}
+    return batch, Windows(*(np.concatenate(a) for a in ids))
+
+
+def test_a_strangers_own_track_does_not_depend_on_its_future():
+    """The scored window of (ego, start) predicts the same coordinates whether a stranger of it
+    stays in the scene after the history or leaves: its own track comes from the history
+    (was: from its own scored window, which exists only if it stays the whole horizon)."""
+    from masi_model.evaluation.scoring import _collect
+
+    tracks, samples, model = _scene_and_model(3.7)
+    h, future = samples.history, samples.future
+    ds = ClusterDataset(tracks, samples, "ts")
+    # a window with a member that is also an ego at that start and is never within 1.2 m
+    key = {(e, s) for e, s in zip(samples.ego.tolist(), samples.start.tolist())}
+    batch = ds.get_batch(np.arange(len(ds)))
+    picked = None
+    for i, (e, s) in enumerate(zip(samples.ego.tolist(), samples.start.tolist())):
+        for j, m in enumerate(samples.members[i].tolist()):
+            gaps = np.hypot(*(batch["x"][i, :, 1 + j] - batch["x"][i, :, 0]).numpy().T)
+            seen = (batch["x_mask"][i, :, 1 + j] & batch["x_mask"][i, :, 0]).numpy()
+            if m >= 0 and (m, s) in key and seen.any() and (gaps[seen] > COMPANION_M).all():
+                picked = (i, e, s, m)
+                break
+        if picked:
+            break
+    assert picked is not None
+    i, e, s, m = picked
+    gone = tracks.copy()
+    gone[s + h + 1 :, m] = np.nan  # the stranger leaves one step into the horizon
+    cut = masi_fast.build_samples(gone, 3.7, h, future, max_members=4)
+    row = np.flatnonzero((cut.ego == e) & (cut.start == s))
+    assert len(row) == 1 and not ((cut.ego == m) & (cut.start == s)).any()
+    np.testing.assert_array_equal(cut.members[row[0]], samples.members[i])
+    coords = [
+        np.concatenate(
+            _collect(model, ClusterDataset(t, smp, "ts"), 64, "cpu", 0, False)[0].coords[0]
+        )
+        for t, smp in ((tracks, samples), (gone, cut))
+    ]
+    np.testing.assert_array_equal(coords[1][row[0]], coords[0][i])
+
+
 @pytest.mark.parametrize("radius", [0.8, 3.7])
 def test_evaluate_labels_strangers_from_their_own_windows(radius):
     """Whole-dataset evaluation (any batch size, a ClusterConcat of two copies) gives the labels
@@ -132,8 +189,14 @@ def test_evaluate_labels_strangers_from_their_own_windows(radius):
     batch = ds.get_batch(np.arange(len(ds)))
     joint = predict_batch(model, batch, framework="ts", radius=radius, future=3)
     win = Windows(np.zeros(len(ds), np.int64), samples.ego, samples.start, samples.members)
-    x, m, a = (batch[k].numpy() for k in ("x", "x_mask", "anchor"))
-    want = _reference(joint.coords, x, m, a, win)
+    own, own_win = _history_only(model, tracks, samples)
+    x, m, a = (
+        np.concatenate([own[k].numpy(), batch[k].numpy()]) for k in ("x", "x_mask", "anchor")
+    )
+    every = Windows(*(np.concatenate([u, v]) for u, v in zip(own_win, win)))
+    want = _reference(np.concatenate([own["coords"], joint.coords]), x, m, a, every)[
+        len(own_win.ego) :
+    ]
     assert np.array_equal(want, joint.coords) == (radius < COMPANION_M)
     from masi_model.evaluation.scoring import _from_coords
 

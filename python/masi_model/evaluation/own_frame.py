@@ -11,6 +11,14 @@ cluster's joint prediction is better; for the others (strangers) the member's ow
 So a stranger's predicted track is replaced by its own window's ego track, moved into the
 ego's frame; companions, fake series and members without a window of their own keep theirs.
 The labels are made again from the result, with the true labels' rule.
+
+A stranger's own window is made from the history alone, as the stream makes every agent's
+(:func:`causal_rows`: every agent present over the history at that step, by
+:func:`masi_fast.frame_samples`). The scored windows could not serve: one exists only where its
+ego stays present over the whole horizon, so whether a stranger took its own track depended on
+its future (a review found it; on ETH/UCY that flattered the scores of 4 of 5 test files).
+Static key objects (present and unmoving at every step) are never egos, so they keep the
+cluster's prediction.
 """
 
 from __future__ import annotations
@@ -105,19 +113,95 @@ def with_own_tracks(
     return replace(pred, labels=made.labels, coords=made.coords)
 
 
-def relabel_collected(col: Any, windows: Windows | None, radius: float, options: Any) -> None:
-    """The F^ts predictions an evaluation collected (``scoring._Collector``, in the dataset's
-    position order), their strangers' tracks from their own windows among all of them and
-    their labels made again; nothing changes without ``windows`` (another kind of dataset)."""
+def _leaves(ds: Any) -> list[Any]:
+    """The ``ClusterDataset`` parts of a dataset (seen through ``Subset``s), in part order."""
+    from torch.utils.data import Subset
+
+    from ..windows.dataset import ClusterConcat
+
+    while isinstance(ds, Subset):
+        ds = ds.dataset
+    if isinstance(ds, ClusterConcat):
+        return [leaf for part in ds.parts for leaf in _leaves(part)]
+    return [ds]
+
+
+def _static_columns(tracks: np.ndarray) -> np.ndarray:
+    """(N,) bool: the columns present and unmoving at every step (key objects)."""
+    present = ~np.isnan(tracks[..., 0]).any(axis=0)
+    return present & (tracks == tracks[:1]).all(axis=(0, 2))
+
+
+def causal_rows(
+    model: Any, ds: Any, windows: Windows, device: Any, batch_size: int = 256
+) -> tuple[dict[str, Any], np.ndarray, Windows]:
+    """History-only windows of every agent present over the history at each (part, start) of
+    ``windows``, as the stream makes them: their batch (x, x_mask, anchor), the model's
+    predicted coordinates and their :class:`Windows`."""
     import torch
 
-    from .scoring import BatchPrediction
+    import masi_fast
 
+    from ..model import fast
+    from ..windows.build import cluster_dataset
+
+    batches, coords, ids = [], [], [[], [], [], []]
+    for k, leaf in enumerate(_leaves(ds)):
+        h, static = leaf.history, _static_columns(np.asarray(leaf.tracks))
+        found = [[], [], []]
+        for s in np.unique(windows.start[windows.part == k]).tolist():
+            fs = masi_fast.frame_samples(
+                leaf.tracks[s : s + h], leaf.radius, h, max_members=leaf.n_members, static=static
+            )
+            for out, a in zip(found, (fs.ego, fs.start + s, fs.members)):
+                out.append(a)
+        if not found[0] or not sum(len(e) for e in found[0]):
+            continue
+        ego, start, members = (np.concatenate(a).astype(np.int64) for a in found)
+        samples = masi_fast.Samples(
+            ego, start, members, leaf.radius, h, 0, 1, "history", int(len(leaf.tracks))
+        )
+        sub = cluster_dataset("ts", leaf.tracks, samples)
+        for lo in range(0, len(ego), batch_size):
+            b = sub.get_batch(np.arange(lo, min(lo + batch_size, len(ego))), future=False)
+            out = fast.forward(model, b["x"].to(device), b["x_mask"].to(device))
+            batches.append({key: b[key] for key in ("x", "x_mask", "anchor")})
+            coords.append(out.float().cpu().numpy())
+        for out, a in zip(ids, (np.full(len(ego), k), ego, start, members)):
+            out.append(a)
+    if not batches:
+        return {}, np.zeros((0,)), Windows(*(np.zeros(0, np.int64) for _ in range(4)))
+    batch = {key: torch.cat([b[key] for b in batches]) for key in batches[0]}
+    return batch, np.concatenate(coords), Windows(*(np.concatenate(a) for a in ids))
+
+
+def relabel_collected(
+    col: Any, ds: Any, model: Any, device: Any, radius: float, options: Any
+) -> None:
+    """The F^ts predictions an evaluation collected (``scoring._Collector``, in the dataset's
+    position order), their strangers' tracks from their own history-only windows
+    (:func:`causal_rows`) and their labels made again; nothing changes for another kind of
+    dataset."""
+    import torch
+
+    from .scoring import _from_coords
+
+    windows = window_ids(ds)
     if windows is None or not col.coords[0]:
         return
     batch = {k: torch.cat([b[k] for b in col.inputs]) for k in col.inputs[0]}
-    pred = BatchPrediction({}, {}, coords=np.concatenate(col.coords[0]))
-    made = with_own_tracks(pred, batch, windows, radius, options)
+    coords = np.concatenate(col.coords[0])
+    own_batch, own_coords, own_ids = causal_rows(model, ds, windows, device)
+    if len(own_coords):
+        # the history-only rows first: the first window of a (part, ego, start) is its own
+        keys = ("x", "x_mask", "anchor")
+        moved = strangers_own_tracks(
+            np.concatenate([own_coords, coords]),
+            *(torch.cat([own_batch[k], batch[k]]).numpy() for k in keys),
+            Windows(*(np.concatenate([a, b]) for a, b in zip(own_ids, windows))),
+        )
+        coords = moved[len(own_coords) :]
+    made = _from_coords("ts", coords, batch, radius, 0.0, options)
     for name, labels in made.labels.items():
         col.labels[name] = ([np.concatenate(col.labels[name][0])], [labels])
     col.coords = ([made.coords], [np.concatenate(col.coords[1])], [np.concatenate(col.coords[2])])

@@ -308,7 +308,7 @@ def _collect(
     options = QtcOptions.of(test_ds)
     col = _run(model_or_baseline, loader, key, radius, future, dev, progress, options)
     if isinstance(model_or_baseline, DARNN) and model_or_baseline.own_frame:
-        own_frame.relabel_collected(col, own_frame.window_ids(test_ds), radius, options)
+        own_frame.relabel_collected(col, test_ds, model_or_baseline, dev, radius, options)
     if isinstance(model_or_baseline, DARNN) and was_training:
         model_or_baseline.train()
     return col, key, history, future, radius, dev
