@@ -139,6 +139,7 @@ def run_scene(
     validation_only: bool = False,
     frameworks: list[str] | None = None,
     seed: int | None = None,
+    own_frame: bool | None = None,
 ) -> Path:
     from masi_model import config
     from masi_model.pipeline.running import run_all
@@ -163,6 +164,8 @@ def run_scene(
         train["lr"] = lr
     if frameworks:
         train["frameworks"] = list(frameworks)
+    if own_frame is not None:
+        train["own_frame"] = own_frame
     if train:
         changes["train"] = train
     if seed is not None:
@@ -325,6 +328,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, help="the run's seed (default the config's: 0)")
     ap.add_argument("--lr", type=float, help="train.lr (default the config's: masi's 2e-3)")
     ap.add_argument(
+        "--no-own-frame",
+        action="store_true",
+        help="train.own_frame = false: F^ts's strangers scored (and selected) with the "
+        "cluster's joint prediction",
+    )
+    ap.add_argument(
         "--table",
         action="store_true",
         help="no training: the table of finished runs (printed, and written to OUT/table.md)",
@@ -354,6 +363,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.validation_only,
                 args.frameworks,
                 args.seed,
+                False if args.no_own_frame else None,
             )
         if (run / "metrics.json").is_file():
             runs.append(run)

@@ -217,7 +217,8 @@ def test_experiments_are_planned_once_and_read_back(tmp_path, monkeypatch):
     pre = json.loads((out / "preprocess.json").read_text())
     scene = masi_fast.load_csv(tmp_path / "a.csv")
     (entry,) = pre["experiments"]
-    largest = masi_fast.build_samples(scene.tracks, 1.5, 5, 10, stride=3).n_members
+    train_part = scene.tracks[: math.floor(0.8 * scene.tracks.shape[0])]  # split_rows' cut
+    largest = masi_fast.build_samples(train_part, 1.5, 5, 10, stride=3).n_members
     assert (entry["history"], entry["future"], entry["n_members"]) == (5, 10, largest)
     exp = Experiment.from_record(entry)
     assert exp.planned and dict(exp.record(), samples=entry["samples"]) == entry
@@ -236,6 +237,36 @@ def test_experiments_are_planned_once_and_read_back(tmp_path, monkeypatch):
     changed = cfg.updated({"samples": {"stride": 4}})
     with pytest.raises(AssertionError, match="worked out again"):
         pipeline.train(changed, out)
+
+
+def test_the_largest_cluster_is_the_training_datas(tmp_path):
+    """n* with max_members = 0 comes from the training part (a scene split in time: up to its
+    training cut) and never from the test tenth or a shift scene: a crowd of 9 in those gave
+    n* = 8 to every experiment, the network's input width."""
+    from masi_model.pipeline import samples as smp
+    from masi_model.pipeline.scenes import scene_roles
+
+    rows = ["# fps = 10", "frame,agent_id,x,y"]
+    for t in range(100):  # two walkers side by side; from step 92 (the test tenth) a crowd of 9
+        rows += [f"{t},a,{0.05 * t},0.0", f"{t},b,{0.05 * t},0.5"]
+        rows += [f"{t},c{k},{0.05 * t + 0.1 * k},1.0" for k in range(7) if t >= 92]
+    (tmp_path / "s.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "crowd.csv").write_text(
+        "\n".join(
+            ["# fps = 10", "frame,agent_id,x,y"]
+            + [f"{t},q{k},{0.05 * t + 0.1 * k},0.0" for t in range(30) for k in range(9)]
+        )
+        + "\n"
+    )
+    text = "[scene]\nsource = 'csv'\npath = 's.csv'\n[samples]\nmax_members = 0\n"
+    for extra, want in (("", 1), ("[test_scene]\nsource = 'csv'\npath = 'crowd.csv'\n", 1)):
+        cfg = _config(tmp_path, text + extra)
+        roles = scene_roles(cfg)
+        assert smp.n_members(cfg, roles, 3.7, 3, 2) == want
+        everything = masi_fast.build_samples(roles["all"][0].tracks, 3.7, 3, 2).n_members
+        assert everything == 8  # the whole scene's largest: the test tenth's crowd
+    random = _config(tmp_path, text + "[split]\nhow = 'random'\n")
+    assert smp.n_members(random, scene_roles(random), 3.7, 3, 2) == 8  # every window trains
 
 
 def test_closing_hint_names_the_other_preset_and_the_run_config(tmp_path):

@@ -57,14 +57,20 @@ def build(
 def n_members(
     cfg: RunConfig, roles: dict[str, list[Any]], radius: float, history: int, future: int
 ) -> int:
-    """n*: ``samples.max_members``, or (0) the largest cluster over all scenes."""
+    """n*: ``samples.max_members``, or (0) the largest cluster of the training data: the
+    ``train`` scenes, or a scene split in time up to its training cut (the whole scene for a
+    random split). Never a validation, test or shift scene: n* is the network's input width
+    and weighs μ(d_QTC) through the fake series, so the test data must not set it."""
     fixed = int(cfg.samples.max_members)
     if fixed > 0:
         return fixed
     largest = 1
-    for scenes in roles.values():
-        for sc in scenes:
-            found = build(cfg, sc, radius, history, future, None)
-            if found is not None:
-                largest = max(largest, found.n_members)
+    for sc in roles.get("train", []) + roles.get("all", []):
+        if "all" in roles and cfg.split.how == "chronological":
+            # split_rows' cut: a training window lies before floor(f_train T)
+            cut = math.floor(round(cfg.split.fractions[0] * int(sc.tracks.shape[0]), 9))
+            sc = sc.slice(stop_frame=cut)
+        found = build(cfg, sc, radius, history, future, None)
+        if found is not None:
+            largest = max(largest, found.n_members)
     return largest
