@@ -175,6 +175,32 @@ def test_replayed_scene_gives_the_offline_predictions(framework, options):
     assert (moved >= 5) == bool(getattr(model, "own_frame", False)), moved
 
 
+def test_the_evaluation_predicts_what_the_stream_predicts_with_own_frame():
+    """F^ts with own_frame: the offline evaluation of every window (its strangers' own tracks
+    from their history-only windows) gives the coordinates the stream gave for that ego at that
+    frame, bit for bit: both predict every agent present over the history (the evaluation took
+    a stranger's track from its scored window before, which exists only where it stays)."""
+    from masi_model.evaluation.scoring import _collect
+
+    scene = _scene()
+    model = _model("ts", **OPTIONS["ts"])
+    samples = masi_fast.build_samples(scene.tracks, R, H, F, max_members=NSTAR, static=scene.static)
+    offline = ClusterDataset(scene.tracks, samples, "ts")
+    col = _collect(model, offline, 16, "cpu", 0, False)[0]
+    coords = np.concatenate(col.coords[0])  # relative to each ego's last history position
+    online = _predictor(model, "ts", scene, max_gap_s=1.5 / FPS)
+    checked = 0
+    for f, frame in enumerate(replay_frames(scene)):
+        out = online.update(*_movers(frame))
+        rows = np.flatnonzero(samples.start == f - H + 1)
+        where = {e: i for i, e in enumerate(out.egos.tolist())}
+        for r in rows:
+            world = coords[r] + scene.tracks[f, samples.ego[r]]
+            np.testing.assert_array_equal(out.coords[where[scene.ids[samples.ego[r]]]], world)
+            checked += 1
+    assert checked >= 100
+
+
 def _irregular(seed: int):
     """Frames at irregular times (jitter, dropped frames, one long pause), agents missing from
     some frames and one leaving for 1.2 s: (timestamps, tracks (F, N, 2) NaN = not seen)."""
