@@ -61,6 +61,23 @@ def quick_demo(tmp_path_factory):
     return out
 
 
+def trained_models(run_dir: Path, windows: int):
+    """(experiment, trained model, batch of its first ``windows`` test windows) of every
+    experiment of a run directory."""
+    import numpy as np
+
+    from masi_model.pipeline.datasets import datasets
+    from masi_model.pipeline.experiments import planned
+    from masi_model.rundir import RunDir
+
+    run = RunDir(run_dir)
+    cfg = run.saved_config()
+    roles = run.load_scenes(cfg)
+    for exp in planned(cfg, roles, run.preprocess_record()):
+        test = datasets(cfg, roles, exp)["test"]
+        yield exp, run.load_model(cfg, exp.key), test.get_batch(np.arange(min(len(test), windows)))
+
+
 @pytest.fixture(scope="session")
 def load_bench():
     """``load_bench(name)``: the script ``benches/<name>.py`` loaded as a module (benches are

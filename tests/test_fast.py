@@ -335,19 +335,11 @@ def test_batch_predictions_equal_the_torch_path(framework):
 
 def test_trained_demo_models_equal_the_torch_path(quick_demo):
     """Every trained model of a ``masi demo --quick`` run, on its own test windows."""
+    from conftest import trained_models
     from masi_model.frameworks import get_framework
-    from masi_model.pipeline.datasets import datasets
-    from masi_model.pipeline.experiments import planned
-    from masi_model.rundir import RunDir
 
-    run = RunDir(quick_demo)
-    cfg = run.saved_config()
-    roles = run.load_scenes(cfg)
     checked = 0
-    for exp in planned(cfg, roles, run.preprocess_record()):
-        model = run.load_model(cfg, exp.key)
-        test = datasets(cfg, roles, exp)["test"]
-        batch = test.get_batch(np.arange(min(len(test), 200)))
+    for exp, model, batch in trained_models(quick_demo, 200):
         key = get_framework(exp.framework).key
         args = {"framework": key, "radius": exp.radius, "future": model.future}
         if model.categorical:

@@ -124,18 +124,10 @@ def test_a_trained_demo_predicts_the_same_bits_at_every_level(quick_demo, restor
     # what users run; a quick demo may keep a model's untrained start (an output layer of
     # zeros makes the products' bits invisible), so the random weights above are the sharp
     # check (a wrong AVX-512 tile fails them, not this)
-    from masi_model.pipeline.datasets import datasets
-    from masi_model.pipeline.experiments import planned
-    from masi_model.rundir import RunDir
+    from conftest import trained_models
 
-    run = RunDir(quick_demo)
-    cfg = run.saved_config()
-    roles = run.load_scenes(cfg)
     checked = 0
-    for exp in planned(cfg, roles, run.preprocess_record()):
-        model = run.load_model(cfg, exp.key)
-        test = datasets(cfg, roles, exp)["test"]
-        batch = test.get_batch(np.arange(min(len(test), 100)))
+    for _, model, batch in trained_models(quick_demo, 100):
         _assert_same_bits(_at_every_level(functools.partial(_rust_forward, model, batch)))
         checked += 1
     assert checked >= 6

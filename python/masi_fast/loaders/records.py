@@ -17,6 +17,10 @@ from ..scene import MAX_GRID_FRAMES, Scene
 PathLike = str | os.PathLike[str]
 
 
+#: A decimal float as text (no "nan", "inf", hex or underscores).
+_FLOAT_TEXT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
 def id_str(value: Any) -> str:
     """A dataset id as str: integral floats ("1.0", 1.0) become "1"; others are kept as text."""
     if isinstance(value, bool):
@@ -39,10 +43,6 @@ def id_str(value: Any) -> str:
         if number.is_integer() and abs(number) < 2**53:
             return str(int(number))
     return text
-
-
-#: A decimal float as text (no "nan", "inf", hex or underscores).
-_FLOAT_TEXT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
 def natural_key(text: str) -> tuple:

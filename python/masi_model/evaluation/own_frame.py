@@ -51,22 +51,15 @@ def window_ids(ds: Any) -> Windows | None:
     (seen through ``Subset``s), in position order; None for any other dataset."""
     from torch.utils.data import Subset
 
-    from ..windows.dataset import ClusterConcat, ClusterDataset, _positions
+    from ..windows.dataset import ClusterDataset, _positions
 
     positions = None
     while isinstance(ds, Subset):
         idx = _positions(np.asarray(ds.indices), len(ds.dataset))
         positions = idx if positions is None else idx[positions]
         ds = ds.dataset
-    leaves: list[Any] = []
-
-    def walk(d: Any) -> bool:
-        if isinstance(d, ClusterConcat):
-            return all(walk(p) for p in d.parts)
-        leaves.append(d)
-        return isinstance(d, ClusterDataset)
-
-    if not walk(ds):
+    leaves = _leaves(ds)
+    if not all(isinstance(leaf, ClusterDataset) for leaf in leaves):
         return None
     cols = [[], [], [], []]
     for k, leaf in enumerate(leaves):
@@ -114,7 +107,9 @@ def with_own_tracks(
 
 
 def _leaves(ds: Any) -> list[Any]:
-    """The ``ClusterDataset`` parts of a dataset (seen through ``Subset``s), in part order."""
+    """The parts of a dataset (seen through ``Subset``s), in part order: the
+    ``ClusterDataset``s of a ``ClusterConcat``, or the dataset itself (the part order of
+    :class:`Windows`)."""
     from torch.utils.data import Subset
 
     from ..windows.dataset import ClusterConcat
@@ -155,7 +150,7 @@ def causal_rows(
             )
             for out, a in zip(found, (fs.ego, fs.start + s, fs.members)):
                 out.append(a)
-        if not found[0] or not sum(len(e) for e in found[0]):
+        if not sum(len(e) for e in found[0]):
             continue
         ego, start, members = (np.concatenate(a).astype(np.int64) for a in found)
         samples = masi_fast.Samples(

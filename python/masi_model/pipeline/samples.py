@@ -64,12 +64,14 @@ def n_members(
     fixed = int(cfg.samples.max_members)
     if fixed > 0:
         return fixed
-    largest = 1
-    for sc in roles.get("train", []) + roles.get("all", []):
-        if "all" in roles and cfg.split.how == "chronological":
+    scenes = list(roles.get("train", []))
+    for sc in roles.get("all", []):
+        if cfg.split.how == "chronological":
             # split_rows' cut: a training window lies before floor(f_train T)
-            cut = math.floor(round(cfg.split.fractions[0] * int(sc.tracks.shape[0]), 9))
-            sc = sc.slice(stop_frame=cut)
+            sc = sc.slice(stop_frame=math.floor(round(cfg.split.fractions[0] * sc.n_frames, 9)))
+        scenes.append(sc)
+    largest = 1
+    for sc in scenes:
         found = build(cfg, sc, radius, history, future, None)
         if found is not None:
             largest = max(largest, found.n_members)

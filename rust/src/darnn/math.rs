@@ -140,8 +140,9 @@ pub fn gemm_acc(x: &[f32], w: Packed, out: &mut [f32]) {
     let blocks = n.div_ceil(TILE);
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
-    if isa() >= Isa::Avx2 {
-        let wide = isa() == Isa::Avx512;
+    let level = isa();
+    if level >= Isa::Avx2 {
+        let wide = level == Isa::Avx512;
         while i + 6 <= rows {
             let xs = [0, 1, 2, 3, 4, 5].map(|r| &x[(i + r) * k..(i + r + 1) * k]);
             let mut jb = 0;
